@@ -1,0 +1,47 @@
+"""ament_python package srb_jump_planner (planner core + nodes) and sim_bridge (MuJoCo side)."""
+
+from glob import glob
+from pathlib import Path
+
+from setuptools import setup
+
+PACKAGE = "srb_jump_planner"
+HERE = Path(__file__).resolve().parent
+
+
+def tree(folder):
+    """data_files entries that mirror `folder` under share/<package>/."""
+    entries = {}
+    for path in sorted(Path(HERE, folder).rglob("*")):
+        if path.is_file() and "__pycache__" not in path.parts:
+            rel = path.relative_to(HERE)
+            entries.setdefault(str(Path("share", PACKAGE, rel.parent)), []).append(str(rel))
+    return list(entries.items())
+
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=[PACKAGE, "sim_bridge"],
+    package_data={"sim_bridge": ["models/*.xml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+    ] + tree("config"),
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="srb_jump_planner maintainers",
+    maintainer_email="maintainers@srb-jump-planner.dev",
+    description="SRB jump planner (CasADi) with MuJoCo execution and ROS 2 nodes",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "srb-jump = srb_jump_planner.cli:main",
+            "planner_node = srb_jump_planner.planner_node:main",
+            "sim_node = sim_bridge.sim_node:main",
+            "keyboard_teleop = srb_jump_planner.keyboard_teleop:main",
+        ],
+    },
+)

@@ -1,0 +1,54 @@
+"""The `srb-jump` command: one entry point, one sub-command module per job.
+
+Sub-command modules are imported only when chosen, so `srb-jump plan` never loads MuJoCo or
+rclpy. Each module provides `add_arguments(parser)` and `run(args) -> int`.
+"""
+
+import argparse
+import importlib
+import sys
+
+# name -> (module, one-line help)
+SUBCOMMANDS = {
+    "plan": ("srb_jump_planner.plan_cli", "solve a jump NLP offline and write the plan"),
+    "sim": ("sim_bridge.sim_cli", "run a plan in the headless MuJoCo simulation"),
+    "call": ("srb_jump_planner.ros_cli", "call the /plan_jump service"),
+    "trigger": ("srb_jump_planner.ros_cli", "publish one /jump_trigger"),
+    "record": ("srb_jump_planner.bag_cli", "record topics to a rosbag2 MCAP bag"),
+    "analyze": ("srb_jump_planner.bag_cli", "plot planned vs achieved from a recorded bag"),
+}
+
+
+class CliError(Exception):
+    """A user-facing error: printed without a traceback, exit code 2."""
+
+
+def _parser(argv):
+    parser = argparse.ArgumentParser(prog="srb-jump", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    chosen = argv[0] if argv else None
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        p = sub.add_parser(name, help=help_text)
+        if name == chosen:
+            module = importlib.import_module(module_name)
+            module.add_arguments(p, name)
+            p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv=None):
+    """Entry point of the `srb-jump` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = _parser(argv).parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except CliError as exc:
+        print(f"srb-jump {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
