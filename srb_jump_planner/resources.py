@@ -47,5 +47,6 @@ def robot_path(name_or_path):
     path = config_path("robots", f"{name_or_path}.yaml")
     if not path.is_file():
         known = sorted(p.stem for p in config_path("robots").glob("*.yaml"))
-        raise FileNotFoundError(f"robot: unknown robot '{name_or_path}' (known: {', '.join(known)})")
+        raise FileNotFoundError(
+            f"robot: unknown robot '{name_or_path}' (known: {', '.join(known)})")
     return path
