@@ -1,0 +1,60 @@
+# Jump planner settings (the NLP of DESIGN.md section 2). SI units; "knot" = one time step.
+# Every value can be overridden per request where the JumpSpec has a field for it.
+
+# NLP solver: ipopt | fatrop. fatrop exploits the stage structure and needs the condensed
+# formulation; ipopt solves either. Switch to ipopt when fatrop reports restoration failures.
+solver: fatrop
+
+# Transcription: seed (the seed's per-knot [Xdd, Xd, X, F] vector, solved by ipopt) |
+# condensed (multiple shooting, state [p, euler, v, omega], control [F, euler_rate]).
+formulation: condensed
+
+# Dynamics model: srb (full single rigid body, Eqs 1-7) | xyz (the seed's translation-only
+# variant: no attitude, no moment balance; turn jumps are rejected).
+model: srb
+
+# Largest knot spacing [s]. The flight phase fixes the actual dt (a whole number of knots
+# spans the ballistic flight time); smaller values give finer plans and slower solves.
+dt_max: 0.01
+
+# Default phase durations [s]. Push must be long enough to crouch and extend: raise it for
+# jumps close to the height bound. Landing must absorb the touchdown speed within the stroke.
+# flight: null derives the flight time from the requested rise (t = 2 sqrt(2 h / g)).
+durations:
+  push: 0.30
+  flight: null
+  landing: 0.35
+
+# Cost weights (seed cost: tracking of X_d, Xd_d, Xdd_d plus F' W_f F), per knot.
+# Units are 1/(unit of the tracked quantity)^2. Raise a tracking weight to pull the motion
+# towards the reference (ballistic interpolation); raise force to get smoother, lower forces.
+weights:
+  position: [1.0, 1.0, 1.0]      # [1/m^2]
+  euler: [1.0, 1.0, 1.0]         # [1/rad^2] roll, pitch, yaw
+  velocity: [0.1, 0.1, 0.1]      # [s^2/m^2]
+  omega: [0.01, 0.01, 0.01]      # [s^2/rad^2]
+  acceleration: [1.0e-3, 1.0e-3, 1.0e-3]   # [s^4/m^2] smoothness of the CoM motion
+  omega_dot: [1.0e-4, 1.0e-4, 1.0e-4]      # [s^4/rad^2] smoothness of the rotation
+  force: [1.0e-4, 1.0e-4, 1.0e-5]          # [1/N^2] force regularisation per axis x, y, z
+
+# Wall-clock limit for one solve [s]; a solve that hits it raises SolverError(timeout=True).
+# A cold solve of the default jump takes tens of ms; keep ample margin for big N.
+time_limit_s: 2.0
+
+# Convergence tolerance of the solver (KKT error) [-]. The plan's dynamics residuals are of
+# this order; tighter costs iterations.
+tolerance: 1.0e-8
+
+# Iteration cap [-]. Converged default solves need ~10-30 iterations.
+max_iter: 300
+
+# Start from the previous solution of the same NLP when there is one [bool]. Helps when the
+# request changes little; --repeat always starts cold to measure the cold-start time.
+warm_start: true
+
+# Expand the NLP to scalar (SX) graphs before solving [bool]: much faster function
+# evaluations, slightly slower construction. Turn off only to debug.
+expand: true
+
+# IPOPT linear solver [mumps]: the one shipped in the casadi wheel.
+linear_solver: mumps

@@ -1,0 +1,119 @@
+"""Planner settings: the frozen, validated view of config/planner.yaml.
+
+The YAML file documents each value with its unit and tuning advice.
+"""
+
+from dataclasses import dataclass, fields, replace
+
+import yaml
+
+from ._validate import choice, integer, number, require, vector
+from .errors import ConfigError
+from .resources import config_path
+
+SOLVERS = ("ipopt", "fatrop")
+FORMULATIONS = ("seed", "condensed")
+MODELS = ("srb", "xyz")
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Cost weights per knot (diagonals of the seed's weighting matrices)."""
+
+    position: tuple = (1.0, 1.0, 1.0)
+    euler: tuple = (1.0, 1.0, 1.0)
+    velocity: tuple = (0.1, 0.1, 0.1)
+    omega: tuple = (0.01, 0.01, 0.01)
+    acceleration: tuple = (1e-3, 1e-3, 1e-3)
+    omega_dot: tuple = (1e-4, 1e-4, 1e-4)
+    force: tuple = (1e-4, 1e-4, 1e-5)
+
+    def as_tuple(self):
+        """All weights flattened, in field order (hashable cache key)."""
+        return tuple(x for f in fields(self) for x in getattr(self, f.name))
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Solver, transcription and default problem settings (units in config/planner.yaml)."""
+
+    solver: str = "fatrop"
+    formulation: str = "condensed"
+    model: str = "srb"
+    dt_max: float = 0.01             # [s]
+    push_duration: float = 0.30      # [s]
+    flight_duration: object = None   # [s] or None: derived from the requested rise
+    landing_duration: float = 0.35   # [s]
+    weights: Weights = Weights()
+    time_limit_s: float = 2.0        # [s]
+    tolerance: float = 1e-8          # [-]
+    max_iter: int = 300              # [-]
+    warm_start: bool = True
+    expand: bool = True
+    linear_solver: str = "mumps"
+    source: str = ""
+
+    def with_(self, **changes):
+        """Copy with some fields replaced (validated again)."""
+        return validate_planner_config(replace(self, **changes))
+
+
+def validate_planner_config(cfg):
+    """Check every field of a PlannerConfig; return it or raise ConfigError."""
+    choice(cfg.solver, "solver", SOLVERS)
+    choice(cfg.formulation, "formulation", FORMULATIONS)
+    choice(cfg.model, "model", MODELS)
+    number(cfg.dt_max, "dt_max", 1e-4, 0.05)
+    number(cfg.push_duration, "durations.push", 0.02, 5.0)
+    if cfg.flight_duration is not None:
+        number(cfg.flight_duration, "durations.flight", 0.02, 5.0)
+    number(cfg.landing_duration, "durations.landing", 0.02, 5.0)
+    number(cfg.time_limit_s, "time_limit_s", 0.0, 3600.0, lo_open=True)
+    number(cfg.tolerance, "tolerance", 1e-14, 1e-2)
+    integer(cfg.max_iter, "max_iter", 1, 100000)
+    for f in fields(cfg.weights):
+        vector(getattr(cfg.weights, f.name), f"weights.{f.name}", 3, 0.0, 1e9)
+    if cfg.formulation == "seed" and cfg.solver == "fatrop":
+        raise ConfigError("solver", "fatrop needs the stage structure of the condensed "
+                          "formulation; use formulation condensed or solver ipopt")
+    return cfg
+
+
+def planner_config_from_dict(data, source=""):
+    """Validate a parsed planner YAML mapping and return a PlannerConfig."""
+    if not isinstance(data, dict):
+        raise ConfigError("planner", "expected a YAML mapping")
+    dur = require(data, "durations")
+    w = require(data, "weights")
+    weights = Weights(**{f.name: vector(require(w, f.name, "weights."), f"weights.{f.name}", 3,
+                                        0.0, 1e9) for f in fields(Weights)})
+    flight = dur.get("flight")
+    cfg = PlannerConfig(
+        solver=str(require(data, "solver")),
+        formulation=str(require(data, "formulation")),
+        model=str(data.get("model", "srb")),
+        dt_max=number(require(data, "dt_max"), "dt_max", 1e-4, 0.05),
+        push_duration=number(require(dur, "push", "durations."), "durations.push", 0.02, 5.0),
+        flight_duration=None if flight is None else number(flight, "durations.flight", 0.02,
+                                                           5.0),
+        landing_duration=number(require(dur, "landing", "durations."), "durations.landing",
+                                0.02, 5.0),
+        weights=weights,
+        time_limit_s=number(require(data, "time_limit_s"), "time_limit_s", 0.0, 3600.0,
+                            lo_open=True),
+        tolerance=number(require(data, "tolerance"), "tolerance", 1e-14, 1e-2),
+        max_iter=integer(require(data, "max_iter"), "max_iter", 1, 100000),
+        warm_start=bool(data.get("warm_start", True)),
+        expand=bool(data.get("expand", True)),
+        linear_solver=str(data.get("linear_solver", "mumps")),
+        source=str(source),
+    )
+    return validate_planner_config(cfg)
+
+
+def load_planner_config(path=None):
+    """Load config/planner.yaml (or `path`) into a validated, frozen PlannerConfig."""
+    path = config_path("planner.yaml") if path is None else path
+    with open(path, encoding="utf-8") as fh:
+        data = yaml.safe_load(fh)
+    return planner_config_from_dict(data, source=path)

@@ -1,0 +1,213 @@
+"""Robot description: the frozen, validated view of config/robots/<name>.yaml.
+
+Units are SI: kg, m, kg m^2, N, N m, rad. Contact order in `contacts` is the order of every
+per-contact array in the planner and in plan files.
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ._validate import number, require, vector
+from .errors import ConfigError
+from .resources import robot_path
+
+
+@dataclass(frozen=True)
+class ContactConfig:
+    """One ground contact (a wheel's contact point or a point foot).
+
+    nominal: (x, y) of the contact relative to the CoM in the body frame at stand [m].
+    reach: ((x_min, x_max), (y_min, y_max), (z_min, z_max)) box of the contact relative to the
+        CoM in the body frame [m]; -z_min is the fully extended leg, -z_max the deepest crouch.
+    """
+
+    name: str
+    nominal: tuple
+    reach: tuple
+
+    @property
+    def reach_lower(self):
+        """Lower corner of the reach box, body frame [m]."""
+        return np.array([r[0] for r in self.reach])
+
+    @property
+    def reach_upper(self):
+        """Upper corner of the reach box, body frame [m]."""
+        return np.array([r[1] for r in self.reach])
+
+
+@dataclass(frozen=True)
+class StandHeight:
+    """CoM height above the ground while standing [m]: default and allowed range."""
+
+    default: float
+    min: float
+    max: float
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Single-rigid-body robot parameters (see config/robots/wheel_biped.yaml for meanings)."""
+
+    name: str
+    mass: float                 # [kg]
+    inertia: tuple              # 3x3 body-frame inertia about the CoM [kg m^2], row-major tuples
+    gravity: tuple              # world-frame gravity vector [m/s^2]
+    friction: float             # Coulomb coefficient, used per axis (pyramid) [-]
+    contacts: tuple             # tuple of ContactConfig
+    max_normal_force: float     # per-contact normal force upper bound [N]
+    wheel_torque_limit: float   # [N m]
+    wheel_radius: float         # [m]
+    stand_height: StandHeight
+    max_yaw: float              # largest yaw change per jump [rad]
+    source: str = ""            # file the config was read from (informational)
+
+    @property
+    def n_contacts(self):
+        """Number of contacts C."""
+        return len(self.contacts)
+
+    @property
+    def contact_names(self):
+        """Contact names in array order."""
+        return tuple(c.name for c in self.contacts)
+
+    @property
+    def inertia_matrix(self):
+        """Body-frame inertia as a 3x3 numpy array [kg m^2]."""
+        return np.array(self.inertia, dtype=float)
+
+    @property
+    def gravity_vector(self):
+        """Gravity as a numpy 3-vector [m/s^2]."""
+        return np.array(self.gravity, dtype=float)
+
+    @property
+    def g(self):
+        """Magnitude of gravity [m/s^2]."""
+        return float(np.linalg.norm(self.gravity))
+
+    @property
+    def max_rolling_force(self):
+        """Largest force along a wheel's rolling direction: torque limit / radius [N]."""
+        return self.wheel_torque_limit / self.wheel_radius
+
+    @property
+    def leg_extension(self):
+        """CoM height over the ground with the shortest leg fully extended [m]."""
+        return float(min(-c.reach[2][0] for c in self.contacts))
+
+    @property
+    def leg_crouch(self):
+        """Lowest CoM height over the ground the legs allow (deepest crouch) [m]."""
+        return float(max(-c.reach[2][1] for c in self.contacts))
+
+    @property
+    def leg_stroke(self):
+        """Vertical push stroke from the deepest crouch to full extension [m]."""
+        return self.leg_extension - self.leg_crouch
+
+    def to_dict(self):
+        """Plain-data summary used in plan files."""
+        return {
+            "name": self.name,
+            "mass": self.mass,
+            "inertia": [list(r) for r in self.inertia],
+            "contact_names": list(self.contact_names),
+            "friction": self.friction,
+            "max_normal_force": self.max_normal_force,
+            "max_rolling_force": self.max_rolling_force,
+        }
+
+
+def _contact(data, i):
+    prefix = f"contacts[{i}]."
+    name = require(data, "name", prefix)
+    if not isinstance(name, str) or not name:
+        raise ConfigError(prefix + "name", "expected a non-empty string")
+    nominal = vector(require(data, "nominal", prefix), prefix + "nominal", 2, -2.0, 2.0)
+    reach_raw = require(data, "reach", prefix)
+    if not isinstance(reach_raw, (list, tuple)) or len(reach_raw) != 3:
+        raise ConfigError(prefix + "reach", "expected [[x_min, x_max], [y_min, y_max], "
+                          "[z_min, z_max]]")
+    reach = []
+    for axis, pair in zip("xyz", reach_raw):
+        lo, hi = vector(pair, f"{prefix}reach.{axis}", 2, -2.0, 2.0)
+        if not lo < hi:
+            raise ConfigError(f"{prefix}reach.{axis}", f"min {lo} must be below max {hi}")
+        reach.append((lo, hi))
+    if not reach[2][1] < 0.0:
+        raise ConfigError(prefix + "reach.z", "z_max must be negative (contact below the CoM)")
+    for axis in range(2):
+        lo, hi = reach[axis]
+        if not lo <= nominal[axis] <= hi:
+            raise ConfigError(prefix + "nominal", f"{'xy'[axis]}={nominal[axis]} outside the "
+                              f"reach box [{lo}, {hi}]")
+    return ContactConfig(name=name, nominal=nominal, reach=tuple(reach))
+
+
+def robot_from_dict(data, source=""):
+    """Validate a parsed robot YAML mapping and return a RobotConfig."""
+    if not isinstance(data, dict):
+        raise ConfigError("robot", "expected a YAML mapping")
+    name = str(require(data, "name"))
+    mass = number(require(data, "mass"), "mass", 0.0, 1e4, lo_open=True)
+    inertia_raw = require(data, "inertia")
+    if not isinstance(inertia_raw, (list, tuple)) or len(inertia_raw) != 3:
+        raise ConfigError("inertia", "expected a 3x3 matrix (list of 3 rows)")
+    inertia = tuple(vector(row, f"inertia[{i}]", 3) for i, row in enumerate(inertia_raw))
+    inertia_np = np.array(inertia)
+    if not np.allclose(inertia_np, inertia_np.T, atol=1e-12):
+        raise ConfigError("inertia", "must be symmetric")
+    if np.linalg.eigvalsh(inertia_np).min() <= 0.0:
+        raise ConfigError("inertia", "must be positive definite")
+    gravity = vector(require(data, "gravity"), "gravity", 3, -100.0, 100.0)
+    if not (gravity[0] == 0.0 and gravity[1] == 0.0 and gravity[2] < 0.0):
+        raise ConfigError("gravity", "expected [0, 0, -g] with g > 0 (world z up)")
+    friction = number(require(data, "friction"), "friction", 0.0, 5.0, lo_open=True)
+    contacts_raw = require(data, "contacts")
+    if not isinstance(contacts_raw, list) or not contacts_raw:
+        raise ConfigError("contacts", "expected a non-empty list")
+    contacts = tuple(_contact(c, i) for i, c in enumerate(contacts_raw))
+    names = [c.name for c in contacts]
+    if len(set(names)) != len(names):
+        raise ConfigError("contacts", f"duplicate contact names in {names}")
+    fmax = number(require(data, "max_normal_force"), "max_normal_force", 0.0, 1e6, lo_open=True)
+    torque = number(require(data, "wheel_torque_limit"), "wheel_torque_limit", 0.0, 1e5,
+                    lo_open=True)
+    radius = number(require(data, "wheel_radius"), "wheel_radius", 0.0, 2.0, lo_open=True)
+    sh = require(data, "stand_height")
+    stand = StandHeight(
+        default=number(require(sh, "default", "stand_height."), "stand_height.default", 0.0, 5.0),
+        min=number(require(sh, "min", "stand_height."), "stand_height.min", 0.0, 5.0),
+        max=number(require(sh, "max", "stand_height."), "stand_height.max", 0.0, 5.0))
+    if not stand.min <= stand.default <= stand.max:
+        raise ConfigError("stand_height", f"need min <= default <= max, got {stand}")
+    max_yaw = number(require(data, "max_yaw"), "max_yaw", 0.0, np.pi + 1e-9)
+    robot = RobotConfig(name=name, mass=mass, inertia=inertia, gravity=gravity,
+                        friction=friction, contacts=contacts, max_normal_force=fmax,
+                        wheel_torque_limit=torque, wheel_radius=radius, stand_height=stand,
+                        max_yaw=max_yaw, source=str(source))
+    if stand.min < robot.leg_crouch or stand.max > robot.leg_extension:
+        raise ConfigError("stand_height", f"range [{stand.min}, {stand.max}] must lie inside "
+                          f"the legs' reach [{robot.leg_crouch}, {robot.leg_extension}] m")
+    if fmax * len(contacts) <= mass * robot.g:
+        raise ConfigError("max_normal_force", f"{fmax} N per contact cannot carry the weight "
+                          f"{mass * robot.g:.1f} N")
+    return robot
+
+
+def load_robot(name_or_path="wheel_biped"):
+    """Load a robot by name (config/robots/NAME.yaml) or from a YAML path; validated, frozen."""
+    if isinstance(name_or_path, RobotConfig):
+        return name_or_path
+    try:
+        path = robot_path(str(name_or_path))
+    except FileNotFoundError as exc:
+        raise ConfigError("robot", str(exc).removeprefix("robot: ")) from None
+    with open(path, encoding="utf-8") as fh:
+        data = yaml.safe_load(fh)
+    return robot_from_dict(data, source=Path(path))
