@@ -1,0 +1,101 @@
+"""`srb-jump call` and `srb-jump trigger`: the ros2 CLI calls users need, from the wheels."""
+
+import json
+import time
+
+from srb_jump_planner.cli import CliError
+
+
+def add_arguments(parser, name):
+    """Arguments of `srb-jump call` / `srb-jump trigger`."""
+    parser.add_argument("--timeout", type=float, default=30.0,
+                        help="seconds to wait for the service / a subscriber (default 30)")
+    if name == "call":
+        parser.add_argument("--type", dest="jump_type", default="",
+                            choices=["", "vertical", "forward", "turn"],
+                            help="jump type (default: inferred)")
+        parser.add_argument("--height", type=float, default=0.10, help="apex rise [m]")
+        parser.add_argument("--forward", type=float, default=0.0, help="forward displacement [m]")
+        parser.add_argument("--lateral", type=float, default=0.0, help="lateral displacement [m]")
+        parser.add_argument("--yaw", type=float, default=0.0, help="turn during the jump [rad]")
+        parser.add_argument("--stand-height", type=float, default=0.0,
+                            help="CoM height at start and end [m] (0: configured default)")
+        parser.add_argument("--dry-run", action="store_true",
+                            help="return the plan without publishing it")
+        parser.add_argument("--out", help="write the returned plan as srb_jump_plan/1 JSON")
+
+
+def _node(name):
+    import rclpy
+
+    rclpy.init()
+    return rclpy, rclpy.create_node(name)
+
+
+def call(args):
+    """Call /plan_jump once and print the answer; exit 0 only on success."""
+    from srb_jump_msgs.srv import PlanJump
+
+    from srb_jump_planner.msg_convert import msg_to_plan
+
+    rclpy, node = _node("srb_jump_call")
+    try:
+        client = node.create_client(PlanJump, "/plan_jump")
+        if not client.wait_for_service(timeout_sec=args.timeout):
+            raise CliError(f"service /plan_jump not available after {args.timeout} s "
+                           "(is planner_node running in this ROS_DOMAIN_ID?)")
+        request = PlanJump.Request(jump_type=args.jump_type, height=args.height,
+                                   forward=args.forward, lateral=args.lateral, yaw=args.yaw,
+                                   stand_height=args.stand_height, dry_run=args.dry_run)
+        start = time.perf_counter()
+        future = client.call_async(request)
+        rclpy.spin_until_future_complete(node, future, timeout_sec=args.timeout)
+        if not future.done():
+            raise CliError(f"no answer from /plan_jump within {args.timeout} s")
+        response = future.result()
+        round_trip = time.perf_counter() - start
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    names = {getattr(PlanJump.Response, n): n for n in
+             ("OK", "INVALID_REQUEST", "INFEASIBLE", "SOLVER_FAILED", "TIMEOUT")}
+    if not response.success:
+        raise CliError(f"{names.get(response.error_code, response.error_code)}: "
+                       f"{response.message}")
+    print(f"{response.message} (round trip {1e3 * round_trip:.1f} ms"
+          f"{', dry run' if args.dry_run else ''})")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(msg_to_plan(response.trajectory), f)
+        print(f"plan written to {args.out}")
+    return 0
+
+
+def trigger(args):
+    """Publish one /jump_trigger once a subscriber is there, so it is not lost."""
+    from std_msgs.msg import Empty
+
+    rclpy, node = _node("srb_jump_trigger")
+    try:
+        pub = node.create_publisher(Empty, "/jump_trigger", 10)
+        deadline = time.monotonic() + args.timeout
+        while pub.get_subscription_count() == 0:
+            if time.monotonic() > deadline:
+                raise CliError(f"nobody subscribes to /jump_trigger after {args.timeout} s "
+                               "(is sim_node running in this ROS_DOMAIN_ID?)")
+            rclpy.spin_once(node, timeout_sec=0.05)
+        pub.publish(Empty())
+        # Give the reliable writer time to hand the sample over before the process exits.
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        print("published /jump_trigger")
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def run(args):
+    """Dispatch `call` or `trigger`."""
+    return call(args) if args.command == "call" else trigger(args)
