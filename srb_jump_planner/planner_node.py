@@ -23,6 +23,7 @@ from srb_jump_planner.service import PlanRequest, PlanService
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DEFAULT_ROBOT = "wheel_biped"
 REQUEST_QUEUE = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                            reliability=ReliabilityPolicy.RELIABLE)
 
@@ -36,9 +37,10 @@ class PlannerNode(Node):
         config = load_planner_config(config_file)
         overrides = {name: self.declare_parameter(name, "").value
                      for name in ("robot", "solver", "formulation")}
-        robot = load_robot(overrides["robot"] or config.robot)
+        robot = load_robot(overrides["robot"] or DEFAULT_ROBOT)
         solver = overrides["solver"] or config.solver
         formulation = overrides["formulation"] or config.formulation
+        config = config.with_(solver=solver, formulation=formulation)
         self.planner = JumpPlanner(robot, config, solver=solver, formulation=formulation)
         self.service = PlanService(self.planner, robot, config)
         self.traj_pub = self.create_publisher(JumpTrajectory, "jump_trajectory", LATCHED)

@@ -93,20 +93,6 @@ class PlanService:
             return PlanOutcome(False, SOLVER_FAILED,
                                f"solver failed: {type(exc).__name__}: {exc}",
                                solve_time=time.perf_counter() - start)
-        solve_time = float(plan.solver.get("solve_time_s", time.perf_counter() - start)) \
-            if isinstance(getattr(plan, "solver", None), dict) else time.perf_counter() - start
-        return PlanOutcome(True, OK, summary(plan), plan=plan, solve_time=solve_time)
-
-
-def summary(plan):
-    """One line describing a plan: rise, flight time, peak force, solve time, iterations."""
-    d = plan.to_dict() if hasattr(plan, "to_dict") else plan
-    z = [p[2] for p in d["position"]]
-    flight = [ph for ph in d["phases"] if ph["name"] == "flight"]
-    flight_time = flight[0]["t_end"] - flight[0]["t_start"] if flight else 0.0
-    peak = max(abs(f[2]) for knot in d["forces"] for f in knot)
-    solver = d["solver"]
-    return (f"plan {d['plan_id']}: rise {max(z) - z[0]:.3f} m, flight {flight_time:.3f} s, "
-            f"peak normal force {peak:.1f} N, solved by {solver['name']}/"
-            f"{solver.get('formulation', '?')} in {1e3 * solver['solve_time_s']:.1f} ms, "
-            f"{solver['iterations']} iterations")
+        solve_time = float(plan.solver.get("solve_time_s", time.perf_counter() - start))
+        return PlanOutcome(True, OK, f"plan {plan.plan_id}: {plan.summary()}", plan=plan,
+                           solve_time=solve_time)
