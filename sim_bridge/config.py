@@ -1,0 +1,55 @@
+"""Controller and simulation parameters (config/sim.yaml), with defaults for every key."""
+
+import copy
+from pathlib import Path
+
+import yaml
+
+from srb_jump_planner.resources import config_path
+
+DEFAULTS = {
+    "control_dt": 0.001,
+    "balance": {"q_x": 40.0, "q_pitch": 200.0, "q_yaw": 30.0, "q_vx": 4.0,
+                "q_pitch_rate": 2.0, "q_yaw_rate": 1.0, "r_wheel": 2.0, "leg_kp": 300.0,
+                "leg_kd": 6.0, "roll_kp": 0.6, "roll_kd": 0.0, "height_rate": 0.10},
+    "push": {"kp_pos": [200.0, 200.0, 300.0], "kd_pos": [25.0, 25.0, 30.0],
+             "kp_att": [300.0, 300.0, 200.0], "kd_att": [30.0, 30.0, 25.0],
+             "w_force": 1.0, "w_torque": 40.0, "w_plan": 0.002, "min_normal_force": 2.0,
+             "foot_kp": 40.0, "foot_kd": 2.0},
+    "flight": {"leg_kp": 200.0, "leg_kd": 5.0, "landing_extension": 0.02,
+               "wheel_speed_kd": 0.3},
+    "landing": {"touchdown_force": 15.0, "leg_kp": 150.0, "leg_kd": 5.0, "duration": 0.4},
+    "fall": {"max_tilt": 0.7},
+    "settle": {"pitch": 0.035, "speed": 0.05, "rate": 0.2, "hold": 0.3, "window": 2.0},
+}
+
+
+def _merge(base, over, where=""):
+    for key, value in (over or {}).items():
+        if key not in base:
+            raise ValueError(f"sim config: unknown key '{where}{key}' "
+                             f"(known: {', '.join(base)})")
+        if isinstance(base[key], dict):
+            if not isinstance(value, dict):
+                raise ValueError(f"sim config: '{where}{key}' must be a mapping")
+            _merge(base[key], value, f"{where}{key}.")
+        else:
+            base[key] = value
+    return base
+
+
+def load_sim_config(path=None, overrides=None):
+    """Return the config dict: defaults, then config/sim.yaml (or `path`), then `overrides`."""
+    cfg = copy.deepcopy(DEFAULTS)
+    if path is None:
+        try:
+            path = config_path("sim.yaml")
+        except FileNotFoundError:
+            path = None
+    if path is not None and Path(path).is_file():
+        with open(path, encoding="utf-8") as fh:
+            _merge(cfg, yaml.safe_load(fh) or {})
+    _merge(cfg, overrides or {})
+    if not 0.0005 <= float(cfg["control_dt"]) <= 0.002:
+        raise ValueError(f"sim config: control_dt={cfg['control_dt']} outside 0.0005..0.002 s")
+    return cfg

@@ -1,0 +1,91 @@
+<!--
+  Wheel-legged biped for srb_jump_planner: a box base, per side a two-link leg in the sagittal
+  plane (hip pitch, knee pitch) and a driven wheel. Built against config/robots/wheel_biped.yaml:
+  total mass 12 kg; base inertia chosen so that the composite inertia about the CoM at the
+  default stand posture (CoM 0.18 m above ground) equals the yaml's; wheel radius 0.06 m;
+  wheel torque limit 5 N m; friction 0.8; full leg extension puts the CoM ~0.30 m above ground.
+-->
+<mujoco model="wheel_biped">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81"/>
+
+  <default>
+    <joint damping="0.02" armature="0.002"/>
+    <geom contype="0" conaffinity="0" rgba="0.55 0.6 0.65 1"/>
+    <motor ctrllimited="true"/>
+  </default>
+
+  <visual>
+    <global offwidth="1280" offheight="720"/>
+  </visual>
+
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.25 0.28 0.32" rgb2="0.35 0.38 0.42"
+             width="256" height="256"/>
+    <material name="grid" texture="grid" texrepeat="8 8" reflectance="0.1"/>
+  </asset>
+
+  <worldbody>
+    <light name="sun" pos="0 0 3" dir="0 0 -1" directional="true"/>
+    <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="1" conaffinity="1"
+          friction="0.8 0.005 0.0001" condim="3"/>
+    <body name="base" pos="0 0 0.30">
+      <freejoint name="root"/>
+      <inertial pos="0 0 0.03" mass="10.0" fullinertia="0.056870 0.054780 0.057490 0 -0.005835 0"/>
+      <geom name="base" type="box" size="0.10 0.11 0.05" pos="0 0 0.03" contype="1"
+            conaffinity="1" rgba="0.2 0.45 0.8 1"/>
+      <site name="imu" pos="0 0 0.03" size="0.01"/>
+
+      <body name="left_thigh" pos="0 0.15 0">
+        <joint name="left_hip" type="hinge" axis="0 1 0" range="-2.2 1.2"/>
+        <inertial pos="0 0 -0.065" mass="0.4" diaginertia="0.0007 0.0007 0.0001"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.13" size="0.018"/>
+        <body name="left_shin" pos="0 0 -0.13">
+          <joint name="left_knee" type="hinge" axis="0 1 0" range="0.0 2.8"/>
+          <inertial pos="0 0 -0.065" mass="0.3" diaginertia="0.0005 0.0005 0.00005"/>
+          <geom type="capsule" fromto="0 0 0 0 0 -0.13" size="0.014"/>
+          <body name="left_wheel" pos="0 0 -0.13">
+            <joint name="left_wheel" type="hinge" axis="0 1 0" damping="0.005"
+                   armature="0.001"/>
+            <inertial pos="0 0 0" mass="0.3" diaginertia="0.0003 0.00054 0.0003"/>
+            <geom name="left_wheel" type="sphere" size="0.06" contype="1" conaffinity="1"
+                  friction="0.8 0.005 0.0001" condim="3" group="3"/>
+            <geom name="left_wheel_visual" type="cylinder" size="0.06 0.015" euler="1.5708 0 0"
+                  rgba="0.15 0.15 0.15 1"/>
+            <geom type="box" size="0.04 0.017 0.006" rgba="0.9 0.7 0.1 1"/>
+          </body>
+        </body>
+      </body>
+
+      <body name="right_thigh" pos="0 -0.15 0">
+        <joint name="right_hip" type="hinge" axis="0 1 0" range="-2.2 1.2"/>
+        <inertial pos="0 0 -0.065" mass="0.4" diaginertia="0.0007 0.0007 0.0001"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.13" size="0.018"/>
+        <body name="right_shin" pos="0 0 -0.13">
+          <joint name="right_knee" type="hinge" axis="0 1 0" range="0.0 2.8"/>
+          <inertial pos="0 0 -0.065" mass="0.3" diaginertia="0.0005 0.0005 0.00005"/>
+          <geom type="capsule" fromto="0 0 0 0 0 -0.13" size="0.014"/>
+          <body name="right_wheel" pos="0 0 -0.13">
+            <joint name="right_wheel" type="hinge" axis="0 1 0" damping="0.005"
+                   armature="0.001"/>
+            <inertial pos="0 0 0" mass="0.3" diaginertia="0.0003 0.00054 0.0003"/>
+            <geom name="right_wheel" type="sphere" size="0.06" contype="1" conaffinity="1"
+                  friction="0.8 0.005 0.0001" condim="3" group="3"/>
+            <geom name="right_wheel_visual" type="cylinder" size="0.06 0.015" euler="1.5708 0 0"
+                  rgba="0.15 0.15 0.15 1"/>
+            <geom type="box" size="0.04 0.017 0.006" rgba="0.9 0.7 0.1 1"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+
+  <actuator>
+    <motor name="left_hip" joint="left_hip" ctrlrange="-40 40"/>
+    <motor name="left_knee" joint="left_knee" ctrlrange="-40 40"/>
+    <motor name="left_wheel" joint="left_wheel" ctrlrange="-5 5"/>
+    <motor name="right_hip" joint="right_hip" ctrlrange="-40 40"/>
+    <motor name="right_knee" joint="right_knee" ctrlrange="-40 40"/>
+    <motor name="right_wheel" joint="right_wheel" ctrlrange="-5 5"/>
+  </actuator>
+</mujoco>

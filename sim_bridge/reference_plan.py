@@ -1,0 +1,115 @@
+"""A small analytic jump plan in the `srb_jump_plan/1` format, for tests and benchmarks.
+
+Push with constant CoM acceleration (forces pointing at the CoM, wheels rolling under it),
+ballistic flight, and a landing phase with constant deceleration. Forward distance and a yaw
+turn are optional. It follows the plan contract exactly; it is no substitute for the NLP.
+"""
+
+import numpy as np
+
+from sim_bridge.model import load_robot_yaml
+
+
+def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.01,
+                   t_push=0.20, landing=0.20, robot="wheel_biped", plan_id=None):
+    """Return a plan dict: CoM rises `height` above the stand height, moves `forward` metres.
+
+    Push: the CoM rises by a fraction of the push stroke at constant acceleration; the take-off
+    speed gives the requested apex. The yaw turn is spun up during the push and kept in flight.
+    """
+    rob = load_robot_yaml(robot)
+    m = float(rob["mass"])
+    g = 9.81
+    inertia = np.asarray(rob["inertia"], dtype=float)
+    vz = np.sqrt(2 * g * height)
+    t_flight = 2 * vz / g
+    vx = forward / (t_flight + 0.5 * t_push)  # push covers half of its time at mean speed
+    az, ax = vz / t_push, vx / t_push
+    # Yaw: constant angular acceleration in the push, constant rate in flight.
+    wz = yaw / (t_flight + 0.5 * t_push)
+    awz = wz / t_push
+    n_push = int(round(t_push / dt))
+    n_flight = int(round(t_flight / dt))
+    n_land = int(round(landing / dt))
+    n = n_push + n_flight + n_land
+    t = np.arange(n + 1) * dt
+    pos = np.zeros((n + 1, 3))
+    vel = np.zeros((n + 1, 3))
+    eul = np.zeros((n + 1, 3))
+    om = np.zeros((n + 1, 3))
+    acc = np.zeros((n, 3))
+    omd = np.zeros((n, 3))
+    pos[0] = [0, 0, stand_height]
+    for k in range(1, n + 1):
+        if k <= n_push:
+            a, wd = np.array([ax, 0, az]), awz
+        elif k <= n_push + n_flight:
+            a, wd = np.array([0, 0, -g]), 0.0
+        else:
+            # Land: stop the vertical and forward speed over the landing phase.
+            kk = k - n_push - n_flight
+            v_td = vel[n_push + n_flight]
+            a = -v_td / (n_land * dt) if kk <= n_land else np.zeros(3)
+            wd = -om[n_push + n_flight, 2] / (n_land * dt)
+        acc[k - 1] = a
+        omd[k - 1] = [0, 0, wd]
+        vel[k] = vel[k - 1] + dt * a
+        pos[k] = pos[k - 1] + dt * vel[k]
+        om[k] = om[k - 1] + dt * np.array([0, 0, wd])
+        eul[k] = eul[k - 1] + dt * om[k]
+    grav = np.array([0, 0, -g])
+    c = len(rob["contacts"])
+    forces = np.zeros((n, c, 3))
+    feet = np.zeros((n, c, 3))
+    contact = np.zeros((n, c), dtype=bool)
+    phase = np.zeros(n, dtype=int)
+    for k in range(n):
+        phase[k] = 0 if k < n_push else (1 if k < n_push + n_flight else 2)
+        p = pos[k + 1]
+        psi = eul[k + 1, 2]
+        rz = np.array([[np.cos(psi), -np.sin(psi), 0], [np.sin(psi), np.cos(psi), 0], [0, 0, 1]])
+        if phase[k] == 1:
+            for i, cdef in enumerate(rob["contacts"]):
+                feet[k, i] = p + rz @ np.array([cdef["nominal"][0], cdef["nominal"][1], -p[2]])
+                feet[k, i, 2] = 0.0
+            continue
+        contact[k] = True
+        total = m * (acc[k] - grav)
+        # Lean: the feet sit where the force line through the CoM meets the ground.
+        lean = -p[2] * total[:2] / total[2]
+        tau_z = inertia[2, 2] * omd[k, 2]
+        half = 0.15
+        for i, cdef in enumerate(rob["contacts"]):
+            side = np.sign(cdef["nominal"][1])
+            feet[k, i, :2] = p[:2] + lean + rz[:2, :2] @ np.array([0.0, cdef["nominal"][1]])
+            # tau_z = sum (r x f)_z ; differential force along the heading.
+            diff = -side * tau_z / (2 * half)
+            forces[k, i] = total / 2 + diff * rz[:, 0]
+    t_td = (n_push + n_flight) * dt
+    return {
+        "format": "srb_jump_plan/1",
+        "plan_id": plan_id or f"ref_h{height:.3f}_x{forward:.3f}_y{yaw:.2f}",
+        "robot": {"name": rob["name"], "mass": m, "inertia": inertia.tolist(),
+                  "contact_names": [cd["name"] for cd in rob["contacts"]],
+                  "friction": rob["friction"]},
+        "gravity": [0.0, 0.0, -g],
+        "dt": dt,
+        "stand_height": stand_height,
+        "t": t.tolist(),
+        "position": pos.tolist(),
+        "euler": eul.tolist(),
+        "velocity": vel.tolist(),
+        "omega": om.tolist(),
+        "acceleration": acc.tolist(),
+        "omega_dot": omd.tolist(),
+        "forces": forces.tolist(),
+        "in_contact": contact.tolist(),
+        "foot_positions": feet.tolist(),
+        "phase_index": phase.tolist(),
+        "phases": [{"name": "push", "t_start": 0.0, "t_end": n_push * dt},
+                   {"name": "flight", "t_start": n_push * dt, "t_end": t_td},
+                   {"name": "landing", "t_start": t_td, "t_end": n * dt}],
+        "solver": {"name": "analytic_reference"},
+        "request": {"height": height, "forward": forward, "yaw": yaw,
+                    "stand_height": stand_height},
+    }
