@@ -1,0 +1,70 @@
+"""`srb-jump record` and `srb-jump analyze`: rosbag2 MCAP bags without the ros2 CLI."""
+
+import json
+import sys
+import time
+from pathlib import Path
+
+from srb_jump_planner.cli import CliError
+
+
+def add_arguments(parser, name):
+    """Add the options of `srb-jump record` or `srb-jump analyze` (chosen by `name`)."""
+    if name == "record":
+        parser.add_argument("topics", nargs="*", metavar="TOPIC",
+                            help="topics to record (default: the public topics of the "
+                                 "package except /clock)")
+        parser.add_argument("-o", "--output", metavar="BAG",
+                            help="bag folder to create (default: srb_jump_YYYYmmdd_HHMMSS)")
+        parser.add_argument("-a", "--all", action="store_true",
+                            help="record every topic that appears")
+        parser.add_argument("-d", "--duration", type=float, metavar="S",
+                            help="stop after S seconds (default: until SIGINT/SIGTERM)")
+    elif name == "analyze":
+        parser.add_argument("bag", metavar="BAG", help="rosbag2 bag folder (or its .mcap file)")
+        parser.add_argument("--plot", metavar="PNG", help="write the planned vs achieved plot")
+        parser.add_argument("--json", metavar="PATH", help="write the numbers as JSON")
+        parser.add_argument("--plan-id", metavar="ID",
+                            help="plan to analyse (default: the one of the last /jump_result)")
+    else:
+        raise ValueError(f"bag_cli: unknown sub-command '{name}' (record, analyze)")
+
+
+def run(args):
+    """Run `srb-jump record` or `srb-jump analyze`; return the exit code."""
+    return _record(args) if args.command == "record" else _analyze(args)
+
+
+def _record(args):
+    from srb_jump_planner import bag_recorder
+
+    if args.all and args.topics:
+        raise CliError("give either --all or a list of topics, not both")
+    if args.duration is not None and args.duration <= 0:
+        raise CliError(f"--duration: must be > 0 s, got {args.duration}")
+    output = Path(args.output or time.strftime("srb_jump_%Y%m%d_%H%M%S"))
+    if output.exists():
+        raise CliError(f"-o: '{output}' exists already; rosbag2 bags are never overwritten")
+    if not output.parent.is_dir():
+        raise CliError(f"-o: folder '{output.parent}' does not exist")
+    bag_recorder.record(output, topics=args.topics or None, all_topics=args.all,
+                        duration=args.duration, log=lambda s: print(s, flush=True))
+    return 0
+
+
+def _analyze(args):
+    from srb_jump_planner import bag_analysis
+
+    try:
+        jump = bag_analysis.analyze_jump(args.bag, plan_id=args.plan_id)
+    except bag_analysis.BagError as exc:
+        raise CliError(str(exc)) from None
+    print(bag_analysis.format_report(jump.report))
+    if args.plot:
+        bag_analysis.plot(jump, args.plot)
+        print(f"plot: {args.plot}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(jump.report, indent=2) + "\n")
+        print(f"json: {args.json}")
+    sys.stdout.flush()
+    return 0
