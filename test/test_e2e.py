@@ -1,0 +1,78 @@
+"""planner_node + sim_node + this test as a client: plan, arm, trigger, jump, result."""
+
+import time
+
+import pytest
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from ros_helpers import call_service, ros_node, ros_process, spin_until
+from srb_jump_msgs.msg import JumpResult, SimStatus
+from srb_jump_msgs.srv import PlanJump
+from std_msgs.msg import Empty, Float64
+from std_srvs.srv import Trigger
+
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+@pytest.fixture
+def system(ros_env, ros_domain, tmp_path):
+    with ros_process(["-m", "srb_jump_planner.planner_node"], ros_env,
+                     tmp_path / "planner.log") as planner, \
+            ros_process(["-m", "sim_bridge.sim_node"], ros_env, tmp_path / "sim.log") as sim, \
+            ros_node("e2e_client", ros_domain) as (node, executor):
+        status, results = [], []
+        node.create_subscription(SimStatus, "/sim/status", status.append, 50)
+        node.create_subscription(JumpResult, "/jump_result", results.append, RELIABLE)
+        trigger = node.create_publisher(Empty, "/jump_trigger", RELIABLE)
+        assert spin_until(executor, lambda: status and trigger.get_subscription_count() > 0,
+                          60, sim), (tmp_path / "sim.log").read_text()
+        yield dict(node=node, executor=executor, status=status, results=results,
+                   trigger=trigger, planner=planner, sim=sim, logs=tmp_path)
+
+
+def test_trigger_without_a_plan_does_nothing_harmful(system):
+    ex, status = system["executor"], system["status"]
+    system["trigger"].publish(Empty())
+    t_end = time.monotonic() + 2.0
+    spin_until(ex, lambda: time.monotonic() > t_end, 3.0)
+    assert status[-1].mode == "STANDING" and not system["results"]
+    assert system["sim"].poll() is None
+    assert "no armed plan" in (system["logs"] / "sim.log").read_text()
+
+
+def test_plan_trigger_jump_result(system):
+    node, ex, status, results = (system[k] for k in ("node", "executor", "status", "results"))
+    client = node.create_client(PlanJump, "/plan_jump")
+    response = call_service(ex, client, PlanJump.Request(height=0.10), 60, system["planner"])
+    assert response.success, response.message
+    plan_id = response.trajectory.plan_id
+    assert spin_until(ex, lambda: status[-1].armed_plan_id == plan_id, 30, system["sim"]), \
+        (system["logs"] / "sim.log").read_text()
+    assert status[-1].mode == "ARMED"
+    system["trigger"].publish(Empty())
+    assert spin_until(ex, lambda: results, 60, system["sim"]), \
+        (system["logs"] / "sim.log").read_text()
+    r = results[0]
+    assert r.plan_id == plan_id
+    assert r.success and not r.fell
+    assert r.planned_apex == pytest.approx(0.10, abs=0.005)
+    assert abs(r.achieved_apex - r.planned_apex) <= 0.15 * r.planned_apex
+    seen = {s.mode for s in status}
+    assert {"ARMED", "PUSH", "FLIGHT", "LANDING"} <= seen, seen
+    assert spin_until(ex, lambda: status[-1].mode == "STANDING", 10, system["sim"])
+
+
+def test_stand_height_and_reset(system):
+    node, ex, status = system["node"], system["executor"], system["status"]
+    pub = node.create_publisher(Float64, "/stand_height", RELIABLE)
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 10)
+    pub.publish(Float64(data=0.20))
+    assert spin_until(ex, lambda: abs(status[-1].stand_height - 0.20) < 1e-9, 10)
+    pub.publish(Float64(data=0.50))  # out of range: rejected, logged
+    t_end = time.monotonic() + 1.0
+    spin_until(ex, lambda: time.monotonic() > t_end, 2.0)
+    assert abs(status[-1].stand_height - 0.20) < 1e-9
+    assert "stand_height rejected" in (system["logs"] / "sim.log").read_text()
+    client = node.create_client(Trigger, "/sim/reset")
+    answer = call_service(ex, client, Trigger.Request(), 20, system["sim"])
+    assert answer.success and status and system["sim"].poll() is None
