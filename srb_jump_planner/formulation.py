@@ -1,0 +1,159 @@
+"""Formulation: costs and constraint families of the jump NLP, one function per family.
+
+Each family takes the symbolic quantities of one knot (a dict with the blocks of the seed's
+knot vector: pos, euler, vel, omega, acc, omega_dot, force) plus that knot's parameters and
+returns constraint rows. Transcriptions decide only *where* the rows go (decision-vector
+order, stage order); what a constraint means lives here and nowhere else.
+"""
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .dynamics import rotation_zyx
+
+INF = np.inf
+
+
+@dataclass
+class Rows:
+    """Constraint rows lb <= expr <= ub of one family at one knot."""
+
+    family: str
+    expr: ca.SX
+    lb: np.ndarray
+    ub: np.ndarray
+
+    @property
+    def equality(self):
+        """Per-row flag: lb == ub."""
+        return list(np.asarray(self.lb) == np.asarray(self.ub))
+
+
+def _rows(family, expr, lb, ub):
+    n = expr.shape[0]
+    return Rows(family, expr, np.broadcast_to(np.asarray(lb, float), (n,)).copy(),
+                np.broadcast_to(np.asarray(ub, float), (n,)).copy())
+
+
+# ---- force families (depend on the force of one knot) -------------------------------------
+
+def contact_schedule(robot, force, in_contact):
+    """No force in flight: a contact that is not in the schedule carries exactly zero force."""
+    idx = [3 * i + a for i in range(robot.n_contacts) if not in_contact[i] for a in range(3)]
+    if not idx:
+        return []
+    return [_rows("contact_schedule", force[idx], 0.0, 0.0)]
+
+
+def normal_force(robot, force, in_contact):
+    """Unilateral normal force with the motors' upper bound: 0 <= f_z <= f_max."""
+    idx = [3 * i + 2 for i in range(robot.n_contacts) if in_contact[i]]
+    if not idx:
+        return []
+    return [_rows("normal_force", force[idx], 0.0, robot.max_normal_force)]
+
+
+def friction_pyramid(robot, force, in_contact):
+    """Friction pyramid in the world frame: |f_x| <= mu f_z and |f_y| <= mu f_z."""
+    mu = robot.friction
+    rows = []
+    for i in range(robot.n_contacts):
+        if in_contact[i]:
+            fx, fy, fz = force[3 * i], force[3 * i + 1], force[3 * i + 2]
+            rows.append(ca.vertcat(fx - mu * fz, -fx - mu * fz, fy - mu * fz, -fy - mu * fz))
+    if not rows:
+        return []
+    return [_rows("friction", ca.vertcat(*rows), -INF, 0.0)]
+
+
+def rolling_force(robot, force, in_contact, heading):
+    """Wheel torque limit: the force along the rolling direction is at most tau/r.
+
+    The rolling direction is the stance heading (a parameter), which keeps the row linear.
+    """
+    lim = robot.max_rolling_force
+    rows = [heading[0] * force[3 * i] + heading[1] * force[3 * i + 1]
+            for i in range(robot.n_contacts) if in_contact[i]]
+    if not rows:
+        return []
+    return [_rows("rolling_force", ca.vertcat(*rows), -lim, lim)]
+
+
+def force_families(robot, force, in_contact, heading):
+    """All constraint families on one knot's forces, in a fixed order."""
+    return (contact_schedule(robot, force, in_contact) + normal_force(robot, force, in_contact)
+            + friction_pyramid(robot, force, in_contact)
+            + rolling_force(robot, force, in_contact, heading))
+
+
+# ---- state families -----------------------------------------------------------------------
+
+def reach_box(robot, pos, euler, feet, in_contact):
+    """Kinematic reach: each stance contact inside its box relative to the CoM, body frame."""
+    rot = rotation_zyx(euler) if euler is not None else ca.SX.eye(3)
+    rows, lb, ub = [], [], []
+    for i, contact in enumerate(robot.contacts):
+        if in_contact[i]:
+            rows.append(rot.T @ (feet[3 * i:3 * i + 3] - pos))
+            lb.extend(contact.reach_lower)
+            ub.extend(contact.reach_upper)
+    if not rows:
+        return []
+    return [Rows("reach", ca.vertcat(*rows), np.array(lb), np.array(ub))]
+
+
+def takeoff_speed(vel, takeoff_vz):
+    """Take-off: the vertical velocity of the last push knot gives the requested rise.
+
+    takeoff_vz = sqrt(2 g h) + g dt / 2: knot velocities are interval means, so the speed at
+    the take-off instant is half a step of gravity below the last push knot's velocity.
+    """
+    return [_rows("takeoff", vel[2] - takeoff_vz, 0.0, 0.0)]
+
+
+def initial_state(knot, init):
+    """Boundary at t = 0: the given state (condensed form; the seed form uses it as knot 0)."""
+    return [_rows("initial", ca.vertcat(*[knot[k] - init[k] for k in init]), 0.0, 0.0)]
+
+
+def final_rest_state(knot, goal_pos, goal_euler):
+    """End pose at rest: goal position and attitude, zero velocity and angular velocity."""
+    parts = [knot["pos"] - goal_pos, knot["vel"]]
+    if "euler" in knot:
+        parts += [knot["euler"] - goal_euler, knot["omega"]]
+    return [_rows("final_state", ca.vertcat(*parts), 0.0, 0.0)]
+
+
+def final_rest_accel(knot):
+    """End at rest: the last knot's accelerations vanish too, so the robot stays put."""
+    parts = [knot["acc"]] + ([knot["omega_dot"]] if "omega_dot" in knot else [])
+    return [_rows("final_accel", ca.vertcat(*parts), 0.0, 0.0)]
+
+
+# ---- costs --------------------------------------------------------------------------------
+
+_TRACKED = (("pos", "ref_pos", "position"), ("euler", "ref_euler", "euler"),
+            ("vel", "ref_vel", "velocity"), ("omega", "ref_omega", "omega"),
+            ("acc", "ref_acc", "acceleration"), ("omega_dot", "ref_omega_dot", "omega_dot"))
+
+
+def tracking_cost(knot, kparam, weights, blocks):
+    """Seed tracking cost: Σ w (q - q_d)^2 over the given blocks of one knot."""
+    cost = 0
+    for block, ref, wname in _TRACKED:
+        if block in blocks and block in knot:
+            w = ca.DM(getattr(weights, wname))
+            cost += ca.sum1(w * (knot[block] - kparam[ref]) ** 2)
+    return cost
+
+
+def force_cost(force, weights, n_contacts):
+    """Force regularisation F' W_f F with a per-axis diagonal W_f."""
+    w = ca.DM(np.tile(weights.force, n_contacts))
+    return ca.sum1(w * force**2)
+
+
+STATE_BLOCKS = ("pos", "euler", "vel", "omega")
+ACCEL_BLOCKS = ("acc", "omega_dot")

@@ -1,0 +1,120 @@
+"""Named slices of flat vectors: one object packs and unpacks symbols and numbers.
+
+A Layout is an ordered list of (name, size) blocks. `layout.slice("vel")` gives the slice of
+that block, `layout.split(v)` a dict of blocks, `layout.join(**blocks)` the flat vector. Works
+with numpy arrays and casadi symbols alike, so the NLP and the result reader never disagree
+on where a quantity sits.
+"""
+
+from collections import OrderedDict
+
+import casadi as ca
+import numpy as np
+
+
+class Layout:
+    """Ordered named blocks of a flat vector."""
+
+    def __init__(self, name, blocks):
+        """Create from an iterable of (block name, size) pairs."""
+        self.name = name
+        self._slices = OrderedDict()
+        start = 0
+        for block, size in blocks:
+            if block in self._slices:
+                raise ValueError(f"{name}: duplicate block '{block}'")
+            self._slices[block] = slice(start, start + int(size))
+            start += int(size)
+        self.size = start
+
+    def __contains__(self, block):
+        """Whether the layout has a block of that name."""
+        return block in self._slices
+
+    def __repr__(self):
+        """Show blocks and sizes."""
+        parts = ", ".join(f"{k}:{s.stop - s.start}" for k, s in self._slices.items())
+        return f"Layout({self.name}: {parts})"
+
+    @property
+    def names(self):
+        """Block names in order."""
+        return tuple(self._slices)
+
+    def slice(self, block):
+        """The slice of `block` within the flat vector."""
+        return self._slices[block]
+
+    def block_size(self, block):
+        """Length of `block`."""
+        s = self._slices[block]
+        return s.stop - s.start
+
+    def split(self, vec):
+        """Dict block -> sub-vector (numpy view or casadi expression)."""
+        return {k: vec[s] for k, s in self._slices.items()}
+
+    def join(self, **blocks):
+        """Flat vector from blocks (missing blocks are zero); numpy or casadi by input type."""
+        unknown = set(blocks) - set(self._slices)
+        if unknown:
+            raise KeyError(f"{self.name}: unknown blocks {sorted(unknown)}")
+        symbolic = any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in blocks.values())
+        parts = []
+        for k, s in self._slices.items():
+            n = s.stop - s.start
+            v = blocks.get(k)
+            if symbolic:
+                parts.append(ca.SX.zeros(n) if v is None else ca.reshape(v, n, 1))
+            else:
+                parts.append(np.zeros(n) if v is None else np.ravel(np.asarray(v, float)))
+        return ca.vertcat(*parts) if symbolic else np.concatenate(parts)
+
+    def sym(self, label):
+        """Fresh SX column of this layout's size."""
+        return ca.SX.sym(label, self.size)
+
+
+def knot_layout(n_contacts, attitude=True):
+    """The seed's per-knot decision vector [Xdd, Xd, X, F] (24 values for two contacts).
+
+    Xdd = [p̈, ω̇], Xd = [ṗ, ω], X = [p, α]; without attitude only the translational parts.
+    """
+    if attitude:
+        return Layout("seed_knot", [("acc", 3), ("omega_dot", 3), ("vel", 3), ("omega", 3),
+                                    ("pos", 3), ("euler", 3), ("force", 3 * n_contacts)])
+    return Layout("seed_knot_xyz", [("acc", 3), ("vel", 3), ("pos", 3),
+                                    ("force", 3 * n_contacts)])
+
+
+def state_layout(attitude=True):
+    """State of the condensed form: [p, α, ṗ, ω] (or [p, ṗ] without attitude)."""
+    if attitude:
+        return Layout("state", [("pos", 3), ("euler", 3), ("vel", 3), ("omega", 3)])
+    return Layout("state_xyz", [("pos", 3), ("vel", 3)])
+
+
+def control_layout(n_contacts, attitude=True):
+    """Control of the condensed form: contact forces and (with attitude) the Euler rates.
+
+    The Euler rate is a control because Eq 7 is implicit in α(k); a stage constraint ties it
+    to E(α(k)) ω(k), which keeps the transition x(k) = f(x(k-1), u) explicit.
+    """
+    blocks = [("force", 3 * n_contacts)]
+    if attitude:
+        blocks.append(("euler_rate", 3))
+    return Layout("control" if attitude else "control_xyz", blocks)
+
+
+def knot_param_layout(n_contacts):
+    """Per-knot parameters: contact points, wheel heading, and the tracking reference."""
+    return Layout("knot_param", [("feet", 3 * n_contacts), ("heading", 2), ("ref_pos", 3),
+                                 ("ref_euler", 3), ("ref_vel", 3), ("ref_omega", 3),
+                                 ("ref_acc", 3), ("ref_omega_dot", 3)])
+
+
+def global_param_layout():
+    """Parameters shared by all knots: step, initial state, goal pose, take-off speed."""
+    return Layout("global_param", [("dt", 1), ("init_pos", 3), ("init_euler", 3),
+                                   ("init_vel", 3), ("init_omega", 3), ("goal_pos", 3),
+                                   ("goal_euler", 3), ("takeoff_vz", 1)])

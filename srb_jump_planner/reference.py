@@ -1,0 +1,116 @@
+"""Reference motion and cold initial guess: ballistic interpolation of the jump.
+
+Push: cubic Hermite from rest at the stand height to the take-off state; flight: the exact
+ballistic parabola; landing: cubic Hermite from touchdown back to rest at the goal. Knot
+velocities and accelerations are the backward differences of the sampled positions, so the
+guess satisfies Eqs 3 and 6 exactly and Eq 1 through the stance forces; it is the seed's
+X_d, Ẋ_d, Ẍ_d as well as the solver's cold start.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+PUSH, FLIGHT, LANDING = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Per-knot contact schedule (knots 1..N) and the contact points on the ground."""
+
+    phase_index: np.ndarray     # (N,) 0 push, 1 flight, 2 landing
+    in_contact: np.ndarray      # (N, C) bool
+    feet: np.ndarray            # (N, C, 3) world contact points (touchdown points in flight)
+    heading: np.ndarray         # (N, 2) wheel rolling direction (cos ψ, sin ψ) of the stance
+    takeoff_knot: int           # last push knot k_to (1-based knot index)
+
+
+def _hermite(t, t1, y0, v0, y1, v1):
+    """Cubic Hermite on [0, t1] (vectorised over the rows of y)."""
+    s = np.clip(t / t1, 0.0, 1.0)[:, None]
+    h00 = 2 * s**3 - 3 * s**2 + 1
+    h10 = s**3 - 2 * s**2 + s
+    h01 = -2 * s**3 + 3 * s**2
+    h11 = s**3 - s**2
+    return h00 * y0 + h10 * t1 * v0 + h01 * y1 + h11 * t1 * v1
+
+
+def _rot_z(yaw):
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def goal_pose(spec):
+    """Final CoM position and ZYX angles [m, rad]."""
+    return (np.array([spec.forward, spec.lateral, spec.stand_height]),
+            np.array([0.0, 0.0, spec.yaw]))
+
+
+def make_schedule(robot, spec):
+    """Contact schedule of `spec`: stance on the start feet, flight, stance on the goal feet."""
+    n_p, n_f, n_l = spec.shape
+    n, c = spec.n_knots, robot.n_contacts
+    phase = np.array([PUSH] * n_p + [FLIGHT] * n_f + [LANDING] * n_l, dtype=int)
+    in_contact = np.repeat((phase != FLIGHT)[:, None], c, axis=1)
+    nominal = np.array([[ct.nominal[0], ct.nominal[1], 0.0] for ct in robot.contacts])
+    goal_pos, _ = goal_pose(spec)
+    start_feet = nominal.copy()
+    goal_feet = (nominal @ _rot_z(spec.yaw).T) + np.array([goal_pos[0], goal_pos[1], 0.0])
+    feet = np.where((phase == PUSH)[:, None, None], start_feet[None], goal_feet[None])
+    heading = np.where((phase == PUSH)[:, None], np.array([1.0, 0.0])[None],
+                       np.array([np.cos(spec.yaw), np.sin(spec.yaw)])[None])
+    return Schedule(phase_index=phase, in_contact=in_contact, feet=feet, heading=heading,
+                    takeoff_knot=n_p)
+
+
+def reference_motion(robot, spec, schedule):
+    """Knot arrays of the ballistic interpolation (dict of numpy arrays, world frame)."""
+    n, dt, g = spec.n_knots, spec.dt, robot.g
+    t_p, t_f, t_l = spec.n_push * dt, spec.n_flight * dt, spec.n_landing * dt
+    t = np.arange(n + 1) * dt
+    goal_pos, goal_euler = goal_pose(spec)
+    start = np.array([0.0, 0.0, spec.stand_height, 0.0, 0.0, 0.0])
+    goal = np.concatenate([goal_pos, goal_euler])
+
+    # Horizontal motion and yaw: constant rate in flight, uniform speed-up/slow-down in stance.
+    span = t_p / 2 + t_f + t_l / 2
+    rate = (goal - start) / span
+    rate[2] = 0.0
+    # Vertical: take off half-way up the stroke with the speed of the requested rise.
+    z_to = spec.stand_height + 0.5 * (robot.leg_extension - spec.stand_height)
+    v_e = spec.takeoff_speed
+    to = start + rate * t_p / 2
+    to[2] = z_to
+    v_to = rate.copy()
+    v_to[2] = v_e
+    td = to + rate * t_f
+    td[2] = z_to + v_e * t_f - 0.5 * g * t_f**2
+    v_td = rate.copy()
+    v_td[2] = v_e - g * t_f
+
+    x = np.empty((n + 1, 6))
+    push = t <= t_p
+    land = t >= t_p + t_f
+    fly = ~push & ~land
+    x[push] = _hermite(t[push], t_p, start, np.zeros(6), to, v_to)
+    tau = t[fly] - t_p
+    x[fly] = to + np.outer(tau, v_to)
+    x[fly, 2] = z_to + v_e * tau - 0.5 * g * tau**2
+    x[land] = _hermite(t[land] - t_p - t_f, t_l, td, v_td, goal, np.zeros(6))
+    x[0], x[-1] = start, goal
+
+    vel = np.zeros_like(x)
+    vel[1:] = np.diff(x, axis=0) / dt
+    acc = np.diff(vel, axis=0) / dt
+    # Only yaw moves, so ω = (0, 0, ψ̇) exactly (E(α) with φ = θ = 0).
+    pos, euler = x[:, :3], x[:, 3:]
+    omega = np.zeros((n + 1, 3))
+    omega[:, 2] = vel[:, 5]
+    omega_dot = np.diff(omega, axis=0) / dt
+
+    c = robot.n_contacts
+    total = robot.mass * (acc[:, :3] - robot.gravity_vector)
+    total[:, 2] = np.clip(total[:, 2], 0.0, c * robot.max_normal_force)
+    forces = np.repeat(total[:, None, :] / c, c, axis=1) * schedule.in_contact[:, :, None]
+    return {"t": t, "position": pos, "euler": euler, "velocity": vel[:, :3], "omega": omega,
+            "acceleration": acc[:, :3], "omega_dot": omega_dot, "forces": forces}

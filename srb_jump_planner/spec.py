@@ -1,0 +1,198 @@
+"""JumpSpec: one validated jump request, resolved into a knot schedule.
+
+`JumpSpec.create(robot, config, ...)` checks every field (errors name the field and the
+allowed range) and answers requests beyond the robot's capability with InfeasibleError.
+
+Meaning of the fields (SI units):
+  jump_type     vertical | forward | turn; None or "" infers it from the displacement and yaw
+  height        apex rise [m] of the ballistic flight over the take-off CoM height
+                (= v_z^2 / 2g at take-off)
+  forward, lateral   CoM displacement of the whole jump in the start frame [m]
+  yaw           heading change [rad]
+  stand_height  CoM height over the ground at start and end [m] (robot default if None)
+  push_duration, landing_duration   stance phase lengths [s] (config defaults if None)
+  flight_duration   [s]; None derives it from the rise: 2 sqrt(2 h / g), so the robot lands
+                at its take-off height
+  dt_max        largest knot spacing [s] (config default, 10 ms)
+The knot spacing is dt = flight_duration / n_flight with n_flight = ceil(flight / dt_max);
+push and landing are rounded to whole knots of that dt.
+"""
+
+import math
+from dataclasses import asdict, dataclass
+
+from .errors import InfeasibleError, SpecError
+
+JUMP_TYPES = ("vertical", "forward", "turn")
+MAX_KNOTS = 2000
+
+
+@dataclass(frozen=True)
+class JumpSpec:
+    """A validated jump request with its resolved schedule (build with `JumpSpec.create`)."""
+
+    jump_type: str
+    height: float
+    forward: float
+    lateral: float
+    yaw: float
+    stand_height: float
+    push_duration: float
+    flight_duration: float
+    landing_duration: float
+    dt: float
+    n_push: int
+    n_flight: int
+    n_landing: int
+    flight_from_rise: bool
+    robot_name: str
+    g: float
+
+    @property
+    def n_knots(self):
+        """Total number of knots N."""
+        return self.n_push + self.n_flight + self.n_landing
+
+    @property
+    def shape(self):
+        """Schedule shape (n_push, n_flight, n_landing): one built NLP per shape."""
+        return (self.n_push, self.n_flight, self.n_landing)
+
+    @property
+    def takeoff_speed(self):
+        """Vertical speed at the take-off instant that gives the requested rise [m/s]."""
+        return math.sqrt(2.0 * self.g * self.height)
+
+    def to_dict(self):
+        """Plain dict of all fields (the `request` entry of a plan file)."""
+        return asdict(self)
+
+    @classmethod
+    def create(cls, robot, config, jump_type=None, height=None, forward=0.0, lateral=0.0,
+               yaw=0.0, stand_height=None, push_duration=None, flight_duration=None,
+               landing_duration=None, dt_max=None):
+        """Validate a request against `robot` (RobotConfig) and `config` (PlannerConfig)."""
+        g = robot.g
+        height = _finite("height", height, "a number in (0, {bound:.3f}] m",
+                         bound=max_rise(robot))
+        forward = _finite("forward", forward, "a number in [-{b:.2f}, {b:.2f}] m",
+                          b=max_displacement(robot, config, 0))
+        lateral = _finite("lateral", lateral, "a number in [-{b:.2f}, {b:.2f}] m",
+                          b=max_displacement(robot, config, 1))
+        yaw = _finite("yaw", yaw, "a number in [-{b:.2f}, {b:.2f}] rad", b=robot.max_yaw)
+        sh = robot.stand_height
+        stand = sh.default if stand_height is None else stand_height
+        stand = _finite("stand_height", stand, "a number in [{lo}, {hi}] m", lo=sh.min, hi=sh.max)
+
+        if height <= 0.0:
+            raise SpecError("height", f"{height} m must be positive: the apex rise lies in "
+                            f"(0, {max_rise(robot):.3f}] m")
+        if abs(yaw) > robot.max_yaw:
+            raise SpecError("yaw", f"{yaw} rad is beyond what {robot.name} can turn in one "
+                            f"jump: allowed [-{robot.max_yaw}, {robot.max_yaw}] rad")
+        if not sh.min <= stand <= sh.max:
+            raise SpecError("stand_height", f"{stand} m outside the allowed range "
+                            f"[{sh.min}, {sh.max}] m")
+        if config.model == "xyz" and yaw != 0.0:
+            raise SpecError("yaw", "must be 0 with the xyz-only model (no attitude); "
+                            "use model srb for turn jumps")
+
+        inferred = "turn" if yaw != 0.0 else ("forward" if forward or lateral else "vertical")
+        jump_type = inferred if jump_type in (None, "") else str(jump_type).lower()
+        if jump_type not in JUMP_TYPES:
+            raise SpecError("jump_type", f"{jump_type!r} is not one of "
+                            f"{', '.join(JUMP_TYPES)} (or empty to infer it)")
+        if jump_type == "vertical" and (forward or lateral or yaw):
+            raise SpecError("jump_type", "vertical needs forward = lateral = yaw = 0; "
+                            f"got forward={forward}, lateral={lateral}, yaw={yaw}")
+        if jump_type == "forward" and (yaw or not (forward or lateral)):
+            raise SpecError("jump_type", "forward needs a non-zero forward or lateral "
+                            "displacement and yaw = 0")
+        if jump_type == "turn" and yaw == 0.0:
+            raise SpecError("jump_type", "turn needs a non-zero yaw")
+
+        dt_max = config.dt_max if dt_max is None else dt_max
+        dt_max = _finite("dt_max", dt_max, "a number in [0.001, 0.025] s")
+        if not 0.001 <= dt_max <= 0.025:
+            raise SpecError("dt_max", f"{dt_max} s outside the allowed range [0.001, 0.025] s")
+        push = _duration("push_duration", config.push_duration if push_duration is None
+                         else push_duration, 0.05, 3.0)
+        landing = _duration("landing_duration", config.landing_duration
+                            if landing_duration is None else landing_duration, 0.05, 3.0)
+        flight_given = flight_duration if flight_duration is not None else config.flight_duration
+        if flight_given is None:
+            flight = 2.0 * math.sqrt(2.0 * height / g)
+        else:
+            flight = _duration("flight_duration", flight_given, 0.02, 3.0)
+
+        bound = max_rise(robot)
+        if height > bound:
+            raise InfeasibleError(
+                "height", f"a rise of {height:.3f} m exceeds what {robot.name} can reach: at "
+                f"most {bound:.3f} m = (F_max/(m g) - 1) * stroke with total normal force "
+                f"F_max = {robot.n_contacts * robot.max_normal_force:.0f} N, m g = "
+                f"{robot.mass * g:.1f} N, stroke = {robot.leg_stroke:.3f} m", bound=bound)
+        for field, value, axis in (("forward", forward, 0), ("lateral", lateral, 1)):
+            b = max_displacement(robot, config, axis, push, flight)
+            if abs(value) > b:
+                raise InfeasibleError(
+                    field, f"{abs(value):.3f} m exceeds the achievable {b:.3f} m for a "
+                    f"{flight:.3f} s flight (stance travel inside the reach box plus the "
+                    "take-off speed the friction and wheel-torque limits allow)", bound=b)
+
+        n_flight = max(1, math.ceil(flight / dt_max - 1e-9))
+        dt = flight / n_flight
+        n_push = max(2, round(push / dt))
+        n_landing = max(2, round(landing / dt))
+        if n_push + n_flight + n_landing > MAX_KNOTS:
+            raise SpecError("dt_max", f"{dt_max} s gives more than {MAX_KNOTS} knots; "
+                            "use a larger dt_max or shorter phases")
+        return cls(jump_type=jump_type, height=height, forward=forward, lateral=lateral,
+                   yaw=yaw, stand_height=stand, push_duration=n_push * dt,
+                   flight_duration=n_flight * dt, landing_duration=n_landing * dt, dt=dt,
+                   n_push=n_push, n_flight=n_flight, n_landing=n_landing,
+                   flight_from_rise=flight_given is None, robot_name=robot.name, g=g)
+
+
+def max_rise(robot):
+    """Upper bound of the apex rise [m]: (F_max/(m g) - 1) * stroke.
+
+    Pushing with the full normal force of all legs over the whole stroke (deepest crouch to
+    full extension) gives the largest take-off energy; more is physically impossible.
+    """
+    ratio = robot.n_contacts * robot.max_normal_force / (robot.mass * robot.g)
+    return (ratio - 1.0) * robot.leg_stroke
+
+
+def max_displacement(robot, config, axis, push=None, flight=None):
+    """Upper bound of the horizontal displacement along `axis` (0 forward, 1 lateral) [m].
+
+    Stance travel: the CoM can move across the reach box during push and landing. Flight:
+    the horizontal take-off speed is bounded by the horizontal impulse of the push (friction
+    mu * F_max per contact, and along the rolling direction the wheel force limit).
+    """
+    push = config.push_duration if push is None else push
+    flight = 1.0 if flight is None else flight
+    span = min(c.reach[axis][1] - c.reach[axis][0] for c in robot.contacts)
+    f_h = robot.friction * robot.max_normal_force
+    if axis == 0:
+        f_h = min(f_h, robot.max_rolling_force)
+    v_max = robot.n_contacts * f_h * push / robot.mass
+    return span + v_max * flight
+
+
+def _finite(field, value, allowed, **fmt):
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise SpecError(field, f"expected {allowed.format(**fmt)}, got {value!r}") from None
+    if not math.isfinite(x):
+        raise SpecError(field, f"{x} is not finite: expected {allowed.format(**fmt)}")
+    return x
+
+
+def _duration(field, value, lo, hi):
+    x = _finite(field, value, "a number in [{lo}, {hi}] s", lo=lo, hi=hi)
+    if not lo <= x <= hi:
+        raise SpecError(field, f"{x} s outside the allowed range [{lo}, {hi}] s")
+    return x

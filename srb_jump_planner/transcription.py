@@ -1,0 +1,253 @@
+"""Transcriptions of the jump NLP: where variables and constraint rows sit.
+
+* SeedTranscription: the seed's decision vector [Xdd, Xd, X, F] per knot (24 N values for
+  two contacts) with Eqs (1)-(7) as equality rows between consecutive knots.
+* CondensedTranscription: multiple shooting, w = [x0, u0, x1, u1, ..., xN] with state
+  [p, α, ṗ, ω], control [F, α̇] and x(k+1) = f(x(k), u(k)). Each stage lists its dynamics gap
+  first and then its path rows, the order fatrop's structure detection needs.
+
+Both read the same parameter vector (layout.global_param_layout + per-knot params), use the
+same constraint families and costs from `formulation`, and expose a casadi Function that maps
+(w, p) to the knot arrays, so results are unpacked in one way.
+"""
+
+import casadi as ca
+import numpy as np
+
+from . import formulation as fm
+from .layout import (Layout, control_layout, global_param_layout, knot_layout,
+                     knot_param_layout, state_layout)
+
+
+class Transcription:
+    """Common part: parameters, row collection, result extraction."""
+
+    name = ""
+
+    def __init__(self, model, weights, phase_index, in_contact):
+        """Build the NLP expressions for one schedule shape."""
+        self.model = model
+        self.robot = model.robot
+        self.attitude = model.attitude
+        self.weights = weights
+        self.phase_index = np.asarray(phase_index)
+        self.in_contact = np.asarray(in_contact, bool)
+        self.n = len(self.phase_index)
+        self.c = self.robot.n_contacts
+        self.takeoff_knot = int(np.count_nonzero(self.phase_index == 0))
+        self.gpar = global_param_layout()
+        self.kpar = knot_param_layout(self.c)
+        self.param_layout = Layout("params", [("global", self.gpar.size),
+                                              ("knots", self.kpar.size * self.n)])
+        self.p = ca.SX.sym("p", self.param_layout.size)
+        self.gp = self.gpar.split(self.p[: self.gpar.size])
+        kp = self.p[self.gpar.size:]
+        self.kp = [self.kpar.split(kp[k * self.kpar.size:(k + 1) * self.kpar.size])
+                   for k in range(self.n)]
+        self.g_rows = []
+        self.families = {}
+        self.cost = 0
+        self._build()
+        self.w = ca.vertcat(*self._w_parts)
+        self.g = ca.vertcat(*[r.expr for r in self.g_rows])
+        self.lbg = np.concatenate([r.lb for r in self.g_rows])
+        self.ubg = np.concatenate([r.ub for r in self.g_rows])
+        self.equality = [e for r in self.g_rows for e in r.equality]
+        for r in self.g_rows:
+            self.families[r.family] = self.families.get(r.family, 0) + r.expr.shape[0]
+        out = self._knot_arrays
+        self.extract = ca.Function("extract", [self.w, self.p],
+                                   [ca.horzcat(*out[k]).T for k in self._array_names],
+                                   ["w", "p"], list(self._array_names))
+
+    _array_names = ("position", "euler", "velocity", "omega", "acceleration", "omega_dot",
+                    "forces")
+
+    def add(self, rows):
+        """Append constraint rows (a list of formulation.Rows) in order."""
+        self.g_rows.extend(rows)
+
+    @property
+    def nlp(self):
+        """The casadi NLP dict {x, p, f, g}."""
+        return {"x": self.w, "p": self.p, "f": self.cost, "g": self.g}
+
+    def init_blocks(self):
+        """Initial-state parameter blocks, named like the knot blocks."""
+        blocks = {"pos": self.gp["init_pos"], "vel": self.gp["init_vel"]}
+        if self.attitude:
+            blocks.update(euler=self.gp["init_euler"], omega=self.gp["init_omega"])
+        return blocks
+
+    def pack_params(self, spec, schedule, reference, init_state):
+        """Numeric parameter vector for one request."""
+        gp = self.gpar.join(dt=spec.dt, init_pos=init_state["position"],
+                            init_euler=init_state["euler"], init_vel=init_state["velocity"],
+                            init_omega=init_state["omega"],
+                            goal_pos=[spec.forward, spec.lateral, spec.stand_height],
+                            goal_euler=[0.0, 0.0, spec.yaw],
+                            takeoff_vz=spec.takeoff_speed
+                            - 0.5 * self.robot.gravity_vector[2] * spec.dt)
+        kps = [self.kpar.join(feet=schedule.feet[k].ravel(), heading=schedule.heading[k],
+                              ref_pos=reference["position"][k + 1],
+                              ref_euler=reference["euler"][k + 1],
+                              ref_vel=reference["velocity"][k + 1],
+                              ref_omega=reference["omega"][k + 1],
+                              ref_acc=reference["acceleration"][k],
+                              ref_omega_dot=reference["omega_dot"][k])
+               for k in range(self.n)]
+        return np.concatenate([gp] + kps)
+
+
+class SeedTranscription(Transcription):
+    """The seed's per-knot decision vector [Xdd, Xd, X, F] with Eqs (1)-(7) as rows."""
+
+    name = "seed"
+
+    def _build(self):
+        lay = self.layout = knot_layout(self.c, self.attitude)
+        z = [lay.sym(f"z{k + 1}") for k in range(self.n)]
+        self._w_parts = z
+        knots = [lay.split(zk) for zk in z]
+        prev = self.init_blocks()
+        for k, knot in enumerate(knots):
+            kp = self.kp[k]
+            dt = self.gp["dt"]
+            if self.attitude:
+                res = self.model.residual(knot["acc"], knot["omega_dot"], knot["vel"],
+                                          knot["omega"], knot["pos"], knot["euler"],
+                                          knot["force"], prev["vel"], prev["omega"],
+                                          prev["pos"], prev["euler"], kp["feet"], dt)
+            else:
+                res = self.model.residual(knot["acc"], knot["vel"], knot["pos"], knot["force"],
+                                          prev["vel"], prev["pos"], kp["feet"], dt)
+            self.add([fm.Rows("dynamics", res, np.zeros(res.shape[0]), np.zeros(res.shape[0]))])
+            self._knot_rows(k + 1, knot, kp)
+            self.cost += fm.tracking_cost(knot, kp, self.weights,
+                                          fm.STATE_BLOCKS + fm.ACCEL_BLOCKS)
+            self.cost += fm.force_cost(knot["force"], self.weights, self.c)
+            prev = knot
+        init = self.init_blocks()
+        zero3 = ca.SX.zeros(3)
+        self._knot_arrays = {
+            "position": [init["pos"]] + [kn["pos"] for kn in knots],
+            "velocity": [init["vel"]] + [kn["vel"] for kn in knots],
+            "euler": [init.get("euler", zero3)] + [kn.get("euler", zero3) for kn in knots],
+            "omega": [init.get("omega", zero3)] + [kn.get("omega", zero3) for kn in knots],
+            "acceleration": [kn["acc"] for kn in knots],
+            "omega_dot": [kn.get("omega_dot", zero3) for kn in knots],
+            "forces": [kn["force"] for kn in knots],
+        }
+
+    def _knot_rows(self, k, knot, kp):
+        contact = self.in_contact[k - 1]
+        self.add(fm.force_families(self.robot, knot["force"], contact, kp["heading"]))
+        self.add(fm.reach_box(self.robot, knot["pos"], knot.get("euler"), kp["feet"], contact))
+        if k == self.takeoff_knot:
+            self.add(fm.takeoff_speed(knot["vel"], self.gp["takeoff_vz"]))
+        if k == self.n:
+            self.add(fm.final_rest_state(knot, self.gp["goal_pos"], self.gp["goal_euler"]))
+            self.add(fm.final_rest_accel(knot))
+
+    def pack_guess(self, guess):
+        """Decision vector from knot arrays (reference_motion layout)."""
+        parts = []
+        for k in range(self.n):
+            blocks = dict(acc=guess["acceleration"][k], vel=guess["velocity"][k + 1],
+                          pos=guess["position"][k + 1], force=guess["forces"][k].ravel())
+            if self.attitude:
+                blocks.update(omega_dot=guess["omega_dot"][k], omega=guess["omega"][k + 1],
+                              euler=guess["euler"][k + 1])
+            parts.append(self.layout.join(**blocks))
+        return np.concatenate(parts)
+
+
+class CondensedTranscription(Transcription):
+    """Multiple shooting: state [p, α, ṗ, ω], control [F, α̇], stage-ordered for fatrop."""
+
+    name = "condensed"
+
+    def _build(self):
+        xl = self.xlay = state_layout(self.attitude)
+        ul = self.ulay = control_layout(self.c, self.attitude)
+        xs = [xl.sym(f"x{k}") for k in range(self.n + 1)]
+        us = [ul.sym(f"u{k}") for k in range(self.n)]
+        self._w_parts = [v for k in range(self.n) for v in (xs[k], us[k])] + [xs[self.n]]
+        dt = self.gp["dt"]
+        states = [xl.split(x) for x in xs]
+        accs, omega_dots = [], []
+        for k in range(self.n):
+            xk, uk, kp = states[k], ul.split(us[k]), self.kp[k]
+            if self.attitude:
+                pos, euler, vel, omega, acc, omega_dot, rate_res = self.model.step(
+                    xk["pos"], xk["euler"], xk["vel"], xk["omega"], uk["force"],
+                    uk["euler_rate"], kp["feet"], dt)
+                nxt = xl.join(pos=pos, euler=euler, vel=vel, omega=omega)
+            else:
+                pos, vel, acc = self.model.step(xk["pos"], xk["vel"], uk["force"], kp["feet"],
+                                                dt)
+                omega_dot, rate_res = None, None
+                nxt = xl.join(pos=pos, vel=vel)
+            # Stage k: gap first, then rows on (x_k, u_k) only.
+            gap = xs[k + 1] - nxt
+            self.add([fm.Rows("dynamics", gap, np.zeros(xl.size), np.zeros(xl.size))])
+            if k == 0:
+                self.add(fm.initial_state(xk, self.init_blocks()))
+            else:
+                self._state_rows(k, xk)
+            nxt_knot = {"force": uk["force"], "acc": acc}
+            contact = self.in_contact[k]
+            self.add(fm.force_families(self.robot, uk["force"], contact, kp["heading"]))
+            if rate_res is not None:
+                self.add([fm.Rows("dynamics", rate_res, np.zeros(3), np.zeros(3))])
+                nxt_knot["omega_dot"] = omega_dot
+            if k + 1 == self.n:
+                self.add(fm.final_rest_accel(nxt_knot))
+            # Cost of stage k: state of knot k (k >= 1), acceleration and force of knot k+1.
+            if k > 0:
+                self.cost += fm.tracking_cost(xk, self.kp[k - 1], self.weights, fm.STATE_BLOCKS)
+            self.cost += fm.tracking_cost(nxt_knot, kp, self.weights, fm.ACCEL_BLOCKS)
+            self.cost += fm.force_cost(uk["force"], self.weights, self.c)
+            accs.append(acc)
+            omega_dots.append(omega_dot if omega_dot is not None else ca.SX.zeros(3))
+        self._state_rows(self.n, states[self.n])
+        self.add(fm.final_rest_state(states[self.n], self.gp["goal_pos"], self.gp["goal_euler"]))
+        self.cost += fm.tracking_cost(states[self.n], self.kp[self.n - 1], self.weights,
+                                      fm.STATE_BLOCKS)
+        zero3 = ca.SX.zeros(3)
+        self._knot_arrays = {
+            "position": [s["pos"] for s in states],
+            "velocity": [s["vel"] for s in states],
+            "euler": [s.get("euler", zero3) for s in states],
+            "omega": [s.get("omega", zero3) for s in states],
+            "acceleration": accs,
+            "omega_dot": omega_dots,
+            "forces": [ul.split(u)["force"] for u in us],
+        }
+
+    def _state_rows(self, k, xk):
+        """Rows on the state of knot k (1..N): reach box, take-off speed."""
+        contact = self.in_contact[k - 1]
+        self.add(fm.reach_box(self.robot, xk["pos"], xk.get("euler"), self.kp[k - 1]["feet"],
+                              contact))
+        if k == self.takeoff_knot:
+            self.add(fm.takeoff_speed(xk["vel"], self.gp["takeoff_vz"]))
+
+    def pack_guess(self, guess):
+        """Decision vector from knot arrays (reference_motion layout)."""
+        parts = []
+        dt = guess["t"][1] - guess["t"][0]
+        for k in range(self.n + 1):
+            xb = dict(pos=guess["position"][k], vel=guess["velocity"][k])
+            if self.attitude:
+                xb.update(euler=guess["euler"][k], omega=guess["omega"][k])
+            parts.append(self.xlay.join(**xb))
+            if k < self.n:
+                ub = dict(force=guess["forces"][k].ravel())
+                if self.attitude:
+                    ub["euler_rate"] = (guess["euler"][k + 1] - guess["euler"][k]) / dt
+                parts.append(self.ulay.join(**ub))
+        return np.concatenate(parts)
+
+
+TRANSCRIPTIONS = {"seed": SeedTranscription, "condensed": CondensedTranscription}
