@@ -1,0 +1,74 @@
+"""Plans survive the trip through JumpTrajectory messages; markers describe the plan."""
+
+import numpy as np
+import pytest
+
+from srb_jump_planner.msg_convert import euler_to_quaternion, msg_to_plan, plan_markers, plan_to_msg
+from srb_jump_planner.planner import JumpPlanner
+from srb_jump_planner.planner_config import load_planner_config
+from srb_jump_planner.robot import load_robot
+from srb_jump_planner.spec import JumpSpec
+
+ARRAYS = ("t", "position", "euler", "velocity", "omega", "acceleration", "omega_dot", "forces",
+          "in_contact", "foot_positions", "phase_index")
+
+
+@pytest.fixture(scope="module")
+def plan():
+    robot, config = load_robot("wheel_biped"), load_planner_config()
+    planner = JumpPlanner(robot, config, solver=config.solver, formulation=config.formulation)
+    return planner.solve(JumpSpec.create(robot, config, height=0.08, forward=0.1, yaw=0.5))
+
+
+def test_round_trip_keeps_every_array(plan):
+    msg = plan_to_msg(plan)
+    back = msg_to_plan(msg)
+    ref = plan.to_dict()
+    for key in ARRAYS:
+        assert np.allclose(np.asarray(back[key], float), np.asarray(ref[key], float),
+                           atol=1e-9), key
+    assert [p["name"] for p in back["phases"]] == [p["name"] for p in ref["phases"]]
+    for mine, theirs in zip(back["phases"], ref["phases"]):
+        assert mine["t_end"] == pytest.approx(theirs["t_end"], abs=1e-9)
+    assert back["robot"]["contact_names"] == ref["robot"]["contact_names"]
+    assert np.allclose(back["robot"]["inertia"], ref["robot"]["inertia"])
+    assert msg.t_liftoff < msg.t_touchdown < msg.t_end == pytest.approx(ref["t"][-1])
+
+
+def test_quaternion_matches_the_zyx_angles(plan):
+    msg = plan_to_msg(plan)
+    for point in msg.points[:: max(1, len(msg.points) // 10)]:
+        phi, theta, psi = point.euler.x, point.euler.y, point.euler.z
+        q = point.pose.orientation
+        w, x, y, z = q.w, q.x, q.y, q.z
+        rot = np.array([
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+        c, s = np.cos, np.sin
+        rz = np.array([[c(psi), -s(psi), 0], [s(psi), c(psi), 0], [0, 0, 1]])
+        ry = np.array([[c(theta), 0, s(theta)], [0, 1, 0], [-s(theta), 0, c(theta)]])
+        rx = np.array([[1, 0, 0], [0, c(phi), -s(phi)], [0, s(phi), c(phi)]])
+        assert np.allclose(rot, rz @ ry @ rx, atol=1e-12)
+    assert np.allclose(euler_to_quaternion(0, 0, np.pi), (0, 0, 1, 0), atol=1e-12)
+
+
+def test_short_or_inconsistent_messages_are_rejected(plan):
+    msg = plan_to_msg(plan)
+    msg.points = msg.points[:1]
+    with pytest.raises(ValueError, match="at least 2"):
+        msg_to_plan(msg)
+    msg = plan_to_msg(plan)
+    msg.points[3].forces = msg.points[3].forces[:1]
+    with pytest.raises(ValueError, match="point 3"):
+        msg_to_plan(msg)
+
+
+def test_markers_cover_the_path_and_the_stance_forces(plan):
+    markers = plan_markers(plan, every=1).markers
+    path = [m for m in markers if m.ns == "com_path"][0]
+    assert len(path.points) == len(plan.t)
+    assert path.points[-1].x == pytest.approx(plan.position[-1, 0])
+    arrows = [m for m in markers if m.ns.startswith("force_")]
+    stance_forces = int((np.linalg.norm(plan.forces, axis=2) >= 1e-3).sum())
+    assert len(arrows) == stance_forces > 0
