@@ -7,13 +7,13 @@ control_dt: 0.001
 balance:
   # LQR weights on the linearised MuJoCo model (state = tangent of qpos, qvel).
   # Raise q_pitch / q_x for a stiffer stance; raise r_wheel to calm the wheels.
-  q_x: 40.0          # forward position [1/m^2]
+  q_x: 200.0         # forward position [1/m^2]
   q_pitch: 200.0     # base pitch [1/rad^2]
   q_yaw: 30.0        # heading [1/rad^2]
-  q_vx: 4.0          # forward velocity [s^2/m^2]
+  q_vx: 20.0         # forward velocity [s^2/m^2]
   q_pitch_rate: 2.0  # pitch rate [s^2/rad^2]
   q_yaw_rate: 1.0    # yaw rate [s^2/rad^2]
-  r_wheel: 2.0       # wheel torque [1/(N m)^2]
+  r_wheel: 0.5       # wheel torque [1/(N m)^2]
   # Leg joint PD (hip, knee) around the stand posture, also folded into the linearisation.
   leg_kp: 300.0      # [N m/rad]
   leg_kd: 6.0        # [N m s/rad]
@@ -27,8 +27,8 @@ push:
   # Centroidal feedback on the plan error, added to the plan's feed-forward acceleration.
   kp_pos: [200.0, 200.0, 300.0]    # [1/s^2]
   kd_pos: [25.0, 25.0, 30.0]       # [1/s]
-  kp_att: [300.0, 300.0, 200.0]    # [1/s^2]
-  kd_att: [30.0, 30.0, 25.0]       # [1/s]
+  kp_att: [10, 10, 200.0]
+  kd_att: [120, 120, 25.0]
   # QP: weight of the wrench error (force rows, torque rows) and pull towards planned forces.
   w_force: 1.0
   w_torque: 40.0
@@ -39,11 +39,14 @@ push:
   foot_kd: 2.0
 
 flight:
-  leg_kp: 200.0
-  leg_kd: 5.0
-  # Landing posture: the plan's stand height plus this offset (a longer leg absorbs more) [m].
-  landing_extension: 0.02
-  wheel_speed_kd: 0.3             # wheel spin matched to the forward speed [N m s/rad]
+  # Legs go to the posture of the plan's touchdown (little leg motion keeps the base level).
+  leg_kp: 100.0
+  leg_kd: 3.0
+  # Added to the plan's touchdown CoM height for the landing posture [m] (longer leg, more
+  # stroke to absorb the impact; capped at 0.28 m).
+  landing_extension: 0.0
+  wheel_speed_kd: 0.05            # wheel spin matched to the forward speed [N m s/rad]
+  wheel_torque: 0.5               # wheel torque limit in flight [N m] (reaction pitches the base)
 
 landing:
   touchdown_force: 15.0           # [N] total normal force that marks touchdown

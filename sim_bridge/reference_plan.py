@@ -10,18 +10,23 @@ import numpy as np
 from sim_bridge.model import load_robot_yaml
 
 
-def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.01,
-                   t_push=0.20, landing=0.20, robot="wheel_biped", plan_id=None):
-    """Return a plan dict: CoM rises `height` above the stand height, moves `forward` metres.
+def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.005,
+                   stroke=0.06, robot="wheel_biped", plan_id=None):
+    """Return a plan dict: CoM apex `height` above the stand height, moves `forward` metres.
 
-    Push: the CoM rises by a fraction of the push stroke at constant acceleration; the take-off
-    speed gives the requested apex. The yaw turn is spun up during the push and kept in flight.
+    Push: the CoM rises by `stroke` at constant acceleration; the take-off speed carries it the
+    rest of the way to the apex; touchdown at the take-off height; landing decelerates over the
+    same stroke. The yaw turn is spun up during the push and kept in flight.
     """
     rob = load_robot_yaml(robot)
     m = float(rob["mass"])
     g = 9.81
     inertia = np.asarray(rob["inertia"], dtype=float)
-    vz = np.sqrt(2 * g * height)
+    if not 0.0 < stroke < height:
+        raise ValueError(f"reference_plan: stroke {stroke} m must lie in (0, height={height})")
+    vz = np.sqrt(2 * g * (height - stroke))
+    t_push = 2 * stroke / vz
+    landing = t_push
     t_flight = 2 * vz / g
     vx = forward / (t_flight + 0.5 * t_push)  # push covers half of its time at mean speed
     az, ax = vz / t_push, vx / t_push

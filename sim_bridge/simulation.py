@@ -252,6 +252,11 @@ class Simulation:
             "max_z": s["com"][2], "max_pitch": 0.0, "max_roll": 0.0, "err2": [],
             "settle_time": None, "wall0": time.perf_counter(), "qp_us": [],
         }
+        # Landing posture: the plan's CoM height at touchdown (legs long, little motion in
+        # flight, so the base keeps its attitude), plus the configured extension.
+        z_td = plan.knot_state(self.jump["t_td_plan"])[0][2]
+        self.jump["h_land"] = float(np.clip(z_td + self.cfg["flight"]["landing_extension"],
+                                            self.height_range[0], 0.28))
         self.mode = Mode.PUSH
         return True
 
@@ -340,7 +345,9 @@ class Simulation:
         qvel = d.qvel.copy()
         com = d.subtree_com[self.rm.base_body].copy()
         vcom = d.subtree_linvel[self.rm.base_body].copy()
+        angmom = d.subtree_angmom[self.rm.base_body].copy()
         if noise > 0:
+            angmom += self.rng.normal(0, 0.01 * noise * 0.1, 3)
             rn = self.rng.normal
             qvel[3:6] += rn(0, 0.01 * noise, 3)
             qvel[0:3] += rn(0, 0.005 * noise, 3)
@@ -353,7 +360,7 @@ class Simulation:
             com += rn(0, 0.001 * noise, 3)
             vcom += rn(0, 0.005 * noise, 3)
         rot = d.xmat[self.rm.base_body].reshape(3, 3)
-        self.meas = {"qpos": qpos, "qvel": qvel, "com": com, "vcom": vcom,
+        self.meas = {"qpos": qpos, "qvel": qvel, "com": com, "vcom": vcom, "angmom": angmom,
                      "euler": quat_to_euler_zyx(qpos[3:7]), "omega": rot @ qvel[3:6],
                      "rot": rot}
 
@@ -549,10 +556,13 @@ class Simulation:
         if q_err[0] < 0:
             q_err = -q_err
         e_rot = 2.0 * q_err[1:4]  # world-frame rotation error (small-angle)
-        wd_des = ref["wd"] + np.multiply(pc["kp_att"], e_rot) \
-            + np.multiply(pc["kd_att"], ref["w"] - s["omega"])
         rot = s["rot"]
         iw = rot @ self.ctrl_inertia @ rot.T
+        # Damp the centroidal angular momentum (legs included), so that the robot leaves the
+        # ground with the planned spin and not the legs' extension momentum.
+        w_eff = np.linalg.solve(iw, s["angmom"])
+        wd_des = ref["wd"] + np.multiply(pc["kp_att"], e_rot) \
+            + np.multiply(pc["kd_att"], ref["w"] - w_eff)
         b = np.concatenate([self.ctrl_mass * (a_des - GRAVITY), iw @ wd_des])
         pts = self._contact_points()
         r_list = [p - s["com"] for p in pts]
@@ -605,8 +615,7 @@ class Simulation:
             self.yaw_ref = s["euler"][2]
             self._landing()
             return
-        h = j["plan"].stand_height + fc["landing_extension"]
-        hip, knee, _, _ = self.rm.stand_joints(h)
+        hip, knee, _, _ = self.rm.stand_joints(j["h_land"])
         target = np.array([hip, knee, hip, knee])
         qleg = s["qpos"][self.rm.leg_qpos]
         vleg = s["qvel"][self.rm.leg_dof]
@@ -617,7 +626,9 @@ class Simulation:
         w_target = heading @ s["vcom"] / self.rm.wheel_radius
         pitch_rate = s["omega"] @ s["rot"][:, 1]
         for k, dof in enumerate(self.rm.wheel_dof):
-            tau[[2, 5][k]] = fc["wheel_speed_kd"] * (w_target - (s["qvel"][dof] + pitch_rate))
+            tau[[2, 5][k]] = np.clip(fc["wheel_speed_kd"] * (w_target - (s["qvel"][dof]
+                                                                          + pitch_rate)),
+                                     -fc["wheel_torque"], fc["wheel_torque"])
         self.tau = tau
 
     def _touchdown(self):
