@@ -28,40 +28,45 @@ def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.00
     t_push = 2 * stroke / vz
     landing = t_push
     t_flight = 2 * vz / g
-    vx = forward / (t_flight + 0.5 * t_push)  # push covers half of its time at mean speed
-    az, ax = vz / t_push, vx / t_push
-    # Yaw: constant angular acceleration in the push, constant rate in flight.
-    wz = yaw / (t_flight + 0.5 * t_push)
-    awz = wz / t_push
+    az = vz / t_push
     n_push = int(round(t_push / dt))
     n_flight = int(round(t_flight / dt))
     n_land = int(round(landing / dt))
     n = n_push + n_flight + n_land
     t = np.arange(n + 1) * dt
-    pos = np.zeros((n + 1, 3))
-    vel = np.zeros((n + 1, 3))
-    eul = np.zeros((n + 1, 3))
-    om = np.zeros((n + 1, 3))
-    acc = np.zeros((n, 3))
-    omd = np.zeros((n, 3))
-    pos[0] = [0, 0, stand_height]
-    for k in range(1, n + 1):
-        if k <= n_push:
-            a, wd = np.array([ax, 0, az]), awz
-        elif k <= n_push + n_flight:
-            a, wd = np.array([0, 0, -g]), 0.0
-        else:
-            # Land: stop the vertical and forward speed over the landing phase.
-            kk = k - n_push - n_flight
-            v_td = vel[n_push + n_flight]
-            a = -v_td / (n_land * dt) if kk <= n_land else np.zeros(3)
-            wd = -om[n_push + n_flight, 2] / (n_land * dt)
-        acc[k - 1] = a
-        omd[k - 1] = [0, 0, wd]
-        vel[k] = vel[k - 1] + dt * a
-        pos[k] = pos[k - 1] + dt * vel[k]
-        om[k] = om[k - 1] + dt * np.array([0, 0, wd])
-        eul[k] = eul[k - 1] + dt * om[k]
+
+    def integrate(ax, awz):
+        """Forward acceleration and yaw acceleration ramp up from 0 during the push."""
+        pos = np.zeros((n + 1, 3))
+        vel = np.zeros((n + 1, 3))
+        eul = np.zeros((n + 1, 3))
+        om = np.zeros((n + 1, 3))
+        acc = np.zeros((n, 3))
+        omd = np.zeros((n, 3))
+        pos[0] = [0, 0, stand_height]
+        for k in range(1, n + 1):
+            if k <= n_push:
+                ramp = 2.0 * k / n_push
+                a, wd = np.array([ax * ramp, 0, az]), awz * ramp
+            elif k <= n_push + n_flight:
+                a, wd = np.array([0, 0, -g]), 0.0
+            else:
+                v_td = vel[n_push + n_flight]
+                a = -v_td / (n_land * dt)
+                wd = -om[n_push + n_flight, 2] / (n_land * dt)
+            acc[k - 1] = a
+            omd[k - 1] = [0, 0, wd]
+            vel[k] = vel[k - 1] + dt * a
+            pos[k] = pos[k - 1] + dt * vel[k]
+            om[k] = om[k - 1] + dt * np.array([0, 0, wd])
+            eul[k] = eul[k - 1] + dt * om[k]
+        return pos, vel, eul, om, acc, omd
+
+    # Both end values are linear in the accelerations: scale a unit run to the request.
+    unit = integrate(1.0, 1.0)
+    ax = forward / unit[0][-1, 0] if forward else 0.0
+    awz = yaw / unit[2][-1, 2] if yaw else 0.0
+    pos, vel, eul, om, acc, omd = integrate(ax, awz)
     grav = np.array([0, 0, -g])
     c = len(rob["contacts"])
     forces = np.zeros((n, c, 3))

@@ -612,7 +612,8 @@ class Simulation:
             j["td_com"] = s["com"].copy()
             j["td_yaw"] = s["euler"][2]
             self.x_ref = s["com"][:2].copy()
-            self.yaw_ref = s["euler"][2]
+            # land facing the plan's final heading
+            self.yaw_ref = float(j["plan"].euler[-1, 2] + j["yaw0"])
             self._landing()
             return
         hip, knee, _, _ = self.rm.stand_joints(j["h_land"])

@@ -1,0 +1,194 @@
+"""Headless jump execution: stand, arm, trigger, jump, land, settle; media output.
+
+`run_jump(plan, perturb=..., ...)` returns the `srb_jump_result/1` dict. `write_plot` and
+`write_video` turn a run into a PNG and an MP4 (offscreen rendering through Mesa, frames piped
+to ffmpeg).
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import time
+
+import numpy as np
+
+from sim_bridge.model import Perturbation
+from sim_bridge.plan_io import load_plan
+from sim_bridge.simulation import Mode, Simulation
+
+
+def run_jump(plan, perturb=None, stand_time=1.0, settle_time=2.0, config=None,
+             frame_callback=None, frame_rate=30.0, keep_log=True):
+    """Simulate one jump of `plan` and return the result dict.
+
+    stand_time: balancing time before the trigger [s] (the perturbation's tilt is applied at
+    the start). settle_time: time after the landing phase that is still simulated [s].
+    frame_callback(sim) is called at `frame_rate` (for video).
+    """
+    if isinstance(perturb, str) or perturb is None:
+        perturb = Perturbation.parse(perturb or "")
+    wall0 = time.perf_counter()
+    plan_data = load_plan(plan)
+    sim = Simulation(stand_height=plan_data.stand_height, perturb=perturb, config=config)
+    sim.log_enabled = keep_log
+    plan_data = sim.arm(plan_data)
+    frame_dt = 1.0 / frame_rate
+    next_frame = [0.0]
+    history = []
+
+    def advance(seconds):
+        n = int(round(seconds * sim.control_rate_hz))
+        for _ in range(n):
+            sim.step()
+            if frame_callback is not None and sim.time >= next_frame[0]:
+                frame_callback(sim)
+                next_frame[0] += frame_dt
+            if sim.results or sim.mode == Mode.FALLEN:
+                if sim.jump is None:
+                    return True
+        return False
+
+    advance(stand_time)
+    t_trigger = sim.time
+    pre_fall = sim.mode == Mode.FALLEN
+    if not pre_fall:
+        sim.trigger()
+        # The jump ends (result emitted) after landing + settling or a fall.
+        limit = plan_data.duration + sim.cfg["settle"]["window"] + 1.0
+        t_end = sim.time + limit
+        while not sim.results and sim.time < t_end:
+            advance(0.05)
+    if sim.results:
+        result = sim.results.popleft()
+    else:
+        result = {"format": "srb_jump_result/1", "plan_id": plan_data.plan_id,
+                  "success": False, "fell": sim.mode == Mode.FALLEN,
+                  "fall_reason": sim.fall_reason or "no result before the time limit"}
+    if not result.get("fell") and settle_time > 0:
+        advance(settle_time)
+        if sim.mode == Mode.FALLEN:
+            result["fell"] = True
+            result["success"] = False
+            result["fall_reason"] = sim.fall_reason
+    wall = time.perf_counter() - wall0
+    result["sim_time_s"] = float(sim.time)
+    result["wall_time_s"] = float(wall)
+    result["real_time_factor"] = float(sim.time / wall) if wall > 0 else float("inf")
+    result["trigger_time_s"] = float(t_trigger)
+    result.setdefault("control_rate_hz", float(sim.control_rate_hz))
+    result["final_mode"] = sim.mode.value
+    if keep_log:
+        result["_log"] = getattr(sim, "last_log", history)
+    result["_plan"] = plan_data
+    return result
+
+
+def public_result(result):
+    """The result without the private log and plan entries (JSON-ready, NaN -> None)."""
+    out = {}
+    for key, value in result.items():
+        if key.startswith("_"):
+            continue
+        if isinstance(value, float) and not np.isfinite(value):
+            value = None
+        out[key] = value
+    return out
+
+
+def write_result(result, path):
+    """Write the result JSON."""
+    with open(path, "w", encoding="utf-8") as fh:
+        json.dump(public_result(result), fh, indent=2)
+        fh.write("\n")
+
+
+def write_plot(result, path):
+    """Planned vs achieved CoM height, forward motion, pitch, and normal forces (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sim_bridge.simulation import Simulation as _S
+
+    log = result.get("_log") or []
+    if not log:
+        raise ValueError("plot: the run recorded no jump log")
+    cols = {name: i for i, name in enumerate(_S.LOG_COLUMNS)}
+    arr = np.array([[row[i] for i in range(len(row)) if i != 1] for row in log], dtype=float)
+    idx = {name: (i if i < 1 else i - 1) for name, i in cols.items() if name != "mode"}
+    t = arr[:, idx["t"]]
+    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    z0 = arr[0, idx["com_z"]]
+    axes[0].plot(t, arr[:, idx["ref_z"]] - z0, "--", label="planned")
+    axes[0].plot(t, arr[:, idx["com_z"]] - z0, label="achieved")
+    axes[0].set_ylabel("CoM rise [m]")
+    x0, y0 = arr[0, idx["com_x"]], arr[0, idx["com_y"]]
+    fwd_ref = np.hypot(arr[:, idx["ref_x"]] - x0, arr[:, idx["ref_y"]] - y0)
+    fwd = np.hypot(arr[:, idx["com_x"]] - x0, arr[:, idx["com_y"]] - y0)
+    axes[1].plot(t, fwd_ref, "--", label="planned")
+    axes[1].plot(t, fwd, label="achieved")
+    axes[1].set_ylabel("horizontal travel [m]")
+    axes[2].plot(t, np.degrees(arr[:, idx["ref_pitch"]]), "--", label="planned pitch")
+    axes[2].plot(t, np.degrees(arr[:, idx["pitch"]]), label="pitch")
+    axes[2].plot(t, np.degrees(arr[:, idx["ref_yaw"]]), ":", label="planned yaw")
+    axes[2].plot(t, np.degrees(arr[:, idx["yaw"]]), label="yaw")
+    axes[2].set_ylabel("angle [deg]")
+    axes[3].plot(t, arr[:, idx["ref_fz_left"]] + arr[:, idx["ref_fz_right"]], "--",
+                 label="planned Fz")
+    axes[3].plot(t, arr[:, idx["fz_left"]] + arr[:, idx["fz_right"]], label="Fz")
+    axes[3].plot(t, arr[:, idx["ref_fx_total"]], ":", label="planned Fx")
+    axes[3].plot(t, arr[:, idx["fx_total"]], label="Fx")
+    axes[3].set_ylabel("total force [N]")
+    axes[3].set_xlabel("time since trigger [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=7)
+    fig.suptitle(f"{result.get('plan_id', '')}: apex {result.get('achieved_apex', 0):.3f} m "
+                 f"(planned {result.get('planned_apex', 0):.3f} m)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+class VideoWriter:
+    """Offscreen MuJoCo renderer whose frames are piped to ffmpeg (H.264 MP4)."""
+
+    def __init__(self, path, model, width=640, height=480, fps=30):
+        if shutil.which("ffmpeg") is None:
+            raise RuntimeError("video: ffmpeg is not installed (Debian package 'ffmpeg')")
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        import mujoco
+
+        self.mujoco = mujoco
+        self.width, self.height = width, height
+        self.renderer = mujoco.Renderer(model, height, width)
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.camera.distance = 1.4
+        self.camera.elevation = -15
+        self.camera.azimuth = 120
+        self.frames = 0
+        self.proc = subprocess.Popen(
+            ["ffmpeg", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24",
+             "-s", f"{width}x{height}", "-r", str(fps), "-i", "-", "-an", "-c:v", "libx264",
+             "-pix_fmt", "yuv420p", "-preset", "veryfast", str(path)],
+            stdin=subprocess.PIPE)
+
+    def __call__(self, sim):
+        """Render the current state of `sim` as one frame."""
+        com = sim.data.subtree_com[sim.rm.base_body]
+        self.camera.lookat[:] = [com[0], com[1], 0.15]
+        self.renderer.update_scene(sim.data, self.camera)
+        img = self.renderer.render()
+        self.proc.stdin.write(np.ascontiguousarray(img).tobytes())
+        self.frames += 1
+
+    def close(self):
+        """Finish the file."""
+        self.proc.stdin.close()
+        rc = self.proc.wait()
+        self.renderer.close()
+        if rc != 0:
+            raise RuntimeError(f"video: ffmpeg exited with {rc}")

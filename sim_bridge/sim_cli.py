@@ -1,0 +1,77 @@
+"""`srb-jump sim`: run a plan in the headless MuJoCo simulation (or the interactive viewer)."""
+
+import json
+
+from srb_jump_planner.cli import CliError
+
+
+def add_arguments(parser, name="sim"):
+    """Options of `srb-jump sim`."""
+    parser.add_argument("--plan", required=True, help="plan JSON (srb_jump_plan/1)")
+    parser.add_argument("--out", help="write the result JSON (srb_jump_result/1) here")
+    parser.add_argument("--video", help="write an MP4 of the run (offscreen, Mesa)")
+    parser.add_argument("--plot", help="write a PNG: planned vs achieved")
+    parser.add_argument("--viewer", action="store_true",
+                        help="interactive MuJoCo viewer: space = jump, up/down = stand height "
+                             "+-1 cm, r = reset")
+    parser.add_argument("--perturb", default="",
+                        help="e.g. mass=1.1,friction=0.7,tilt=0.03,noise=1.0,seed=3")
+    parser.add_argument("--stand-time", type=float, default=1.0,
+                        help="balancing time before the trigger [s] (default 1.0)")
+    parser.add_argument("--settle-time", type=float, default=2.0,
+                        help="extra simulated time after the jump [s] (default 2.0)")
+    parser.add_argument("--config", help="sim config YAML (default config/sim.yaml)")
+
+
+def run(args):
+    """Execute the sub-command."""
+    from sim_bridge.model import Perturbation
+    from sim_bridge.plan_io import load_plan
+
+    try:
+        perturb = Perturbation.parse(args.perturb)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    if not 0.0 <= args.stand_time <= 60.0:
+        raise CliError(f"--stand-time {args.stand_time} outside 0..60 s")
+    if not 0.0 <= args.settle_time <= 60.0:
+        raise CliError(f"--settle-time {args.settle_time} outside 0..60 s")
+    try:
+        plan = load_plan(args.plan)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    if args.viewer:
+        from sim_bridge.viewer import run_viewer
+
+        return run_viewer(plan, perturb, config=args.config)
+    from sim_bridge import runner
+
+    video = None
+    try:
+        if args.video:
+            from sim_bridge.simulation import Simulation
+
+            probe = Simulation(stand_height=plan.stand_height, perturb=perturb,
+                               config=args.config)
+            try:
+                video = runner.VideoWriter(args.video, probe.model)
+            except RuntimeError as exc:
+                raise CliError(str(exc)) from None
+        result = runner.run_jump(plan, perturb=perturb, stand_time=args.stand_time,
+                                 settle_time=args.settle_time, config=args.config,
+                                 frame_callback=video)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    finally:
+        if video is not None:
+            video.close()
+    if args.out:
+        runner.write_result(result, args.out)
+    if args.plot:
+        runner.write_plot(result, args.plot)
+    summary = runner.public_result(result)
+    keys = ("plan_id", "success", "fell", "planned_apex", "achieved_apex", "apex_error",
+            "landing_error", "yaw_error", "max_abs_pitch", "settled", "real_time_factor",
+            "qp_solve_us_median")
+    print(json.dumps({k: summary.get(k) for k in keys}, indent=1))
+    return 0 if result.get("success") else 1
