@@ -35,8 +35,8 @@ push:
   w_plan: 0.002
   min_normal_force: 2.0           # [N] per wheel in stance
   # Wheel placement (roll the wheel under the body towards the plan's foot position).
-  foot_kp: 40.0                   # [N m/m] along the rolling null space
-  foot_kd: 2.0
+  foot_kp: 3000.0                 # [N/m] on the wheel position along the rolling null space
+  foot_kd: 100.0                  # [N s/m]
 
 flight:
   # Legs go to the posture of the plan's touchdown (little leg motion keeps the base level).

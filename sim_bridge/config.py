@@ -15,7 +15,7 @@ DEFAULTS = {
     "push": {"kp_pos": [200.0, 200.0, 300.0], "kd_pos": [25.0, 25.0, 30.0],
              "kp_att": [10, 10, 200.0], "kd_att": [120, 120, 25.0],
              "w_force": 1.0, "w_torque": 40.0, "w_plan": 0.002, "min_normal_force": 2.0,
-             "foot_kp": 40.0, "foot_kd": 2.0},
+             "foot_kp": 3000.0, "foot_kd": 100.0},
     "flight": {"leg_kp": 100.0, "leg_kd": 3.0, "landing_extension": 0.0,
                "wheel_speed_kd": 0.05, "wheel_torque": 0.5},
     "landing": {"touchdown_force": 15.0, "leg_kp": 150.0, "leg_kd": 5.0, "duration": 0.4},

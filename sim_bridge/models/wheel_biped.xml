@@ -32,7 +32,7 @@
     <body name="base" pos="0 0 0.30">
       <freejoint name="root"/>
       <inertial pos="0 0 0.03" mass="10.0" fullinertia="0.056870 0.054780 0.057490 0 -0.005835 0"/>
-      <geom name="base" type="box" size="0.10 0.11 0.05" pos="0 0 0.03" contype="1"
+      <geom name="base" type="box" size="0.10 0.11 0.05" pos="0 0 0.03" contype="2"
             conaffinity="1" rgba="0.2 0.45 0.8 1"/>
       <site name="imu" pos="0 0 0.03" size="0.01"/>
 
@@ -41,14 +41,14 @@
         <inertial pos="0 0 -0.065" mass="0.4" diaginertia="0.0007 0.0007 0.0001"/>
         <geom type="capsule" fromto="0 0 0 0 0 -0.13" size="0.018"/>
         <body name="left_shin" pos="0 0 -0.13">
-          <joint name="left_knee" type="hinge" axis="0 1 0" range="0.0 2.8"/>
+          <joint name="left_knee" type="hinge" axis="0 1 0" range="0.0 3.0"/>
           <inertial pos="0 0 -0.065" mass="0.3" diaginertia="0.0005 0.0005 0.00005"/>
           <geom type="capsule" fromto="0 0 0 0 0 -0.13" size="0.014"/>
           <body name="left_wheel" pos="0 0 -0.13">
             <joint name="left_wheel" type="hinge" axis="0 1 0" damping="0.005"
                    armature="0.001"/>
             <inertial pos="0 0 0" mass="0.3" diaginertia="0.0003 0.00054 0.0003"/>
-            <geom name="left_wheel" type="sphere" size="0.06" contype="1" conaffinity="1"
+            <geom name="left_wheel" type="sphere" size="0.06" contype="2" conaffinity="1"
                   friction="0.8 0.005 0.0001" condim="3" group="3"/>
             <geom name="left_wheel_visual" type="cylinder" size="0.06 0.015" euler="1.5708 0 0"
                   rgba="0.15 0.15 0.15 1"/>
@@ -62,14 +62,14 @@
         <inertial pos="0 0 -0.065" mass="0.4" diaginertia="0.0007 0.0007 0.0001"/>
         <geom type="capsule" fromto="0 0 0 0 0 -0.13" size="0.018"/>
         <body name="right_shin" pos="0 0 -0.13">
-          <joint name="right_knee" type="hinge" axis="0 1 0" range="0.0 2.8"/>
+          <joint name="right_knee" type="hinge" axis="0 1 0" range="0.0 3.0"/>
           <inertial pos="0 0 -0.065" mass="0.3" diaginertia="0.0005 0.0005 0.00005"/>
           <geom type="capsule" fromto="0 0 0 0 0 -0.13" size="0.014"/>
           <body name="right_wheel" pos="0 0 -0.13">
             <joint name="right_wheel" type="hinge" axis="0 1 0" damping="0.005"
                    armature="0.001"/>
             <inertial pos="0 0 0" mass="0.3" diaginertia="0.0003 0.00054 0.0003"/>
-            <geom name="right_wheel" type="sphere" size="0.06" contype="1" conaffinity="1"
+            <geom name="right_wheel" type="sphere" size="0.06" contype="2" conaffinity="1"
                   friction="0.8 0.005 0.0001" condim="3" group="3"/>
             <geom name="right_wheel_visual" type="cylinder" size="0.06 0.015" euler="1.5708 0 0"
                   rgba="0.15 0.15 0.15 1"/>
