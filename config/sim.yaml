@@ -31,12 +31,12 @@ push:
   kd_att: [120, 120, 25.0]
   # QP: weight of the wrench error (force rows, torque rows) and pull towards planned forces.
   w_force: 1.0
-  w_torque: 40.0
+  w_torque: 20.0
   w_plan: 0.002
   min_normal_force: 2.0           # [N] per wheel in stance
   # Wheel placement (roll the wheel under the body towards the plan's foot position).
-  foot_kp: 3000.0                 # [N/m] on the wheel position along the rolling null space
-  foot_kd: 100.0                  # [N s/m]
+  foot_kp: 20000.0                # [N/m] on the wheel position along the rolling null space
+  foot_kd: 200.0                  # [N s/m]
 
 flight:
   # Legs go to the posture of the plan's touchdown (little leg motion keeps the base level).

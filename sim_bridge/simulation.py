@@ -611,7 +611,8 @@ class Simulation:
             j["touchdown"] = self.time
             j["td_com"] = s["com"].copy()
             j["td_yaw"] = s["euler"][2]
-            self.x_ref = s["com"][:2].copy()
+            # come to rest at the plan's final CoM position, facing its final heading
+            self.x_ref = (j["origin"] + j["rz"] @ j["plan"].position[-1])[:2]
             # land facing the plan's final heading
             self.yaw_ref = float(j["plan"].euler[-1, 2] + j["yaw0"])
             self._landing()
