@@ -105,8 +105,11 @@ class _TimeBase:
     def __init__(self, odom):
         log = np.array([n * 1e-9 for n, _ in odom])
         stamps = np.array([_stamp(m) for _, m in odom])
-        self.stamped = bool(np.any(stamps != 0.0))
+        # Stamps that go back in time (a /sim/reset restarts the simulated clock) cannot order
+        # the bag: receive times then.
+        self.stamped = bool(np.any(stamps != 0.0)) and bool(np.all(np.diff(stamps) >= 0.0))
         self.name = "header stamps" if self.stamped else "receive times"
+        self.restarted = bool(np.any(np.diff(stamps) < 0.0))
         self._log, self._offset = log, stamps - log
 
     def of_log(self, receive_ns):
@@ -134,8 +137,12 @@ def _choose_plan(plans, results, plan_id):
     return plans[-1]
 
 
-def _jump_start(plan_id, plan_time, statuses, triggers, odom_t0, warnings):
-    """(t0, source): the time of the plan's knot 0 on the bag's time base."""
+def _jump_start(plan_id, plan_time, statuses, triggers, odom_t0, warnings, result_time=None):
+    """(t0, source): the time of the plan's knot 0 on the bag's time base.
+
+    Among several PUSH phases the one of `plan_id` is taken, the last before its JumpResult
+    (`result_time`) when there is one.
+    """
     starts = []  # (t_push, t_previous_status, armed plan id)
     prev = None
     for t, msg in statuses:
@@ -145,7 +152,9 @@ def _jump_start(plan_id, plan_time, statuses, triggers, odom_t0, warnings):
         prev = (t, msg)
     if starts:
         mine = [s for s in starts if s[2] == plan_id] or [s for s in starts if s[0] >= plan_time]
-        t_push, t_before, _ = (mine or starts)[0]
+        mine = mine or starts
+        before = [s for s in mine if result_time is not None and s[0] <= result_time]
+        t_push, t_before, _ = before[-1] if before else mine[0]
         inside = [t for t in triggers if t_before < t <= t_push]
         if inside:
             return inside[-1], f"{TRIGGER_TOPIC} just before the PUSH in {STATUS_TOPIC}"
@@ -227,8 +236,13 @@ def analyze_jump(bag_path, plan_id=None):
     statuses = sorted(((base.of_msg(n, m), m) for n, m in data[STATUS_TOPIC]),
                       key=lambda x: x[0])
     triggers = sorted(base.of_log(n) for n, _ in data[TRIGGER_TOPIC])
+    if base.restarted:
+        warnings.append(f"{ODOM_TOPIC} stamps go back in time (a reset?): receive times used")
+    results = [(base.of_msg(n, m), m) for n, m in data[RESULT_TOPIC]
+               if m.plan_id == plan.plan_id]
     t0, source = _jump_start(plan.plan_id, base.of_log(plan_receive), statuses, triggers,
-                             float(ot[0]), warnings)
+                             float(ot[0]), warnings,
+                             result_time=results[-1][0] if results else None)
     if not (ot[0] <= t0 <= ot[-1]) or ot[-1] < t0 + t_end:
         warnings.append(f"{ODOM_TOPIC} covers {ot[0]:.3f}..{ot[-1]:.3f} s, the jump "
                         f"{t0:.3f}..{t0 + t_end:.3f} s: part of it is not recorded")
@@ -281,7 +295,6 @@ def analyze_jump(bag_path, plan_id=None):
     planned_peak = {name: {"z": float(pforce[:, i, 2].max()),
                            "norm": float(np.linalg.norm(pforce[:, i], axis=1).max())}
                     for i, name in enumerate(plan.contact_names)}
-    results = [m for _, m in data[RESULT_TOPIC] if m.plan_id == plan.plan_id]
     planned_rise = float(ppos[:, 2].max() - ppos[0, 2])
     achieved_rise = float(opos[window, 2].max() - start[2])
 
@@ -319,7 +332,7 @@ def analyze_jump(bag_path, plan_id=None):
         },
         "rise_error": achieved_rise - planned_rise,
         "landing_error": float(np.hypot(*landing)),
-        "result": _result_dict(results[-1]) if results else None,
+        "result": _result_dict(results[-1][1]) if results else None,
         "warnings": warnings,
     }
     series = {
@@ -375,9 +388,10 @@ def plot(jump, path):
         ax.legend(fontsize=7)
         ax.set_xlim(lo, hi)
     for ax in axes[1]:
-        ax.set_xlabel(f"time since jump start [s] ({r['alignment']['source']})")
+        ax.set_xlabel("time since jump start [s]")
     fig.suptitle(f"plan {r['plan_id']} ({r['jump_type'] or 'jump'}): planned rise "
-                 f"{r['planned']['rise']:.3f} m, achieved {r['achieved']['rise']:.3f} m")
+                 f"{r['planned']['rise']:.3f} m, achieved {r['achieved']['rise']:.3f} m\n"
+                 f"start: {r['alignment']['source']}", fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

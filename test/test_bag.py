@@ -156,13 +156,19 @@ def scenario_plan():
                 height=0.1, forward=0.2)
 
 
-def write_scenario(path, plan=True, odom=True, statuses=True, trigger_at=55, receive_offset=5.0):
-    """The publisher's scenario as a bag (receive time = stamp + receive_offset)."""
+def write_scenario(path, plan=True, odom=True, statuses=True, trigger_at=55, receive_offset=5.0,
+                   copies=1):
+    """The publisher's scenario as a bag (receive time = stamp + receive_offset).
+
+    `copies` > 1 repeats the stream as after a sim reset: the same stamps again, received 3 s
+    later each time; the JumpResult comes only after the last copy.
+    """
     msgs = []
-    off = int(receive_offset * 1e9)
     if plan:
         msgs.append(("/jump_trajectory", 1, scenario_plan()))
-    for i, s in enumerate(scenario.stream()):
+    stream = [(c, i, s) for c in range(copies) for i, s in enumerate(scenario.stream())]
+    for c, i, s in stream:
+        off = int((receive_offset + 3.0 * c) * 1e9)
         ns = s["ns"]
         if odom:
             pose = make("geometry_msgs/msg/Pose", position=_vec(s["x"], 0.0, s["z"], "Point"),
@@ -180,7 +186,7 @@ def write_scenario(path, plan=True, odom=True, statuses=True, trigger_at=55, rec
                 armed_plan_id=scenario.PLAN_ID, stand_height=0.18)))
         if i == trigger_at:
             msgs.append(("/jump_trigger", ns + off, make("std_msgs/msg/Empty")))
-        if i == 180:
+        if i == 180 and c == copies - 1:
             msgs.append(("/jump_result", ns + off, make(
                 "srb_jump_msgs/msg/JumpResult", header=_header(ns), **scenario.RESULT)))
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
@@ -193,10 +199,10 @@ def write_scenario(path, plan=True, odom=True, statuses=True, trigger_at=55, rec
     return path
 
 
-def check_report(report, t0=10.5):
+def check_report(report, t0=10.5, time_base="header stamps", warnings=()):
     p, a = report["planned"], report["achieved"]
     assert report["plan_id"] == scenario.PLAN_ID
-    assert report["alignment"]["time_base"] == "header stamps"
+    assert report["alignment"]["time_base"] == time_base
     assert report["alignment"]["t0"] == pytest.approx(t0, abs=TOL)
     assert p["rise"] == pytest.approx(0.10, abs=TOL)
     assert a["rise"] == pytest.approx(0.08, abs=TOL)
@@ -216,7 +222,7 @@ def check_report(report, t0=10.5):
     assert a["peak_force"]["left_wheel"]["z"] == pytest.approx(110.0, abs=TOL)
     assert a["peak_force"]["right_wheel"]["z"] == pytest.approx(100.0, abs=TOL)
     assert report["result"] == pytest.approx(scenario.RESULT)
-    assert report["warnings"] == []
+    assert report["warnings"] == list(warnings)
 
 
 def test_analysis_of_a_written_bag(tmp_path):
@@ -233,6 +239,13 @@ def test_trigger_between_the_last_status_and_push_refines_the_start(tmp_path):
     report = bag_analysis.analyze(write_scenario(tmp_path / "bag", trigger_at=47))
     assert report["alignment"]["source"].startswith("/jump_trigger just before the PUSH")
     assert report["alignment"]["t0"] == pytest.approx(10.47, abs=TOL)
+
+
+def test_after_a_reset_receive_times_order_the_bag_and_the_resulting_jump_is_taken(tmp_path):
+    report = bag_analysis.analyze(write_scenario(tmp_path / "bag", copies=2))
+    # Second copy: received 5 s + 3 s after its stamps.
+    check_report(report, t0=10.5 + 8.0, time_base="receive times", warnings=[
+        "/odom stamps go back in time (a reset?): receive times used"])
 
 
 def test_without_status_the_trigger_aligns(tmp_path):
@@ -391,6 +404,11 @@ def test_recording_is_rosbag2_mcap_with_definitions_and_qos(recorded):
         assert conn.msgdef.format == MessageDefinitionFormat.MSG
         assert "# Unique per solve" in conn.msgdef.data
         assert "MSG: srb_jump_msgs/JumpTrajectoryPoint" in conn.msgdef.data
+        qos = conn.ext.offered_qos_profiles[0]
+        assert (qos.durability.name, qos.reliability.name) == ("TRANSIENT_LOCAL", "RELIABLE")
+    # The MCAP channels carry the offered QoS as well (the mcap storage plugin reads it there).
+    data = (bag / "jump_bag.mcap").read_bytes()
+    assert b"offered_qos_profiles" in data and b"durability: transient_local" in data
 
 
 def test_analyze_a_recording(recorded, tmp_path):
