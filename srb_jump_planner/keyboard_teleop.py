@@ -168,6 +168,7 @@ def run(teleop, executor, fd):
             if ready:
                 data = os.read(fd, 64)
                 if not data:
+                    teleop.say("end of input: keyboard_teleop reads keys from a terminal")
                     break
                 keys, pending = parse_keys(pending + data.decode("utf-8", "ignore"))
                 if not all(teleop.do(a) for a in actions(keys)):
@@ -188,8 +189,13 @@ def main(args=None):
     node = rclpy.create_node("keyboard_teleop")
     executor = SingleThreadedExecutor()
     executor.add_node(node)
+    from srb_jump_planner.errors import ConfigError
+
     try:
         run(Teleop(node), executor, sys.stdin.fileno())
+    except ConfigError as exc:
+        print(f"keyboard_teleop: error: {exc}", file=sys.stderr)
+        return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
