@@ -21,9 +21,9 @@ dt_max: 0.01
 # jumps close to the height bound. Landing must absorb the touchdown speed within the stroke.
 # flight: null derives the flight time from the requested rise (t = 2 sqrt(2 h / g)).
 durations:
-  push: 0.30
+  push: 0.25
   flight: null
-  landing: 0.35
+  landing: 0.30
 
 # Cost weights (seed cost: tracking of X_d, Xd_d, Xdd_d plus F' W_f F), per knot.
 # Units are 1/(unit of the tracked quantity)^2. Raise a tracking weight to pull the motion

@@ -2,12 +2,13 @@
 
 Quantities per knot k (DESIGN §2): p, ṗ, p̈ (CoM, world), α = [φ, θ, ψ] (ZYX angles),
 ω, ω̇ (world frame), f_i (contact force on the robot, world), foot_i (contact point, world).
-The inertia in the world frame is I_w = R(α(k-1)) I_body R(α(k-1))ᵀ, evaluated at the state
-the Euler equation (2) linearises about (ω(k-1)), which keeps the transition explicit.
+The inertia in the world frame is I_w = R(α(k-1)) I_body R(α(k-1))ᵀ, evaluated at the same
+knot as the gyroscopic term ω(k-1) × I_w ω(k-1) of Eq 2.
 
 Two evaluation forms share the same equations:
 * `residual`: the 18 (9 without attitude) equality residuals of the seed's per-knot vector;
-* `step`: the explicit transition used by the condensed transcription.
+* `step`: the transition used by the condensed transcription, explicit in the control
+  (F, α̇, ω̇), with Eqs 2 and 5 as six residual rows per stage.
 """
 
 import casadi as ca
@@ -44,9 +45,8 @@ class SrbModel:
       residual(acc, omega_dot, vel, omega, pos, euler, force,
                vel_prev, omega_prev, pos_prev, euler_prev, feet, dt) -> r (18)
                                                                   Eqs 1-7 (seed form)
-      step(pos, euler, vel, omega, force, euler_rate, feet, dt)
-           -> (pos+, euler+, vel+, omega+, acc+, omega_dot+, euler_rate_residual)
-                                                                  explicit form
+      step(pos, euler, vel, omega, force, euler_rate, omega_dot, feet, dt)
+           -> (pos+, euler+, vel+, omega+, acc+, implicit (6))     shooting form
     Without attitude (`attitude=False`, the seed's xyz variant) Eqs 2, 4, 5, 7 are dropped,
     `residual` has 9 rows and `step` maps (pos, vel, force, feet, dt) -> (pos+, vel+, acc+).
     """
@@ -107,19 +107,20 @@ class SrbModel:
             ["acc", "omega_dot", "vel", "omega", "pos", "euler", "force", "vel_prev",
              "omega_prev", "pos_prev", "euler_prev", "feet", "dt"], ["r"])
 
-        # Explicit form: the same equations solved for the knot-k quantities. I_w^-1 is
-        # R I_body^-1 R^T, exact and cheaper than a symbolic 3x3 solve.
+        # Shooting form: the transition is explicit and linear in the control (F, α̇, ω̇);
+        # the implicit parts, Eq 2 (moment balance) and Eq 5 (Euler rates at knot k), are
+        # returned as residual rows. Keeping ω̇ a control (instead of inverting I_w) keeps the
+        # Hessian as sparse and cheap as the seed form's.
         euler_rate = ca.SX.sym("euler_rate", 3)
         vel_n = vel_p + dt * acc_expr                                                 # Eq 3
         pos_n = pos_p + dt * vel_n                                                    # Eq 6
-        inertia_w_inv = rot_p @ inertia_body_inv @ rot_p.T
-        omega_dot_n = inertia_w_inv @ (moment(pos_n) - ca.cross(omega_p, inertia_w @ omega_p))
-        omega_n = omega_p + dt * omega_dot_n                                          # Eq 4
+        omega_n = omega_p + dt * omega_dot                                            # Eq 4
         euler_n = euler_p + dt * euler_rate                                           # Eq 7
-        rate_res = euler_rate - euler_rate_matrix(euler_n) @ omega_n                  # Eq 5
+        implicit = ca.vertcat(
+            inertia_w @ omega_dot + ca.cross(omega_p, inertia_w @ omega_p) - moment(pos_n),  # 2
+            euler_rate - euler_rate_matrix(euler_n) @ omega_n)                        # Eq 5
         self.step = ca.Function(
-            "srb_step", [pos_p, euler_p, vel_p, omega_p, force, euler_rate, feet, dt],
-            [pos_n, euler_n, vel_n, omega_n, acc_expr, omega_dot_n, rate_res],
-            ["pos", "euler", "vel", "omega", "force", "euler_rate", "feet", "dt"],
-            ["pos_next", "euler_next", "vel_next", "omega_next", "acc_next", "omega_dot_next",
-             "euler_rate_residual"])
+            "srb_step", [pos_p, euler_p, vel_p, omega_p, force, euler_rate, omega_dot, feet, dt],
+            [pos_n, euler_n, vel_n, omega_n, acc_expr, implicit],
+            ["pos", "euler", "vel", "omega", "force", "euler_rate", "omega_dot", "feet", "dt"],
+            ["pos_next", "euler_next", "vel_next", "omega_next", "acc_next", "implicit"])

@@ -127,9 +127,13 @@ def final_rest_state(knot, goal_pos, goal_euler):
 
 
 def final_rest_accel(knot):
-    """End at rest: the last knot's accelerations vanish too, so the robot stays put."""
-    parts = [knot["acc"]] + ([knot["omega_dot"]] if "omega_dot" in knot else [])
-    return [_rows("final_accel", ca.vertcat(*parts), 0.0, 0.0)]
+    """End at rest: the last knot's CoM acceleration vanishes, so the forces carry the weight.
+
+    ω̇(N) = 0 is not imposed: with contacts on one line (two wheels) the moment about that
+    line is fixed by the CoM position, so the row would duplicate the final state rows and
+    make the constraint Jacobian rank deficient.
+    """
+    return [_rows("final_accel", knot["acc"], 0.0, 0.0)]
 
 
 # ---- costs --------------------------------------------------------------------------------

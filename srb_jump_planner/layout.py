@@ -95,14 +95,15 @@ def state_layout(attitude=True):
 
 
 def control_layout(n_contacts, attitude=True):
-    """Control of the condensed form: contact forces and (with attitude) the Euler rates.
+    """Control of the condensed form: contact forces and (with attitude) α̇ and ω̇.
 
-    The Euler rate is a control because Eq 7 is implicit in α(k); a stage constraint ties it
-    to E(α(k)) ω(k), which keeps the transition x(k) = f(x(k-1), u) explicit.
+    α̇ and ω̇ are controls because Eqs 7 and 2 are implicit in the knot-k state; stage rows tie
+    them to E(α(k)) ω(k) and to the moment balance, so x(k) = f(x(k-1), u) stays explicit
+    (and linear in u).
     """
     blocks = [("force", 3 * n_contacts)]
     if attitude:
-        blocks.append(("euler_rate", 3))
+        blocks += [("euler_rate", 3), ("omega_dot", 3)]
     return Layout("control" if attitude else "control_xyz", blocks)
 
 

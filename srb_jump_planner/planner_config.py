@@ -41,9 +41,9 @@ class PlannerConfig:
     formulation: str = "condensed"
     model: str = "srb"
     dt_max: float = 0.01             # [s]
-    push_duration: float = 0.30      # [s]
+    push_duration: float = 0.25      # [s]
     flight_duration: object = None   # [s] or None: derived from the requested rise
-    landing_duration: float = 0.35   # [s]
+    landing_duration: float = 0.30   # [s]
     weights: Weights = Weights()
     time_limit_s: float = 2.0        # [s]
     tolerance: float = 1e-8          # [-]

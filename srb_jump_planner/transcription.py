@@ -69,8 +69,12 @@ class Transcription:
 
     @property
     def nlp(self):
-        """The casadi NLP dict {x, p, f, g}."""
-        return {"x": self.w, "p": self.p, "f": self.cost, "g": self.g}
+        """The casadi NLP dict {x, p, f, g}.
+
+        Common subexpressions are merged first: the per-knot rotation matrices appear in
+        several constraint families, and merging them shortens the derivative graphs.
+        """
+        return {"x": self.w, "p": self.p, "f": ca.cse(self.cost), "g": ca.cse(self.g)}
 
     def init_blocks(self):
         """Initial-state parameter blocks, named like the knot blocks."""
@@ -163,7 +167,7 @@ class SeedTranscription(Transcription):
 
 
 class CondensedTranscription(Transcription):
-    """Multiple shooting: state [p, α, ṗ, ω], control [F, α̇], stage-ordered for fatrop."""
+    """Multiple shooting: state [p, α, ṗ, ω], control [F, α̇, ω̇], stage-ordered for fatrop."""
 
     name = "condensed"
 
@@ -179,9 +183,10 @@ class CondensedTranscription(Transcription):
         for k in range(self.n):
             xk, uk, kp = states[k], ul.split(us[k]), self.kp[k]
             if self.attitude:
-                pos, euler, vel, omega, acc, omega_dot, rate_res = self.model.step(
+                pos, euler, vel, omega, acc, rate_res = self.model.step(
                     xk["pos"], xk["euler"], xk["vel"], xk["omega"], uk["force"],
-                    uk["euler_rate"], kp["feet"], dt)
+                    uk["euler_rate"], uk["omega_dot"], kp["feet"], dt)
+                omega_dot = uk["omega_dot"]
                 nxt = xl.join(pos=pos, euler=euler, vel=vel, omega=omega)
             else:
                 pos, vel, acc = self.model.step(xk["pos"], xk["vel"], uk["force"], kp["feet"],
@@ -199,7 +204,7 @@ class CondensedTranscription(Transcription):
             contact = self.in_contact[k]
             self.add(fm.force_families(self.robot, uk["force"], contact, kp["heading"]))
             if rate_res is not None:
-                self.add([fm.Rows("dynamics", rate_res, np.zeros(3), np.zeros(3))])
+                self.add([fm.Rows("dynamics", rate_res, np.zeros(6), np.zeros(6))])
                 nxt_knot["omega_dot"] = omega_dot
             if k + 1 == self.n:
                 self.add(fm.final_rest_accel(nxt_knot))
@@ -246,6 +251,7 @@ class CondensedTranscription(Transcription):
                 ub = dict(force=guess["forces"][k].ravel())
                 if self.attitude:
                     ub["euler_rate"] = (guess["euler"][k + 1] - guess["euler"][k]) / dt
+                    ub["omega_dot"] = guess["omega_dot"][k]
                 parts.append(self.ulay.join(**ub))
         return np.concatenate(parts)
 
