@@ -32,8 +32,10 @@ from srb_jump_planner.bag_recorder import (
 )
 
 PUBLISHER = str(Path(__file__).with_name("bag_publisher.py"))
-# What the `srb-jump` console script runs.
-SRB_JUMP = ["-c", "import sys; from srb_jump_planner.cli import main; sys.exit(main())"]
+ROOT = Path(__file__).resolve().parents[1]
+# What the `srb-jump` console script runs (from this source tree, wherever pytest runs).
+SRB_JUMP = ["-c", f"import sys; sys.path.insert(0, {str(ROOT)!r}); "
+            "from srb_jump_planner.cli import main; sys.exit(main())"]
 STORE = project_typestore()
 PLAN_TYPE = "srb_jump_msgs/msg/JumpTrajectory"
 TYPES = {

@@ -7,11 +7,14 @@ import subprocess
 import sys
 import termios
 import time
+from pathlib import Path
 
 import pytest
 from ros_helpers import ros_node, spin_until
 
 from srb_jump_planner.keyboard_teleop import StandHeight, actions, parse_keys
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_parse_keys_arrows_and_plain_keys():
@@ -62,7 +65,7 @@ def test_keys_through_a_terminal_reach_another_process(ros_env, ros_domain, tmp_
     with open(log_path, "w") as log:
         proc = subprocess.Popen([sys.executable, "-m", "srb_jump_planner.keyboard_teleop"],
                                 stdin=slave, stdout=log, stderr=subprocess.STDOUT,
-                                env=ros_env, cwd=tmp_path)
+                                env=ros_env, cwd=ROOT)
     try:
         with ros_node("teleop_peer", ros_domain) as (node, executor):
             triggers, heights, resets = [], [], []
