@@ -151,10 +151,10 @@ class JumpPlanner:
             sol = nlp.solver(**args)
             times.append(time.perf_counter() - t0)
         stats = nlp.solver.stats()
-        status = str(stats.get("return_status", "unknown"))
-        iterations = int(stats.get("iter_count", stats.get("iterations", {}).get("iter", -1))
-                         if isinstance(stats.get("iterations"), dict)
-                         else stats.get("iter_count", -1))
+        status = stats.get("return_status", "unknown")
+        if not isinstance(status, str):  # fatrop reports an int flag; use casadi's name
+            status = str(stats.get("unified_return_status", status))
+        iterations = int(stats.get("iter_count", -1))
         timeout = status in _TIMEOUT_STATUS or times[-1] > self.config.time_limit_s
         if not stats.get("success", False) or timeout:
             nlp.last = None

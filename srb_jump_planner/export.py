@@ -1,0 +1,172 @@
+"""Plan writers besides JSON: CSV (one row per knot), a C header, and a PNG figure.
+
+CSV columns: knot, t, phase, x y z, roll pitch yaw, vx vy vz, wx wy wz, ax ay az,
+wdx wdy wdz, then per contact <name>_contact, <name>_fx/_fy/_fz, <name>_foot_x/_y/_z.
+Row 0 is the given initial state: its knot-only fields (acceleration, forces, contact,
+phase) are empty.
+
+C header: sizes as macros (<PREFIX>_N_KNOTS, <PREFIX>_N_CONTACTS, <PREFIX>_DT, ...) and
+`static const` arrays with the same names and shapes as the JSON keys, so simulator or
+firmware code can include the plan instead of copying numbers by hand.
+"""
+
+import csv
+import re
+
+import numpy as np
+
+from .plan import PHASE_NAMES
+
+
+def write_csv(plan, path):
+    """Write one row per knot (row 0 = initial state) to `path`."""
+    names = plan.contact_names
+    header = ["knot", "t", "phase", "x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz",
+              "wx", "wy", "wz", "ax", "ay", "az", "wdx", "wdy", "wdz"]
+    for name in names:
+        header += [f"{name}_contact", f"{name}_fx", f"{name}_fy", f"{name}_fz",
+                   f"{name}_foot_x", f"{name}_foot_y", f"{name}_foot_z"]
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        out = csv.writer(fh)
+        out.writerow(header)
+        for k in range(plan.n_knots + 1):
+            row = [k, _f(plan.t[k])]
+            row.append(PHASE_NAMES[plan.phase_index[k - 1]] if k else "")
+            for arr in (plan.position, plan.euler, plan.velocity, plan.omega):
+                row += [_f(v) for v in arr[k]]
+            for arr in (plan.acceleration, plan.omega_dot):
+                row += [_f(v) for v in arr[k - 1]] if k else [""] * 3
+            for i in range(len(names)):
+                if k:
+                    row.append(int(plan.in_contact[k - 1, i]))
+                    row += [_f(v) for v in plan.forces[k - 1, i]]
+                    row += [_f(v) for v in plan.foot_positions[k - 1, i]]
+                else:
+                    row += [""] * 7
+            out.writerow(row)
+
+
+def _f(x):
+    return repr(float(x))
+
+
+def _c_array(values, fmt):
+    """Nested C initialiser for a numpy array."""
+    if values.ndim == 1:
+        return "{" + ", ".join(fmt(v) for v in values) + "}"
+    inner = ",\n  ".join(_c_array(v, fmt) for v in values)
+    return "{\n  " + inner + "}"
+
+
+def c_header_text(plan, prefix="SRB_JUMP_PLAN"):
+    """Text of a C99 header holding the plan (sizes as macros, static const arrays)."""
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", prefix):
+        raise ValueError(f"prefix: {prefix!r} is not a C identifier")
+    up, low = prefix.upper(), prefix.lower()
+    n, c = plan.n_knots, plan.n_contacts
+
+    def dbl(v):
+        return repr(float(v))  # repr round-trips doubles exactly
+    guard = f"{up}_H_"
+    lines = [
+        f"/* Jump plan {plan.plan_id} (format {plan.format}) for robot "
+        f"{plan.robot.get('name', '')}. */",
+        "/* SI units, world frame z up, ZYX angles; knot 0 of the (N+1) arrays is the initial",
+        "   state, the N arrays hold knots 1..N (see srb_jump_planner/plan.py). */",
+        f"#ifndef {guard}", f"#define {guard}", "",
+        "#if defined(__GNUC__)", f"#define {up}_UNUSED __attribute__((unused))", "#else",
+        f"#define {up}_UNUSED", "#endif", "",
+        f"#define {up}_N_KNOTS {n}", f"#define {up}_N_CONTACTS {c}",
+        f"#define {up}_N_PHASES {len(plan.phases)}",
+        f"#define {up}_DT {dbl(plan.dt)}", f"#define {up}_STAND_HEIGHT {dbl(plan.stand_height)}",
+        f"#define {up}_MASS {dbl(plan.robot.get('mass', 0.0))}",
+        f"#define {up}_DURATION {dbl(plan.t[-1])}", "",
+    ]
+    for i, name in enumerate(plan.contact_names):
+        cname = re.sub(r"[^A-Za-z0-9_]", "_", name).upper()
+        lines.append(f"#define {up}_CONTACT_{cname} {i}")
+    for i, name in enumerate(PHASE_NAMES):
+        lines.append(f"#define {up}_PHASE_{name.upper()} {i}")
+    lines.append("")
+    n1, nn, cc = f"({up}_N_KNOTS + 1)", f"{up}_N_KNOTS", f"{up}_N_CONTACTS"
+    arrays = [
+        ("t", plan.t, "double", f"[{n1}]"),
+        ("position", plan.position, "double", f"[{n1}][3]"),
+        ("euler", plan.euler, "double", f"[{n1}][3]"),
+        ("velocity", plan.velocity, "double", f"[{n1}][3]"),
+        ("omega", plan.omega, "double", f"[{n1}][3]"),
+        ("acceleration", plan.acceleration, "double", f"[{nn}][3]"),
+        ("omega_dot", plan.omega_dot, "double", f"[{nn}][3]"),
+        ("forces", plan.forces, "double", f"[{nn}][{cc}][3]"),
+        ("foot_positions", plan.foot_positions, "double", f"[{nn}][{cc}][3]"),
+        ("in_contact", plan.in_contact.astype(int), "unsigned char", f"[{nn}][{cc}]"),
+        ("phase_index", plan.phase_index.astype(int), "unsigned char", f"[{nn}]"),
+        ("phase_t_start", np.array([p["t_start"] for p in plan.phases]), "double",
+         f"[{up}_N_PHASES]"),
+        ("phase_t_end", np.array([p["t_end"] for p in plan.phases]), "double",
+         f"[{up}_N_PHASES]"),
+    ]
+    for name, values, ctype, dims in arrays:
+        fmt = dbl if ctype == "double" else (lambda v: str(int(v)))
+        lines.append(f"static const {ctype} {low}_{name}{dims} {up}_UNUSED = "
+                     f"{_c_array(np.asarray(values), fmt)};")
+        lines.append("")
+    lines.append(f"#endif /* {guard} */")
+    return "\n".join(lines) + "\n"
+
+
+def write_c_header(plan, path, prefix="SRB_JUMP_PLAN"):
+    """Write the plan as a C99 header (compiles with gcc -std=c99 -Wall -Werror)."""
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(c_header_text(plan, prefix))
+
+
+def write_plot(plan, path):
+    """PNG figure: CoM height and horizontal motion, attitude, per-contact forces, phases."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t, tk = plan.t, plan.t[1:]
+    fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
+    shades = {"push": "#d8e8f8", "flight": "#fde8c8", "landing": "#dcf2dc"}
+
+    def shade(ax):
+        for ph in plan.phases:
+            ax.axvspan(ph["t_start"], ph["t_end"], color=shades.get(ph["name"], "#eeeeee"),
+                       alpha=0.7, lw=0, label=ph["name"] if ax is axes[0] else None)
+
+    ax = axes[0]
+    shade(ax)
+    ax.plot(t, plan.position[:, 2], "k", label="CoM z")
+    ax.axhline(plan.stand_height, color="gray", ls=":", lw=1)
+    ax.set_ylabel("height [m]")
+    ax.legend(loc="upper right", fontsize=8, ncol=4)
+    ax.set_title(f"jump plan {plan.plan_id}: rise {plan.metrics.get('rise', 0) * 100:.1f} cm")
+
+    ax = axes[1]
+    shade(ax)
+    ax.plot(t, plan.position[:, 0], label="x")
+    ax.plot(t, plan.position[:, 1], label="y")
+    ax.set_ylabel("horizontal [m]")
+    ax.legend(loc="upper left", fontsize=8)
+
+    ax = axes[2]
+    shade(ax)
+    for i, lab in enumerate(("roll", "pitch", "yaw")):
+        ax.plot(t, plan.euler[:, i], label=lab)
+    ax.set_ylabel("attitude [rad]")
+    ax.legend(loc="upper left", fontsize=8)
+
+    ax = axes[3]
+    shade(ax)
+    for i, name in enumerate(plan.contact_names):
+        for a, ls in zip(range(3), ("--", ":", "-")):
+            ax.step(tk, plan.forces[:, i, a], where="pre", ls=ls,
+                    label=f"{name} f{'xyz'[a]}")
+    ax.set_ylabel("force [N]")
+    ax.set_xlabel("time [s]")
+    ax.legend(loc="upper right", fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

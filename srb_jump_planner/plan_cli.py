@@ -1,0 +1,107 @@
+"""`srb-jump plan`: solve one jump offline and write the plan (JSON, CSV, C header, PNG).
+
+Examples:
+  srb-jump plan --height 0.10 --out plan.json --plot plan.png --export-c plan.h --csv plan.csv
+  srb-jump plan --forward 0.20 --height 0.08
+  srb-jump plan --yaw 1.57 --height 0.10 --solver ipopt --formulation seed
+"""
+
+import time
+
+from .errors import ConfigError, InfeasibleError, SolverError, SpecError
+
+
+def add_arguments(parser, name="plan"):
+    """Register the options of `srb-jump plan` on `parser`."""
+    parser.description = __doc__.splitlines()[0]
+    req = parser.add_argument_group("jump request")
+    req.add_argument("--type", dest="jump_type", default=None,
+                     help="vertical | forward | turn (default: inferred)")
+    req.add_argument("--height", type=float, default=0.10,
+                     help="apex rise over the take-off height [m] (default 0.10)")
+    req.add_argument("--forward", type=float, default=0.0, help="forward displacement [m]")
+    req.add_argument("--lateral", type=float, default=0.0, help="lateral displacement [m]")
+    req.add_argument("--yaw", type=float, default=0.0, help="heading change [rad]")
+    req.add_argument("--stand-height", type=float, default=None,
+                     help="CoM height at rest [m] (default: the robot's)")
+    req.add_argument("--push-duration", type=float, default=None, help="[s]")
+    req.add_argument("--flight-duration", type=float, default=None,
+                     help="[s] (default: from the rise, 2 sqrt(2h/g))")
+    req.add_argument("--landing-duration", type=float, default=None, help="[s]")
+    req.add_argument("--dt-max", type=float, default=None, help="largest knot spacing [s]")
+    sol = parser.add_argument_group("planner")
+    sol.add_argument("--robot", default="wheel_biped", help="robot name or YAML path")
+    sol.add_argument("--config", default=None, help="planner YAML (default config/planner.yaml)")
+    sol.add_argument("--solver", choices=("ipopt", "fatrop"), default=None)
+    sol.add_argument("--formulation", choices=("seed", "condensed"), default=None)
+    sol.add_argument("--model", choices=("srb", "xyz"), default=None)
+    sol.add_argument("--time-limit", type=float, default=None, help="solver time limit [s]")
+    sol.add_argument("--repeat", type=int, default=1,
+                     help="solve K times from the cold guess with the built NLP (timing)")
+    out = parser.add_argument_group("outputs")
+    out.add_argument("--out", default=None, help="plan JSON (srb_jump_plan/1)")
+    out.add_argument("--csv", default=None, help="CSV, one row per knot")
+    out.add_argument("--export-c", default=None, help="C header with the plan arrays")
+    out.add_argument("--plot", default=None, help="PNG figure")
+    out.add_argument("--quiet", action="store_true", help="no summary line")
+
+
+def run(args):
+    """Solve the request in `args`; returns the exit code (CliError on bad input)."""
+    from .cli import CliError
+    from .planner import JumpPlanner
+    from .planner_config import load_planner_config
+    from .robot import load_robot
+
+    if args.repeat < 1:
+        raise CliError(f"--repeat: {args.repeat} must be an integer >= 1")
+    try:
+        robot = load_robot(args.robot)
+        config = load_planner_config(args.config)
+        if args.time_limit is not None:
+            config = config.with_(time_limit_s=args.time_limit)
+        solver = args.solver
+        formulation = args.formulation
+        # fatrop needs the condensed stage structure: pick the matching default.
+        if solver == "fatrop" and formulation is None:
+            formulation = "condensed"
+        if formulation == "seed" and solver is None and config.solver == "fatrop":
+            solver = "ipopt"
+        t0 = time.perf_counter()
+        planner = JumpPlanner(robot, config, solver=solver, formulation=formulation,
+                              model=args.model, build_default=False)
+        spec = planner.create_spec(
+            jump_type=args.jump_type, height=args.height, forward=args.forward,
+            lateral=args.lateral, yaw=args.yaw, stand_height=args.stand_height,
+            push_duration=args.push_duration, flight_duration=args.flight_duration,
+            landing_duration=args.landing_duration, dt_max=args.dt_max)
+        plan = planner.solve(spec, repeat=args.repeat)
+        first_request = time.perf_counter() - t0
+    except (SpecError, InfeasibleError, ConfigError) as exc:
+        raise CliError(str(exc)) from None
+    except FileNotFoundError as exc:
+        raise CliError(str(exc)) from None
+    except SolverError as exc:
+        raise CliError(f"solver failed: {exc}") from None
+
+    from . import export
+    written = []
+    for path, writer in ((args.out, plan.save_json), (args.csv, lambda p: export.write_csv(
+            plan, p)), (args.export_c, lambda p: export.write_c_header(plan, p)),
+            (args.plot, lambda p: export.write_plot(plan, p))):
+        if path:
+            try:
+                writer(path)
+            except OSError as exc:
+                raise CliError(f"cannot write {path}: {exc.strerror}") from None
+            written.append(path)
+    if not args.quiet:
+        line = plan.summary()
+        if args.repeat > 1:
+            times = sorted(plan.solver["solve_times_s"])
+            line += f", median of {args.repeat}: {times[len(times) // 2] * 1e3:.1f} ms"
+        print(line)
+        print(f"setup {plan.solver['nlp_setup_time_s']:.2f} s, first request "
+              f"{first_request:.2f} s, N={plan.n_knots}, dt={plan.dt * 1e3:.2f} ms"
+              + (f"; wrote {', '.join(written)}" if written else ""))
+    return 0
