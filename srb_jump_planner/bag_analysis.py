@@ -409,7 +409,7 @@ def format_report(report):
     lines = [
         f"bag: {report['bag']}",
         "topics: " + ", ".join(f"{t} {n}" for t, n in sorted(report["topics"].items())),
-        f"plan: {report['plan_id']} (robot {report['robot']}, {report['jump_type'] or '-'}: "
+        f"plan: {report['plan_id']} (robot {report['robot']}, {report['jump_type'] or 'jump'}: "
         f"height {req['height']:.3f} m, forward {req['forward']:.3f} m, "
         f"lateral {req['lateral']:.3f} m, yaw {req['yaw']:.3f} rad)",
         f"solver: {sol['name'] or '-'}/{sol['formulation'] or '-'} {sol['status'] or '-'} "

@@ -1,4 +1,7 @@
-"""`srb-jump record` and `srb-jump analyze`: rosbag2 MCAP bags without the ros2 CLI."""
+"""`srb-jump record` and `srb-jump analyze`: rosbag2 MCAP bags without the ros2 CLI.
+
+Also runnable as `python -m srb_jump_planner.bag_cli record|analyze ...` (same options).
+"""
 
 import json
 import sys
@@ -68,3 +71,9 @@ def _analyze(args):
         print(f"json: {args.json}")
     sys.stdout.flush()
     return 0
+
+
+if __name__ == "__main__":
+    from srb_jump_planner import cli
+
+    sys.exit(cli.main(sys.argv[1:]))

@@ -445,6 +445,8 @@ def test_record_with_duration_on_a_quiet_graph_writes_an_empty_readable_bag(ros_
     assert "wrote 0 messages on 0 topics" in proc.stdout
     with Reader(bag) as reader:
         assert reader.message_count == 0
-    ana = subprocess.run([sys.executable, *SRB_JUMP, "analyze", str(bag)],
-                         capture_output=True, text=True, timeout=60)
-    assert ana.returncode == 2 and "bag has no plan" in ana.stderr
+    ana = subprocess.run([sys.executable, "-m", "srb_jump_planner.bag_cli", "analyze", str(bag)],
+                         capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert ana.returncode == 2, ana.stderr
+    assert ana.stderr.startswith("srb-jump analyze: error: bag has no plan")
+    assert "Traceback" not in ana.stderr
