@@ -12,7 +12,6 @@ Two evaluation forms share the same equations:
 """
 
 import casadi as ca
-import numpy as np
 
 
 def rotation_zyx(euler):
@@ -59,7 +58,6 @@ class SrbModel:
         self.mass = m = robot.mass
         g = ca.DM(robot.gravity_vector)
         inertia_body = ca.DM(robot.inertia_matrix)
-        inertia_body_inv = ca.DM(np.linalg.inv(robot.inertia_matrix))
 
         force = ca.SX.sym("force", 3 * c)
         feet = ca.SX.sym("feet", 3 * c)

@@ -16,7 +16,7 @@ import numpy as np
 from .dynamics import SrbModel
 from .errors import ConfigError, SolverError
 from .plan import JumpPlan
-from .planner_config import FORMULATIONS, SOLVERS, MODELS
+from .planner_config import FORMULATIONS, MODELS, SOLVERS
 from .reference import make_schedule, reference_motion
 from .spec import JumpSpec
 from .transcription import TRANSCRIPTIONS
@@ -25,7 +25,7 @@ _TIMEOUT_STATUS = ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded")
 
 
 def solver_options(config, solver, equality):
-    """casadi nlpsol options for `solver` with the settings of `config` (PlannerConfig)."""
+    """Casadi nlpsol options for `solver` with the settings of `config` (PlannerConfig)."""
     common = {"expand": bool(config.expand), "print_time": False, "error_on_fail": False}
     if solver == "ipopt":
         return {**common, "ipopt": {
@@ -141,7 +141,7 @@ class JumpPlanner:
         warm = self.config.warm_start if warm_start is None else warm_start
         args = {"p": params, "lbg": tr.lbg, "ubg": tr.ubg}
         times = []
-        for i in range(max(1, int(repeat))):
+        for _ in range(max(1, int(repeat))):
             if warm and nlp.last is not None and repeat <= 1:
                 args.update(x0=nlp.last["x"], lam_g0=nlp.last["lam_g"])
             else:

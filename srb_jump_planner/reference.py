@@ -49,7 +49,7 @@ def goal_pose(spec):
 def make_schedule(robot, spec):
     """Contact schedule of `spec`: stance on the start feet, flight, stance on the goal feet."""
     n_p, n_f, n_l = spec.shape
-    n, c = spec.n_knots, robot.n_contacts
+    c = robot.n_contacts
     phase = np.array([PUSH] * n_p + [FLIGHT] * n_f + [LANDING] * n_l, dtype=int)
     in_contact = np.repeat((phase != FLIGHT)[:, None], c, axis=1)
     nominal = np.array([[ct.nominal[0], ct.nominal[1], 0.0] for ct in robot.contacts])

@@ -15,8 +15,14 @@ import casadi as ca
 import numpy as np
 
 from . import formulation as fm
-from .layout import (Layout, control_layout, global_param_layout, knot_layout,
-                     knot_param_layout, state_layout)
+from .layout import (
+    Layout,
+    control_layout,
+    global_param_layout,
+    knot_layout,
+    knot_param_layout,
+    state_layout,
+)
 
 
 class Transcription:
