@@ -60,7 +60,7 @@ fall:
 settle:
   # "Settled" = balanced again: |pitch| and speeds below these for `hold` seconds.
   pitch: 0.035
-  speed: 0.05
+  speed: 0.10
   rate: 0.2
   hold: 0.3
   window: 2.0                     # must settle within this time after touchdown [s]

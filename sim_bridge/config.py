@@ -20,7 +20,7 @@ DEFAULTS = {
                "wheel_speed_kd": 0.05, "wheel_torque": 0.5},
     "landing": {"touchdown_force": 15.0, "leg_kp": 150.0, "leg_kd": 5.0, "duration": 0.4},
     "fall": {"max_tilt": 0.7},
-    "settle": {"pitch": 0.035, "speed": 0.05, "rate": 0.2, "hold": 0.3, "window": 2.0},
+    "settle": {"pitch": 0.035, "speed": 0.10, "rate": 0.2, "hold": 0.3, "window": 2.0},
 }
 
 

@@ -106,7 +106,7 @@ class RobotModel:
         self.leg_act = np.array([m.actuator(n).id for n in LEG_JOINTS])
         self.wheel_act = np.array([m.actuator(n).id for n in WHEEL_JOINTS])
         self.ctrl_limit = m.actuator_ctrlrange[:, 1].copy()
-        self.total_mass = float(m.body_subtreemass[self.base_body])
+        self.total_mass = float(np.sum(m.body_mass))
         self._stand_cache = {}
 
     def _apply_perturbation(self):
@@ -181,7 +181,6 @@ class RobotModel:
         q[1] = y - sy * com_x
         q[2] = base_z - 0.0005
         quat = np.zeros(4)
-        mujoco.mju_euler2Quat(quat, np.array([0.0, pitch, yaw]), "xyz")
         # ZYX intrinsic: yaw about z then pitch about the new y.
         qz = np.array([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)])
         qy = np.array([np.cos(pitch / 2), 0, np.sin(pitch / 2), 0])

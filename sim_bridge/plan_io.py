@@ -58,8 +58,8 @@ class PlanData:
 
     def knot_state(self, t):
         """Interpolated position, euler, velocity, omega at time t (clamped to the plan)."""
-        tt = float(np.clip(t, self.t[0], self.t[-1]))
-        k = int(np.clip(np.searchsorted(self.t, tt, side="right") - 1, 0, len(self.t) - 2))
+        tt = min(max(float(t), self.t[0]), self.t[-1])
+        k = min(max(int(np.searchsorted(self.t, tt, side="right")) - 1, 0), len(self.t) - 2)
         a = (tt - self.t[k]) / (self.t[k + 1] - self.t[k])
         lerp = lambda arr: (1 - a) * arr[k] + a * arr[k + 1]  # noqa: E731
         return lerp(self.position), lerp(self.euler), lerp(self.velocity), lerp(self.omega)
@@ -67,7 +67,7 @@ class PlanData:
     def knot_index(self, t):
         """Index into the N per-interval arrays for time t (zero-order hold on (t[k], t[k+1]])."""
         k = int(np.searchsorted(self.t, t, side="left") - 1)
-        return int(np.clip(k, 0, len(self.t) - 2))
+        return min(max(k, 0), len(self.t) - 2)
 
 
 def _as_dict(plan):

@@ -5,6 +5,8 @@ ballistic flight, and a landing phase with constant deceleration. Forward distan
 turn are optional. It follows the plan contract exactly; it is no substitute for the NLP.
 """
 
+import warnings
+
 import numpy as np
 
 from sim_bridge.model import load_robot_yaml
@@ -123,3 +125,37 @@ def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.00
         "request": {"height": height, "forward": forward, "yaw": yaw,
                     "stand_height": stand_height},
     }
+
+
+def planner_or_reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=None):
+    """(plan dict, source): the real planner's plan if it is importable, else the reference.
+
+    source names where the plan came from: "planner:<solver>" or "reference". The planner's
+    configured solver is tried first, then IPOPT on the seed formulation; if the planner is
+    not installed or fails both ways, a warning says so and the reference plan is returned.
+    """
+    try:
+        from srb_jump_planner.planner import JumpPlanner
+        from srb_jump_planner.planner_config import load_planner_config
+        from srb_jump_planner.robot import load_robot
+    except ImportError as exc:
+        warnings.warn(f"planner not importable ({exc}); using the reference plan", stacklevel=2)
+        return reference_plan(height=height, forward=forward, yaw=yaw,
+                              stand_height=stand_height or 0.18), "reference"
+    robot, config = load_robot("wheel_biped"), load_planner_config()
+    kw = {"height": height, "forward": forward, "yaw": yaw}
+    if stand_height is not None:
+        kw["stand_height"] = stand_height
+    errors = []
+    for solver, formulation in ((None, None), ("ipopt", "seed")):
+        try:
+            planner = JumpPlanner(robot, config, solver=solver, formulation=formulation,
+                                  build_default=False)
+            plan = planner.solve(planner.create_spec(**kw)).to_dict()
+            return plan, f"planner:{planner.solver_name}"
+        except Exception as exc:  # noqa: BLE001 - any planner failure falls back
+            errors.append(f"{solver or 'default'}: {exc}")
+    warnings.warn(f"planner failed ({'; '.join(errors)}); using the reference plan",
+                  stacklevel=2)
+    return reference_plan(height=height, forward=forward, yaw=yaw,
+                          stand_height=stand_height or 0.18), "reference"

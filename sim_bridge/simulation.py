@@ -42,7 +42,7 @@ def quat_to_euler_zyx(q):
     """ZYX Euler angles (roll, pitch, yaw) of a unit quaternion (w, x, y, z)."""
     w, x, y, z = q
     roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    pitch = np.arcsin(min(1.0, max(-1.0, 2 * (w * y - z * x))))
     yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
     return np.array([roll, pitch, yaw])
 
@@ -150,7 +150,7 @@ class ForceQP:
         t0 = time.perf_counter()
         self.solver.update(Px=p[self.p_order], q=q,
                            Ax=self.a_dense[self.a_order], l=lo, u=up)
-        res = self.solver.solve()
+        res = self.solver.solve(raise_error=False)
         self.last_us = (time.perf_counter() - t0) * 1e6
         self.last_status = res.info.status
         x = res.x
@@ -248,8 +248,8 @@ class Simulation:
             "origin": np.array([s["com"][0], s["com"][1], s["com"][2] - plan.position[0, 2]]),
             "t_push_end": plan.phase_time("push", "t_end"),
             "t_td_plan": plan.phase_time("landing", "t_start"),
-            "start_com": s["com"].copy(), "log": [], "touchdown": None, "liftoff": None,
-            "max_z": s["com"][2], "max_pitch": 0.0, "max_roll": 0.0, "err2": [],
+            "start_com": self.truth["com"].copy(), "log": [], "touchdown": None, "liftoff": None,
+            "max_z": self.truth["com"][2], "max_pitch": 0.0, "max_roll": 0.0, "err2": [],
             "settle_time": None, "wall0": time.perf_counter(), "qp_us": [],
         }
         # Landing posture: the plan's CoM height at touchdown (legs long, little motion in
@@ -360,8 +360,13 @@ class Simulation:
             com += rn(0, 0.001 * noise, 3)
             vcom += rn(0, 0.005 * noise, 3)
         rot = d.xmat[self.rm.base_body].reshape(3, 3)
+        self.true_euler = quat_to_euler_zyx(d.qpos[3:7])
+        # Ground truth for the evaluation (results, settling); the controller sees `meas`.
+        self.truth = {"com": d.subtree_com[self.rm.base_body].copy(),
+                      "vcom": d.subtree_linvel[self.rm.base_body].copy(),
+                      "euler": self.true_euler, "omega": rot @ d.qvel[3:6]}
         self.meas = {"qpos": qpos, "qvel": qvel, "com": com, "vcom": vcom, "angmom": angmom,
-                     "euler": quat_to_euler_zyx(qpos[3:7]), "omega": rot @ qvel[3:6],
+                     "euler": (quat_to_euler_zyx(qpos[3:7]) if noise > 0 else self.true_euler), "omega": rot @ qvel[3:6],
                      "rot": rot}
 
     # ---- balance (LQR) -----------------------------------------------------------------
@@ -383,7 +388,7 @@ class Simulation:
     def _gains(self, h):
         """LQR gain on the wheels (and the stand posture) for stand height h, cached per cm."""
         key = round(h * 100) / 100
-        key = float(np.clip(key, *self.height_range))
+        key = min(max(key, self.height_range[0]), self.height_range[1])
         if key in self._gain_cache:
             return self._gain_cache[key]
         bc = self.cfg["balance"]
@@ -456,7 +461,7 @@ class Simulation:
         # legs
         roll, roll_rate = s["euler"][0], s["omega"] @ s["rot"][:, 0]
         dl = bc["roll_kp"] * roll + bc["roll_kd"] * roll_rate
-        dl = float(np.clip(dl, -0.03, 0.03))
+        dl = min(0.03, max(-0.03, float(dl)))
         qleg = s["qpos"][self.rm.leg_qpos]
         vleg = s["qvel"][self.rm.leg_dof]
         hip, knee, _, _ = self.rm.stand_joints(h)
@@ -483,7 +488,7 @@ class Simulation:
             return
         # rate-limited stand height
         step = self.cfg["balance"]["height_rate"] * self.n_sub * self.model.opt.timestep
-        self.height_cmd += float(np.clip(self.stand_height - self.height_cmd, -step, step))
+        self.height_cmd += min(step, max(-step, self.stand_height - self.height_cmd))
         if self.mode in (Mode.STANDING, Mode.ARMED):
             self.tau = self._balance()
         elif self.mode == Mode.PUSH:
@@ -499,7 +504,7 @@ class Simulation:
 
     def _fallen(self):
         tilt = self.cfg["fall"]["max_tilt"]
-        e = quat_to_euler_zyx(self.data.qpos[3:7])
+        e = self.true_euler
         if abs(e[0]) > tilt or abs(e[1]) > tilt:
             self.fall_reason = f"tilt roll={e[0]:.2f} pitch={e[1]:.2f} rad"
             return True
@@ -609,8 +614,8 @@ class Simulation:
         if self._touchdown():
             self.mode = Mode.LANDING
             j["touchdown"] = self.time
-            j["td_com"] = s["com"].copy()
-            j["td_yaw"] = s["euler"][2]
+            j["td_com"] = self.truth["com"].copy()
+            j["td_yaw"] = self.truth["euler"][2]
             # come to rest at the plan's final CoM position, facing its final heading
             self.x_ref = (j["origin"] + j["rz"] @ j["plan"].position[-1])[:2]
             # land facing the plan's final heading
@@ -664,17 +669,19 @@ class Simulation:
             self.mode = Mode.STANDING
 
     def _is_settled(self):
+        """Balanced again (ground truth): level in pitch, slow, not rotating in pitch."""
         sc = self.cfg["settle"]
-        s = self.meas
+        s = self.truth
+        pitch_rate = s["omega"] @ self.data.xmat[self.rm.base_body].reshape(3, 3)[:, 1]
         return (abs(s["euler"][1]) < sc["pitch"] and np.linalg.norm(s["vcom"][:2]) < sc["speed"]
-                and abs(s["vcom"][2]) < sc["speed"] and np.linalg.norm(s["omega"]) < sc["rate"])
+                and abs(s["vcom"][2]) < sc["speed"] and abs(pitch_rate) < sc["rate"])
 
     def _record(self, s):
         j = self.jump
         tp = self.time - j["t0"]
         plan = j["plan"]
         ref = self._plan_ref(tp)
-        e = s["euler"]
+        e = self.truth["euler"]
         j["max_pitch"] = max(j["max_pitch"], abs(e[1]))
         j["max_roll"] = max(j["max_roll"], abs(e[0]))
         if self.mode in (Mode.PUSH, Mode.FLIGHT):
@@ -705,10 +712,10 @@ class Simulation:
         td_plan = j["origin"] + j["rz"] @ plan.knot_state(j["t_td_plan"])[0]
         if j["touchdown"] is not None:
             landing_error = float(np.linalg.norm(j["td_com"][:2] - td_plan[:2]))
-            yaw_final = self.meas["euler"][2]
+            yaw_final = self.truth["euler"][2]
         else:
             landing_error = float("nan")
-            yaw_final = self.meas["euler"][2]
+            yaw_final = self.truth["euler"][2]
         yaw_plan = plan.euler[-1, 2] + j["yaw0"]
         yaw_error = float(abs(_wrap(yaw_final - yaw_plan)))
         settled = (not fell and j["settle_time"] is not None and j["touchdown"] is not None

@@ -1,0 +1,200 @@
+"""Simulator benchmark: standing, vertical/forward/turn jumps, robustness sweep, speed.
+
+Runs the real planner's plans when the planner is importable (falls back to the analytic
+reference plan of sim_bridge.reference_plan otherwise) and prints a Markdown report that goes
+into the "## Simulator" section of bench/RESULTS.md.
+
+    python bench/sim_bench.py                 # everything (~3-4 min on 2 cores)
+    python bench/sim_bench.py --only sweep    # one part: stand, jumps, sweep
+    python bench/sim_bench.py --write         # also replace the Simulator section of RESULTS.md
+"""
+
+import argparse
+import json
+import os
+import platform
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from sim_bridge.reference_plan import planner_or_reference_plan
+from sim_bridge.runner import public_result, run_jump
+from sim_bridge.simulation import Mode, Simulation
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def make_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=None):
+    """A plan dict from the real planner if available, else the analytic reference plan."""
+    return planner_or_reference_plan(height=height, forward=forward, yaw=yaw,
+                                     stand_height=stand_height)
+
+
+def machine():
+    """nproc and CPU model."""
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return os.cpu_count(), cpu
+
+
+def bench_stand():
+    """10 s standing at 0.16, 0.18, 0.20 m (with sensor noise); pitch after 1 s."""
+    rows = []
+    for h in (0.16, 0.18, 0.20):
+        for pert in ("", "noise=1.0,tilt=0.03,seed=1"):
+            sim = Simulation(stand_height=h, perturb=pert)
+            worst = 0.0
+            t0 = time.perf_counter()
+            for _ in range(10000):
+                sim.step()
+                if sim.time > 1.0:
+                    worst = max(worst, abs(sim.true_euler[1]))
+            wall = time.perf_counter() - t0
+            rows.append({"height": h, "perturb": pert or "none",
+                         "fell": sim.mode == Mode.FALLEN,
+                         "max_pitch_after_1s_deg": float(np.degrees(worst)),
+                         "rtf": 10.0 / wall})
+    return rows
+
+
+def bench_jumps():
+    """Vertical, forward and turn jumps (nominal)."""
+    cases = [("vertical h=0.10", dict(height=0.10)),
+             ("forward 0.18 m", dict(height=0.10, forward=0.18)),
+             ("forward 0.15 m", dict(height=0.10, forward=0.15)),
+             ("turn 90 deg", dict(height=0.10, yaw=np.pi / 2))]
+    rows = []
+    for name, kw in cases:
+        plan, source = make_plan(**kw)
+        res = public_result(run_jump(plan, keep_log=False))
+        res["case"] = name
+        res["plan_source"] = source
+        rows.append(res)
+    return rows
+
+
+def bench_sweep(n=20, seed=0):
+    """n vertical jumps with mass +-10 %, friction 0.6-1.2, initial pitch +-2 deg, noise."""
+    plan, source = make_plan(height=0.10)
+    rng = np.random.default_rng(seed)
+    rows = []
+    for i in range(n):
+        pert = (f"mass={rng.uniform(0.9, 1.1):.3f},friction={rng.uniform(0.6, 1.2):.3f},"
+                f"tilt={rng.uniform(-0.035, 0.035):.4f},noise=1.0,seed={i}")
+        res = public_result(run_jump(plan, perturb=pert, keep_log=False))
+        res["perturb_text"] = pert
+        res["plan_source"] = source
+        rows.append(res)
+    return rows
+
+
+def _fmt(x, digits=3):
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, float):
+        return f"{x:.{digits}f}"
+    return str(x)
+
+
+def report(stand, jumps, sweep):
+    """Markdown report."""
+    nproc, cpu = machine()
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
+                                capture_output=True, text=True).stdout.strip()
+    except OSError:
+        commit = "?"
+    out = ["## Simulator", "",
+           f"`python bench/sim_bench.py` on {nproc} cores, {cpu}; commit {commit}; "
+           f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}. MuJoCo 1 ms step, control "
+           "and contact-force QP (OSQP) every tick at 1 kHz.", ""]
+    if stand:
+        out += ["### Standing 10 s", "",
+                "| stand height [m] | perturbation | fell | max abs pitch after 1 s [deg] | RTF |",
+                "|---|---|---|---|---|"]
+        for r in stand:
+            out.append(f"| {r['height']:.2f} | {r['perturb']} | {_fmt(r['fell'])} | "
+                       f"{r['max_pitch_after_1s_deg']:.2f} | {r['rtf']:.1f} |")
+        out.append("")
+    if jumps:
+        out += ["### Jumps (nominal)", "",
+                "| case | plan | success | planned / achieved apex [m] | apex error | "
+                "landing error [m] | yaw error [deg] | max abs pitch [deg] | tracking RMS [m] | "
+                "settle [s] | RTF | QP median [us] |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in jumps:
+            out.append(
+                f"| {r['case']} | {r['plan_source']} | {_fmt(r['success'])} | "
+                f"{_fmt(r.get('planned_apex'))} / {_fmt(r.get('achieved_apex'))} | "
+                f"{_fmt(r.get('apex_error'), 3)} | {_fmt(r.get('landing_error'))} | "
+                f"{_fmt(np.degrees(r['yaw_error']) if r.get('yaw_error') is not None else None, 1)}"
+                f" | {_fmt(np.degrees(r.get('max_abs_pitch', 0)), 1)} | "
+                f"{_fmt(r.get('tracking_rms'))} | {_fmt(r.get('settle_time_s'), 2)} | "
+                f"{_fmt(r.get('real_time_factor'), 1)} | {_fmt(r.get('qp_solve_us_median'), 0)} |")
+        out.append("")
+    if sweep:
+        ok = sum(1 for r in sweep if r["success"])
+        errs = [abs(r["apex_error"]) for r in sweep if r.get("apex_error") is not None]
+        within = sum(1 for r in sweep if r["success"] and abs(r.get("apex_error", 1)) <= 0.15)
+        out += [f"### Robustness sweep: {len(sweep)} vertical jumps", "",
+                "mass x U(0.9, 1.1), friction U(0.6, 1.2), initial pitch U(-2, 2) deg, sensor "
+                "noise 1.0 (seeded).", "",
+                f"**{ok}/{len(sweep)} succeeded** (no fall, landed, settled within 2 s); "
+                f"{within}/{len(sweep)} also within +-15 % apex; median |apex error| "
+                f"{np.median(errs):.3f}, worst {np.max(errs):.3f}; max abs pitch "
+                f"{np.degrees(max(r.get('max_abs_pitch', 0) for r in sweep)):.1f} deg.", "",
+                "| perturbation | success | apex error | landing error [m] | max pitch [deg] |",
+                "|---|---|---|---|---|"]
+        for r in sweep:
+            out.append(f"| {r['perturb_text']} | {_fmt(r['success'])} | "
+                       f"{_fmt(r.get('apex_error'))} | {_fmt(r.get('landing_error'))} | "
+                       f"{_fmt(np.degrees(r.get('max_abs_pitch', 0)), 1)} |")
+        out.append("")
+    return "\n".join(out) + "\n"
+
+
+def write_section(text, path=ROOT / "bench" / "RESULTS.md"):
+    """Replace (or append) the '## Simulator' section of RESULTS.md, leaving others alone."""
+    old = path.read_text(encoding="utf-8") if path.exists() else "# Benchmark results\n\n"
+    pattern = re.compile(r"^## Simulator\n.*?(?=^## |\Z)", re.S | re.M)
+    if pattern.search(old):
+        new = pattern.sub(lambda _m: text + "\n", old, count=1)
+    else:
+        new = old.rstrip("\n") + "\n\n" + text
+    path.write_text(new, encoding="utf-8")
+
+
+def main(argv=None):
+    """Entry point."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", choices=("stand", "jumps", "sweep"))
+    parser.add_argument("--sweep-n", type=int, default=20)
+    parser.add_argument("--write", action="store_true", help="update bench/RESULTS.md")
+    parser.add_argument("--json", help="also dump the raw rows to this file")
+    args = parser.parse_args(argv)
+    stand = bench_stand() if args.only in (None, "stand") else []
+    jumps = bench_jumps() if args.only in (None, "jumps") else []
+    sweep = bench_sweep(args.sweep_n) if args.only in (None, "sweep") else []
+    text = report(stand, jumps, sweep)
+    print(text)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"stand": stand, "jumps": jumps, "sweep": sweep},
+                                              indent=1, default=float))
+    if args.write:
+        write_section(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,73 @@
+"""`srb-jump sim`: result file, plot and video media, perturbation errors."""
+
+import json
+import shutil
+import subprocess
+
+import pytest
+from PIL import Image
+
+from sim_bridge.reference_plan import planner_or_reference_plan
+from srb_jump_planner.cli import main
+
+
+@pytest.fixture(scope="module")
+def plan_file(tmp_path_factory):
+    plan, _ = planner_or_reference_plan(height=0.10)
+    path = tmp_path_factory.mktemp("plan") / "plan.json"
+    path.write_text(json.dumps(plan))
+    return path
+
+
+def test_cli_writes_result_and_plot(plan_file, tmp_path, capsys):
+    out, png = tmp_path / "r.json", tmp_path / "r.png"
+    rc = main(["sim", "--plan", str(plan_file), "--out", str(out), "--plot", str(png),
+               "--stand-time", "0.5", "--settle-time", "0.2"])
+    assert rc == 0
+    data = json.loads(out.read_text())
+    assert data["format"] == "srb_jump_result/1" and data["success"]
+    with Image.open(png) as img:
+        assert img.size == (800, 900)
+        # a real chart, not a blank canvas
+        colors = img.convert("RGB").getcolors(maxcolors=1 << 20)
+        assert colors is not None and len(colors) > 50
+    assert '"success": true' in capsys.readouterr().out
+
+
+@pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="Debian package ffmpeg missing")
+def test_cli_video_is_a_real_mp4_of_the_expected_size(plan_file, tmp_path):
+    mp4 = tmp_path / "jump.mp4"
+    rc = main(["sim", "--plan", str(plan_file), "--video", str(mp4), "--stand-time", "0.3",
+               "--settle-time", "0"])
+    assert rc == 0
+    assert mp4.stat().st_size > 10_000
+    probe = subprocess.run(
+        ["ffprobe", "-v", "error", "-select_streams", "v:0", "-count_frames", "-show_entries",
+         "stream=width,height,codec_name,nb_read_frames", "-of", "json", str(mp4)],
+        capture_output=True, text=True, check=True)
+    stream = json.loads(probe.stdout)["streams"][0]
+    assert (stream["width"], stream["height"]) == (640, 480)
+    assert stream["codec_name"] == "h264"
+    assert int(stream["nb_read_frames"]) >= 30  # >= 1 s at 30 fps
+    # frames are not all black
+    frame = tmp_path / "f.png"
+    subprocess.run(["ffmpeg", "-loglevel", "error", "-y", "-ss", "0.5", "-i", str(mp4),
+                    "-frames:v", "1", str(frame)], check=True)
+    with Image.open(frame) as img:
+        lo, hi = img.convert("L").getextrema()
+        assert hi - lo > 50
+
+
+@pytest.mark.parametrize("perturb, word", [("mass=2", "mass"), ("wind=1", "wind"),
+                                           ("tilt=x", "tilt")])
+def test_cli_bad_perturbation_names_key_and_range(plan_file, perturb, word, capsys):
+    rc = main(["sim", "--plan", str(plan_file), "--perturb", perturb])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert word in err and "allowed" in err
+
+
+def test_cli_missing_plan_is_a_user_error(tmp_path, capsys):
+    rc = main(["sim", "--plan", str(tmp_path / "nope.json")])
+    assert rc == 2
+    assert "no such file" in capsys.readouterr().err

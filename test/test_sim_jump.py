@@ -1,0 +1,125 @@
+"""Jumps in the MuJoCo simulation meet the issue's floors; plans are validated on arm.
+
+Plans come from the real planner when it is importable (about a second per plan), otherwise
+from the analytic reference plan of the same format.
+"""
+
+import copy
+import functools
+import json
+
+import numpy as np
+import pytest
+
+from sim_bridge.reference_plan import planner_or_reference_plan, reference_plan
+from sim_bridge.runner import public_result, run_jump
+from sim_bridge.simulation import Mode, Simulation
+
+RESULT_FIELDS = ("plan_id", "success", "fell", "planned_apex", "achieved_apex", "apex_error",
+                 "landing_error", "yaw_error", "max_abs_pitch", "max_abs_roll", "tracking_rms",
+                 "settled", "sim_time_s", "wall_time_s", "real_time_factor", "control_rate_hz",
+                 "qp_solve_us_median")
+
+
+@functools.lru_cache(maxsize=None)
+def _plan(height=0.10, forward=0.0, yaw=0.0):
+    plan, _source = planner_or_reference_plan(height=height, forward=forward, yaw=yaw)
+    return json.dumps(plan)
+
+
+def plan(**kw):
+    return json.loads(_plan(**kw))
+
+
+@pytest.fixture(scope="module")
+def vertical():
+    return run_jump(plan(height=0.10), settle_time=0.5)
+
+
+def test_vertical_jump_meets_the_floors(vertical):
+    r = vertical
+    assert r["format"] == "srb_jump_result/1"
+    assert not r["fell"]
+    assert r["success"] and r["settled"]
+    assert r["settle_time_s"] <= 2.0
+    assert abs(r["achieved_apex"] - r["planned_apex"]) <= 0.15 * r["planned_apex"]
+    assert r["max_abs_pitch"] < np.radians(20.0)
+    assert r["landing_error"] < 0.05
+    assert r["tracking_rms"] < 0.03
+    # real flight: the robot left the ground for about the planned time
+    assert r["flight_time_s"] == pytest.approx(r["planned_flight_time_s"], abs=0.06)
+    # 1 kHz control with the QP solved every push tick
+    assert r["control_rate_hz"] == pytest.approx(1000.0)
+    push = r["_plan"].phase_time("push", "t_end")
+    assert r["qp_solves"] >= int(0.95 * push * 1000)
+    assert r["qp_solve_us_median"] > 0
+
+
+def test_result_json_has_the_contract_fields(vertical, tmp_path):
+    from sim_bridge.runner import write_result
+
+    path = tmp_path / "r.json"
+    write_result(vertical, path)
+    data = json.loads(path.read_text())
+    for key in RESULT_FIELDS:
+        assert key in data, key
+    assert data["format"] == "srb_jump_result/1"
+    assert isinstance(data["success"], bool) and isinstance(data["settled"], bool)
+    assert data["sim_time_s"] > 2.0 and data["wall_time_s"] > 0
+    assert data["real_time_factor"] == pytest.approx(data["sim_time_s"] / data["wall_time_s"])
+
+
+def test_forward_jump_lands_within_5_cm_and_settles():
+    r = run_jump(plan(height=0.10, forward=0.18), settle_time=0.5, keep_log=False)
+    assert not r["fell"]
+    assert r["settled"]
+    assert r["landing_error"] < 0.05
+    assert r["achieved_landing"][0] > 0.08  # it really went forward
+
+
+def test_node_style_driving_arm_trigger_and_result_callback():
+    p = plan(height=0.10)
+    sim = Simulation(stand_height=p["stand_height"])
+    got = []
+    sim.on_result = got.append
+    sim.step_for(0.3)
+    assert sim.trigger() is False
+    sim.arm(p)
+    assert sim.mode == Mode.ARMED
+    sim.step_for(0.3)
+    assert sim.trigger() is True
+    assert sim.mode == Mode.PUSH
+    seen = set()
+    for _ in range(4000):
+        sim.step()
+        seen.add(sim.mode)
+        if got:
+            break
+    assert {Mode.PUSH, Mode.FLIGHT, Mode.LANDING} <= seen
+    assert len(got) == 1 and sim.results[0] is got[0]
+    assert got[0]["success"]
+    assert sim.mode == Mode.STANDING
+
+
+def _bad(mutate):
+    p = copy.deepcopy(reference_plan(0.10))
+    mutate(p)
+    return p
+
+
+@pytest.mark.parametrize("mutate, word", [
+    (lambda p: p.update(format="other/1"), "format"),
+    (lambda p: p["robot"].update(name="quadruped"), "robot"),
+    (lambda p: p["robot"].update(mass=20.0), "mass"),
+    (lambda p: p["robot"].update(contact_names=["a", "b"]), "contact_names"),
+    (lambda p: p["forces"].pop(), "forces"),
+    (lambda p: p["position"][3].__setitem__(2, float("nan")), "position"),
+    (lambda p: p.update(stand_height=0.5), "stand_height"),
+    (lambda p: p.pop("phase_index"), "phase_index"),
+    (lambda p: p.update(t=list(reversed(p["t"]))), "'t'"),
+])
+def test_bad_plans_are_rejected_with_the_reason(mutate, word):
+    sim = Simulation()
+    with pytest.raises(ValueError, match=word):
+        sim.arm(_bad(mutate))
+    assert sim.mode == Mode.STANDING
