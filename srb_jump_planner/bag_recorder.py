@@ -92,6 +92,27 @@ def project_typestore():
     return store
 
 
+def ensure_type(store, msgtype):
+    """Register `msgtype` (and what it uses) from its installed `.msg` if `store` lacks it.
+
+    Raises KeyError naming the type when no definition can be found.
+    """
+    if msgtype in store.fielddefs:
+        return
+    path = _interface_file(msgtype, ".msg")
+    if path is None:
+        raise KeyError(f"unknown message type '{msgtype}' (not in ROS 2 Jazzy or "
+                       f"{MSG_PACKAGE}, and no installed {msgtype}.msg)")
+    types = get_types_from_msg(path.read_text(), msgtype)
+    store.register(types)
+    for _, fields in types.values():
+        for _, desc in fields:
+            while desc[0] in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+                desc = desc[1][0]
+            if desc[0] == Nodetype.NAME:
+                ensure_type(store, desc[1])
+
+
 def _dependencies(store, msgtype):
     """Names of every message type `msgtype` uses, depth first, each once."""
     order = []
@@ -122,8 +143,7 @@ def message_definition(msgtype, store):
     file fall back to the definition rosbags generates. The hash is rosidl's (from the
     installed `.json`) when available, else rosbags' own; both are checked to agree.
     """
-    if msgtype not in store.fielddefs:
-        raise KeyError(f"unknown message type '{msgtype}' (not in ROS 2 Jazzy or {MSG_PACKAGE})")
+    ensure_type(store, msgtype)
     parts = []
     for name in [msgtype, *_dependencies(store, msgtype)]:
         path = _interface_file(name, ".msg")

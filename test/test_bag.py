@@ -89,6 +89,13 @@ def test_every_default_type_has_a_definition_matching_rosidl(msgtype):
     assert fresh.hash_rihs01(msgtype) == digest
 
 
+def test_types_missing_from_the_store_are_loaded_from_the_installed_msg_files():
+    empty = get_typestore(Stores.EMPTY)
+    for msgtype in (PLAN_TYPE, "nav_msgs/msg/Odometry"):
+        assert message_definition(msgtype, empty)[1] == rosidl_hash(msgtype)
+    assert "srb_jump_msgs/msg/JumpTrajectoryPoint" in empty.fielddefs
+
+
 def test_unknown_type_is_named():
     with pytest.raises(KeyError, match="no_pkg/msg/Nothing"):
         message_definition("no_pkg/msg/Nothing", STORE)
