@@ -457,3 +457,57 @@ def test_record_with_duration_on_a_quiet_graph_writes_an_empty_readable_bag(ros_
     assert ana.returncode == 2, ana.stderr
     assert ana.stderr.startswith("srb-jump analyze: error: bag has no plan")
     assert "Traceback" not in ana.stderr
+
+
+def test_record_and_analyze_a_simulated_jump(ros_env, ros_domain, tmp_path):
+    """sim_node jumps a reference plan while being recorded; the analysis agrees with it."""
+    pytest.importorskip("mujoco")
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from ros_helpers import ros_node, ros_process, spin_until
+    from srb_jump_msgs.msg import JumpResult, JumpTrajectory, SimStatus
+    from std_msgs.msg import Empty
+
+    from sim_bridge.reference_plan import reference_plan
+    from srb_jump_planner.msg_convert import plan_to_msg
+
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    bag, logs = tmp_path / "sim_bag", tmp_path
+    with ros_process(["-m", "sim_bridge.sim_node"], ros_env, logs / "sim.log") as sim, \
+            ros_process([*SRB_JUMP, "record", "-o", str(bag)], ros_env, logs / "rec.log") as rec, \
+            ros_node("sim_jump_client", ros_domain) as (node, executor):
+        status, results = [], []
+        node.create_subscription(SimStatus, "/sim/status", status.append, 50)
+        node.create_subscription(JumpResult, "/jump_result", results.append, 10)
+        trigger = node.create_publisher(Empty, "/jump_trigger", 10)
+        plan_pub = node.create_publisher(JumpTrajectory, "/jump_trajectory", latched)
+        assert spin_until(executor, lambda: status, 60, sim), (logs / "sim.log").read_text()
+        assert _wait_for(logs / "rec.log", "recording /sim/status", 30, rec)
+        plan = plan_to_msg(reference_plan(height=0.10, forward=0.05, plan_id="sim-ref-1"))
+        plan_pub.publish(plan)
+        assert spin_until(executor, lambda: status[-1].armed_plan_id == "sim-ref-1", 30, sim), \
+            (logs / "sim.log").read_text()
+        # Both the simulator and the recorder must have the trigger.
+        assert spin_until(executor, lambda: trigger.get_subscription_count() >= 2, 20)
+        assert _wait_for(logs / "rec.log", "recording /jump_trigger", 20, rec)
+        spin_until(executor, lambda: False, 1.0)
+        trigger.publish(Empty())
+        assert spin_until(executor, lambda: results, 60, sim), (logs / "sim.log").read_text()
+        spin_until(executor, lambda: False, 1.5)
+        rec.send_signal(signal.SIGINT)
+        assert rec.wait(timeout=30) == 0, (logs / "rec.log").read_text()
+
+    report = bag_analysis.analyze(bag, plot_path=tmp_path / "sim.png")
+    result = results[-1]
+    assert report["plan_id"] == "sim-ref-1" and report["result"]["plan_id"] == "sim-ref-1"
+    assert report["topics"]["/jump_trigger"] == 1 and report["topics"]["/jump_result"] == 1
+    assert report["alignment"]["source"].startswith("/jump_trigger just before the PUSH") or \
+        report["alignment"]["source"] == "PUSH start in /sim/status"
+    assert report["alignment"]["time_base"] == "header stamps"
+    assert report["planned"]["rise"] == pytest.approx(0.10, abs=0.005)
+    # /odom is the base: its rise is near the CoM rise the simulator reports.
+    assert report["achieved"]["rise"] == pytest.approx(result.achieved_apex, abs=0.02)
+    assert report["achieved"]["flight_time"] == pytest.approx(report["planned"]["flight_time"],
+                                                               abs=0.06)
+    assert report["landing_error"] < 0.03 and report["warnings"] == []
+    assert (tmp_path / "sim.png").stat().st_size > 10_000
