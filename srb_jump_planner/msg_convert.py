@@ -177,7 +177,8 @@ def plan_markers(plan, stamp=None, frame_id="world", force_scale=0.002, every=3)
     path.scale.x = 0.01
     for k, p in enumerate(pos):
         path.points.append(Point(x=float(p[0]), y=float(p[1]), z=float(p[2])))
-        path.colors.append(ColorRGBA(*map(float, PHASE_COLOURS[phase[max(k - 1, 0)]])))
+        r, g, b, a = PHASE_COLOURS[phase[max(k - 1, 0)]]
+        path.colors.append(ColorRGBA(r=r, g=g, b=b, a=a))
     out.markers.append(path)
     mid = 0
     for k in range(0, len(forces), every):

@@ -48,7 +48,7 @@ class PlannerNode(Node):
         self.create_service(PlanJump, "plan_jump", self.on_plan_jump, qos_profile=REQUEST_QUEUE)
         self.get_logger().info(
             f"ready: robot {robot.name}, {solver}/{formulation}, NLP built in "
-            f"{self.planner.setup_time_s:.2f} s")
+            f"{self.planner.setup_time_s():.2f} s")
 
     def on_plan_jump(self, request, response):
         """Solve one request; publish the plan unless it is a dry run."""
