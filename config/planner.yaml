@@ -45,8 +45,17 @@ time_limit_s: 2.0
 # this order; tighter costs iterations.
 tolerance: 1.0e-8
 
-# Iteration cap [-]. Converged default solves need ~10-30 iterations.
+# Iteration cap of IPOPT [-]. Converged default solves need ~10-30 iterations; jumps near
+# the height bound can need ~150.
 max_iter: 300
+
+# Iteration cap of fatrop [-]. When fatrop stalls it rarely recovers; a low cap leaves time
+# for the fallback solver.
+fatrop_max_iter: 100
+
+# Solver that gets the same NLP when the first one fails: ipopt | null (fail instead).
+# fatrop is fastest on ordinary jumps but has no restoration phase as robust as IPOPT's.
+fallback_solver: ipopt
 
 # Start from the previous solution of the same NLP when there is one [bool]. Helps when the
 # request changes little; --repeat always starts cold to measure the cold-start time.

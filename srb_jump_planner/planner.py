@@ -36,7 +36,7 @@ def solver_options(config, solver, equality):
     # fatrop has no wall-clock option: the limit is checked after the solve (SolverError).
     return {**common, "structure_detection": "auto", "equality": list(equality),
             "fatrop": {"print_level": 0, "tolerance": config.tolerance,
-                       "max_iter": config.max_iter}}
+                       "max_iter": config.fatrop_max_iter}}
 
 
 class _BuiltNlp:
@@ -51,6 +51,15 @@ class _BuiltNlp:
                                 solver_options(config, solver, tr.equality))
         self.setup_time_s = time.perf_counter() - t0
         self.last = None
+        self._fallbacks = {}
+
+    def fallback(self, config, solver):
+        """The same NLP with another solver, built on first use."""
+        if solver not in self._fallbacks:
+            tr = self.transcription
+            self._fallbacks[solver] = ca.nlpsol(f"jump_{tr.name}_{solver}", solver, tr.nlp,
+                                                solver_options(config, solver, tr.equality))
+        return self._fallbacks[solver]
 
     @property
     def n_variables(self):
@@ -120,6 +129,16 @@ class JumpPlanner:
         """Construction time of the NLP for `spec` (default jump if None) [s]."""
         return self.prepare(spec or self.default_spec()).setup_time_s
 
+    @staticmethod
+    def _status(solver_fn):
+        """(status name, iterations, success, timed out) of the last call of `solver_fn`."""
+        stats = solver_fn.stats()
+        status = stats.get("return_status", "unknown")
+        if not isinstance(status, str):  # fatrop reports an int flag; use casadi's name
+            status = str(stats.get("unified_return_status", status))
+        return (status, int(stats.get("iter_count", -1)), bool(stats.get("success", False)),
+                status in _TIMEOUT_STATUS)
+
     def solve(self, spec, warm_start=None, repeat=1):
         """Solve `spec` (a JumpSpec) and return a JumpPlan.
 
@@ -141,6 +160,7 @@ class JumpPlanner:
         warm = self.config.warm_start if warm_start is None else warm_start
         args = {"p": params, "lbg": tr.lbg, "ubg": tr.ubg}
         times = []
+        solver_fn, solver_name, fallback_from = nlp.solver, self.solver_name, None
         for _ in range(max(1, int(repeat))):
             if warm and nlp.last is not None and repeat <= 1:
                 args.update(x0=nlp.last["x"], lam_g0=nlp.last["lam_g"])
@@ -148,18 +168,29 @@ class JumpPlanner:
                 args.update(x0=cold)
                 args.pop("lam_g0", None)
             t0 = time.perf_counter()
-            sol = nlp.solver(**args)
+            sol = solver_fn(**args)
             times.append(time.perf_counter() - t0)
-        stats = nlp.solver.stats()
-        status = stats.get("return_status", "unknown")
-        if not isinstance(status, str):  # fatrop reports an int flag; use casadi's name
-            status = str(stats.get("unified_return_status", status))
-        iterations = int(stats.get("iter_count", -1))
-        timeout = status in _TIMEOUT_STATUS or times[-1] > self.config.time_limit_s
-        if not stats.get("success", False) or timeout:
+            status, iterations, ok, timeout = self._status(solver_fn)
+            if not ok and self.config.fallback_solver and solver_name != \
+                    self.config.fallback_solver:
+                # fatrop has no globalisation as robust as IPOPT's restoration phase; the same
+                # NLP is handed to the fallback solver instead of failing the request.
+                fallback_from = solver_name
+                solver_name = self.config.fallback_solver
+                solver_fn = nlp.fallback(self.config, solver_name)
+                args.update(x0=cold)
+                args.pop("lam_g0", None)
+                t0 = time.perf_counter()
+                sol = solver_fn(**args)
+                times[-1] += time.perf_counter() - t0
+                status, iterations, ok, timeout = self._status(solver_fn)
+            if not ok:
+                break
+        timeout = timeout or times[-1] > self.config.time_limit_s
+        if not ok or timeout:
             nlp.last = None
             raise SolverError(
-                f"{self.solver_name} did not solve the jump NLP ({self.formulation}, "
+                f"{solver_name} did not solve the jump NLP ({self.formulation}, "
                 f"N={spec.n_knots}): status {status} after {iterations} iterations in "
                 f"{times[-1]:.3f} s" + (f" (time limit {self.config.time_limit_s} s)"
                                          if timeout else ""),
@@ -168,7 +199,7 @@ class JumpPlanner:
         arrays = {k: np.array(v) for k, v in
                   zip(tr.extract.name_out(), tr.extract(sol["x"], params))}
         solver_info = {
-            "name": self.solver_name, "formulation": self.formulation,
+            "name": solver_name, "fallback_from": fallback_from, "formulation": self.formulation,
             "model": self.model_name, "status": status, "success": True,
             "iterations": iterations, "solve_time_s": times[-1],
             "setup_time_s": 0.0 if built_before else nlp.setup_time_s,

@@ -51,6 +51,8 @@ class PlannerConfig:
     warm_start: bool = True
     expand: bool = True
     linear_solver: str = "mumps"
+    fallback_solver: object = "ipopt"   # solver for the same NLP when the first one fails
+    fatrop_max_iter: int = 100       # [-]
     source: str = ""
 
     def with_(self, **changes):
@@ -73,6 +75,9 @@ def validate_planner_config(cfg):
     integer(cfg.max_iter, "max_iter", 1, 100000)
     for f in fields(cfg.weights):
         vector(getattr(cfg.weights, f.name), f"weights.{f.name}", 3, 0.0, 1e9)
+    if cfg.fallback_solver is not None:
+        choice(cfg.fallback_solver, "fallback_solver", SOLVERS)
+    integer(cfg.fatrop_max_iter, "fatrop_max_iter", 1, 100000)
     if cfg.formulation == "seed" and cfg.solver == "fatrop":
         raise ConfigError("solver", "fatrop needs the stage structure of the condensed "
                           "formulation; use formulation condensed or solver ipopt")
@@ -106,6 +111,8 @@ def planner_config_from_dict(data, source=""):
         warm_start=bool(data.get("warm_start", True)),
         expand=bool(data.get("expand", True)),
         linear_solver=str(data.get("linear_solver", "mumps")),
+        fallback_solver=data.get("fallback_solver", "ipopt"),
+        fatrop_max_iter=integer(data.get("fatrop_max_iter", 100), "fatrop_max_iter", 1, 100000),
         source=str(source),
     )
     return validate_planner_config(cfg)

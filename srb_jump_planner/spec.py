@@ -10,7 +10,8 @@ Meaning of the fields (SI units):
   forward, lateral   CoM displacement of the whole jump in the start frame [m]
   yaw           heading change [rad]
   stand_height  CoM height over the ground at start and end [m] (robot default if None)
-  push_duration, landing_duration   stance phase lengths [s] (config defaults if None)
+  push_duration, landing_duration   stance phase lengths [s] (config defaults if None; the
+                default push grows with the rise, to 0.45 s at the height bound)
   flight_duration   [s]; None derives it from the rise: 2 sqrt(2 h / g), so the robot lands
                 at its take-off height
   dt_max        largest knot spacing [s] (config default, 10 ms)
@@ -25,6 +26,7 @@ from .errors import InfeasibleError, SpecError
 
 JUMP_TYPES = ("vertical", "forward", "turn")
 MAX_KNOTS = 2000
+PUSH_AT_BOUND = 0.45  # default push duration for a jump at the height bound [s]
 
 
 @dataclass(frozen=True)
@@ -111,12 +113,24 @@ class JumpSpec:
         if jump_type == "turn" and yaw == 0.0:
             raise SpecError("jump_type", "turn needs a non-zero yaw")
 
+        # Before the phase durations, which scale with the rise and would reject it first.
+        bound = max_rise(robot)
+        if height > bound:
+            raise InfeasibleError(
+                "height", f"a rise of {height:.3f} m exceeds what {robot.name} can reach: at "
+                f"most {bound:.3f} m = (F_max/(m g) - 1) * stroke with total normal force "
+                f"F_max = {robot.n_contacts * robot.max_normal_force:.0f} N, m g = "
+                f"{robot.mass * g:.1f} N, stroke = {robot.leg_stroke:.3f} m", bound=bound)
+
         dt_max = config.dt_max if dt_max is None else dt_max
         dt_max = _finite("dt_max", dt_max, "a number in [0.001, 0.025] s")
         if not 0.001 <= dt_max <= 0.025:
             raise SpecError("dt_max", f"{dt_max} s outside the allowed range [0.001, 0.025] s")
-        push = _duration("push_duration", config.push_duration if push_duration is None
-                         else push_duration, 0.05, 3.0)
+        if push_duration is None:
+            # High jumps need time to crouch and then push over the full stroke: scale the
+            # default push up to PUSH_AT_BOUND s at the height bound.
+            push_duration = max(config.push_duration, PUSH_AT_BOUND * height / max_rise(robot))
+        push = _duration("push_duration", push_duration, 0.05, 3.0)
         landing = _duration("landing_duration", config.landing_duration
                             if landing_duration is None else landing_duration, 0.05, 3.0)
         flight_given = flight_duration if flight_duration is not None else config.flight_duration
@@ -125,13 +139,6 @@ class JumpSpec:
         else:
             flight = _duration("flight_duration", flight_given, 0.02, 3.0)
 
-        bound = max_rise(robot)
-        if height > bound:
-            raise InfeasibleError(
-                "height", f"a rise of {height:.3f} m exceeds what {robot.name} can reach: at "
-                f"most {bound:.3f} m = (F_max/(m g) - 1) * stroke with total normal force "
-                f"F_max = {robot.n_contacts * robot.max_normal_force:.0f} N, m g = "
-                f"{robot.mass * g:.1f} N, stroke = {robot.leg_stroke:.3f} m", bound=bound)
         for field, value, axis in (("forward", forward, 0), ("lateral", lateral, 1)):
             b = max_displacement(robot, config, axis, push, flight)
             if abs(value) > b:

@@ -177,6 +177,11 @@ class CondensedTranscription(Transcription):
 
     name = "condensed"
 
+    @property
+    def force_scale(self):
+        """Newtons per unit of the force control: the static load of one contact [N]."""
+        return self.robot.mass * self.robot.g / self.robot.n_contacts
+
     def _build(self):
         xl = self.xlay = state_layout(self.attitude)
         ul = self.ulay = control_layout(self.c, self.attitude)
@@ -186,8 +191,13 @@ class CondensedTranscription(Transcription):
         dt = self.gp["dt"]
         states = [xl.split(x) for x in xs]
         accs, omega_dots = [], []
+        forces = []
         for k in range(self.n):
             xk, uk, kp = states[k], ul.split(us[k]), self.kp[k]
+            # The force control is in units of the static per-contact load: it puts forces
+            # on the scale of the other variables, which fatrop (no automatic scaling) needs.
+            uk["force"] = self.force_scale * uk["force"]
+            forces.append(uk["force"])
             if self.attitude:
                 pos, euler, vel, omega, acc, rate_res = self.model.step(
                     xk["pos"], xk["euler"], xk["vel"], xk["omega"], uk["force"],
@@ -233,7 +243,7 @@ class CondensedTranscription(Transcription):
             "omega": [s.get("omega", zero3) for s in states],
             "acceleration": accs,
             "omega_dot": omega_dots,
-            "forces": [ul.split(u)["force"] for u in us],
+            "forces": forces,
         }
 
     def _state_rows(self, k, xk):
@@ -254,7 +264,7 @@ class CondensedTranscription(Transcription):
                 xb.update(euler=guess["euler"][k], omega=guess["omega"][k])
             parts.append(self.xlay.join(**xb))
             if k < self.n:
-                ub = dict(force=guess["forces"][k].ravel())
+                ub = dict(force=guess["forces"][k].ravel() / self.force_scale)
                 if self.attitude:
                     ub["euler_rate"] = (guess["euler"][k + 1] - guess["euler"][k]) / dt
                     ub["omega_dot"] = guess["omega_dot"][k]
