@@ -17,8 +17,9 @@ DEFAULTS = {
              "w_force": 1.0, "w_torque": 20.0, "w_plan": 0.002, "min_normal_force": 2.0,
              "foot_kp": 20000.0, "foot_kd": 200.0},
     "flight": {"leg_kp": 100.0, "leg_kd": 3.0, "landing_extension": 0.0,
-               "wheel_speed_kd": 0.05, "wheel_torque": 0.5},
-    "landing": {"touchdown_force": 15.0, "leg_kp": 150.0, "leg_kd": 5.0, "duration": 0.4},
+               "wheel_speed_kd": 0.05, "wheel_torque": 0.5, "max_pitch_comp": 0.0},
+    "landing": {"touchdown_force": 15.0, "leg_kp": 150.0, "leg_kd": 5.0, "duration": 0.4,
+                "pitch_recover_time": 0.0},
     "fall": {"max_tilt": 0.7},
     "settle": {"pitch": 0.035, "speed": 0.10, "rate": 0.2, "hold": 0.3, "window": 2.0},
 }

@@ -108,6 +108,7 @@ class RobotModel:
         self.ctrl_limit = m.actuator_ctrlrange[:, 1].copy()
         self.total_mass = float(np.sum(m.body_mass))
         self._stand_cache = {}
+        self._scratch = mujoco.MjData(self.model)
 
     def _apply_perturbation(self):
         m = self.model
@@ -122,12 +123,12 @@ class RobotModel:
         self.friction = mu
 
     # ----------------------------------------------------------------------------- kinematics
-    def _leg_geometry(self, hip, knee):
-        """CoM and wheel centre relative to the base origin with the base level at the origin."""
-        m, d = self.model, mujoco.MjData(self.model)
+    def _leg_geometry(self, hip, knee, pitch=0.0):
+        """CoM and wheel centre (world axes) relative to the base origin, base pitched."""
+        m, d = self.model, self._scratch
         d.qpos[:] = m.qpos0
         d.qpos[0:3] = 0.0
-        d.qpos[3:7] = [1, 0, 0, 0]
+        d.qpos[3:7] = [np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0]
         for side in range(2):
             d.qpos[self.leg_qpos[2 * side]] = hip
             d.qpos[self.leg_qpos[2 * side + 1]] = knee
@@ -137,20 +138,22 @@ class RobotModel:
         wheel = d.xpos[self.wheel_bodies[0]].copy()
         return com, wheel
 
-    def stand_joints(self, height):
-        """Hip and knee angles [rad] and base height [m] for a CoM `height` above ground.
+    def stand_joints(self, height, pitch=0.0):
+        """Hip and knee angles [rad], base height [m] and CoM x offset for a CoM `height`.
 
-        The CoM sits straight above the wheel contacts with the base level. Cached per mm.
+        The CoM sits straight above the wheel contacts with the base pitched by `pitch`
+        (0: level). Cached per mm of height and per 0.005 rad of pitch.
         """
-        key = round(float(height), 3)
+        key = (round(float(height), 3), round(float(pitch) / 0.005) * 0.005)
         if key in self._stand_cache:
             return self._stand_cache[key]
+        height, pitch = key
         r = self.wheel_radius
         a = np.arccos(np.clip((height - r + 0.015) / 0.26, 0.05, 0.999))
-        q = np.array([-a, 2 * a])
+        q = np.array([-a - pitch, 2 * a])
 
         def residual(q):
-            com, wheel = self._leg_geometry(*q)
+            com, wheel = self._leg_geometry(q[0], q[1], pitch)
             return np.array([com[0] - wheel[0], com[2] - (wheel[2] - r) - height]), com, wheel
 
         for _ in range(30):
@@ -165,15 +168,20 @@ class RobotModel:
             q = q - np.linalg.solve(jac, res)
         res, com, wheel = residual(q)
         if np.max(np.abs(res)) > 1e-5:
-            raise ValueError(f"stand height {height:.3f} m is not reachable by the legs")
+            raise ValueError(f"stand height {height:.3f} m (pitch {pitch:.3f} rad) is not "
+                             f"reachable by the legs")
         base_z = r - wheel[2]
         out = (float(q[0]), float(q[1]), float(base_z), float(com[0]))
         self._stand_cache[key] = out
         return out
 
-    def stand_qpos(self, height, x=0.0, y=0.0, yaw=0.0, pitch=0.0):
-        """Full qpos of the stand posture with the CoM at (x, y, height)."""
-        hip, knee, base_z, com_x = self.stand_joints(height)
+    def stand_qpos(self, height, x=0.0, y=0.0, yaw=0.0, pitch=0.0, balanced=False):
+        """Full qpos of the stand posture with the CoM at (x, y, height).
+
+        pitch: base pitch [rad]. balanced=False keeps the level-stand joint angles (a tilted
+        robot, CoM off the wheels); True re-solves the legs so the CoM stays over the wheels.
+        """
+        hip, knee, base_z, com_x = self.stand_joints(height, pitch if balanced else 0.0)
         q = self.model.qpos0.copy()
         # Base origin so that the CoM lands at (x, y); wheel contact below it.
         cy, sy = np.cos(yaw), np.sin(yaw)

@@ -437,16 +437,24 @@ class Simulation:
         self._gain_cache[key] = out
         return out
 
-    def _balance(self, leg_kp=None, leg_kd=None, height=None):
-        """Wheel LQR for pitch, position, yaw; leg PD for height and roll."""
+    def _balance(self, leg_kp=None, leg_kd=None, height=None, pitch_ref=0.0):
+        """Wheel LQR for pitch, position, yaw; leg PD for height and roll.
+
+        pitch_ref: base pitch to hold [rad] with the legs re-solved so that the CoM stays over
+        the wheels (used to bring a pitched landing back to level gradually).
+        """
         bc = self.cfg["balance"]
         s = self.meas
         m = self.model
         nv = m.nv
         h = self.height_cmd if height is None else height
         g = self._gains(h)
-        qref = self.rm.stand_qpos(h, x=self.x_ref[0], y=s["com"][1], yaw=self.yaw_ref)
-        qref[2] = g["q0"][2]
+        # Regulate the position along the heading only; the wheels cannot move sideways.
+        heading = np.array([np.cos(self.yaw_ref), np.sin(self.yaw_ref)])
+        along = float(heading @ (self.x_ref - s["com"][:2]))
+        target_xy = s["com"][:2] + along * heading
+        qref = self.rm.stand_qpos(h, x=target_xy[0], y=target_xy[1], yaw=self.yaw_ref,
+                                  pitch=pitch_ref, balanced=True)
         # keep the wheel angles as measured (no cost on them)
         qref[self.rm.joint_qpos[[2, 5]]] = s["qpos"][self.rm.joint_qpos[[2, 5]]]
         dq = np.zeros(nv)
@@ -464,7 +472,7 @@ class Simulation:
         dl = min(0.03, max(-0.03, float(dl)))
         qleg = s["qpos"][self.rm.leg_qpos]
         vleg = s["qvel"][self.rm.leg_dof]
-        hip, knee, _, _ = self.rm.stand_joints(h)
+        hip, knee, _, _ = self.rm.stand_joints(h, pitch_ref)
         target = np.array([hip, knee, hip, knee])
         target[0:2] -= g["dqdh"] * dl
         target[2:4] += g["dqdh"] * dl
@@ -620,9 +628,12 @@ class Simulation:
             self.x_ref = (j["origin"] + j["rz"] @ j["plan"].position[-1])[:2]
             # land facing the plan's final heading
             self.yaw_ref = float(j["plan"].euler[-1, 2] + j["yaw0"])
+            j["td_pitch"] = float(s["euler"][1])
             self._landing()
             return
-        hip, knee, _, _ = self.rm.stand_joints(j["h_land"])
+        # Legs placed for a touchdown with the wheels under the CoM at the current base pitch.
+        pitch = min(fc["max_pitch_comp"], max(-fc["max_pitch_comp"], float(s["euler"][1])))
+        hip, knee, _, _ = self.rm.stand_joints(j["h_land"], pitch)
         target = np.array([hip, knee, hip, knee])
         qleg = s["qpos"][self.rm.leg_qpos]
         vleg = s["qvel"][self.rm.leg_dof]
@@ -651,10 +662,16 @@ class Simulation:
         t_since = self.time - j["touchdown"]
         h = self.stand_height
         self.height_cmd = h
+        # Hold the touchdown pitch and bring it back to level over `pitch_recover_time`.
+        t_rec = lc["pitch_recover_time"]
+        fade = max(0.0, 1.0 - t_since / t_rec) if t_rec > 0 else 0.0
+        pitch_ref = j["td_pitch"] * fade
+        pitch_ref = min(0.5, max(-0.5, pitch_ref))
         if t_since < lc["duration"]:
-            self.tau = self._balance(leg_kp=lc["leg_kp"], leg_kd=lc["leg_kd"])
+            self.tau = self._balance(leg_kp=lc["leg_kp"], leg_kd=lc["leg_kd"],
+                                     pitch_ref=pitch_ref)
         else:
-            self.tau = self._balance()
+            self.tau = self._balance(pitch_ref=pitch_ref)
         if self._is_settled():
             self._settle_count += 1
         else:

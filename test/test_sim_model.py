@@ -47,7 +47,7 @@ def test_contacts_friction_wheel_and_torque_limits_follow_the_yaml(rm):
 def test_stand_range_and_full_extension_match_the_reach_box(rm):
     robot = rm.robot
     lo, hi = robot["stand_height"]["min"], robot["stand_height"]["max"]
-    for h in np.linspace(lo, hi, 5):
+    for h in np.round(np.linspace(lo, hi, 5), 3):
         hip, knee, base_z, _ = rm.stand_joints(h)
         d = mujoco.MjData(rm.model)
         d.qpos[:] = rm.stand_qpos(h)
