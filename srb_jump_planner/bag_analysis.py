@@ -417,8 +417,8 @@ def format_report(report):
         f"solve_time={sol['solve_time']:.3f} s",
         f"aligned at: {report['alignment']['source']} (t0 = {report['alignment']['t0']:.3f} s, "
         f"{report['alignment']['time_base']})",
-        f"{'':26}{'planned':>10}{'achieved':>10}",
-        f"{'start CoM z [m]':26}{p['start_z']:10.4f}{a['start_z']:10.4f}",
+        f"{'':26}{'planned':>10}{'achieved':>10}   (achieved: {ODOM_TOPIC}, {FORCES_TOPIC})",
+        f"{'start z [m]':26}{p['start_z']:10.4f}{a['start_z']:10.4f}",
         f"{'rise [m]':26}{p['rise']:10.4f}{a['rise']:10.4f}",
         f"{'forward [m]':26}{p['forward']:10.4f}{a['forward']:10.4f}",
         f"{'lateral [m]':26}{p['lateral']:10.4f}{a['lateral']:10.4f}",
