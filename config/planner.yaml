@@ -57,9 +57,11 @@ fatrop_max_iter: 100
 # fatrop is fastest on ordinary jumps but has no restoration phase as robust as IPOPT's.
 fallback_solver: ipopt
 
-# Start from the previous solution of the same NLP when there is one [bool]. Helps when the
-# request changes little; --repeat always starts cold to measure the cold-start time.
-warm_start: true
+# Start from the previous solution (primal and constraint multipliers) of the same NLP when
+# there is one [bool]. With the interior-point settings tuned for cold starts it saved no
+# iterations in our measurements (the barrier restarts at mu_init), so it is off; turn it on
+# for requests that change little. --repeat always starts cold.
+warm_start: false
 
 # Expand the NLP to scalar (SX) graphs before solving [bool]: much faster function
 # evaluations, slightly slower construction. Turn off only to debug.

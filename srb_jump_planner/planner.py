@@ -161,9 +161,11 @@ class JumpPlanner:
         args = {"p": params, "lbg": tr.lbg, "ubg": tr.ubg}
         times = []
         solver_fn, solver_name, fallback_from = nlp.solver, self.solver_name, None
+        warm_used = False
         for _ in range(max(1, int(repeat))):
             if warm and nlp.last is not None and repeat <= 1:
                 args.update(x0=nlp.last["x"], lam_g0=nlp.last["lam_g"])
+                warm_used = True
             else:
                 args.update(x0=cold)
                 args.pop("lam_g0", None)
@@ -204,7 +206,7 @@ class JumpPlanner:
             "iterations": iterations, "solve_time_s": times[-1],
             "setup_time_s": 0.0 if built_before else nlp.setup_time_s,
             "nlp_setup_time_s": nlp.setup_time_s, "solve_times_s": times,
-            "cost": float(sol["f"]), "n_variables": nlp.n_variables,
+            "warm_start": warm_used, "cost": float(sol["f"]), "n_variables": nlp.n_variables,
             "n_constraints": nlp.n_constraints}
         return _make_plan(self.robot, spec, schedule, arrays, solver_info)
 

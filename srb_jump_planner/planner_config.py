@@ -48,7 +48,7 @@ class PlannerConfig:
     time_limit_s: float = 2.0        # [s]
     tolerance: float = 1e-8          # [-]
     max_iter: int = 300              # [-]
-    warm_start: bool = True
+    warm_start: bool = False
     expand: bool = True
     linear_solver: str = "mumps"
     fallback_solver: object = "ipopt"   # solver for the same NLP when the first one fails
@@ -108,7 +108,7 @@ def planner_config_from_dict(data, source=""):
                             lo_open=True),
         tolerance=number(require(data, "tolerance"), "tolerance", 1e-14, 1e-2),
         max_iter=integer(require(data, "max_iter"), "max_iter", 1, 100000),
-        warm_start=bool(data.get("warm_start", True)),
+        warm_start=bool(data.get("warm_start", False)),
         expand=bool(data.get("expand", True)),
         linear_solver=str(data.get("linear_solver", "mumps")),
         fallback_solver=data.get("fallback_solver", "ipopt"),

@@ -1,0 +1,70 @@
+"""Solved plans obey the seed's Eqs (1)-(7) (checked by an independent numpy model) and fly
+ballistically between take-off and touchdown."""
+
+import numpy as np
+import pytest
+from test_planner_support import (DEFAULT, FORWARD, TURN, euler_rates, plan, robot, rot_zyx,
+                                  seed_residuals)
+
+from srb_jump_planner.dynamics import SrbModel
+
+
+@pytest.mark.parametrize("request_", [DEFAULT, FORWARD, TURN], ids=["vertical", "forward",
+                                                                    "turn"])
+def test_plans_satisfy_seed_equations(request_):
+    p = plan(request_)
+    res = seed_residuals(p, robot().inertia_matrix, robot().mass)
+    # Eq 2 is in N m with forces of ~100 N; the others are in m, m/s, rad, rad/s.
+    assert res["eq2"] < 1e-6, res
+    for name in ("eq1", "eq3", "eq4", "eq5_7", "eq6"):
+        assert res[name] < 1e-7, (name, res)
+
+
+def test_seed_formulation_satisfies_seed_equations():
+    p = plan(DEFAULT, "ipopt", "seed")
+    res = seed_residuals(p, robot().inertia_matrix, robot().mass)
+    assert max(res.values()) < 1e-6, res
+
+
+def test_casadi_residual_matches_numpy_on_random_point():
+    rng = np.random.default_rng(3)
+    model = SrbModel(robot())
+    args = [rng.normal(size=n) for n in (3, 3, 3, 3, 3, 3, 6, 3, 3, 3, 3, 6)] + [0.01]
+    (acc, wd, vel, w, pos, eul, force, vel_p, w_p, pos_p, eul_p, feet, dt) = args
+    r = np.array(model.residual(*args)).ravel()
+
+    # Compare the residual vector block by block with the reference's definitions.
+    iw = rot_zyx(eul_p) @ robot().inertia_matrix @ rot_zyx(eul_p).T
+    moment = sum(np.cross(feet[3 * i:3 * i + 3] - pos, force[3 * i:3 * i + 3]) for i in range(2))
+    expected = np.concatenate([
+        acc - (force.reshape(2, 3).sum(0) / robot().mass + robot().gravity_vector),
+        iw @ wd + np.cross(w_p, iw @ w_p) - moment,
+        vel - vel_p - dt * acc, w - w_p - dt * wd, pos - pos_p - dt * vel,
+        eul - eul_p - dt * euler_rates(eul, w)])
+    np.testing.assert_allclose(r, expected, atol=1e-9)
+
+
+@pytest.mark.parametrize("request_", [DEFAULT, FORWARD], ids=["vertical", "forward"])
+def test_flight_is_ballistic(request_):
+    p = plan(request_)
+    g = robot().g
+    flight = np.flatnonzero(p.phase_index == 1) + 1          # knot numbers in flight
+    k_to = flight[0] - 1
+    t_to, p_to = p.t[k_to], p.position[k_to]
+    v_to = np.asarray(p.takeoff["velocity"])
+    # Knots in flight lie on the parabola leaving the take-off state.
+    for k in list(flight):
+        tau = p.t[k] - t_to
+        expected = p_to + v_to * tau + 0.5 * p.gravity * tau**2
+        np.testing.assert_allclose(p.position[k], expected, atol=1e-7)
+    assert np.allclose(p.forces[flight - 1], 0.0, atol=1e-9)
+    # Apex v^2 / 2g and flight time 2 v / g from the take-off state.
+    vz = v_to[2]
+    assert p.metrics["rise"] == pytest.approx(vz**2 / (2 * g), abs=1e-9)
+    t_apex = vz / g
+    apex_analytic = p_to[2] + vz**2 / (2 * g)
+    assert p.metrics["apex_height"] == pytest.approx(apex_analytic, abs=1e-9)
+    # The sampled maximum is within the curvature of one knot of the analytic apex.
+    assert apex_analytic - p.position[:, 2].max() <= g * p.dt**2 / 8 + 1e-9
+    assert p.t[flight[-1]] - t_to == pytest.approx(2 * vz / g, abs=1e-6)
+    assert abs(p.t[k_to] + t_apex - p.t[np.argmax(p.position[:, 2])]) <= p.dt / 2 + 1e-9

@@ -1,0 +1,118 @@
+"""The transcriptions and solvers agree, the NLP is built once, and the xyz variant works."""
+
+import numpy as np
+import pytest
+from test_planner_support import DEFAULT, TURN, config, plan, planner, robot
+
+from srb_jump_planner.errors import ConfigError
+from srb_jump_planner.planner import JumpPlanner
+
+ARRAYS = ("position", "euler", "velocity", "omega", "acceleration", "omega_dot", "forces")
+
+
+def _max_diff(a, b):
+    return {k: float(np.abs(getattr(a, k) - getattr(b, k)).max()) for k in ARRAYS}
+
+
+def test_seed_and_condensed_give_the_same_trajectory():
+    a = plan(DEFAULT, "ipopt", "seed")
+    b = plan(DEFAULT, "ipopt", "condensed")
+    diff = _max_diff(a, b)
+    # Positions, angles and velocities to 1e-5; forces (~100 N) relative to their size.
+    for k in ("position", "euler", "velocity", "omega"):
+        assert diff[k] <= 1e-5, diff
+    assert diff["forces"] <= 1e-5 * np.abs(a.forces).max(), diff
+    assert a.solver["cost"] == pytest.approx(b.solver["cost"], rel=1e-7)
+
+
+def test_ipopt_and_fatrop_agree():
+    a = plan(DEFAULT, "ipopt", "condensed")
+    b = plan(DEFAULT, "fatrop", "condensed")
+    assert b.solver["name"] == "fatrop" and b.solver["fallback_from"] is None
+    diff = _max_diff(a, b)
+    for k in ("position", "euler", "velocity", "omega"):
+        assert diff[k] <= 1e-5, diff
+    assert diff["forces"] <= 1e-5 * np.abs(a.forces).max(), diff
+
+
+def test_turn_agrees_between_seed_and_condensed():
+    a = plan(TURN, "ipopt", "seed")
+    b = plan(TURN, "fatrop", "condensed")
+    diff = _max_diff(a, b)
+    assert diff["position"] <= 1e-5 and diff["euler"] <= 1e-5, diff
+
+
+def test_seed_decision_vector_is_24_per_knot():
+    p = planner("ipopt", "seed")
+    spec = p.create_spec(height=0.10)
+    nlp = p.prepare(spec)
+    assert nlp.n_variables == 24 * spec.n_knots
+    assert nlp.transcription.layout.names == ("acc", "omega_dot", "vel", "omega", "pos",
+                                              "euler", "force")
+
+
+def test_nlp_is_built_once_and_reparameterised():
+    p = planner("fatrop", "condensed")
+    spec = p.create_spec(height=0.10)
+    p.solve(spec)
+    built = p.prepare(spec)
+    # Same schedule shape, other numbers (stand height, yaw): no new NLP.
+    again = p.create_spec(height=0.10, stand_height=0.20)
+    assert again.shape == spec.shape
+    plan2 = p.solve(again)
+    assert p.prepare(again) is built
+    assert plan2.solver["setup_time_s"] == 0.0
+    assert plan2.position[0, 2] == pytest.approx(0.20)
+
+
+def test_warm_start_reuses_previous_solution():
+    p = planner("fatrop", "condensed")
+    spec = p.create_spec(height=0.10)
+    cold = p.solve(spec, warm_start=False)
+    warm = p.solve(spec, warm_start=True)
+    assert not cold.solver["warm_start"] and warm.solver["warm_start"]
+    np.testing.assert_allclose(warm.position, cold.position, atol=1e-6)
+    # A failed solve forgets the previous solution, so the next one starts cold.
+    p.prepare(spec).last = None
+    assert not p.solve(spec, warm_start=True).solver["warm_start"]
+
+
+def test_repeat_times_each_cold_solve():
+    p = planner("fatrop", "condensed")
+    result = p.solve(p.create_spec(height=0.10), repeat=3)
+    times = result.solver["solve_times_s"]
+    assert len(times) == 3 and all(t > 0 for t in times)
+    assert result.solver["solve_time_s"] == times[-1]
+
+
+def test_plan_ids_are_unique():
+    p = planner("fatrop", "condensed")
+    spec = p.create_spec(height=0.10)
+    assert p.solve(spec).plan_id != p.solve(spec).plan_id
+
+
+def test_xyz_variant_has_no_attitude():
+    p = plan(DEFAULT, "ipopt", "seed", "xyz")
+    full = plan(DEFAULT, "ipopt", "seed")
+    assert np.abs(p.euler).max() == 0.0 and np.abs(p.omega).max() == 0.0
+    assert abs(p.metrics["rise"] - 0.10) < 1e-6
+    # Without the moment balance the vertical motion is the same problem's translational part.
+    np.testing.assert_allclose(p.position[:, 2], full.position[:, 2], atol=1e-3)
+    q = planner("ipopt", "seed", "xyz")
+    assert q.prepare(q.create_spec(height=0.1)).transcription.layout.size == 3 * 3 + 6
+
+
+def test_xyz_condensed_with_fatrop():
+    p = plan(DEFAULT, "fatrop", "condensed", "xyz")
+    assert p.solver["success"] and abs(p.metrics["rise"] - 0.10) < 1e-6
+
+
+def test_fatrop_with_seed_formulation_is_rejected():
+    with pytest.raises(ConfigError) as err:
+        JumpPlanner(robot(), config(), solver="fatrop", formulation="seed", build_default=False)
+    assert err.value.field == "solver" and "condensed" in str(err.value)
+
+
+def test_unknown_solver_is_rejected():
+    with pytest.raises(ConfigError, match="solver.*ipopt, fatrop"):
+        JumpPlanner(robot(), config(), solver="snopt", build_default=False)

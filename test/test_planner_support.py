@@ -1,0 +1,88 @@
+"""Shared, cached planners and plans for the planner tests, plus independent references.
+
+Building an NLP takes about a second, so every test module asks this module for planners
+and solved plans instead of building its own. No tests live here.
+"""
+
+import functools
+
+import numpy as np
+
+from srb_jump_planner.planner import JumpPlanner
+from srb_jump_planner.planner_config import load_planner_config
+from srb_jump_planner.robot import load_robot
+
+# Requests shared by the tests (keyword arguments of JumpSpec.create).
+DEFAULT = (("height", 0.10),)
+FORWARD = (("height", 0.08), ("forward", 0.20))
+TURN = (("height", 0.10), ("yaw", 1.57))
+LOW_STAND = (("height", 0.10), ("stand_height", 0.16))
+
+
+@functools.lru_cache(maxsize=None)
+def robot():
+    return load_robot("wheel_biped")
+
+
+@functools.lru_cache(maxsize=None)
+def config():
+    return load_planner_config()
+
+
+@functools.lru_cache(maxsize=None)
+def planner(solver="fatrop", formulation="condensed", model="srb"):
+    return JumpPlanner(robot(), config(), solver=solver, formulation=formulation, model=model,
+                       build_default=False)
+
+
+@functools.lru_cache(maxsize=None)
+def plan(request=DEFAULT, solver="fatrop", formulation="condensed", model="srb"):
+    p = planner(solver, formulation, model)
+    return p.solve(p.create_spec(**dict(request)), warm_start=False)
+
+
+# ---- independent numpy reference of the seed's Eqs (1)-(7) --------------------------------
+
+def rot_zyx(a):
+    """R = Rz(psi) Ry(theta) Rx(phi), written out independently of the package."""
+    phi, theta, psi = a
+    rx = np.array([[1, 0, 0], [0, np.cos(phi), -np.sin(phi)], [0, np.sin(phi), np.cos(phi)]])
+    ry = np.array([[np.cos(theta), 0, np.sin(theta)], [0, 1, 0],
+                   [-np.sin(theta), 0, np.cos(theta)]])
+    rz = np.array([[np.cos(psi), -np.sin(psi), 0], [np.sin(psi), np.cos(psi), 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def euler_rates(a, w):
+    """ZYX Euler rates from the world angular velocity (inverse of w = T(a) a_dot)."""
+    phi, theta, psi = a
+    # World angular velocity of ZYX angles: w = psi_dot z + theta_dot Rz y + phi_dot Rz Ry x.
+    t = np.column_stack([rot_zyx([0, theta, psi]) @ [1, 0, 0], rot_zyx([0, 0, psi]) @ [0, 1, 0],
+                         [0, 0, 1]])
+    return np.linalg.solve(t, w)
+
+
+def seed_residuals(p, inertia_body, mass):
+    """Max-abs residual of each of Eqs 1-7 over all knots of plan `p`."""
+    g = np.asarray(p.gravity)
+    dt = p.dt
+    out = {k: 0.0 for k in ("eq1", "eq2", "eq3", "eq4", "eq5_7", "eq6")}
+    for k in range(1, p.n_knots + 1):
+        f = p.forces[k - 1]
+        acc, wd = p.acceleration[k - 1], p.omega_dot[k - 1]
+        r_prev = rot_zyx(p.euler[k - 1])
+        iw = r_prev @ inertia_body @ r_prev.T
+        w_prev = p.omega[k - 1]
+        moment = sum(np.cross(p.foot_positions[k - 1, i] - p.position[k], f[i])
+                     for i in range(f.shape[0]))
+        res = {
+            "eq1": acc - (f.sum(axis=0) / mass + g),
+            "eq2": iw @ wd + np.cross(w_prev, iw @ w_prev) - moment,
+            "eq3": p.velocity[k] - p.velocity[k - 1] - dt * acc,
+            "eq4": p.omega[k] - p.omega[k - 1] - dt * wd,
+            "eq5_7": p.euler[k] - p.euler[k - 1] - dt * euler_rates(p.euler[k], p.omega[k]),
+            "eq6": p.position[k] - p.position[k - 1] - dt * p.velocity[k],
+        }
+        for name, r in res.items():
+            out[name] = max(out[name], float(np.abs(r).max()))
+    return out
