@@ -120,10 +120,12 @@ class SimNode(Node):
         """Clock, odometry, joint states and contact forces at the current sim time."""
         stamp = _stamp(self.sim.time)
         self.pub_clock.publish(Clock(clock=stamp))
-        pos, quat = self.sim.base_pose()
-        lin, ang = self.sim.base_twist()
+        # The single rigid body the planner models: whole-robot CoM, base attitude.
+        _, quat = self.sim.base_pose()
+        pos, lin = self.sim.com_state()
+        _, ang = self.sim.base_twist()
         odom = Odometry()
-        odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, "odom", "base_link"
+        odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, "odom", "com"
         o = odom.pose.pose
         o.position.x, o.position.y, o.position.z = map(float, pos)
         o.orientation.w, o.orientation.x, o.orientation.y, o.orientation.z = map(float, quat)

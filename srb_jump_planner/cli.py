@@ -51,4 +51,8 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run as `python -m`, this file is __main__; sub-commands raise the CliError of the
+    # imported module, so dispatch through that one.
+    from srb_jump_planner.cli import main as package_main
+
+    sys.exit(package_main())

@@ -10,6 +10,9 @@ def add_arguments(parser, name):
     """Arguments of `srb-jump call` / `srb-jump trigger`."""
     parser.add_argument("--timeout", type=float, default=30.0,
                         help="seconds to wait for the service / a subscriber (default 30)")
+    if name == "trigger":
+        parser.add_argument("--node", default="sim_node",
+                            help="node that must receive the trigger (default sim_node)")
     if name == "call":
         parser.add_argument("--type", dest="jump_type", default="",
                             choices=["", "vertical", "forward", "turn"],
@@ -79,10 +82,15 @@ def trigger(args):
     try:
         pub = node.create_publisher(Empty, "/jump_trigger", 10)
         deadline = time.monotonic() + args.timeout
-        while pub.get_subscription_count() == 0:
+        # A recorder may subscribe too: wait until the simulator itself is matched.
+        while True:
+            subs = node.get_subscriptions_info_by_topic("/jump_trigger")
+            if any(s.node_name == args.node for s in subs) \
+                    and pub.get_subscription_count() >= len(subs):
+                break
             if time.monotonic() > deadline:
-                raise CliError(f"nobody subscribes to /jump_trigger after {args.timeout} s "
-                               "(is sim_node running in this ROS_DOMAIN_ID?)")
+                raise CliError(f"{args.node} does not subscribe to /jump_trigger after "
+                               f"{args.timeout} s (is it running in this ROS_DOMAIN_ID?)")
             rclpy.spin_once(node, timeout_sec=0.05)
         pub.publish(Empty())
         # Give the reliable writer time to hand the sample over before the process exits.
