@@ -6,24 +6,9 @@ Examples:
   srb-jump plan --yaw 1.57 --height 0.10 --solver ipopt --formulation seed
 """
 
-import sys
 import time
 
 from .errors import ConfigError, InfeasibleError, SolverError, SpecError
-
-
-def _cli_error():
-    """The CliError class the running dispatcher catches.
-
-    Under `python -m srb_jump_planner.cli` the dispatcher is the module __main__, whose
-    CliError is a different class object from srb_jump_planner.cli.CliError.
-    """
-    main = sys.modules.get("__main__")
-    cls = getattr(main, "CliError", None)
-    if isinstance(cls, type) and issubclass(cls, Exception):
-        return cls
-    from .cli import CliError
-    return CliError
 
 
 def add_arguments(parser, name="plan"):
@@ -63,7 +48,7 @@ def add_arguments(parser, name="plan"):
 
 def run(args):
     """Solve the request in `args`; returns the exit code (CliError on bad input)."""
-    CliError = _cli_error()  # noqa: N806  (a class, named as the dispatcher names it)
+    from .cli import CliError
     from .planner import JumpPlanner
     from .planner_config import load_planner_config
     from .robot import load_robot

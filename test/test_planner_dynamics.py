@@ -1,10 +1,20 @@
-"""Solved plans obey the seed's Eqs (1)-(7) (checked by an independent numpy model) and fly
-ballistically between take-off and touchdown."""
+"""Solved plans obey the seed's Eqs (1)-(7) and fly ballistically.
+
+The equations are checked by an independent numpy model written here.
+"""
 
 import numpy as np
 import pytest
-from test_planner_support import (DEFAULT, FORWARD, TURN, euler_rates, plan, robot, rot_zyx,
-                                  seed_residuals)
+from test_planner_support import (
+    DEFAULT,
+    FORWARD,
+    TURN,
+    euler_rates,
+    plan,
+    robot,
+    rot_zyx,
+    seed_residuals,
+)
 
 from srb_jump_planner.dynamics import SrbModel
 

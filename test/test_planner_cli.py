@@ -1,0 +1,61 @@
+"""`srb-jump plan` end to end: outputs, summary line, exit codes and messages."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_plan(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "srb_jump_planner.cli", "plan", *args],
+                          capture_output=True, text=True, cwd=cwd or ROOT, timeout=120)
+
+
+def test_default_jump_writes_all_outputs(tmp_path):
+    out = run_plan("--height", "0.10", "--out", str(tmp_path / "plan.json"), "--plot",
+                   str(tmp_path / "plan.png"), "--export-c", str(tmp_path / "plan.h"), "--csv",
+                   str(tmp_path / "plan.csv"), "--repeat", "3")
+    assert out.returncode == 0, out.stderr
+    line = out.stdout.splitlines()[0]
+    for word in ("rise 10.0 cm", "flight", "peak force", "solve", "iterations"):
+        assert word in line
+    data = json.loads((tmp_path / "plan.json").read_text())
+    assert data["format"] == "srb_jump_plan/1" and len(data["solver"]["solve_times_s"]) == 3
+    for name in ("plan.png", "plan.h", "plan.csv"):
+        assert (tmp_path / name).stat().st_size > 0
+
+
+def test_turn_with_seed_formulation_and_ipopt(tmp_path):
+    out = run_plan("--yaw", "1.57", "--height", "0.10", "--solver", "ipopt", "--formulation",
+                   "seed", "--out", str(tmp_path / "p.json"), "--stand-height", "0.18")
+    assert out.returncode == 0, out.stderr
+    data = json.loads((tmp_path / "p.json").read_text())
+    assert data["solver"]["name"] == "ipopt" and data["solver"]["formulation"] == "seed"
+    assert abs(data["euler"][-1][2] - 1.57) < 0.02 and data["request"]["jump_type"] == "turn"
+
+
+@pytest.mark.parametrize("args, text", [
+    (("--height", "-0.1"), "height: -0.1 m must be positive"),
+    (("--height", "nan"), "height: nan is not finite"),
+    (("--height", "0.6"), "INFEASIBLE: height: a rise of 0.600 m exceeds"),
+    (("--yaw", "4"), "yaw: 4.0 rad is beyond what wheel_biped can turn"),
+    (("--stand-height", "0.3"), "stand_height: 0.3 m outside the allowed range [0.15, 0.24] m"),
+    (("--robot", "nope"), "unknown robot 'nope'"),
+    (("--solver", "fatrop", "--formulation", "seed"), "fatrop needs the stage structure"),
+    (("--repeat", "0"), "--repeat: 0 must be an integer >= 1"),
+])
+def test_bad_requests_exit_nonzero_without_traceback(args, text):
+    out = run_plan(*args)
+    assert out.returncode == 2
+    assert text in out.stderr
+    assert "Traceback" not in out.stderr and out.stdout == ""
+
+
+def test_unwritable_output_is_a_clean_error(tmp_path):
+    out = run_plan("--height", "0.1", "--out", str(tmp_path / "missing" / "plan.json"))
+    assert out.returncode == 2 and "cannot write" in out.stderr
+    assert "Traceback" not in out.stderr

@@ -1,0 +1,105 @@
+"""Plan files: JSON round trip, CSV rows, the C header compiles with the right sizes, PNG."""
+
+import csv
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+from test_planner_support import DEFAULT, TURN, plan
+
+from srb_jump_planner import export
+from srb_jump_planner.plan import FORMAT, JumpPlan
+
+REQUIRED_KEYS = {"format", "plan_id", "robot", "gravity", "dt", "stand_height", "t", "position",
+                 "euler", "velocity", "omega", "acceleration", "omega_dot", "forces",
+                 "in_contact", "foot_positions", "phase_index", "phases", "solver", "request"}
+
+
+def test_json_round_trip(tmp_path):
+    p = plan(DEFAULT)
+    path = tmp_path / "plan.json"
+    p.save_json(path)
+    data = json.loads(path.read_text())
+    assert REQUIRED_KEYS <= set(data)
+    assert data["format"] == FORMAT == "srb_jump_plan/1"
+    assert set(data["robot"]) >= {"name", "mass", "inertia", "contact_names", "friction"}
+    assert set(data["solver"]) >= {"name", "formulation", "status", "success", "iterations",
+                                   "solve_time_s", "setup_time_s", "solve_times_s"}
+    n, c = p.n_knots, p.n_contacts
+    assert np.shape(data["position"]) == (n + 1, 3) and np.shape(data["forces"]) == (n, c, 3)
+    assert np.shape(data["in_contact"]) == (n, c) and len(data["phase_index"]) == n
+    back = JumpPlan.load_json(path)
+    for key in ("t", "position", "euler", "velocity", "omega", "acceleration", "omega_dot",
+                "forces", "foot_positions"):
+        np.testing.assert_array_equal(getattr(back, key), getattr(p, key))
+    np.testing.assert_array_equal(back.in_contact, p.in_contact)
+    assert back.in_contact.dtype == bool and back.phase_index.dtype.kind == "i"
+    assert back.to_dict() == p.to_dict()
+
+
+def test_from_dict_rejects_other_formats_and_shapes():
+    d = plan(DEFAULT).to_dict()
+    with pytest.raises(ValueError, match="format"):
+        JumpPlan.from_dict(dict(d, format="other/1"))
+    with pytest.raises(ValueError, match="position: expected shape"):
+        JumpPlan.from_dict(dict(d, position=d["position"][:-1]))
+
+
+def test_csv_has_one_row_per_knot(tmp_path):
+    p = plan(TURN)
+    path = tmp_path / "plan.csv"
+    export.write_csv(p, path)
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == p.n_knots + 1
+    assert rows[0]["knot"] == "0" and rows[0]["ax"] == ""
+    k = p.n_knots // 2
+    assert float(rows[k]["z"]) == pytest.approx(p.position[k, 2], abs=0)
+    assert float(rows[k]["yaw"]) == p.euler[k, 2]
+    assert float(rows[1]["left_wheel_fz"]) == p.forces[0, 0, 2]
+    assert rows[k]["phase"] in ("push", "flight", "landing")
+
+
+def test_c_header_compiles_and_holds_the_sizes(tmp_path):
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        pytest.fail("gcc is required to check the exported C header")
+    p = plan(DEFAULT)
+    export.write_c_header(p, tmp_path / "plan.h")
+    main = tmp_path / "main.c"
+    main.write_text(
+        '#include <stdio.h>\n#include "plan.h"\n'
+        "int main(void) {\n"
+        '  printf("%d %d %d %.17g %.17g %.17g %d %d\\n", SRB_JUMP_PLAN_N_KNOTS,\n'
+        "         SRB_JUMP_PLAN_N_CONTACTS, (int)(sizeof srb_jump_plan_t / sizeof(double)),\n"
+        "         SRB_JUMP_PLAN_DT, srb_jump_plan_position[SRB_JUMP_PLAN_N_KNOTS][2],\n"
+        "         srb_jump_plan_forces[0][SRB_JUMP_PLAN_CONTACT_RIGHT_WHEEL][2],\n"
+        "         (int)srb_jump_plan_phase_index[SRB_JUMP_PLAN_N_KNOTS - 1],\n"
+        "         (int)(sizeof srb_jump_plan_forces / sizeof(double)));\n"
+        "  return 0;\n}\n")
+    exe = tmp_path / "main"
+    build = subprocess.run([gcc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic",
+                            "-o", str(exe), str(main)], capture_output=True, text=True,
+                           cwd=tmp_path)
+    assert build.returncode == 0, build.stderr
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
+    n, c = p.n_knots, p.n_contacts
+    assert int(out[0]) == n and int(out[1]) == c and int(out[2]) == n + 1
+    assert float(out[3]) == p.dt
+    assert float(out[4]) == p.position[n, 2]
+    assert float(out[5]) == p.forces[0, 1, 2]
+    assert int(out[6]) == 2 and int(out[7]) == n * c * 3
+
+
+def test_c_header_rejects_bad_prefix():
+    with pytest.raises(ValueError, match="prefix"):
+        export.c_header_text(plan(DEFAULT), prefix="1bad-name")
+
+
+def test_png_figure(tmp_path):
+    path = tmp_path / "plan.png"
+    export.write_plot(plan(TURN), path)
+    head = path.read_bytes()[:8]
+    assert head == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 20000
