@@ -1,12 +1,14 @@
 # MuJoCo simulation and controller parameters of sim_bridge (SI units, angles in rad).
-# Loaded by sim_bridge.config.SimConfig; every key is optional (defaults in the code).
+# Loaded by sim_bridge.config.load_sim_config; every key is optional (defaults in the code),
+# unknown keys are an error.
 
 # Control tick [s]. Physics runs at the model timestep (1 ms); control every `control_dt`.
 control_dt: 0.001
 
 balance:
-  # LQR weights on the linearised MuJoCo model (state = tangent of qpos, qvel).
-  # Raise q_pitch / q_x for a stiffer stance; raise r_wheel to calm the wheels.
+  # LQR weights on the MuJoCo model linearised at the stand posture (mjd_transitionFD);
+  # state = tangent of (qpos, qvel). Raise q_pitch / q_x for a stiffer stance; raise r_wheel
+  # to calm the wheels.
   q_x: 200.0         # forward position [1/m^2]
   q_pitch: 200.0     # base pitch [1/rad^2]
   q_yaw: 30.0        # heading [1/rad^2]
@@ -25,42 +27,53 @@ balance:
 
 push:
   # Centroidal feedback on the plan error, added to the plan's feed-forward acceleration.
-  kp_pos: [200.0, 200.0, 300.0]    # [1/s^2]
-  kd_pos: [25.0, 25.0, 30.0]       # [1/s]
-  kp_att: [10, 10, 200.0]
-  kd_att: [120, 120, 25.0]
+  kp_pos: [300.0, 200.0, 300.0]   # [1/s^2]  x (forward), y, z
+  kd_pos: [60.0, 25.0, 30.0]      # [1/s]
+  # Attitude: small P on the base angles, strong damping of the centroidal angular momentum
+  # (legs included), so that the robot leaves the ground with the planned spin.
+  kp_att: [10.0, 10.0, 200.0]     # [1/s^2] roll, pitch, yaw
+  kd_att: [120.0, 120.0, 25.0]    # [1/s]
   # QP: weight of the wrench error (force rows, torque rows) and pull towards planned forces.
   w_force: 1.0
   w_torque: 20.0
   w_plan: 0.002
   min_normal_force: 2.0           # [N] per wheel in stance
-  # Wheel placement (roll the wheel under the body towards the plan's foot position).
-  foot_kp: 20000.0                # [N/m] on the wheel position along the rolling null space
+  # Wheel placement: the wheel rolls to the plan's foot position (rolling null space of the
+  # leg's contact Jacobian).
+  foot_kp: 20000.0                # [N/m]
   foot_kd: 200.0                  # [N s/m]
+  # Hip torque on base-pitch error (the legs' own motion turns the base) [N m/rad, N m s/rad].
+  hip_pitch_kp: 2.0
+  hip_pitch_kd: 0.1
 
 flight:
-  # Legs go to the posture of the plan's touchdown (little leg motion keeps the base level).
+  # Legs go to the posture of the plan's touchdown, re-solved for the current base pitch so
+  # that the wheels land under the CoM (pitch compensation capped at max_pitch_comp).
   leg_kp: 100.0
   leg_kd: 3.0
-  # Added to the plan's touchdown CoM height for the landing posture [m] (longer leg, more
-  # stroke to absorb the impact; capped at 0.28 m).
-  landing_extension: 0.0
+  landing_extension: 0.0          # added to the touchdown CoM height [m] (capped at 0.28 m)
+  max_pitch_comp: 0.5             # [rad]
   wheel_speed_kd: 0.05            # wheel spin matched to the forward speed [N m s/rad]
-  wheel_torque: 0.5               # wheel torque limit in flight [N m] (reaction pitches the base)
+  # Wheels as reaction wheels: torque on the base-pitch error w.r.t. the plan.
+  wheel_pitch_kp: 10.0            # [N m/rad]
+  wheel_pitch_kd: 1.0             # [N m s/rad]
+  wheel_torque: 5.0               # wheel torque limit in flight [N m]
 
 landing:
   touchdown_force: 15.0           # [N] total normal force that marks touchdown
   leg_kp: 150.0                   # softer legs absorb the impact (joint impedance)
   leg_kd: 5.0
   duration: 0.4                   # [s] of impedance before the normal stance gains return
+  pitch_recover_time: 0.4         # [s] to bring the touchdown pitch back to level
 
 fall:
   max_tilt: 0.7                   # |roll| or |pitch| beyond this is a fall [rad]
+  max_tilt_flight: 1.2            # the same in the air [rad]
 
 settle:
-  # "Settled" = balanced again: |pitch| and speeds below these for `hold` seconds.
-  pitch: 0.035
-  speed: 0.10
-  rate: 0.2
-  hold: 0.3
+  # "Settled" = balanced again: |pitch|, speeds and pitch rate below these for `hold` s.
+  pitch: 0.035                    # [rad] (2 deg)
+  speed: 0.10                     # [m/s]
+  rate: 0.2                       # [rad/s]
+  hold: 0.3                       # [s]
   window: 2.0                     # must settle within this time after touchdown [s]

@@ -511,7 +511,8 @@ class Simulation:
                            self.rm.ctrl_limit[self.rm.act])
 
     def _fallen(self):
-        tilt = self.cfg["fall"]["max_tilt"]
+        # In the air a pitched base is no fall yet: only a larger tilt counts there.
+        tilt = self.cfg["fall"]["max_tilt_flight" if self.mode == Mode.FLIGHT else "max_tilt"]
         e = self.true_euler
         if abs(e[0]) > tilt or abs(e[1]) > tilt:
             self.fall_reason = f"tilt roll={e[0]:.2f} pitch={e[1]:.2f} rad"
@@ -584,6 +585,12 @@ class Simulation:
         j["qp_us"].append(self.qp.last_us)
         self.last_forces = f
         self.tau = self._force_torques(f, pts, ref)
+        # Base pitch held by the hips as well: the legs' own motion rotates the base away from
+        # the rigid-body attitude the contact forces control.
+        pitch_rate = s["omega"] @ rot[:, 1]
+        hip = pc["hip_pitch_kp"] * (s["euler"][1] - ref["euler"][1]) \
+            + pc["hip_pitch_kd"] * (pitch_rate - ref["w"] @ rot[:, 1])
+        self.tau[[0, 3]] += hip
 
     def _force_torques(self, f, pts, ref):
         """tau = -J^T f per leg, plus a null-space term that rolls the wheel to the plan's foot."""
@@ -643,10 +650,15 @@ class Simulation:
         heading = np.array([np.cos(s["euler"][2]), np.sin(s["euler"][2]), 0])
         w_target = heading @ s["vcom"] / self.rm.wheel_radius
         pitch_rate = s["omega"] @ s["rot"][:, 1]
+        # The wheels double as reaction wheels: their torque's reaction pitches the base
+        # towards the plan's attitude (the momentum they pick up is small at touchdown).
+        ref = self._plan_ref(self.time - j["t0"])
+        attitude = fc["wheel_pitch_kp"] * (s["euler"][1] - ref["euler"][1]) \
+            + fc["wheel_pitch_kd"] * (pitch_rate - ref["w"] @ s["rot"][:, 1])
         for k, dof in enumerate(self.rm.wheel_dof):
-            tau[[2, 5][k]] = np.clip(fc["wheel_speed_kd"] * (w_target - (s["qvel"][dof]
-                                                                          + pitch_rate)),
-                                     -fc["wheel_torque"], fc["wheel_torque"])
+            spin = fc["wheel_speed_kd"] * (w_target - (s["qvel"][dof] + pitch_rate))
+            tau[[2, 5][k]] = min(fc["wheel_torque"], max(-fc["wheel_torque"],
+                                                         spin + attitude))
         self.tau = tau
 
     def _touchdown(self):
