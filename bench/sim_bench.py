@@ -35,7 +35,7 @@ def make_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=None):
 
 
 def machine():
-    """nproc and CPU model."""
+    """Nproc and CPU model."""
     cpu = platform.processor() or ""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -70,8 +70,11 @@ def bench_stand():
 def bench_jumps():
     """Vertical, forward and turn jumps (nominal)."""
     cases = [("vertical h=0.10", dict(height=0.10)),
-             ("forward 0.18 m", dict(height=0.10, forward=0.18)),
+             ("vertical h=0.05", dict(height=0.05)),
+             ("vertical h=0.10, stand 0.16", dict(height=0.10, stand_height=0.16)),
              ("forward 0.15 m", dict(height=0.10, forward=0.15)),
+             ("forward 0.18 m", dict(height=0.10, forward=0.18)),
+             ("forward 0.20 m", dict(height=0.10, forward=0.20)),
              ("turn 90 deg", dict(height=0.10, yaw=np.pi / 2))]
     rows = []
     for name, kw in cases:
@@ -84,7 +87,7 @@ def bench_jumps():
 
 
 def bench_sweep(n=20, seed=0):
-    """n vertical jumps with mass +-10 %, friction 0.6-1.2, initial pitch +-2 deg, noise."""
+    """N vertical jumps with mass +-10 %, friction 0.6-1.2, initial pitch +-2 deg, noise."""
     plan, source = make_plan(height=0.10)
     rng = np.random.default_rng(seed)
     rows = []
@@ -130,16 +133,24 @@ def report(stand, jumps, sweep):
         out.append("")
     if jumps:
         out += ["### Jumps (nominal)", "",
-                "| case | plan | success | planned / achieved apex [m] | apex error | "
-                "landing error [m] | yaw error [deg] | max abs pitch [deg] | tracking RMS [m] | "
-                "settle [s] | RTF | QP median [us] |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                "Apex = CoM rise above the start height; flight rise = apex above the take-off "
+                "CoM height (the planner's `height`). Landing error = horizontal CoM distance "
+                "from the plan at touchdown. Yaw error at touchdown and after settling.", "",
+                "| case | plan | success | apex plan / sim [m] | apex error | flight rise "
+                "plan / sim [m] | landing error [m] | yaw error td / end [deg] | "
+                "max abs pitch [deg] | tracking RMS [m] | settle [s] | RTF | QP median [us] |",
+                "|" + "---|" * 13]
         for r in jumps:
+            yaw_td = r.get("yaw_error_touchdown")
+            yaw_end = r.get("yaw_error")
             out.append(
                 f"| {r['case']} | {r['plan_source']} | {_fmt(r['success'])} | "
                 f"{_fmt(r.get('planned_apex'))} / {_fmt(r.get('achieved_apex'))} | "
-                f"{_fmt(r.get('apex_error'), 3)} | {_fmt(r.get('landing_error'))} | "
-                f"{_fmt(np.degrees(r['yaw_error']) if r.get('yaw_error') is not None else None, 1)}"
-                f" | {_fmt(np.degrees(r.get('max_abs_pitch', 0)), 1)} | "
+                f"{_fmt(r.get('apex_error'))} | {_fmt(r.get('planned_flight_rise'))} / "
+                f"{_fmt(r.get('achieved_flight_rise'))} | {_fmt(r.get('landing_error'))} | "
+                f"{_fmt(np.degrees(yaw_td) if yaw_td is not None else None, 1)} / "
+                f"{_fmt(np.degrees(yaw_end) if yaw_end is not None else None, 1)} | "
+                f"{_fmt(np.degrees(r.get('max_abs_pitch', 0)), 1)} | "
                 f"{_fmt(r.get('tracking_rms'))} | {_fmt(r.get('settle_time_s'), 2)} | "
                 f"{_fmt(r.get('real_time_factor'), 1)} | {_fmt(r.get('qp_solve_us_median'), 0)} |")
         out.append("")

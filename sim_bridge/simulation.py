@@ -366,8 +366,8 @@ class Simulation:
                       "vcom": d.subtree_linvel[self.rm.base_body].copy(),
                       "euler": self.true_euler, "omega": rot @ d.qvel[3:6]}
         self.meas = {"qpos": qpos, "qvel": qvel, "com": com, "vcom": vcom, "angmom": angmom,
-                     "euler": (quat_to_euler_zyx(qpos[3:7]) if noise > 0 else self.true_euler), "omega": rot @ qvel[3:6],
-                     "rot": rot}
+                     "euler": quat_to_euler_zyx(qpos[3:7]) if noise > 0 else self.true_euler,
+                     "omega": rot @ qvel[3:6], "rot": rot}
 
     # ---- balance (LQR) -----------------------------------------------------------------
     def _leg_static_torque(self, qpos):
@@ -554,6 +554,7 @@ class Simulation:
         if tp >= j["t_push_end"]:
             self.mode = Mode.FLIGHT
             j["liftoff"] = self.time
+            j["liftoff_z"] = float(self.truth["com"][2])
             self._flight()
             return
         pc = self.cfg["push"]
@@ -593,12 +594,17 @@ class Simulation:
         self.tau[[0, 3]] += hip
 
     def _force_torques(self, f, pts, ref):
-        """tau = -J^T f per leg, plus a null-space term that rolls the wheel to the plan's foot."""
+        """Tau = -J^T f per leg, plus a null-space term that rolls the wheel to the plan's foot."""
         m, d = self.model, self.data
         pc = self.cfg["push"]
         tau = np.zeros(6)
         jacp = self._jacp
         heading = np.array([np.cos(self.meas["euler"][2]), np.sin(self.meas["euler"][2]), 0])
+        # Wheel targets along the heading: the plan's feet midpoint. The wheels sit side by
+        # side on the body's axle line (they cannot slide sideways), so a turning base rolls
+        # them around the midpoint instead of holding them where the plan's point feet are.
+        mid = ref["feet"].mean(axis=0)
+        targets = [mid, mid]
         for side in range(2):
             mujoco.mj_jac(m, d, jacp, None, pts[side], self.rm.wheel_bodies[side])
             cols = self.rm.joint_dof[3 * side:3 * side + 3]
@@ -616,7 +622,7 @@ class Simulation:
             if abs(dx_dn) < 1e-6:
                 continue
             n = n / dx_dn  # unit forward wheel-centre displacement
-            err = heading @ (ref["feet"][side] - pts[side])
+            err = heading @ (targets[side] - pts[side])
             vel = heading @ (jc[:, cols] @ d.qvel[cols])
             tau[3 * side:3 * side + 3] += n * (pc["foot_kp"] * err - pc["foot_kd"] * vel) \
                 / (n @ n)
@@ -747,6 +753,13 @@ class Simulation:
             yaw_final = self.truth["euler"][2]
         yaw_plan = plan.euler[-1, 2] + j["yaw0"]
         yaw_error = float(abs(_wrap(yaw_final - yaw_plan)))
+        yaw_td_plan = plan.knot_state(j["t_td_plan"])[1][2] + j["yaw0"]
+        yaw_error_td = (float(abs(_wrap(j["td_yaw"] - yaw_td_plan)))
+                        if j["touchdown"] is not None else float("nan"))
+        z_to_plan = plan.knot_state(j["t_push_end"])[0][2] + j["origin"][2]
+        planned_flight_rise = float(np.max(plan.position[:, 2]) + j["origin"][2] - z_to_plan)
+        achieved_flight_rise = (float(j["max_z"] - j["liftoff_z"]) if j["liftoff"] is not None
+                                else 0.0)
         settled = (not fell and j["settle_time"] is not None and j["touchdown"] is not None
                    and j["settle_time"] - j["touchdown"] <= self.cfg["settle"]["window"])
         apex_error = (achieved - planned_apex) / planned_apex if planned_apex > 1e-6 else 0.0
@@ -770,6 +783,9 @@ class Simulation:
             "planned_yaw": float(plan.euler[-1, 2]),
             "achieved_yaw": float(_wrap(yaw_final - j["yaw0"])),
             "yaw_error": yaw_error,
+            "yaw_error_touchdown": yaw_error_td,
+            "planned_flight_rise": planned_flight_rise,
+            "achieved_flight_rise": achieved_flight_rise,
             "max_abs_pitch": float(j["max_pitch"]),
             "max_abs_roll": float(j["max_roll"]),
             "tracking_rms": float(np.sqrt(np.mean(j["err2"]))) if j["err2"] else float("nan"),

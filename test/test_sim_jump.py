@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from sim_bridge.reference_plan import planner_or_reference_plan, reference_plan
-from sim_bridge.runner import public_result, run_jump
+from sim_bridge.runner import run_jump
 from sim_bridge.simulation import Mode, Simulation
 
 RESULT_FIELDS = ("plan_id", "success", "fell", "planned_apex", "achieved_apex", "apex_error",
