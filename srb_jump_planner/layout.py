@@ -70,6 +70,19 @@ class Layout:
                 parts.append(np.zeros(n) if v is None else np.ravel(np.asarray(v, float)))
         return ca.vertcat(*parts) if symbolic else np.concatenate(parts)
 
+    def stack(self, rows, **blocks):
+        """Numeric (rows, size) matrix: one packed vector per row; blocks are (rows, n) arrays.
+
+        Missing blocks are zero. Vectorised counterpart of `join` for whole trajectories.
+        """
+        unknown = set(blocks) - set(self._slices)
+        if unknown:
+            raise KeyError(f"{self.name}: unknown blocks {sorted(unknown)}")
+        out = np.zeros((rows, self.size))
+        for k, v in blocks.items():
+            out[:, self._slices[k]] = np.asarray(v, float).reshape(rows, -1)
+        return out
+
     def sym(self, label):
         """Fresh SX column of this layout's size."""
         return ca.SX.sym(label, self.size)

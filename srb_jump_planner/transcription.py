@@ -98,15 +98,13 @@ class Transcription:
                             goal_euler=[0.0, 0.0, spec.yaw],
                             takeoff_vz=spec.takeoff_speed
                             - 0.5 * self.robot.gravity_vector[2] * spec.dt)
-        kps = [self.kpar.join(feet=schedule.feet[k].ravel(), heading=schedule.heading[k],
-                              ref_pos=reference["position"][k + 1],
-                              ref_euler=reference["euler"][k + 1],
-                              ref_vel=reference["velocity"][k + 1],
-                              ref_omega=reference["omega"][k + 1],
-                              ref_acc=reference["acceleration"][k],
-                              ref_omega_dot=reference["omega_dot"][k])
-               for k in range(self.n)]
-        return np.concatenate([gp] + kps)
+        n = self.n
+        kps = self.kpar.stack(
+            n, feet=schedule.feet.reshape(n, -1), heading=schedule.heading,
+            ref_pos=reference["position"][1:], ref_euler=reference["euler"][1:],
+            ref_vel=reference["velocity"][1:], ref_omega=reference["omega"][1:],
+            ref_acc=reference["acceleration"], ref_omega_dot=reference["omega_dot"])
+        return np.concatenate([gp, kps.ravel()])
 
 
 class SeedTranscription(Transcription):
@@ -161,15 +159,13 @@ class SeedTranscription(Transcription):
 
     def pack_guess(self, guess):
         """Decision vector from knot arrays (reference_motion layout)."""
-        parts = []
-        for k in range(self.n):
-            blocks = dict(acc=guess["acceleration"][k], vel=guess["velocity"][k + 1],
-                          pos=guess["position"][k + 1], force=guess["forces"][k].ravel())
-            if self.attitude:
-                blocks.update(omega_dot=guess["omega_dot"][k], omega=guess["omega"][k + 1],
-                              euler=guess["euler"][k + 1])
-            parts.append(self.layout.join(**blocks))
-        return np.concatenate(parts)
+        n = self.n
+        blocks = dict(acc=guess["acceleration"], vel=guess["velocity"][1:],
+                      pos=guess["position"][1:], force=guess["forces"].reshape(n, -1))
+        if self.attitude:
+            blocks.update(omega_dot=guess["omega_dot"], omega=guess["omega"][1:],
+                          euler=guess["euler"][1:])
+        return self.layout.stack(n, **blocks).ravel()
 
 
 class CondensedTranscription(Transcription):
@@ -256,20 +252,18 @@ class CondensedTranscription(Transcription):
 
     def pack_guess(self, guess):
         """Decision vector from knot arrays (reference_motion layout)."""
-        parts = []
+        n = self.n
         dt = guess["t"][1] - guess["t"][0]
-        for k in range(self.n + 1):
-            xb = dict(pos=guess["position"][k], vel=guess["velocity"][k])
-            if self.attitude:
-                xb.update(euler=guess["euler"][k], omega=guess["omega"][k])
-            parts.append(self.xlay.join(**xb))
-            if k < self.n:
-                ub = dict(force=guess["forces"][k].ravel() / self.force_scale)
-                if self.attitude:
-                    ub["euler_rate"] = (guess["euler"][k + 1] - guess["euler"][k]) / dt
-                    ub["omega_dot"] = guess["omega_dot"][k]
-                parts.append(self.ulay.join(**ub))
-        return np.concatenate(parts)
+        xb = dict(pos=guess["position"], vel=guess["velocity"])
+        if self.attitude:
+            xb.update(euler=guess["euler"], omega=guess["omega"])
+        x = self.xlay.stack(n + 1, **xb)
+        ub = dict(force=guess["forces"].reshape(n, -1) / self.force_scale)
+        if self.attitude:
+            ub["euler_rate"] = np.diff(guess["euler"], axis=0) / dt
+            ub["omega_dot"] = guess["omega_dot"]
+        u = self.ulay.stack(n, **ub)
+        return np.concatenate([np.hstack([x[:-1], u]).ravel(), x[-1]])
 
 
 TRANSCRIPTIONS = {"seed": SeedTranscription, "condensed": CondensedTranscription}
