@@ -47,6 +47,22 @@ def contact_schedule(robot, force, in_contact):
     return [_rows("contact_schedule", force[idx], 0.0, 0.0)]
 
 
+def scheduled_force(active, in_contact):
+    """Full force vector (3 C) from the forces of the scheduled contacts; zero elsewhere.
+
+    The structural form of the contact schedule, for transcriptions whose controls only
+    carry the forces of contacts in stance.
+    """
+    parts, j = [], 0
+    for on in in_contact:
+        if on:
+            parts.append(active[3 * j:3 * j + 3])
+            j += 1
+        else:
+            parts.append(ca.SX.zeros(3))
+    return ca.vertcat(*parts)
+
+
 def normal_force(robot, force, in_contact):
     """Unilateral normal force with the motors' upper bound: 0 <= f_z <= f_max."""
     idx = [3 * i + 2 for i in range(robot.n_contacts) if in_contact[i]]
@@ -81,9 +97,13 @@ def rolling_force(robot, force, in_contact, heading):
     return [_rows("rolling_force", ca.vertcat(*rows), -lim, lim)]
 
 
-def force_families(robot, force, in_contact, heading):
-    """All constraint families on one knot's forces, in a fixed order."""
-    return (contact_schedule(robot, force, in_contact) + normal_force(robot, force, in_contact)
+def force_families(robot, force, in_contact, heading, schedule_rows=True):
+    """All constraint families on one knot's forces, in a fixed order.
+
+    schedule_rows=False when the force comes from `scheduled_force` (schedule structural).
+    """
+    schedule = contact_schedule(robot, force, in_contact) if schedule_rows else []
+    return (schedule + normal_force(robot, force, in_contact)
             + friction_pyramid(robot, force, in_contact)
             + rolling_force(robot, force, in_contact, heading))
 

@@ -180,19 +180,23 @@ class CondensedTranscription(Transcription):
 
     def _build(self):
         xl = self.xlay = state_layout(self.attitude)
-        ul = self.ulay = control_layout(self.c, self.attitude)
+        # Controls carry forces only for the contacts in the schedule: in flight the control is
+        # just (α̇, ω̇), which makes those stages cheaper for fatrop than zero-force rows would.
+        self.ulays = [control_layout(int(np.count_nonzero(self.in_contact[k])), self.attitude)
+                      for k in range(self.n)]
         xs = [xl.sym(f"x{k}") for k in range(self.n + 1)]
-        us = [ul.sym(f"u{k}") for k in range(self.n)]
+        us = [self.ulays[k].sym(f"u{k}") for k in range(self.n)]
         self._w_parts = [v for k in range(self.n) for v in (xs[k], us[k])] + [xs[self.n]]
         dt = self.gp["dt"]
         states = [xl.split(x) for x in xs]
         accs, omega_dots = [], []
         forces = []
         for k in range(self.n):
-            xk, uk, kp = states[k], ul.split(us[k]), self.kp[k]
+            xk, uk, kp = states[k], self.ulays[k].split(us[k]), self.kp[k]
+            contact = self.in_contact[k]
             # The force control is in units of the static per-contact load: it puts forces
             # on the scale of the other variables, which fatrop (no automatic scaling) needs.
-            uk["force"] = self.force_scale * uk["force"]
+            uk["force"] = fm.scheduled_force(self.force_scale * uk["force"], contact)
             forces.append(uk["force"])
             if self.attitude:
                 pos, euler, vel, omega, acc, rate_res = self.model.step(
@@ -213,8 +217,8 @@ class CondensedTranscription(Transcription):
             else:
                 self._state_rows(k, xk)
             nxt_knot = {"force": uk["force"], "acc": acc}
-            contact = self.in_contact[k]
-            self.add(fm.force_families(self.robot, uk["force"], contact, kp["heading"]))
+            self.add(fm.force_families(self.robot, uk["force"], contact, kp["heading"],
+                                       schedule_rows=False))
             if rate_res is not None:
                 self.add([fm.Rows("dynamics", rate_res, np.zeros(6), np.zeros(6))])
                 nxt_knot["omega_dot"] = omega_dot
@@ -258,12 +262,14 @@ class CondensedTranscription(Transcription):
         if self.attitude:
             xb.update(euler=guess["euler"], omega=guess["omega"])
         x = self.xlay.stack(n + 1, **xb)
-        ub = dict(force=guess["forces"].reshape(n, -1) / self.force_scale)
-        if self.attitude:
-            ub["euler_rate"] = np.diff(guess["euler"], axis=0) / dt
-            ub["omega_dot"] = guess["omega_dot"]
-        u = self.ulay.stack(n, **ub)
-        return np.concatenate([np.hstack([x[:-1], u]).ravel(), x[-1]])
+        euler_rate = np.diff(guess["euler"], axis=0) / dt
+        parts = []
+        for k in range(n):
+            ub = dict(force=guess["forces"][k][self.in_contact[k]].ravel() / self.force_scale)
+            if self.attitude:
+                ub.update(euler_rate=euler_rate[k], omega_dot=guess["omega_dot"][k])
+            parts += [x[k], self.ulays[k].join(**ub)]
+        return np.concatenate(parts + [x[-1]])
 
 
 TRANSCRIPTIONS = {"seed": SeedTranscription, "condensed": CondensedTranscription}
