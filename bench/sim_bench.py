@@ -86,15 +86,16 @@ def bench_jumps():
     return rows
 
 
-def bench_sweep(n=20, seed=0):
-    """N vertical jumps with mass +-10 %, friction 0.6-1.2, initial pitch +-2 deg, noise."""
-    plan, source = make_plan(height=0.10)
+def bench_sweep(n=20, seed=0, forward=0.0):
+    """N jumps with mass +-10 %, friction 0.6-1.2, initial pitch +-2 deg, sensor noise."""
+    plan, source = make_plan(height=0.10, forward=forward)
     rng = np.random.default_rng(seed)
     rows = []
     for i in range(n):
         pert = (f"mass={rng.uniform(0.9, 1.1):.3f},friction={rng.uniform(0.6, 1.2):.3f},"
                 f"tilt={rng.uniform(-0.035, 0.035):.4f},noise=1.0,seed={i}")
-        res = public_result(run_jump(plan, perturb=pert, keep_log=False))
+        # Triggered 0.3 s after the tilted start, while the balance is still recovering.
+        res = public_result(run_jump(plan, perturb=pert, stand_time=0.3, keep_log=False))
         res["perturb_text"] = pert
         res["plan_source"] = source
         rows.append(res)
@@ -111,7 +112,7 @@ def _fmt(x, digits=3):
     return str(x)
 
 
-def report(stand, jumps, sweep):
+def report(stand, jumps, sweep, sweep_fwd=()):
     """Markdown report."""
     nproc, cpu = machine()
     try:
@@ -159,8 +160,9 @@ def report(stand, jumps, sweep):
         errs = [abs(r["apex_error"]) for r in sweep if r.get("apex_error") is not None]
         within = sum(1 for r in sweep if r["success"] and abs(r.get("apex_error", 1)) <= 0.15)
         out += [f"### Robustness sweep: {len(sweep)} vertical jumps", "",
-                "mass x U(0.9, 1.1), friction U(0.6, 1.2), initial pitch U(-2, 2) deg, sensor "
-                "noise 1.0 (seeded).", "",
+                "mass x U(0.9, 1.1) against the planner's model, friction U(0.6, 1.2), "
+                "initial pitch U(-2, 2) deg, sensor noise 1.0 (seeded); the jump is triggered "
+                "0.3 s after the tilted start.", "",
                 f"**{ok}/{len(sweep)} succeeded** (no fall, landed, settled within 2 s); "
                 f"{within}/{len(sweep)} also within +-15 % apex; median |apex error| "
                 f"{np.median(errs):.3f}, worst {np.max(errs):.3f}; max abs pitch "
@@ -172,6 +174,18 @@ def report(stand, jumps, sweep):
                        f"{_fmt(r.get('apex_error'))} | {_fmt(r.get('landing_error'))} | "
                        f"{_fmt(np.degrees(r.get('max_abs_pitch', 0)), 1)} |")
         out.append("")
+    if sweep_fwd:
+        ok = sum(1 for r in sweep_fwd if r["success"])
+        land = [r["landing_error"] for r in sweep_fwd if r.get("landing_error") is not None]
+        within = sum(1 for r in sweep_fwd
+                     if r["success"] and r.get("landing_error") is not None
+                     and r["landing_error"] < 0.05)
+        out += [f"### Robustness sweep: {len(sweep_fwd)} forward jumps of 0.18 m", "",
+                "Same perturbation ranges as above.", "",
+                f"**{ok}/{len(sweep_fwd)} succeeded**; {within}/{len(sweep_fwd)} also landed "
+                f"within 5 cm; landing error median {np.median(land):.3f} m, worst "
+                f"{np.max(land):.3f} m; max abs pitch "
+                f"{np.degrees(max(r.get('max_abs_pitch', 0) for r in sweep_fwd)):.1f} deg.", ""]
     return "\n".join(out) + "\n"
 
 
@@ -197,11 +211,12 @@ def main(argv=None):
     stand = bench_stand() if args.only in (None, "stand") else []
     jumps = bench_jumps() if args.only in (None, "jumps") else []
     sweep = bench_sweep(args.sweep_n) if args.only in (None, "sweep") else []
-    text = report(stand, jumps, sweep)
+    sweep_fwd = bench_sweep(10, seed=1, forward=0.18) if args.only in (None, "sweep") else []
+    text = report(stand, jumps, sweep, sweep_fwd)
     print(text)
     if args.json:
-        Path(args.json).write_text(json.dumps({"stand": stand, "jumps": jumps, "sweep": sweep},
-                                              indent=1, default=float))
+        rows = {"stand": stand, "jumps": jumps, "sweep": sweep, "sweep_forward": sweep_fwd}
+        Path(args.json).write_text(json.dumps(rows, indent=1, default=float))
     if args.write:
         write_section(text)
     return 0
