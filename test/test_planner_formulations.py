@@ -116,3 +116,30 @@ def test_fatrop_with_seed_formulation_is_rejected():
 def test_unknown_solver_is_rejected():
     with pytest.raises(ConfigError, match="solver.*ipopt, fatrop"):
         JumpPlanner(robot(), config(), solver="snopt", build_default=False)
+
+
+def test_any_number_of_contacts_quadruped(tmp_path):
+    import yaml
+    from test_planner_support import seed_residuals
+
+    from srb_jump_planner.resources import robot_path
+    from srb_jump_planner.robot import load_robot
+
+    data = yaml.safe_load(robot_path("wheel_biped").read_text())
+    data["name"] = "point_quadruped"
+    data["contacts"] = [
+        {"name": name, "nominal": [x, y],
+         "reach": [[x - 0.08, x + 0.08], [y - 0.05, y + 0.05], [-0.30, -0.12]]}
+        for name, x, y in (("lf", 0.2, 0.12), ("rf", 0.2, -0.12), ("lh", -0.2, 0.12),
+                           ("rh", -0.2, -0.12))]
+    data["max_normal_force"] = 75.0
+    path = tmp_path / "quad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    quad = load_robot(str(path))
+    p = JumpPlanner(quad, config(), build_default=False)
+    result = p.solve(p.create_spec(height=0.08, yaw=0.3))
+    assert result.forces.shape == (result.n_knots, 4, 3)
+    assert abs(result.metrics["rise"] - 0.08) < 1e-6
+    assert abs(result.euler[-1, 2] - 0.3) < 1e-6
+    res = seed_residuals(result, quad.inertia_matrix, quad.mass)
+    assert max(res.values()) < 1e-6, res
