@@ -6,13 +6,11 @@ to ffmpeg).
 """
 
 import json
-import os
-import shutil
-import subprocess
 import time
 
 import numpy as np
 
+from sim_bridge.media import VideoWriter  # noqa: F401 - re-exported for the CLI
 from sim_bridge.model import Perturbation
 from sim_bridge.plan_io import load_plan
 from sim_bridge.simulation import Mode, Simulation
@@ -150,45 +148,3 @@ def write_plot(result, path):
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
-
-
-class VideoWriter:
-    """Offscreen MuJoCo renderer whose frames are piped to ffmpeg (H.264 MP4)."""
-
-    def __init__(self, path, model, width=640, height=480, fps=30):
-        if shutil.which("ffmpeg") is None:
-            raise RuntimeError("video: ffmpeg is not installed (Debian package 'ffmpeg')")
-        os.environ.setdefault("MUJOCO_GL", "egl")
-        import mujoco
-
-        self.mujoco = mujoco
-        self.width, self.height = width, height
-        self.renderer = mujoco.Renderer(model, height, width)
-        self.camera = mujoco.MjvCamera()
-        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-        self.camera.distance = 1.4
-        self.camera.elevation = -15
-        self.camera.azimuth = 120
-        self.frames = 0
-        self.proc = subprocess.Popen(
-            ["ffmpeg", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24",
-             "-s", f"{width}x{height}", "-r", str(fps), "-i", "-", "-an", "-c:v", "libx264",
-             "-pix_fmt", "yuv420p", "-preset", "veryfast", str(path)],
-            stdin=subprocess.PIPE)
-
-    def __call__(self, sim):
-        """Render the current state of `sim` as one frame."""
-        com = sim.data.subtree_com[sim.rm.base_body]
-        self.camera.lookat[:] = [com[0], com[1], 0.15]
-        self.renderer.update_scene(sim.data, self.camera)
-        img = self.renderer.render()
-        self.proc.stdin.write(np.ascontiguousarray(img).tobytes())
-        self.frames += 1
-
-    def close(self):
-        """Finish the file."""
-        self.proc.stdin.close()
-        rc = self.proc.wait()
-        self.renderer.close()
-        if rc != 0:
-            raise RuntimeError(f"video: ffmpeg exited with {rc}")

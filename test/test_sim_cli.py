@@ -3,6 +3,7 @@
 import json
 import shutil
 import subprocess
+from pathlib import Path
 
 import pytest
 from PIL import Image
@@ -71,3 +72,28 @@ def test_cli_missing_plan_is_a_user_error(tmp_path, capsys):
     rc = main(["sim", "--plan", str(tmp_path / "nope.json")])
     assert rc == 2
     assert "no such file" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="Debian package ffmpeg missing")
+def test_jump_video_for_a_node_writes_one_file_per_jump(plan_file, tmp_path):
+    from sim_bridge.media import JumpVideo
+    from sim_bridge.simulation import Simulation
+
+    plan = json.loads(plan_file.read_text())
+    sim = Simulation(stand_height=plan["stand_height"])
+    video = JumpVideo(sim, tmp_path / "jump.mp4")
+    paths = []
+    for _ in range(2):
+        sim.arm(plan)
+        sim.step_for(0.1)
+        assert sim.trigger()
+        video.start()
+        while not sim.results:
+            sim.step()
+            video.capture()
+        sim.results.popleft()
+        paths.append(video.finish())
+    video.close()
+    assert [Path(p).name for p in paths] == ["jump.mp4", "jump_2.mp4"]
+    for path in paths:
+        assert Path(path).stat().st_size > 5_000
