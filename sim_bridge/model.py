@@ -25,7 +25,10 @@ JOINT_NAMES = ("left_hip", "left_knee", "left_wheel", "right_hip", "right_knee",
 def load_robot_yaml(name="wheel_biped"):
     """Read the planner's robot description (config/robots/NAME.yaml) as a plain dict."""
     with open(robot_path(name), encoding="utf-8") as fh:
-        return yaml.safe_load(fh)
+        data = yaml.safe_load(fh)
+    if not isinstance(data, dict) or "name" not in data:
+        raise ValueError(f"robot: '{name}' is not a robot description (no 'name')")
+    return data
 
 
 @dataclass(frozen=True)
@@ -85,9 +88,14 @@ class RobotModel:
     """MuJoCo model of the wheel biped with named indices and stand-posture solver."""
 
     def __init__(self, perturb=None, robot="wheel_biped", model_path=MODEL_PATH):
+        self.robot_path = robot_path(robot)
         self.robot = load_robot_yaml(robot)
         self.perturb = perturb or Perturbation()
         self.model = mujoco.MjModel.from_xml_path(str(model_path))
+        model_name = self.model.names[:self.model.names.index(b"\0")].decode()
+        if self.robot["name"] != model_name:
+            raise ValueError(f"robot '{self.robot['name']}' has no MuJoCo model here (the "
+                             f"model {Path(model_path).name} is '{model_name}')")
         self._apply_perturbation()
         self.data = mujoco.MjData(self.model)
         m = self.model

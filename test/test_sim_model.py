@@ -88,3 +88,11 @@ def test_bad_perturbations_name_the_key_and_range(text, word):
 def test_perturbation_parses_all_keys():
     p = Perturbation.parse("mass=1.1,friction=0.7,tilt=0.03,noise=1.0,seed=3")
     assert (p.mass, p.friction, p.tilt, p.noise, p.seed) == (1.1, 0.7, 0.03, 1.0, 3)
+
+
+def test_a_robot_without_a_mujoco_model_is_refused(tmp_path):
+    text = (RobotModel().robot_path.read_text()).replace("name: wheel_biped", "name: other")
+    path = tmp_path / "other.yaml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match="no MuJoCo model"):
+        RobotModel(robot=str(path))
