@@ -164,19 +164,26 @@ _TRACKED = (("pos", "ref_pos", "position"), ("euler", "ref_euler", "euler"),
 
 
 def tracking_cost(knot, kparam, weights, blocks):
-    """Seed tracking cost: Σ w (q - q_d)^2 over the given blocks of one knot."""
+    """Seed tracking cost: Σ w (q - q_d)^2 over the given blocks of one knot.
+
+    `weights` has the fields of planner_config.Weights, as numbers or as NLP parameters.
+    """
     cost = 0
     for block, ref, wname in _TRACKED:
         if block in blocks and block in knot:
-            w = ca.DM(getattr(weights, wname))
+            w = _weight(getattr(weights, wname))
             cost += ca.sum1(w * (knot[block] - kparam[ref]) ** 2)
     return cost
 
 
 def force_cost(force, weights, n_contacts):
     """Force regularisation F' W_f F with a per-axis diagonal W_f."""
-    w = ca.DM(np.tile(weights.force, n_contacts))
-    return ca.sum1(w * force**2)
+    return ca.sum1(ca.repmat(_weight(weights.force), n_contacts, 1) * force**2)
+
+
+def _weight(value):
+    """A weight vector as casadi: numbers become constants, symbols (parameters) stay."""
+    return value if isinstance(value, (ca.SX, ca.MX)) else ca.DM(value)
 
 
 STATE_BLOCKS = ("pos", "euler", "vel", "omega")

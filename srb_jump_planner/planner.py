@@ -42,10 +42,10 @@ def solver_options(config, solver, equality):
 class _BuiltNlp:
     """One transcription with its solver Function and the last solution (for warm starts)."""
 
-    def __init__(self, model, config, solver, formulation, schedule):
+    def __init__(self, model, config, solver, formulation, schedule, weights):
         t0 = time.perf_counter()
         self.transcription = TRANSCRIPTIONS[formulation](
-            model, config.weights, schedule.phase_index, schedule.in_contact)
+            model, schedule.phase_index, schedule.in_contact, weights=weights)
         tr = self.transcription
         self.solver = ca.nlpsol(f"jump_{formulation}_{solver}", solver, tr.nlp,
                                 solver_options(config, solver, tr.equality))
@@ -112,18 +112,26 @@ class JumpPlanner:
         return JumpSpec.create(self.robot, self.config, **kwargs)
 
     def prepare(self, spec):
-        """Build (or fetch) the NLP for the schedule shape of `spec`; returns it."""
-        key = spec.shape
+        """Build (or fetch) the NLP for the schedule shape of `spec`; returns it.
+
+        The cost weights are baked into the NLP as constants (faster solves than weights as
+        parameters), so a request with other weights than the config's builds once more.
+        """
+        key = self._key(spec)
         if key not in self._built:
             schedule = make_schedule(self.robot, spec)
             self._built[key] = _BuiltNlp(self.model, self.config, self.solver_name,
-                                         self.formulation, schedule)
+                                         self.formulation, schedule, spec.weights)
         return self._built[key]
+
+    @staticmethod
+    def _key(spec):
+        return spec.shape, spec.weights.as_tuple()
 
     @property
     def built_shapes(self):
         """Schedule shapes with a built NLP."""
-        return tuple(self._built)
+        return tuple(key[0] for key in self._built)
 
     def setup_time_s(self, spec=None):
         """Construction time of the NLP for `spec` (default jump if None) [s]."""
@@ -148,7 +156,7 @@ class JumpPlanner:
         """
         if not isinstance(spec, JumpSpec):
             raise TypeError("spec must be a JumpSpec (use JumpSpec.create)")
-        built_before = spec.shape in self._built
+        built_before = self._key(spec) in self._built
         nlp = self.prepare(spec)
         tr = nlp.transcription
         schedule = make_schedule(self.robot, spec)

@@ -15,14 +15,18 @@ Meaning of the fields (SI units):
   flight_duration   [s]; None derives it from the rise: 2 sqrt(2 h / g), so the robot lands
                 at its take-off height
   dt_max        largest knot spacing [s] (config default, 10 ms)
+  weights       cost weights (planner_config.Weights or a dict of some of its fields;
+                config default); other weights than the config's build their own NLP
 The knot spacing is dt = flight_duration / n_flight with n_flight = ceil(flight / dt_max);
 push and landing are rounded to whole knots of that dt.
 """
 
+import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields, replace
 
 from .errors import InfeasibleError, SpecError
+from .planner_config import Weights
 
 JUMP_TYPES = ("vertical", "forward", "turn")
 MAX_KNOTS = 2000
@@ -49,6 +53,7 @@ class JumpSpec:
     flight_from_rise: bool
     robot_name: str
     g: float
+    weights: Weights
 
     @property
     def n_knots(self):
@@ -66,13 +71,13 @@ class JumpSpec:
         return math.sqrt(2.0 * self.g * self.height)
 
     def to_dict(self):
-        """Plain dict of all fields (the `request` entry of a plan file)."""
-        return asdict(self)
+        """Plain dict of all fields (the `request` entry of a plan file), JSON types only."""
+        return json.loads(json.dumps(asdict(self)))
 
     @classmethod
     def create(cls, robot, config, jump_type=None, height=None, forward=0.0, lateral=0.0,
                yaw=0.0, stand_height=None, push_duration=None, flight_duration=None,
-               landing_duration=None, dt_max=None):
+               landing_duration=None, dt_max=None, weights=None):
         """Validate a request against `robot` (RobotConfig) and `config` (PlannerConfig)."""
         g = robot.g
         height = _finite("height", height, "a number in (0, {bound:.3f}] m",
@@ -158,7 +163,8 @@ class JumpSpec:
                    yaw=yaw, stand_height=stand, push_duration=n_push * dt,
                    flight_duration=n_flight * dt, landing_duration=n_landing * dt, dt=dt,
                    n_push=n_push, n_flight=n_flight, n_landing=n_landing,
-                   flight_from_rise=flight_given is None, robot_name=robot.name, g=g)
+                   flight_from_rise=flight_given is None, robot_name=robot.name, g=g,
+                   weights=_weights(config.weights if weights is None else weights))
 
 
 def max_rise(robot):
@@ -196,6 +202,21 @@ def _finite(field, value, allowed, **fmt):
     if not math.isfinite(x):
         raise SpecError(field, f"{x} is not finite: expected {allowed.format(**fmt)}")
     return x
+
+
+def _weights(value):
+    """Weights from a Weights object or a mapping of some of its fields (rest: defaults)."""
+    if isinstance(value, dict):
+        unknown = set(value) - {f.name for f in fields(Weights)}
+        if unknown:
+            raise SpecError("weights", f"unknown weights {sorted(unknown)}; allowed: "
+                            f"{', '.join(f.name for f in fields(Weights))}")
+        value = replace(Weights(), **{k: tuple(v) for k, v in value.items()})
+    for f in fields(Weights):
+        w = getattr(value, f.name)
+        if len(w) != 3 or not all(math.isfinite(x) and x >= 0.0 for x in map(float, w)):
+            raise SpecError(f"weights.{f.name}", f"{w!r}: expected 3 finite numbers >= 0")
+    return value
 
 
 def _duration(field, value, lo, hi):

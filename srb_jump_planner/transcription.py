@@ -11,11 +11,14 @@ same constraint families and costs from `formulation`, and expose a casadi Funct
 (w, p) to the knot arrays, so results are unpacked in one way.
 """
 
+from types import SimpleNamespace
+
 import casadi as ca
 import numpy as np
 
 from . import formulation as fm
 from .layout import (
+    WEIGHT_BLOCKS,
     Layout,
     control_layout,
     global_param_layout,
@@ -30,12 +33,15 @@ class Transcription:
 
     name = ""
 
-    def __init__(self, model, weights, phase_index, in_contact):
-        """Build the NLP expressions for one schedule shape."""
+    def __init__(self, model, phase_index, in_contact, weights=None):
+        """Build the NLP expressions for one schedule shape.
+
+        weights: a planner_config.Weights to bake into the cost as constants (about 4 %
+        faster solves), or None to read them from the parameter vector at every solve.
+        """
         self.model = model
         self.robot = model.robot
         self.attitude = model.attitude
-        self.weights = weights
         self.phase_index = np.asarray(phase_index)
         self.in_contact = np.asarray(in_contact, bool)
         self.n = len(self.phase_index)
@@ -50,6 +56,9 @@ class Transcription:
         kp = self.p[self.gpar.size:]
         self.kp = [self.kpar.split(kp[k * self.kpar.size:(k + 1) * self.kpar.size])
                    for k in range(self.n)]
+        self.baked_weights = weights
+        self.weights = weights if weights is not None else SimpleNamespace(
+            **{name: self.gp[f"w_{name}"] for name in WEIGHT_BLOCKS})
         self.g_rows = []
         self.families = {}
         self.cost = 0
@@ -97,7 +106,9 @@ class Transcription:
                             goal_pos=[spec.forward, spec.lateral, spec.stand_height],
                             goal_euler=[0.0, 0.0, spec.yaw],
                             takeoff_vz=spec.takeoff_speed
-                            - 0.5 * self.robot.gravity_vector[2] * spec.dt)
+                            - 0.5 * self.robot.gravity_vector[2] * spec.dt,
+                            **{f"w_{name}": getattr(spec.weights, name)
+                               for name in WEIGHT_BLOCKS})
         n = self.n
         kps = self.kpar.stack(
             n, feet=schedule.feet.reshape(n, -1), heading=schedule.heading,

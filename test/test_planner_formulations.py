@@ -143,3 +143,38 @@ def test_any_number_of_contacts_quadruped(tmp_path):
     assert abs(result.euler[-1, 2] - 0.3) < 1e-6
     res = seed_residuals(result, quad.inertia_matrix, quad.mass)
     assert max(res.values()) < 1e-6, res
+
+
+def test_cost_weights_per_request():
+    p = planner("fatrop", "condensed")
+    base = p.create_spec(height=0.10)
+    soft = p.create_spec(height=0.10, weights={"force": (1e-2, 1e-2, 1e-2)})
+    assert soft.shape == base.shape and soft.weights.force == (1e-2, 1e-2, 1e-2)
+    a, b = p.solve(base), p.solve(soft)
+    # Weights are constants of a built NLP: other weights, other NLP; the same ones, reused.
+    assert p.prepare(soft) is not p.prepare(base)
+    assert p.prepare(p.create_spec(height=0.10, weights=soft.weights)) is p.prepare(soft)
+    # A heavier force penalty lowers the peak force of the same jump.
+    assert b.metrics["peak_force"] < a.metrics["peak_force"] - 1.0
+    assert abs(b.metrics["rise"] - 0.10) < 1e-6
+
+
+def test_weights_as_parameters_give_the_same_plan():
+    from srb_jump_planner.reference import make_schedule, reference_motion
+    from srb_jump_planner.transcription import CondensedTranscription
+
+    p = planner("ipopt", "condensed")
+    spec = p.create_spec(height=0.10)
+    sched = make_schedule(robot(), spec)
+    ref = reference_motion(robot(), spec, sched)
+    baked = CondensedTranscription(p.model, sched.phase_index, sched.in_contact,
+                                   weights=spec.weights)
+    free = CondensedTranscription(p.model, sched.phase_index, sched.in_contact)
+    init = {"position": ref["position"][0], "euler": ref["euler"][0],
+            "velocity": np.zeros(3), "omega": np.zeros(3)}
+    par = baked.pack_params(spec, sched, ref, init)
+    w = baked.pack_guess(ref)
+    import casadi as ca
+    fa = ca.Function("a", [baked.w, baked.p], [baked.cost])
+    fb = ca.Function("b", [free.w, free.p], [free.cost])
+    assert float(fa(w, par)) == pytest.approx(float(fb(w, par)), rel=1e-12)

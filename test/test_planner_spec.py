@@ -96,3 +96,11 @@ def test_spec_is_frozen():
     spec = create(height=0.1)
     with pytest.raises(AttributeError):
         spec.height = 0.2
+
+
+def test_bad_weights_name_the_weight():
+    with pytest.raises(SpecError) as err:
+        create(height=0.1, weights={"force": (-1.0, 0.0, 0.0)})
+    assert err.value.field == "weights.force" and ">= 0" in str(err.value)
+    with pytest.raises(SpecError, match="weights: unknown weights"):
+        create(height=0.1, weights={"jerk": (1.0, 1.0, 1.0)})
