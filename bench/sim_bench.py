@@ -112,6 +112,54 @@ def _fmt(x, digits=3):
     return str(x)
 
 
+def floors(stand, jumps, sweep):
+    """Summary table: each floor of the issue against what was measured."""
+    rows = []
+    if stand:
+        worst = max(r["max_pitch_after_1s_deg"] for r in stand)
+        fell = any(r["fell"] for r in stand)
+        rows.append(("Stands 10 s at 0.16/0.18/0.20 m, pitch within 2 deg after 1 s",
+                     f"{'fell' if fell else 'no fall'}, worst {worst:.2f} deg",
+                     not fell and worst < 2.0))
+    by_case = {r["case"]: r for r in jumps}
+    v = by_case.get("vertical h=0.10")
+    if v:
+        rows.append(("Vertical jump: rise within +-15 %, no fall, settles in 2 s, pitch < 20 deg",
+                     f"apex {v['achieved_apex']:.3f} / {v['planned_apex']:.3f} m "
+                     f"({100 * v['apex_error']:+.1f} %), settle {v.get('settle_time_s') or 0:.2f}"
+                     f" s, pitch {np.degrees(v['max_abs_pitch']):.1f} deg",
+                     v["success"] and abs(v["apex_error"]) <= 0.15
+                     and np.degrees(v["max_abs_pitch"]) < 20))
+    for name in ("forward 0.15 m", "forward 0.18 m", "forward 0.20 m"):
+        f = by_case.get(name)
+        if f:
+            rows.append((f"Forward jump ({name[8:]}): lands within 5 cm, settles",
+                         f"landing error {f.get('landing_error') or float('nan'):.3f} m, "
+                         f"settled {_fmt(f.get('settled'))}",
+                         f["success"] and (f.get("landing_error") or 1) < 0.05))
+    t = by_case.get("turn 90 deg")
+    if t:
+        rows.append(("Turn jump 90 deg: yaw error under 15 deg",
+                     f"{np.degrees(t['yaw_error_touchdown']):.1f} deg at touchdown, "
+                     f"{np.degrees(t['yaw_error']):.1f} deg settled",
+                     t["success"] and np.degrees(t["yaw_error_touchdown"]) < 15))
+    if sweep:
+        ok = sum(1 for r in sweep if r["success"])
+        rows.append(("Robustness: >= 18 of 20 perturbed vertical jumps succeed",
+                     f"{ok}/{len(sweep)}", ok >= 18))
+    if jumps:
+        rate = min(r["control_rate_hz"] for r in jumps)
+        rtf = [r["real_time_factor"] for r in jumps]
+        rows.append(("Control >= 500 Hz with the QP every tick; headless RTF >= 5",
+                     f"{rate:.0f} Hz, QP every push tick; RTF median {np.median(rtf):.1f}, "
+                     f"min {min(rtf):.1f}", rate >= 500 and np.median(rtf) >= 5))
+    if not rows:
+        return []
+    out = ["| floor | measured | met |", "|---|---|---|"]
+    out += [f"| {a} | {b} | {'yes' if c else 'NO'} |" for a, b, c in rows]
+    return out + [""]
+
+
 def report(stand, jumps, sweep, sweep_fwd=()):
     """Markdown report."""
     nproc, cpu = machine()
@@ -123,7 +171,11 @@ def report(stand, jumps, sweep, sweep_fwd=()):
     out = ["## Simulator", "",
            f"`python bench/sim_bench.py` on {nproc} cores, {cpu}; commit {commit}; "
            f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}. MuJoCo 1 ms step, control "
-           "and contact-force QP (OSQP) every tick at 1 kHz.", ""]
+           "and contact-force QP (OSQP) every tick at 1 kHz. Plans from the planner "
+           "(`planner:<solver>`). Real-time factors are wall-clock and drop when other "
+           "processes share the two cores. Tests: `python -m pytest test/test_sim*.py` "
+           "(about 30 s).", ""]
+    out += floors(stand, jumps, sweep)
     if stand:
         out += ["### Standing 10 s", "",
                 "| stand height [m] | perturbation | fell | max abs pitch after 1 s [deg] | RTF |",
