@@ -8,7 +8,8 @@ knot as the gyroscopic term ω(k-1) × I_w ω(k-1) of Eq 2.
 Two evaluation forms share the same equations:
 * `residual`: the 18 (9 without attitude) equality residuals of the seed's per-knot vector;
 * `step`: the transition used by the condensed transcription, explicit in the control
-  (F, α̇, ω̇), with Eqs 2 and 5 as six residual rows per stage.
+  (F, α̇, ω̇), with Eqs 2 and 5 as six residual rows per stage (Eq 2 expressed in body axes,
+  an exact rewrite with the same solutions).
 """
 
 import casadi as ca
@@ -114,8 +115,17 @@ class SrbModel:
         pos_n = pos_p + dt * vel_n                                                    # Eq 6
         omega_n = omega_p + dt * omega_dot                                            # Eq 4
         euler_n = euler_p + dt * euler_rate                                           # Eq 7
+        # Eq 2 premultiplied by R(α(k-1))ᵀ: the same equation in body axes, where I_w becomes
+        # the constant I_body (cross products commute with rotations). The moment uses
+        # p(k) × ΣF = (p(k-1) + dt ṗ(k-1) + dt² g) × ΣF, since the ΣF/m part of p(k) is
+        # parallel to ΣF. Both rewrites are exact and shorten the Hessian graphs.
+        f_sum = ca.sum2(f)
+        moment_n = (ca.sum2(ca.cross(ca.reshape(feet, 3, c), f))
+                    - ca.cross(pos_p + dt * vel_p + dt**2 * g, f_sum))
+        omega_b = rot_p.T @ omega_p
         implicit = ca.vertcat(
-            inertia_w @ omega_dot + ca.cross(omega_p, inertia_w @ omega_p) - moment(pos_n),  # 2
+            inertia_body @ (rot_p.T @ omega_dot) + ca.cross(omega_b, inertia_body @ omega_b)
+            - rot_p.T @ moment_n,                                                     # Eq 2
             euler_rate - euler_rate_matrix(euler_n) @ omega_n)                        # Eq 5
         self.step = ca.Function(
             "srb_step", [pos_p, euler_p, vel_p, omega_p, force, euler_rate, omega_dot, feet, dt],
