@@ -126,9 +126,10 @@ def floors(stand, jumps, sweep):
     if v:
         rows.append(("Vertical jump: rise within +-15 %, no fall, settles in 2 s, pitch < 20 deg",
                      f"apex {v['achieved_apex']:.3f} / {v['planned_apex']:.3f} m "
-                     f"({100 * v['apex_error']:+.1f} %), settle {v.get('settle_time_s') or 0:.2f}"
-                     f" s, pitch {np.degrees(v['max_abs_pitch']):.1f} deg",
-                     v["success"] and abs(v["apex_error"]) <= 0.15
+                     f"({100 * v['apex_error_rel']:+.1f} %), settle "
+                     f"{v.get('settle_time_s') or 0:.2f} s, "
+                     f"pitch {np.degrees(v['max_abs_pitch']):.1f} deg",
+                     v["success"] and abs(v["apex_error_rel"]) <= 0.15
                      and np.degrees(v["max_abs_pitch"]) < 20))
     for name in ("forward 0.15 m", "forward 0.18 m", "forward 0.20 m"):
         f = by_case.get(name)
@@ -140,9 +141,9 @@ def floors(stand, jumps, sweep):
     t = by_case.get("turn 90 deg")
     if t:
         rows.append(("Turn jump 90 deg: yaw error under 15 deg",
-                     f"{np.degrees(t['yaw_error_touchdown']):.1f} deg at touchdown, "
-                     f"{np.degrees(t['yaw_error']):.1f} deg settled",
-                     t["success"] and np.degrees(t["yaw_error_touchdown"]) < 15))
+                     f"{np.degrees(abs(t['yaw_error_touchdown'])):.1f} deg at touchdown, "
+                     f"{np.degrees(abs(t['yaw_error'])):.1f} deg settled",
+                     t["success"] and np.degrees(abs(t["yaw_error_touchdown"])) < 15))
     if sweep:
         ok = sum(1 for r in sweep if r["success"])
         rows.append(("Robustness: >= 18 of 20 perturbed vertical jumps succeed",
@@ -189,7 +190,7 @@ def report(stand, jumps, sweep, sweep_fwd=()):
                 "Apex = CoM rise above the start height; flight rise = apex above the take-off "
                 "CoM height (the planner's `height`). Landing error = horizontal CoM distance "
                 "from the plan at touchdown. Yaw error at touchdown and after settling.", "",
-                "| case | plan | success | apex plan / sim [m] | apex error | flight rise "
+                "| case | plan | success | apex plan / sim [m] | apex error (rel.) | flight rise "
                 "plan / sim [m] | landing error [m] | yaw error td / end [deg] | "
                 "max abs pitch [deg] | tracking RMS [m] | settle [s] | RTF | QP median [us] |",
                 "|" + "---|" * 13]
@@ -199,18 +200,19 @@ def report(stand, jumps, sweep, sweep_fwd=()):
             out.append(
                 f"| {r['case']} | {r['plan_source']} | {_fmt(r['success'])} | "
                 f"{_fmt(r.get('planned_apex'))} / {_fmt(r.get('achieved_apex'))} | "
-                f"{_fmt(r.get('apex_error'))} | {_fmt(r.get('planned_flight_rise'))} / "
+                f"{_fmt(r.get('apex_error_rel'))} | {_fmt(r.get('planned_flight_rise'))} / "
                 f"{_fmt(r.get('achieved_flight_rise'))} | {_fmt(r.get('landing_error'))} | "
-                f"{_fmt(np.degrees(yaw_td) if yaw_td is not None else None, 1)} / "
-                f"{_fmt(np.degrees(yaw_end) if yaw_end is not None else None, 1)} | "
+                f"{_fmt(np.degrees(abs(yaw_td)) if yaw_td is not None else None, 1)} / "
+                f"{_fmt(np.degrees(abs(yaw_end)) if yaw_end is not None else None, 1)} | "
                 f"{_fmt(np.degrees(r.get('max_abs_pitch', 0)), 1)} | "
                 f"{_fmt(r.get('tracking_rms'))} | {_fmt(r.get('settle_time_s'), 2)} | "
                 f"{_fmt(r.get('real_time_factor'), 1)} | {_fmt(r.get('qp_solve_us_median'), 0)} |")
         out.append("")
     if sweep:
         ok = sum(1 for r in sweep if r["success"])
-        errs = [abs(r["apex_error"]) for r in sweep if r.get("apex_error") is not None]
-        within = sum(1 for r in sweep if r["success"] and abs(r.get("apex_error", 1)) <= 0.15)
+        errs = [abs(r["apex_error_rel"]) for r in sweep if r.get("apex_error_rel") is not None]
+        within = sum(1 for r in sweep
+                     if r["success"] and abs(r.get("apex_error_rel", 1)) <= 0.15)
         out += [f"### Robustness sweep: {len(sweep)} vertical jumps", "",
                 "mass x U(0.9, 1.1) against the planner's model, friction U(0.6, 1.2), "
                 "initial pitch U(-2, 2) deg, sensor noise 1.0 (seeded); the jump is triggered "
@@ -219,11 +221,12 @@ def report(stand, jumps, sweep, sweep_fwd=()):
                 f"{within}/{len(sweep)} also within +-15 % apex; median |apex error| "
                 f"{np.median(errs):.3f}, worst {np.max(errs):.3f}; max abs pitch "
                 f"{np.degrees(max(r.get('max_abs_pitch', 0) for r in sweep)):.1f} deg.", "",
-                "| perturbation | success | apex error | landing error [m] | max pitch [deg] |",
+                "| perturbation | success | apex error (rel.) | landing error [m] | "
+                "max pitch [deg] |",
                 "|---|---|---|---|---|"]
         for r in sweep:
             out.append(f"| {r['perturb_text']} | {_fmt(r['success'])} | "
-                       f"{_fmt(r.get('apex_error'))} | {_fmt(r.get('landing_error'))} | "
+                       f"{_fmt(r.get('apex_error_rel'))} | {_fmt(r.get('landing_error'))} | "
                        f"{_fmt(np.degrees(r.get('max_abs_pitch', 0)), 1)} |")
         out.append("")
     if sweep_fwd:

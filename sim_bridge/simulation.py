@@ -752,9 +752,10 @@ class Simulation:
             landing_error = float("nan")
             yaw_final = self.truth["euler"][2]
         yaw_plan = plan.euler[-1, 2] + j["yaw0"]
-        yaw_error = float(abs(_wrap(yaw_final - yaw_plan)))
+        # signed, achieved minus planned (as in the JumpResult message)
+        yaw_error = float(_wrap(yaw_final - yaw_plan))
         yaw_td_plan = plan.knot_state(j["t_td_plan"])[1][2] + j["yaw0"]
-        yaw_error_td = (float(abs(_wrap(j["td_yaw"] - yaw_td_plan)))
+        yaw_error_td = (float(_wrap(j["td_yaw"] - yaw_td_plan))
                         if j["touchdown"] is not None else float("nan"))
         z_to_plan = plan.knot_state(j["t_push_end"])[0][2] + j["origin"][2]
         planned_flight_rise = float(np.max(plan.position[:, 2]) + j["origin"][2] - z_to_plan)
@@ -762,7 +763,8 @@ class Simulation:
                                 else 0.0)
         settled = (not fell and j["settle_time"] is not None and j["touchdown"] is not None
                    and j["settle_time"] - j["touchdown"] <= self.cfg["settle"]["window"])
-        apex_error = (achieved - planned_apex) / planned_apex if planned_apex > 1e-6 else 0.0
+        apex_error = achieved - planned_apex  # [m], as in the JumpResult message
+        apex_error_rel = apex_error / planned_apex if planned_apex > 1e-6 else 0.0
         qp = np.asarray(j["qp_us"]) if j["qp_us"] else np.zeros(1)
         final_com = self.data.subtree_com[self.rm.base_body].copy()
         planned_end = j["origin"] + j["rz"] @ plan.position[-1]
@@ -775,6 +777,7 @@ class Simulation:
             "planned_apex": planned_apex,
             "achieved_apex": achieved,
             "apex_error": float(apex_error),
+            "apex_error_rel": float(apex_error_rel),
             "landing_error": landing_error,
             "final_position_error": float(np.linalg.norm(final_com[:2] - planned_end[:2])),
             "planned_landing": td_plan[:2].tolist(),

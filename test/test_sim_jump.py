@@ -43,6 +43,9 @@ def test_vertical_jump_meets_the_floors(vertical):
     assert r["success"] and r["settled"]
     assert r["settle_time_s"] <= 2.0
     assert abs(r["achieved_apex"] - r["planned_apex"]) <= 0.15 * r["planned_apex"]
+    assert r["apex_error"] == pytest.approx(r["achieved_apex"] - r["planned_apex"])
+    assert abs(r["apex_error_rel"]) <= 0.15
+    assert r["achieved_flight_rise"] == pytest.approx(r["planned_flight_rise"], rel=0.15)
     assert r["max_abs_pitch"] < np.radians(20.0)
     assert r["landing_error"] < 0.05
     assert r["tracking_rms"] < 0.03
