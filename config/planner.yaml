@@ -43,7 +43,7 @@ time_limit_s: 2.0
 
 # Convergence tolerance of the solver (KKT error) [-]. The plan's dynamics residuals are of
 # this order; tighter costs iterations.
-tolerance: 1.0e-8
+tolerance: 1.0e-7
 
 # Iteration cap of IPOPT [-]. Converged default solves need ~10-30 iterations; jumps near
 # the height bound can need ~150.

@@ -46,7 +46,7 @@ class PlannerConfig:
     landing_duration: float = 0.30   # [s]
     weights: Weights = Weights()
     time_limit_s: float = 2.0        # [s]
-    tolerance: float = 1e-8          # [-]
+    tolerance: float = 1e-7          # [-]
     max_iter: int = 300              # [-]
     warm_start: bool = False
     expand: bool = True
