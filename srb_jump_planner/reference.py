@@ -1,4 +1,9 @@
-"""Reference motion and cold initial guess: ballistic interpolation of the jump.
+"""Jump phases, contact schedule, and the reference motion / cold initial guess.
+
+Phases are small builders (push, flight, landing) that `make_schedule` concatenates into
+per-knot arrays; a different sequence (e.g. two hops) is a different list of phases.
+
+The reference is a ballistic interpolation of the jump.
 
 Push: cubic Hermite from rest at the stand height to the take-off state; flight: the exact
 ballistic parabola; landing: cubic Hermite from touchdown back to rest at the goal. Knot
@@ -12,6 +17,49 @@ from dataclasses import dataclass
 import numpy as np
 
 PUSH, FLIGHT, LANDING = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One contact phase: its knots share which contacts are in stance and where they are.
+
+    Phases are linked by explicit constraints of the formulation: the take-off speed row on
+    the last push knot (push -> flight), and the landing contacts, fixed at the goal stance,
+    that the reach box and the final rest rows tie the body to (flight -> landing).
+    """
+
+    name: str                   # push | flight | landing
+    index: int                  # 0, 1, 2 (phase_index in plan files)
+    knots: int                  # number of knots
+    in_contact: tuple           # per contact: in stance during this phase
+    feet: np.ndarray            # (C, 3) contact points on the ground, world frame
+    heading: tuple              # (cos ψ, sin ψ) wheel rolling direction of the stance
+
+
+def push_phase(robot, spec):
+    """Stance on the start feet (nominal stance under the CoM at the origin, yaw 0)."""
+    feet = np.array([[c.nominal[0], c.nominal[1], 0.0] for c in robot.contacts])
+    return Phase("push", PUSH, spec.n_push, (True,) * robot.n_contacts, feet, (1.0, 0.0))
+
+
+def landing_phase(robot, spec):
+    """Stance on the goal feet: the nominal stance moved by (forward, lateral), turned by yaw."""
+    nominal = np.array([[c.nominal[0], c.nominal[1], 0.0] for c in robot.contacts])
+    feet = nominal @ _rot_z(spec.yaw).T + np.array([spec.forward, spec.lateral, 0.0])
+    return Phase("landing", LANDING, spec.n_landing, (True,) * robot.n_contacts, feet,
+                 (float(np.cos(spec.yaw)), float(np.sin(spec.yaw))))
+
+
+def flight_phase(robot, spec):
+    """No contact; the reported contact points are the touchdown points of the landing."""
+    land = landing_phase(robot, spec)
+    return Phase("flight", FLIGHT, spec.n_flight, (False,) * robot.n_contacts, land.feet,
+                 land.heading)
+
+
+def jump_phases(robot, spec):
+    """The jump as a sequence of phase builders: push, flight, landing."""
+    return [push_phase(robot, spec), flight_phase(robot, spec), landing_phase(robot, spec)]
 
 
 @dataclass(frozen=True)
@@ -46,21 +94,16 @@ def goal_pose(spec):
             np.array([0.0, 0.0, spec.yaw]))
 
 
-def make_schedule(robot, spec):
-    """Contact schedule of `spec`: stance on the start feet, flight, stance on the goal feet."""
-    n_p, n_f, n_l = spec.shape
-    c = robot.n_contacts
-    phase = np.array([PUSH] * n_p + [FLIGHT] * n_f + [LANDING] * n_l, dtype=int)
-    in_contact = np.repeat((phase != FLIGHT)[:, None], c, axis=1)
-    nominal = np.array([[ct.nominal[0], ct.nominal[1], 0.0] for ct in robot.contacts])
-    goal_pos, _ = goal_pose(spec)
-    start_feet = nominal.copy()
-    goal_feet = (nominal @ _rot_z(spec.yaw).T) + np.array([goal_pos[0], goal_pos[1], 0.0])
-    feet = np.where((phase == PUSH)[:, None, None], start_feet[None], goal_feet[None])
-    heading = np.where((phase == PUSH)[:, None], np.array([1.0, 0.0])[None],
-                       np.array([np.cos(spec.yaw), np.sin(spec.yaw)])[None])
-    return Schedule(phase_index=phase, in_contact=in_contact, feet=feet, heading=heading,
-                    takeoff_knot=n_p)
+def make_schedule(robot, spec, phases=None):
+    """Per-knot arrays of a phase sequence (default: `jump_phases`)."""
+    phases = jump_phases(robot, spec) if phases is None else phases
+    rep = [ph.knots for ph in phases]
+    return Schedule(
+        phase_index=np.repeat([ph.index for ph in phases], rep),
+        in_contact=np.repeat(np.array([ph.in_contact for ph in phases], bool), rep, axis=0),
+        feet=np.repeat(np.stack([ph.feet for ph in phases]), rep, axis=0),
+        heading=np.repeat(np.array([ph.heading for ph in phases]), rep, axis=0),
+        takeoff_knot=int(phases[0].knots))
 
 
 def reference_motion(robot, spec, schedule):
