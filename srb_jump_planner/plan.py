@@ -41,7 +41,9 @@ JSON keys (arrays are nested lists; N = number of knots, C = number of contacts)
     phase_index     N ints: 0 push (stance), 1 flight, 2 landing (stance)
     phases          [{name: "push"|"flight"|"landing", t_start, t_end}] [s]
     takeoff         {knot, time, position, velocity} ballistic take-off state (see above)
-    metrics         {rise [m] (apex over take-off height), apex_height [m], flight_time [s],
+    metrics         {rise [m] (apex over take-off height: the requested `height`),
+                     apex_height [m], apex_over_stand [m] (apex over the stand height),
+                     flight_time [s], ballistic_flight_time [s], takeoff_height [m],
                      peak_force [N] (largest per-contact force norm), forward, lateral [m],
                      yaw [rad] (achieved)}
     solver          {name, formulation, model, status, success, iterations, solve_time_s,

@@ -234,6 +234,7 @@ def _make_plan(robot, spec, schedule, arrays, solver_info):
     final = arrays["position"][-1]
     metrics = {
         "rise": rise, "apex_height": float(arrays["position"][k_to, 2] + rise),
+        "apex_over_stand": float(arrays["position"][k_to, 2] + rise - spec.stand_height),
         "flight_time": t_f, "ballistic_flight_time": 2 * max(v_takeoff[2], 0.0) / robot.g,
         "peak_force": float(np.linalg.norm(forces, axis=2).max()),
         "forward": float(final[0]), "lateral": float(final[1]),

@@ -1,7 +1,7 @@
 """Jump phases, contact schedule, and the reference motion / cold initial guess.
 
 Phases are small builders (push, flight, landing) that `make_schedule` concatenates into
-per-knot arrays; a different sequence (e.g. two hops) is a different list of phases.
+per-knot arrays; the take-off row links push to flight, the goal stance flight to landing.
 
 The reference is a ballistic interpolation of the jump.
 
