@@ -18,6 +18,7 @@ import json
 import os
 import platform
 import re
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -63,19 +64,21 @@ def default_jump(robot, config, repeats, naive_repeats):
     spec = planner.create_spec(height=0.10)
     plan = planner.solve(spec, warm_start=False)
     first = time.perf_counter() - t0
-    cold = planner.solve(spec, repeat=repeats)
-    # Wall time of the whole solve() call, including building the parameter vector and guess.
-    walls = []
+    # Cold re-solves with the built NLP: solver time and the whole solve() call (which adds
+    # building the reference, guess and parameter vector, and unpacking the plan).
+    solver_times, walls, iterations = [], [], []
     for _ in range(repeats):
         t = time.perf_counter()
-        planner.solve(spec, warm_start=False)
+        result = planner.solve(spec, warm_start=False)
         walls.append(time.perf_counter() - t)
-    med, p90 = stats(cold.solver["solve_times_s"])
+        solver_times.append(result.solver["solve_time_s"])
+        iterations.append(result.solver["iterations"])
+    med, p90 = stats(solver_times)
     out = {"solver": config.solver, "formulation": config.formulation, "N": spec.n_knots,
            "dt_ms": spec.dt * 1e3, "first_request_s": first,
            "setup_s": plan.solver["nlp_setup_time_s"], "resolve_median_ms": med,
            "resolve_p90_ms": p90, "solve_call_median_ms": stats(walls)[0],
-           "iterations": cold.solver["iterations"], "repeats": repeats}
+           "iterations": int(np.median(iterations)), "repeats": repeats}
     # Baseline: what a script does that builds the seed NLP and solves it with IPOPT on each
     # call (same SX expansion and options, so the ratio isolates build-once + solver choice).
     cfg = config.with_(solver="ipopt", formulation="seed")
@@ -85,6 +88,12 @@ def default_jump(robot, config, repeats, naive_repeats):
         p = JumpPlanner(robot, cfg, build_default=False)
         p.solve(p.create_spec(height=0.10), warm_start=False)
         times.append(time.perf_counter() - t)
+    # The same first request as a user sees it: a fresh `srb-jump plan` process (Python start,
+    # imports, construction, one solve, no outputs).
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "srb_jump_planner.cli", "plan", "--height", "0.10",
+                    "--quiet"], cwd=ROOT, check=True, capture_output=True)
+    out["cli_process_s"] = time.perf_counter() - t
     out["naive_median_ms"] = stats(times)[0]
     out["naive_vs_resolve"] = stats(times)[0] / med
     out["naive_vs_first_request"] = stats(times)[0] / (first * 1e3)
@@ -148,6 +157,8 @@ def markdown(info, default, rows, growth):
         f"{d['solve_call_median_ms']:.1f} ms | |",
         f"| iterations | {d['iterations']} | |",
         f"| first request incl. NLP construction | {d['first_request_s']:.2f} s | <= 1.5 s |",
+        f"| same, as a fresh `srb-jump plan` process (Python start and imports too) | "
+        f"{d['cli_process_s']:.2f} s | |",
         f"| naive baseline (seed, IPOPT, built + solved per call): median | "
         f"{d['naive_median_ms']:.0f} ms | |",
         f"| ratio naive / re-solve | {d['naive_vs_resolve']:.1f}x | |",
