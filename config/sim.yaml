@@ -38,10 +38,16 @@ push:
   w_torque: 20.0
   w_plan: 0.002
   min_normal_force: 2.0           # [N] per wheel in stance
-  # Wheel placement: the wheel rolls to the plan's foot position (rolling null space of the
-  # leg's contact Jacobian).
+  # Wheel placement: the wheels roll (rolling null space of the leg's contact Jacobian) to
+  # the plan's feet midpoint, kept at the plan's offset from the CoM (foot_relative) so the
+  # normal force has the planned lever arm, plus foot_pitch_kp per rad of pitch error
+  # (nose up beyond the plan -> wheels further back), capped at foot_pitch_max.
   foot_kp: 20000.0                # [N/m]
   foot_kd: 200.0                  # [N s/m]
+  foot_relative: true
+  foot_pitch_kp: 0.05             # [m/rad]; 0.03-0.07 works, 0.2 robs the push
+  foot_pitch_kd: 0.0              # [m s/rad]
+  foot_pitch_max: 0.04            # [m]
   # Hip torque on base-pitch error (the legs' own motion turns the base) [N m/rad, N m s/rad].
   hip_pitch_kp: 2.0
   hip_pitch_kd: 0.1

@@ -604,6 +604,17 @@ class Simulation:
         # side on the body's axle line (they cannot slide sideways), so a turning base rolls
         # them around the midpoint instead of holding them where the plan's point feet are.
         mid = ref["feet"].mean(axis=0)
+        if pc["foot_relative"]:
+            # keep the plan's foot offset from the CoM (its lever arm), not its world position
+            mid = self.meas["com"] + (mid - ref["p"])
+        # Pitch through the lever arm: a base pitched back beyond the plan (nose up) puts the
+        # wheels further behind the CoM, so that the normal force pitches it forward again.
+        s = self.meas
+        pitch_rate = s["omega"] @ s["rot"][:, 1]
+        lean = pc["foot_pitch_kp"] * (s["euler"][1] - ref["euler"][1]) \
+            + pc["foot_pitch_kd"] * (pitch_rate - ref["w"] @ s["rot"][:, 1])
+        lean = min(pc["foot_pitch_max"], max(-pc["foot_pitch_max"], float(lean)))
+        mid = mid + lean * heading
         targets = [mid, mid]
         for side in range(2):
             mujoco.mj_jac(m, d, jacp, None, pts[side], self.rm.wheel_bodies[side])
