@@ -1,1 +1,21 @@
-"""MuJoCo simulation of the jump: robot model, controllers, headless runner (no ROS imports)."""
+"""MuJoCo simulation of the jump: robot model, controllers, headless runner (no ROS imports).
+
+Modules:
+  model       the MJCF wheel biped (models/wheel_biped.xml), perturbations, stand postures
+  simulation  `Simulation`: the controller state machine at 1 kHz (LQR balance, contact-force
+              QP push, flight, landing, fall detection) and the accessors a node needs
+  plan_io     reading and validating `srb_jump_plan/1` plans
+  runner      `run_jump(plan, perturb=...)` -> `srb_jump_result/1` dict; result/plot files
+  media       offscreen video (Mesa EGL/OSMesa + ffmpeg): `VideoWriter`, `JumpVideo`
+  sim_cli     `srb-jump sim --plan plan.json --out result.json [--video] [--plot] [--viewer]`
+  viewer      the interactive MuJoCo passive viewer
+  reference_plan  an analytic plan of the same format, and the planner-or-reference helper
+
+Driving a `Simulation` (what the ROS node does):
+    sim = Simulation(stand_height=0.18, perturb="noise=1.0")
+    sim.arm(plan)            # JumpPlan, dict or JSON path; ValueError names what is wrong
+    sim.step_for(0.5)        # or sim.step() per 1 ms tick
+    sim.trigger()            # False unless ARMED
+    while not sim.results: sim.step()
+    result = sim.results.popleft()   # or sim.on_result = callback
+"""
