@@ -57,6 +57,11 @@ def stats(times):
     return float(np.median(ms)), float(np.percentile(ms, 90))
 
 
+def fastest(times):
+    """Minimum of a list of seconds, in ms: the least disturbed by other jobs."""
+    return float(np.min(times) * 1e3)
+
+
 def default_jump(robot, config, repeats, naive_repeats):
     """Numbers for the default vertical jump with the configured solver and formulation."""
     t0 = time.perf_counter()
@@ -77,7 +82,8 @@ def default_jump(robot, config, repeats, naive_repeats):
     out = {"solver": config.solver, "formulation": config.formulation, "N": spec.n_knots,
            "dt_ms": spec.dt * 1e3, "first_request_s": first,
            "setup_s": plan.solver["nlp_setup_time_s"], "resolve_median_ms": med,
-           "resolve_p90_ms": p90, "solve_call_median_ms": stats(walls)[0],
+           "resolve_p90_ms": p90, "resolve_min_ms": fastest(solver_times),
+           "solve_call_median_ms": stats(walls)[0],
            "iterations": int(np.median(iterations)), "repeats": repeats}
     # Baseline: what a script does that builds the seed NLP and solves it with IPOPT on each
     # call (same SX expansion and options, so the ratio isolates build-once + solver choice).
@@ -119,9 +125,10 @@ def table(robot, config, repeats, targets=(50, 100, 200)):
                 plan = planner.solve(spec, repeat=repeats)
                 med, p90 = stats(plan.solver["solve_times_s"])
                 row.update(median_ms=med, p90_ms=p90, iterations=plan.solver["iterations"],
-                           ok=True)
+                           min_ms=fastest(plan.solver["solve_times_s"]), ok=True)
             except Exception as exc:  # a failed combination is a result, not a crash
                 row.update(median_ms=float("nan"), p90_ms=float("nan"), iterations=-1,
+                           min_ms=float("nan"),
                            ok=False, error=str(exc)[:120])
             rows.append(row)
             print(f"  N={row['N']:4d} {solver:6s} {formulation:9s} setup {setup:6.2f} s  "
@@ -132,8 +139,9 @@ def table(robot, config, repeats, targets=(50, 100, 200)):
         sel = [r for r in rows if r["solver"] == solver and r["formulation"] == formulation
                and r["ok"]]
         if len(sel) >= 2:
+            # The fastest solve is the least disturbed by other jobs on the machine.
             slope = np.polyfit(np.log([r["N"] for r in sel]),
-                               np.log([r["median_ms"] for r in sel]), 1)[0]
+                               np.log([r["min_ms"] for r in sel]), 1)[0]
             growth[f"{solver}/{formulation}"] = float(slope)
     return rows, growth
 
@@ -153,6 +161,7 @@ def markdown(info, default, rows, growth):
         f"| re-solve from cold guess, NLP built: median | {d['resolve_median_ms']:.1f} ms | "
         "<= 25 ms |",
         f"| re-solve: p90 | {d['resolve_p90_ms']:.1f} ms | |",
+        f"| re-solve: fastest of {d['repeats']} | {d['resolve_min_ms']:.1f} ms | |",
         f"| whole `solve()` call (adds guess and parameters): median | "
         f"{d['solve_call_median_ms']:.1f} ms | |",
         f"| iterations | {d['iterations']} | |",
@@ -165,13 +174,14 @@ def markdown(info, default, rows, growth):
         f"| ratio naive / first request | {d['naive_vs_first_request']:.2f}x | |", "",
         "Solve time over N (default jump, cold start each solve; setup = NLP construction):",
         "", "| N | dt [ms] | solver | formulation | setup [s] | median [ms] | p90 [ms] | "
-        "iterations |", "|---|---|---|---|---|---|---|---|"]
+        "min [ms] | iterations |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         med = f"{r['median_ms']:.1f}" if r["ok"] else "failed"
         p90 = f"{r['p90_ms']:.1f}" if r["ok"] else "-"
+        low = f"{r['min_ms']:.1f}" if r["ok"] else "-"
         lines.append(f"| {r['N']} | {r['dt_ms']:.2f} | {r['solver']} | {r['formulation']} | "
-                     f"{r['setup_s']:.2f} | {med} | {p90} | {r['iterations']} |")
-    lines += ["", "Growth of the median solve time with N (exponent of a power-law fit, "
+                     f"{r['setup_s']:.2f} | {med} | {p90} | {low} | {r['iterations']} |")
+    lines += ["", "Growth of the fastest solve time with N (exponent of a power-law fit, "
               "1 = linear): " + ", ".join(f"{k} {v:.2f}" for k, v in growth.items()) + ".", ""]
     return "\n".join(lines)
 
