@@ -80,9 +80,19 @@ def test_forward_jump_lands_within_5_cm_and_settles():
     assert r["achieved_landing"][0] > 0.08  # it really went forward
 
 
+def test_turn_jump_reaches_the_planned_heading():
+    r = run_jump(plan(height=0.10, yaw=np.pi / 2), settle_time=0.3, keep_log=False)
+    assert r["success"]
+    assert r["planned_yaw"] == pytest.approx(np.pi / 2, abs=1e-3)
+    assert abs(r["yaw_error_touchdown"]) < np.radians(15.0)  # turned in the air
+    assert abs(r["yaw_error"]) < np.radians(15.0)
+    assert r["achieved_yaw"] == pytest.approx(r["planned_yaw"] + r["yaw_error"], abs=1e-9)
+
+
 def test_node_style_driving_arm_trigger_and_result_callback():
     p = plan(height=0.10)
     sim = Simulation(stand_height=p["stand_height"])
+    solver = sim.qp.solver  # built once, re-parameterised every tick
     got = []
     sim.on_result = got.append
     sim.step_for(0.3)
@@ -102,6 +112,7 @@ def test_node_style_driving_arm_trigger_and_result_callback():
     assert len(got) == 1 and sim.results[0] is got[0]
     assert got[0]["success"]
     assert sim.mode == Mode.STANDING
+    assert sim.qp.solver is solver and got[0]["qp_solves"] > 100
 
 
 def _bad(mutate):
