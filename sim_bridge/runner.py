@@ -33,7 +33,6 @@ def run_jump(plan, perturb=None, stand_time=1.0, settle_time=2.0, config=None,
     plan_data = sim.arm(plan_data)
     frame_dt = 1.0 / frame_rate
     next_frame = [0.0]
-    history = []
 
     def advance(seconds):
         n = int(round(seconds * sim.control_rate_hz))
@@ -77,7 +76,7 @@ def run_jump(plan, perturb=None, stand_time=1.0, settle_time=2.0, config=None,
     result.setdefault("control_rate_hz", float(sim.control_rate_hz))
     result["final_mode"] = sim.mode.value
     if keep_log:
-        result["_log"] = getattr(sim, "last_log", history)
+        result["_log"] = getattr(sim, "last_log", [])
     result["_plan"] = plan_data
     return result
 
