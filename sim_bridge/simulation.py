@@ -184,6 +184,8 @@ class Simulation:
                           float(self.robot["wheel_torque_limit"]) / self.rm.wheel_radius,
                           pc["w_force"], pc["w_torque"], pc["w_plan"])
         self._gain_cache = {}
+        self._ref_cache = (None, None, None, None)
+        self._wheel_qpos = self.rm.joint_qpos[[2, 5]]
         self._jacp = np.zeros((3, self.model.nv))
         self.results = collections.deque()
         self.on_result = None
@@ -450,17 +452,22 @@ class Simulation:
         h = self.height_cmd if height is None else height
         g = self._gains(h)
         # Regulate the position along the heading only; the wheels cannot move sideways.
-        heading = np.array([np.cos(self.yaw_ref), np.sin(self.yaw_ref)])
+        key = (h, pitch_ref, self.yaw_ref)
+        if self._ref_cache[0] != key:
+            # reference posture at the origin, and the CoM's offset from the base origin
+            q0 = self.rm.stand_qpos(h, yaw=self.yaw_ref, pitch=pitch_ref, balanced=True)
+            self._ref_cache = (key, q0, _rz(self.yaw_ref).T,
+                               np.array([np.cos(self.yaw_ref), np.sin(self.yaw_ref)]))
+        _, q0, rzt, heading = self._ref_cache
         along = float(heading @ (self.x_ref - s["com"][:2]))
         target_xy = s["com"][:2] + along * heading
-        qref = self.rm.stand_qpos(h, x=target_xy[0], y=target_xy[1], yaw=self.yaw_ref,
-                                  pitch=pitch_ref, balanced=True)
+        qref = q0.copy()
+        qref[0:2] += target_xy
         # keep the wheel angles as measured (no cost on them)
-        qref[self.rm.joint_qpos[[2, 5]]] = s["qpos"][self.rm.joint_qpos[[2, 5]]]
+        qref[self._wheel_qpos] = s["qpos"][self._wheel_qpos]
         dq = np.zeros(nv)
         mujoco.mj_differentiatePos(m, dq, 1.0, qref, s["qpos"])
         # Position error from the CoM (the reference places the CoM at x_ref).
-        rzt = _rz(self.yaw_ref).T
         dq[0:3] = rzt @ dq[0:3]
         dv = s["qvel"].copy()
         dv[0:3] = rzt @ dv[0:3]
