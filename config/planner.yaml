@@ -37,8 +37,10 @@ weights:
   omega_dot: [1.0e-4, 1.0e-4, 1.0e-4]      # [s^4/rad^2] smoothness of the rotation
   force: [1.0e-4, 1.0e-4, 1.0e-5]          # [1/N^2] force regularisation per axis x, y, z
 
-# Wall-clock limit for one solve [s]; a solve that hits it raises SolverError(timeout=True).
-# A cold solve of the default jump takes tens of ms; keep ample margin for big N.
+# Wall-clock limit for one solve [s]; a solve that exceeds it raises SolverError(timeout=True).
+# IPOPT stops itself at the limit; fatrop has no clock option and is bounded by
+# fatrop_max_iter, the total (fatrop + fallback) is checked against the limit afterwards.
+# A cold solve of the default jump takes ~25 ms; keep ample margin for big N.
 time_limit_s: 2.0
 
 # Convergence tolerance of the solver (KKT error) [-]. The plan's dynamics residuals are of
@@ -51,7 +53,7 @@ max_iter: 300
 
 # Iteration cap of fatrop [-]. When fatrop stalls it rarely recovers; a low cap leaves time
 # for the fallback solver.
-fatrop_max_iter: 100
+fatrop_max_iter: 50
 
 # Solver that gets the same NLP when the first one fails: ipopt | null (fail instead).
 # fatrop is fastest on ordinary jumps but has no restoration phase as robust as IPOPT's.

@@ -18,7 +18,7 @@ from .errors import ConfigError, SolverError
 from .plan import JumpPlan
 from .planner_config import FORMULATIONS, MODELS, SOLVERS
 from .reference import make_schedule, reference_motion
-from .spec import JumpSpec
+from .spec import JumpSpec, max_rise
 from .transcription import TRANSCRIPTIONS
 
 _TIMEOUT_STATUS = ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded")
@@ -199,11 +199,15 @@ class JumpPlanner:
         timeout = timeout or times[-1] > self.config.time_limit_s
         if not ok or timeout:
             nlp.last = None
+            hint = ""
+            if spec.height > 0.8 * max_rise(self.robot):
+                hint = (f"; the rise is close to the bound {max_rise(self.robot):.3f} m: a "
+                        "longer push_duration or a lower stand_height helps")
             raise SolverError(
                 f"{solver_name} did not solve the jump NLP ({self.formulation}, "
                 f"N={spec.n_knots}): status {status} after {iterations} iterations in "
                 f"{times[-1]:.3f} s" + (f" (time limit {self.config.time_limit_s} s)"
-                                         if timeout else ""),
+                                         if timeout else "") + hint,
                 status=status, timeout=timeout, iterations=iterations)
         nlp.last = {"x": np.array(sol["x"]).ravel(), "lam_g": np.array(sol["lam_g"]).ravel()}
         arrays = {k: np.array(v) for k, v in

@@ -52,7 +52,7 @@ class PlannerConfig:
     expand: bool = True
     linear_solver: str = "mumps"
     fallback_solver: object = "ipopt"   # solver for the same NLP when the first one fails
-    fatrop_max_iter: int = 100       # [-]
+    fatrop_max_iter: int = 50        # [-]
     source: str = ""
 
     def with_(self, **changes):
@@ -112,7 +112,7 @@ def planner_config_from_dict(data, source=""):
         expand=bool(data.get("expand", True)),
         linear_solver=str(data.get("linear_solver", "mumps")),
         fallback_solver=data.get("fallback_solver", "ipopt"),
-        fatrop_max_iter=integer(data.get("fatrop_max_iter", 100), "fatrop_max_iter", 1, 100000),
+        fatrop_max_iter=integer(data.get("fatrop_max_iter", 50), "fatrop_max_iter", 1, 100000),
         source=str(source),
     )
     return validate_planner_config(cfg)
