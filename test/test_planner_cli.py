@@ -59,3 +59,10 @@ def test_unwritable_output_is_a_clean_error(tmp_path):
     out = run_plan("--height", "0.1", "--out", str(tmp_path / "missing" / "plan.json"))
     assert out.returncode == 2 and "cannot write" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_solver_failure_is_a_clean_error():
+    out = run_plan("--height", "0.1", "--solver", "ipopt", "--time-limit", "0.001")
+    assert out.returncode == 2
+    assert "solver failed: ipopt did not solve" in out.stderr and "time limit" in out.stderr
+    assert "Traceback" not in out.stderr

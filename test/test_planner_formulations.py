@@ -178,3 +178,15 @@ def test_weights_as_parameters_give_the_same_plan():
     fa = ca.Function("a", [baked.w, baked.p], [baked.cost])
     fb = ca.Function("b", [free.w, free.p], [free.cost])
     assert float(fa(w, par)) == pytest.approx(float(fb(w, par)), rel=1e-12)
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "fatrop"])
+def test_time_limit_raises_solver_error_with_timeout(solver):
+    from srb_jump_planner.planner import SolverError
+
+    cfg = config().with_(time_limit_s=1e-3, fallback_solver=None)
+    p = JumpPlanner(robot(), cfg, solver=solver, formulation="condensed", build_default=False)
+    with pytest.raises(SolverError) as err:
+        p.solve(p.create_spec(height=0.10))
+    assert err.value.timeout is True
+    assert "time limit 0.001 s" in str(err.value)
