@@ -72,6 +72,8 @@ def bench_jumps():
     cases = [("vertical h=0.10", dict(height=0.10)),
              ("vertical h=0.05", dict(height=0.05)),
              ("vertical h=0.10, stand 0.16", dict(height=0.10, stand_height=0.16)),
+             ("vertical h=0.10, stand 0.24", dict(height=0.10, stand_height=0.24)),
+             ("vertical h=0.15", dict(height=0.15)),
              ("forward 0.15 m", dict(height=0.10, forward=0.15)),
              ("forward 0.18 m", dict(height=0.10, forward=0.18)),
              ("forward 0.20 m", dict(height=0.10, forward=0.20)),

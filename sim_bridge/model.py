@@ -157,7 +157,7 @@ class RobotModel:
             return self._stand_cache[key]
         height, pitch = key
         r = self.wheel_radius
-        a = np.arccos(np.clip((height - r + 0.015) / 0.26, 0.05, 0.999))
+        a = np.arccos(np.clip((height - r + 0.015) / 0.28, 0.05, 0.999))
         q = np.array([-a - pitch, 2 * a])
 
         def residual(q):

@@ -59,7 +59,8 @@ def test_stand_range_and_full_extension_match_the_reach_box(rm):
         assert abs(com[0] - wheel[0]) < 1e-4
         assert 0.0 < knee < 3.0
     # Straight legs: the CoM is about 0.30 m above the ground (the reach box's z_min), with
-    # a little margin so that the planner's deepest reach is not at the knee's stop.
+    # a little margin so that the planner's deepest reach is not at the knee's stop, where
+    # the leg is singular and cannot push.
     d = mujoco.MjData(rm.model)
     d.qpos[:] = rm.model.qpos0
     d.qpos[3:7] = [1, 0, 0, 0]
@@ -67,7 +68,7 @@ def test_stand_range_and_full_extension_match_the_reach_box(rm):
     mujoco.mj_comPos(rm.model, d)
     drop = d.subtree_com[rm.base_body][2] - (d.xpos[rm.wheel_bodies[0]][2] - rm.wheel_radius)
     z_min = -robot["contacts"][0]["reach"][2][0]
-    assert z_min <= drop <= z_min + 0.025
+    assert z_min + 0.01 <= drop <= z_min + 0.03
 
 
 def test_mass_perturbation_scales_the_model():
