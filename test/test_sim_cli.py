@@ -12,6 +12,24 @@ from sim_bridge.reference_plan import planner_or_reference_plan
 from srb_jump_planner.cli import main
 
 
+def _render_problem():
+    """Why offscreen video cannot work here (None if it can)."""
+    if shutil.which("ffmpeg") is None:
+        return "Debian package ffmpeg missing"
+    try:
+        import mujoco
+
+        model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+        mujoco.Renderer(model, 32, 32).close()
+    except Exception as exc:  # noqa: BLE001
+        return f"no offscreen GL context (Mesa EGL: libegl1 libegl-mesa0 libgl1-mesa-dri): {exc}"
+    return None
+
+
+RENDER_PROBLEM = _render_problem()
+needs_video = pytest.mark.skipif(RENDER_PROBLEM is not None, reason=str(RENDER_PROBLEM))
+
+
 @pytest.fixture(scope="module")
 def plan_file(tmp_path_factory):
     plan, _ = planner_or_reference_plan(height=0.10)
@@ -35,7 +53,7 @@ def test_cli_writes_result_and_plot(plan_file, tmp_path, capsys):
     assert '"success": true' in capsys.readouterr().out
 
 
-@pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="Debian package ffmpeg missing")
+@needs_video
 def test_cli_video_is_a_real_mp4_of_the_expected_size(plan_file, tmp_path):
     mp4 = tmp_path / "jump.mp4"
     rc = main(["sim", "--plan", str(plan_file), "--video", str(mp4), "--stand-time", "0.3",
@@ -74,7 +92,7 @@ def test_cli_missing_plan_is_a_user_error(tmp_path, capsys):
     assert "no such file" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="Debian package ffmpeg missing")
+@needs_video
 def test_jump_video_for_a_node_writes_one_file_per_jump(plan_file, tmp_path):
     from sim_bridge.media import JumpVideo
     from sim_bridge.simulation import Simulation
