@@ -188,6 +188,7 @@ class Simulation:
         self._wheel_qpos = self.rm.joint_qpos[[2, 5]]
         self._jacp = np.zeros((3, self.model.nv))
         self.results = collections.deque()
+        self.last_plan = None
         self.on_result = None
         self.log_enabled = True
         self.rng = np.random.default_rng(self.perturb.seed)
@@ -228,6 +229,7 @@ class Simulation:
         if self.mode == Mode.FALLEN:
             raise ValueError("arm: the robot has fallen; reset first")
         self.plan = data
+        self.last_plan = data  # kept after the jump, so that a driver can re-arm it
         self.set_stand_height(data.stand_height)
         self.mode = Mode.ARMED
         return data

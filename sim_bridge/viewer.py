@@ -23,7 +23,7 @@ def run_viewer(plan, perturb=None, config=None):
                 k = keys.pop(0)
                 if k == 32:  # space
                     if sim.mode == Mode.STANDING:
-                        sim.arm(plan)
+                        sim.arm(sim.last_plan or plan)
                     sim.trigger()
                 elif k in (265, 264):  # up, down
                     lo, hi = sim.height_range
