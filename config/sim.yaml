@@ -9,10 +9,10 @@ balance:
   # LQR weights on the MuJoCo model linearised at the stand posture (mjd_transitionFD);
   # state = tangent of (qpos, qvel). Raise q_pitch / q_x for a stiffer stance; raise r_wheel
   # to calm the wheels.
-  q_x: 200.0         # forward position [1/m^2]
+  q_x: 500.0         # forward position [1/m^2]
   q_pitch: 200.0     # base pitch [1/rad^2]
   q_yaw: 30.0        # heading [1/rad^2]
-  q_vx: 20.0         # forward velocity [s^2/m^2]
+  q_vx: 100.0        # forward velocity [s^2/m^2]
   q_pitch_rate: 2.0  # pitch rate [s^2/rad^2]
   q_yaw_rate: 1.0    # yaw rate [s^2/rad^2]
   r_wheel: 0.5       # wheel torque [1/(N m)^2]

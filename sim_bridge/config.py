@@ -9,7 +9,7 @@ from srb_jump_planner.resources import config_path
 
 DEFAULTS = {
     "control_dt": 0.001,
-    "balance": {"q_x": 200.0, "q_pitch": 200.0, "q_yaw": 30.0, "q_vx": 20.0,
+    "balance": {"q_x": 500.0, "q_pitch": 200.0, "q_yaw": 30.0, "q_vx": 100.0,
                 "q_pitch_rate": 2.0, "q_yaw_rate": 1.0, "r_wheel": 0.5, "leg_kp": 300.0,
                 "leg_kd": 6.0, "roll_kp": 0.6, "roll_kd": 0.0, "height_rate": 0.10},
     "push": {"kp_pos": [300.0, 200.0, 300.0], "kd_pos": [60.0, 25.0, 30.0],
