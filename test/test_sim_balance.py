@@ -67,3 +67,29 @@ def test_accessors_for_a_node():
     assert sim.status()["mode"] == "STANDING"
     assert sim.control_rate_hz == pytest.approx(1000.0)
     assert sim.trigger() is False  # nothing armed
+
+
+@pytest.mark.parametrize("height", [0.15, 0.18, 0.24])
+def test_lqr_from_the_linearised_model_is_stabilising(height):
+    sim = Simulation(stand_height=height)
+    gains = sim._gains(height)
+    # discrete closed loop of the linearisation (leg PD folded in): spectral radius below 1
+    assert gains["eig"] < 1.0
+    k = gains["K"]
+    assert k.shape == (2, 2 * sim.model.nv)
+    # both wheels push the same way against a forward pitch, opposite ways against yaw
+    pitch, yaw = 4, 5
+    assert np.sign(k[0, pitch]) == np.sign(k[1, pitch]) != 0
+    assert np.sign(k[0, yaw]) == -np.sign(k[1, yaw]) != 0
+
+
+def test_sensor_noise_reaches_the_controller_not_the_evaluation():
+    sim = Simulation(perturb="noise=1.0,seed=5")
+    sim.step_for(0.2)
+    assert not np.allclose(sim.meas["qvel"], sim.data.qvel)
+    assert not np.allclose(sim.meas["euler"], sim.true_euler)
+    # the evaluation uses the true state (taken at the start of the last tick)
+    assert np.allclose(sim.truth["com"], sim.data.subtree_com[sim.rm.base_body], atol=1e-4)
+    quiet = Simulation()
+    quiet.step_for(0.2)
+    assert np.allclose(quiet.meas["qvel"], quiet.data.qvel)
