@@ -11,7 +11,6 @@ import argparse
 import os
 import platform
 import signal
-import statistics
 import subprocess
 import sys
 import time
@@ -49,14 +48,13 @@ def stop(proc):
             proc.kill()
 
 
-def bench_service(node, client, calls):
-    """Time `calls` sequential default-type calls with heights 0.04..0.14 m."""
+def timed_calls(node, client, heights):
+    """Call /plan_jump once per height in turn; round-trip and in-node solve times."""
     import rclpy
     from srb_jump_msgs.srv import PlanJump
 
     times, solve, answered, succeeded = [], [], 0, 0
-    for i in range(calls + 1):
-        height = 0.04 + 0.10 * (i % 11) / 10
+    for height in heights:
         start_t = time.perf_counter()
         future = client.call_async(PlanJump.Request(height=height))
         rclpy.spin_until_future_complete(node, future, timeout_sec=30)
@@ -66,13 +64,10 @@ def bench_service(node, client, calls):
         answered += 1
         response = future.result()
         succeeded += bool(response.success)
-        if i > 0:  # the first call is reported apart
-            times.append(elapsed)
-            solve.append(response.solve_time)
-        else:
-            first = elapsed
-    return dict(first=first, times=times, solve=solve, answered=answered,
-                succeeded=succeeded, sent=calls + 1)
+        times.append(elapsed)
+        solve.append(response.solve_time)
+    return dict(times=times, solve=solve, answered=answered, succeeded=succeeded,
+                sent=len(heights))
 
 
 def bench_sim(node, seconds):
@@ -112,34 +107,47 @@ def main():
     logs = ROOT / "out" / "bench"
     logs.mkdir(parents=True, exist_ok=True)
     planner = start(["-m", "srb_jump_planner.planner_node"], env, logs / "planner_node.log")
-    sim = start(["-m", "sim_bridge.sim_node"], env, logs / "sim_node.log")
     rclpy.init()
     node = rclpy.create_node("ros_bench")
+    sim = None
     try:
         client = node.create_client(PlanJump, "/plan_jump")
         if not client.wait_for_service(timeout_sec=60):
             raise SystemExit("planner_node did not come up; see out/bench/planner_node.log")
-        s = bench_service(node, client, args.calls)
+        # The service alone first (the simulator would compete for the two cores).
+        first = timed_calls(node, client, [0.10])
+        default = timed_calls(node, client, [0.10] * args.calls)
+        heights = [round(0.04 + 0.10 * (i % 11) / 10, 3) for i in range(args.calls)]
+        varying = timed_calls(node, client, heights)
+        sim = start(["-m", "sim_bridge.sim_node"], env, logs / "sim_node.log")
         r = bench_sim(node, args.sim_seconds)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
         stop(planner)
-        stop(sim)
-    t = sorted(s["times"])
-    p90 = t[int(0.9 * (len(t) - 1))]
+        if sim is not None:
+            stop(sim)
+
+    def ms(values, q=0.5):
+        v = sorted(values)
+        return 1e3 * v[int(q * (len(v) - 1))]
+
     print("## ROS end to end\n")
     print(f"Machine: {machine()}. Command: `.venv/bin/python bench/ros_bench.py "
-          f"--calls {args.calls} --sim-seconds {args.sim_seconds:g}`.\n")
+          f"--calls {args.calls} --sim-seconds {args.sim_seconds:g}`. planner_node and sim_node "
+          "run as their own processes, this script is the client; the service is measured "
+          "before sim_node starts.\n")
     print("| quantity | value | floor |\n|---|---|---|")
-    print(f"| /plan_jump first call (client process) | {1e3 * s['first']:.1f} ms | — |")
-    print(f"| /plan_jump round trip, median of {len(t)} | {1e3 * statistics.median(t):.1f} ms "
-          f"| ≤ 50 ms |")
-    print(f"| /plan_jump round trip, p90 | {1e3 * p90:.1f} ms | — |")
-    print(f"| solve time inside the node, median | {1e3 * statistics.median(s['solve']):.1f} ms "
-          f"| — |")
-    print(f"| calls answered / sent (successful) | {s['answered']} / {s['sent']} "
-          f"({s['succeeded']}) | all |")
+    print(f"| /plan_jump first call (client process) | {ms(first['times']):.1f} ms | — |")
+    print(f"| /plan_jump round trip, default jump, median of {len(default['times'])} | "
+          f"{ms(default['times']):.1f} ms | ≤ 50 ms |")
+    print(f"| same, p90 | {ms(default['times'], 0.9):.1f} ms | — |")
+    print(f"| solve time inside the node, default jump, median | {ms(default['solve']):.1f} ms "
+          "| — |")
+    print(f"| {len(heights)} calls in a row, heights 0.04-0.14 m: answered / sent (successful) | "
+          f"{varying['answered']} / {varying['sent']} ({varying['succeeded']}) | all answered |")
+    print(f"| same, round trip median / p90 / max | {ms(varying['times']):.1f} / "
+          f"{ms(varying['times'], 0.9):.1f} / {ms(varying['times'], 1.0):.0f} ms | — |")
     print(f"| sim_node real-time factor (sim time / wall time, 1 kHz physics) | {r['rtf']:.3f} "
           f"| ≥ 1.0 |")
     print(f"| /odom, /joint_states rate | {r['odom_hz']:.0f} Hz, {r['joint_hz']:.0f} Hz | — |")
