@@ -92,4 +92,5 @@ def test_sensor_noise_reaches_the_controller_not_the_evaluation():
     assert np.allclose(sim.truth["com"], sim.data.subtree_com[sim.rm.base_body], atol=1e-4)
     quiet = Simulation()
     quiet.step_for(0.2)
-    assert np.allclose(quiet.meas["qvel"], quiet.data.qvel)
+    assert np.array_equal(quiet.meas["euler"], quiet.true_euler)
+    assert np.array_equal(quiet.meas["com"], quiet.truth["com"])
