@@ -35,9 +35,19 @@ def _vec(v):
     return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
 
 
+def _plan_fields(plan):
+    """The plan's fields by JSON key; a JumpPlan's arrays are used as they are (no copies)."""
+    if isinstance(plan, dict):
+        return plan
+    return {key: getattr(plan, key) for key in (
+        "plan_id", "robot", "gravity", "dt", "stand_height", "t", "position", "euler",
+        "velocity", "omega", "acceleration", "omega_dot", "forces", "in_contact",
+        "foot_positions", "phase_index", "phases", "solver", "request")}
+
+
 def plan_to_msg(plan, stamp=None):
     """JumpTrajectory of a plan (a JumpPlan or its dict); knot 0 carries zero force."""
-    d = plan.to_dict() if hasattr(plan, "to_dict") else plan
+    d = _plan_fields(plan)
     n_contacts = len(d["robot"]["contact_names"])
     t = np.asarray(d["t"], float)
     pos, eul = np.asarray(d["position"], float), np.asarray(d["euler"], float)
@@ -154,7 +164,7 @@ def plan_markers(plan, stamp=None, frame_id="world", force_scale=0.002, every=3)
     from std_msgs.msg import ColorRGBA
     from visualization_msgs.msg import Marker, MarkerArray
 
-    d = plan.to_dict() if hasattr(plan, "to_dict") else plan
+    d = _plan_fields(plan)
     n_contacts = len(d["robot"]["contact_names"])
     pos = np.asarray(d["position"], float)
     forces = np.asarray(d["forces"], float).reshape(-1, n_contacts, 3)

@@ -46,6 +46,10 @@ class PlannerNode(Node):
         self.traj_pub = self.create_publisher(JumpTrajectory, "jump_trajectory", LATCHED)
         self.marker_pub = self.create_publisher(MarkerArray, "jump_markers", LATCHED)
         self.create_service(PlanJump, "plan_jump", self.on_plan_jump, qos_profile=REQUEST_QUEUE)
+        # Markers are for people: built after the answer has gone out, not before.
+        self.pending_markers = None
+        self.marker_timer = self.create_timer(0.0, self.publish_markers)
+        self.marker_timer.cancel()
         self.get_logger().info(
             f"ready: robot {robot.name}, {solver}/{formulation}, NLP built in "
             f"{self.planner.setup_time_s():.2f} s")
@@ -71,9 +75,19 @@ class PlannerNode(Node):
         response.trajectory = msg
         if not request.dry_run:
             self.traj_pub.publish(msg)
-            self.marker_pub.publish(plan_markers(outcome.plan, stamp=msg.header.stamp))
+            self.pending_markers = (outcome.plan, msg.header.stamp)
+            self.marker_timer.reset()
         self.get_logger().info(outcome.message + (" (dry run)" if request.dry_run else ""))
         return response
+
+
+    def publish_markers(self):
+        """Publish the markers of the last published plan (one-shot)."""
+        self.marker_timer.cancel()
+        if self.pending_markers is not None:
+            plan, stamp = self.pending_markers
+            self.pending_markers = None
+            self.marker_pub.publish(plan_markers(plan, stamp=stamp))
 
 
 def main(args=None):

@@ -13,9 +13,9 @@ digest() { cat "$@" | sha256sum | cut -c1-16; }
 fresh() { [[ -f "$STAMPS/$1" && "$(cat "$STAMPS/$1")" == "$2" ]]; }
 stamp() { mkdir -p "$STAMPS"; echo "$2" > "$STAMPS/$1"; }
 
-# 1. System packages: Mesa for offscreen rendering, ffmpeg for videos. Only when missing.
+# 1. System packages: Mesa EGL for offscreen CPU rendering, ffmpeg for videos. Only when missing.
 need_apt=()
-for pkg in libegl1 libosmesa6 libgl1 ffmpeg; do
+for pkg in libegl1 libegl-mesa0 libgl1-mesa-dri ffmpeg; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need_apt+=("$pkg")
 done
 if ((${#need_apt[@]})); then
