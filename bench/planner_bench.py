@@ -28,6 +28,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from machine import cpu_model  # noqa: E402
+
 from srb_jump_planner.planner import JumpPlanner  # noqa: E402
 from srb_jump_planner.planner_config import load_planner_config  # noqa: E402
 from srb_jump_planner.robot import load_robot  # noqa: E402
@@ -38,16 +40,8 @@ RESULTS = ROOT / "bench" / "RESULTS.md"
 
 def machine():
     """nproc, CPU model and load average of this machine."""
-    model = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
-    return {"nproc": os.cpu_count(), "cpu": model, "python": platform.python_version(),
+    return {"nproc": os.cpu_count(), "cpu": cpu_model(), "python": platform.python_version(),
             "loadavg": [round(x, 2) for x in load]}
 
 

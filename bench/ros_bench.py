@@ -9,27 +9,15 @@ bench/RESULTS.md.
 
 import argparse
 import os
-import platform
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+from machine import describe
+
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def machine():
-    """CPU model and core count, for the results table."""
-    model = platform.processor() or "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}"
 
 
 def start(args, env, log):
@@ -133,7 +121,7 @@ def main():
         return 1e3 * v[int(q * (len(v) - 1))]
 
     print("## ROS end to end\n")
-    print(f"Machine: {machine()}. Command: `.venv/bin/python bench/ros_bench.py "
+    print(f"Machine: {describe()}. Command: `.venv/bin/python bench/ros_bench.py "
           f"--calls {args.calls} --sim-seconds {args.sim_seconds:g}`. planner_node and sim_node "
           "run as their own processes, this script is the client; the service is measured "
           "before sim_node starts.\n")

@@ -12,7 +12,6 @@ into the "## Simulator" section of bench/RESULTS.md.
 import argparse
 import json
 import os
-import platform
 import re
 import subprocess
 import sys
@@ -20,6 +19,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from machine import cpu_model
 
 from sim_bridge.reference_plan import planner_or_reference_plan
 from sim_bridge.runner import public_result, run_jump
@@ -36,15 +36,7 @@ def make_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=None):
 
 def machine():
     """Nproc and CPU model."""
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return os.cpu_count(), cpu
+    return os.cpu_count(), cpu_model()
 
 
 def bench_stand():
