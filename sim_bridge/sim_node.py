@@ -179,7 +179,12 @@ class SimNode(Node):
         rtf = float(self.params["real_time_factor"])
         pub_every = max(1, int(round(self.sim.control_rate_hz / self.params["publish_rate"])))
         status_every = max(1, int(round(self.sim.control_rate_hz / self.params["status_rate"])))
-        viewer = None if self.params["headless"] else self.open_viewer()
+        viewer = None
+        if not self.params["headless"]:
+            try:
+                viewer = self.open_viewer()
+            except Exception as exc:  # noqa: BLE001 - no display: keep simulating headless
+                self.get_logger().error(f"viewer unavailable ({exc}); running headless")
         wall0, sim0, tick = time.perf_counter(), self.sim.time, 0
         window = (wall0, sim0)
         measured_rtf = 0.0
