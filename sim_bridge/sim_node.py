@@ -6,11 +6,8 @@ ticks, so the simulation is never touched from two threads.
 """
 
 import sys
-import time
 
-import numpy as np
 import rclpy
-from geometry_msgs.msg import Vector3
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -21,21 +18,15 @@ from srb_jump_msgs.msg import ContactForces, JumpResult, JumpTrajectory, SimStat
 from std_msgs.msg import Empty, Float64
 from std_srvs.srv import Trigger
 
+from sim_bridge import sim_msgs
+from sim_bridge.pacing import WallClockPacer
+from sim_bridge.plan_io import load_plan
 from sim_bridge.simulation import Simulation
 from srb_jump_planner.msg_convert import msg_to_plan
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-RESULT_FIELDS = ("success", "fell", "planned_apex", "achieved_apex", "apex_error",
-                 "landing_error", "yaw_error", "max_abs_pitch", "max_abs_roll", "tracking_rms",
-                 "settled")
-
-
-def _stamp(seconds):
-    from builtin_interfaces.msg import Time
-
-    sec = int(seconds)
-    return Time(sec=sec, nanosec=int((seconds - sec) * 1e9))
+BUSY = ("PUSH", "FLIGHT", "LANDING")
 
 
 class SimNode(Node):
@@ -67,6 +58,7 @@ class SimNode(Node):
         self.create_subscription(Float64, "stand_height", self.on_stand_height, 10)
         self.create_service(Trigger, "sim/reset", self.on_reset)
         self.last_mode = None
+        self.pending_plan = None
         self.get_logger().info(
             f"ready: {p['robot']} standing at {self.sim.stand_height:.3f} m, control "
             f"{self.sim.control_rate_hz:.0f} Hz, real-time factor {p['real_time_factor']:g}")
@@ -76,6 +68,12 @@ class SimNode(Node):
         """Arm a received plan, or log why it is rejected."""
         try:
             plan = msg_to_plan(msg)
+            if self.sim.mode.value in BUSY:
+                # Checked now, armed once the running jump has landed.
+                load_plan(plan, robot=self.sim.robot)
+                self.pending_plan = plan
+                self.get_logger().info(f"plan {msg.plan_id} queued until the jump has landed")
+                return
             self.sim.arm(plan)
         except ValueError as exc:
             self.get_logger().error(f"plan {msg.plan_id!r} rejected: {exc}")
@@ -118,53 +116,22 @@ class SimNode(Node):
     # ------------------------------------------------------------------- publishing
     def publish_state(self):
         """Clock, odometry, joint states and contact forces at the current sim time."""
-        stamp = _stamp(self.sim.time)
-        self.pub_clock.publish(Clock(clock=stamp))
-        # The single rigid body the planner models: whole-robot CoM, base attitude.
-        _, quat = self.sim.base_pose()
-        pos, lin = self.sim.com_state()
-        _, ang = self.sim.base_twist()
-        odom = Odometry()
-        odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, "odom", "com"
-        o = odom.pose.pose
-        o.position.x, o.position.y, o.position.z = map(float, pos)
-        o.orientation.w, o.orientation.x, o.orientation.y, o.orientation.z = map(float, quat)
-        t = odom.twist.twist
-        t.linear.x, t.linear.y, t.linear.z = map(float, lin)
-        t.angular.x, t.angular.y, t.angular.z = map(float, ang)
-        self.pub_odom.publish(odom)
-        joints = JointState(name=list(self.sim.joint_names))
-        joints.header.stamp = stamp
-        joints.position = [float(x) for x in self.sim.joint_positions()]
-        joints.velocity = [float(x) for x in self.sim.joint_velocities()]
-        joints.effort = [float(x) for x in self.sim.joint_efforts()]
-        self.pub_joints.publish(joints)
-        forces = self.sim.contact_forces()
-        cf = ContactForces(contact_names=list(forces))
-        cf.header.stamp, cf.header.frame_id = stamp, "odom"
-        cf.forces = [Vector3(x=float(f[0]), y=float(f[1]), z=float(f[2]))
-                     for f in forces.values()]
-        cf.in_contact = [bool(np.linalg.norm(f) > 1e-6) for f in forces.values()]
-        self.pub_forces.publish(cf)
+        when = sim_msgs.stamp(self.sim.time)
+        self.pub_clock.publish(Clock(clock=when))
+        self.pub_odom.publish(sim_msgs.odometry(self.sim, when))
+        self.pub_joints.publish(sim_msgs.joint_state(self.sim, when))
+        self.pub_forces.publish(sim_msgs.contact_forces(self.sim, when))
 
     def publish_status(self, rtf=0.0):
         """SimStatus: mode, armed plan, stand height."""
-        s = self.sim.status()
-        msg = SimStatus(mode=s["mode"], armed_plan_id=s["plan_id"] if s["mode"] == "ARMED"
-                        else "", stand_height=float(s["stand_height"]), sim_time=self.sim.time,
-                        real_time_factor=float(rtf))
-        msg.header.stamp = _stamp(self.sim.time)
+        msg = sim_msgs.status(self.sim, rtf)
         self.pub_status.publish(msg)
-        self.last_mode = s["mode"]
+        self.last_mode = msg.mode
 
     def publish_results(self):
         """One JumpResult per finished jump."""
         while self.sim.results:
-            r = self.sim.results.popleft()
-            msg = JumpResult(plan_id=str(r["plan_id"]))
-            msg.header.stamp = _stamp(self.sim.time)
-            for name in RESULT_FIELDS:
-                setattr(msg, name, type(getattr(msg, name))(r[name]))
+            msg = sim_msgs.jump_result(self.sim.results.popleft(), sim_msgs.stamp(self.sim.time))
             self.pub_result.publish(msg)
             if self.video is not None:
                 path = self.video.finish()
@@ -176,25 +143,29 @@ class SimNode(Node):
     # --------------------------------------------------------------------- main loop
     def run(self, executor):
         """Step the simulation paced to wall time; serve callbacks between ticks."""
-        rtf = float(self.params["real_time_factor"])
         pub_every = max(1, int(round(self.sim.control_rate_hz / self.params["publish_rate"])))
         status_every = max(1, int(round(self.sim.control_rate_hz / self.params["status_rate"])))
-        viewer = None
+        viewer, keys = None, []
         if not self.params["headless"]:
             try:
-                viewer = self.open_viewer()
+                import mujoco.viewer
+
+                viewer = mujoco.viewer.launch_passive(self.sim.model, self.sim.data,
+                                                      key_callback=keys.append)
             except Exception as exc:  # noqa: BLE001 - no display: keep simulating headless
                 self.get_logger().error(f"viewer unavailable ({exc}); running headless")
-        wall0, sim0, tick = time.perf_counter(), self.sim.time, 0
-        window = (wall0, sim0)
-        measured_rtf = 0.0
+        pacer = WallClockPacer(self.sim.time, self.params["real_time_factor"])
+        tick = 0
         while rclpy.ok() and (viewer is None or viewer.is_running()):
             executor.spin_once(timeout_sec=0.0)
-            if rtf > 0:
-                ahead = (self.sim.time - sim0) / rtf - (time.perf_counter() - wall0)
-                if ahead > 0.002:
-                    executor.spin_once(timeout_sec=ahead - 0.001)
-                    continue
+            while keys:  # the viewer calls back from its own thread
+                self.on_key(keys.pop(0))
+            if self.sim.time < pacer.sim0:
+                pacer.restart(self.sim.time)
+            wait = pacer.wait_time(self.sim.time)
+            if wait > 0.002:
+                executor.spin_once(timeout_sec=wait - 0.001)
+                continue
             self.sim.step()
             tick += 1
             if self.video is not None:
@@ -204,35 +175,26 @@ class SimNode(Node):
                 self.publish_results()
                 if viewer is not None:
                     viewer.sync()
+            if self.pending_plan is not None and self.sim.mode.value not in BUSY:
+                plan, self.pending_plan = self.pending_plan, None
+                try:
+                    self.sim.arm(plan)
+                    self.get_logger().info(f"armed queued plan {plan['plan_id']}")
+                except ValueError as exc:
+                    self.get_logger().error(f"queued plan {plan['plan_id']} rejected: {exc}")
             if tick % status_every == 0 or self.sim.mode.value != self.last_mode:
-                now = time.perf_counter()
-                if now > window[0]:
-                    measured_rtf = (self.sim.time - window[1]) / (now - window[0])
-                window = (now, self.sim.time)
-                self.publish_status(measured_rtf)
+                self.publish_status(pacer.measure(self.sim.time))
 
-    def open_viewer(self):
-        """MuJoCo viewer: space publishes /jump_trigger, up/down stand height, r resets."""
-        import mujoco.viewer
-
-        keys = {32: "space", 265: "up", 264: "down", 82: "r"}
-
-        def on_key(code):
-            key = keys.get(code)
-            if key == "space":
-                self.pub_trigger.publish(Empty())
-            elif key in ("up", "down"):
-                h = self.sim.stand_height + (0.01 if key == "up" else -0.01)
-                lo, hi = self.sim.height_range
-                self.pub_stand_height_value(min(max(h, lo), hi))
-            elif key == "r":
-                self.sim.reset()
-
-        return mujoco.viewer.launch_passive(self.sim.model, self.sim.data, key_callback=on_key)
-
-    def pub_stand_height_value(self, h):
-        """Apply a stand height chosen in the viewer."""
-        self.on_stand_height(Float64(data=float(h)))
+    def on_key(self, code):
+        """Viewer keys: space publishes /jump_trigger, up/down stand height, r resets."""
+        if code == 32:
+            self.pub_trigger.publish(Empty())
+        elif code in (265, 264):
+            lo, hi = self.sim.height_range
+            h = self.sim.stand_height + (0.01 if code == 265 else -0.01)
+            self.on_stand_height(Float64(data=float(min(max(h, lo), hi))))
+        elif code in (82, 114):
+            self.on_reset(None, Trigger.Response())
 
 
 def main(args=None):

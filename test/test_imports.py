@@ -15,6 +15,7 @@ ROS_MODULES = {
     "srb_jump_planner.ros_cli",
     "srb_jump_planner.msg_convert",
     "sim_bridge.sim_node",
+    "sim_bridge.sim_msgs",
 }
 
 BLOCKER = """

@@ -1,0 +1,73 @@
+"""Messages of the simulator's state: the translation sim_node publishes (ROS side)."""
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Vector3
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+from srb_jump_msgs.msg import ContactForces, JumpResult, SimStatus
+
+RESULT_FIELDS = ("success", "fell", "planned_apex", "achieved_apex", "apex_error",
+                 "landing_error", "yaw_error", "max_abs_pitch", "max_abs_roll", "tracking_rms",
+                 "settled")
+
+
+def stamp(seconds):
+    """builtin_interfaces/Time of a simulated time [s]."""
+    sec = int(seconds)
+    return Time(sec=sec, nanosec=int((seconds - sec) * 1e9))
+
+
+def odometry(sim, when):
+    """The single rigid body the planner models: whole-robot CoM, base attitude and rate."""
+    _, quat = sim.base_pose()
+    pos, lin = sim.com_state()
+    _, ang = sim.base_twist()
+    odom = Odometry()
+    odom.header.stamp, odom.header.frame_id, odom.child_frame_id = when, "odom", "com"
+    o = odom.pose.pose
+    o.position.x, o.position.y, o.position.z = map(float, pos)
+    o.orientation.w, o.orientation.x, o.orientation.y, o.orientation.z = map(float, quat)
+    t = odom.twist.twist
+    t.linear.x, t.linear.y, t.linear.z = map(float, lin)
+    t.angular.x, t.angular.y, t.angular.z = map(float, ang)
+    return odom
+
+
+def joint_state(sim, when):
+    """Hip, knee and wheel joints: position, velocity, applied torque."""
+    joints = JointState(name=list(sim.joint_names))
+    joints.header.stamp = when
+    joints.position = [float(x) for x in sim.joint_positions()]
+    joints.velocity = [float(x) for x in sim.joint_velocities()]
+    joints.effort = [float(x) for x in sim.joint_efforts()]
+    return joints
+
+
+def contact_forces(sim, when):
+    """Measured ground reaction force on each wheel, world frame."""
+    forces = sim.contact_forces()
+    msg = ContactForces(contact_names=list(forces))
+    msg.header.stamp, msg.header.frame_id = when, "odom"
+    msg.forces = [Vector3(x=float(f[0]), y=float(f[1]), z=float(f[2])) for f in forces.values()]
+    msg.in_contact = [bool(np.linalg.norm(f) > 1e-6) for f in forces.values()]
+    return msg
+
+
+def status(sim, real_time_factor):
+    """SimStatus: mode, armed plan, stand height, simulated time."""
+    s = sim.status()
+    msg = SimStatus(mode=s["mode"], armed_plan_id=s["plan_id"] if s["mode"] == "ARMED" else "",
+                    stand_height=float(s["stand_height"]), sim_time=sim.time,
+                    real_time_factor=float(real_time_factor))
+    msg.header.stamp = stamp(sim.time)
+    return msg
+
+
+def jump_result(result, when):
+    """JumpResult of one result dict of the simulation."""
+    msg = JumpResult(plan_id=str(result["plan_id"]))
+    msg.header.stamp = when
+    for name in RESULT_FIELDS:
+        setattr(msg, name, type(getattr(msg, name))(result[name]))
+    return msg
