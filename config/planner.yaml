@@ -1,6 +1,11 @@
 # Jump planner settings (the NLP of DESIGN.md section 2). SI units; "knot" = one time step.
 # Every value can be overridden per request where the JumpSpec has a field for it.
 
+# Robot to plan for: a name (config/robots/NAME.yaml) or a path to a robot YAML file (a
+# relative path is taken from the folder of this file). The planner node and `srb-jump plan`
+# read it unless a robot is given explicitly.
+robot: wheel_biped
+
 # NLP solver: ipopt | fatrop. fatrop exploits the stage structure and needs the condensed
 # formulation; ipopt solves either. Switch to ipopt when fatrop reports restoration failures.
 solver: fatrop
@@ -19,11 +24,22 @@ dt_max: 0.01
 
 # Default phase durations [s]. Push must be long enough to crouch and extend: raise it for
 # jumps close to the height bound. Landing must absorb the touchdown speed within the stroke.
-# flight: null derives the flight time from the requested rise (t = 2 sqrt(2 h / g)).
+# flight: null derives the flight time from the flight rise (t = 2 sqrt(2 h_f / g), h_f the
+# apex rise over the take-off height, see takeoff_fraction).
 durations:
   push: 0.25
   flight: null
   landing: 0.30
+
+# Take-off CoM height [-, fraction of the legs' travel above the stand height]. A request's
+# height (apex rise over the stand height) is split into the lift of the push and the
+# ballistic flight rise: lift = min(takeoff_fraction * (leg_extension - stand_height),
+# height / 2) (height / 4 for jumps with a forward or lateral displacement, which need the
+# flight time), flight rise = height - lift, take-off height = stand_height + lift. Raise it
+# for lower take-off speeds and push forces (a longer push stroke: with 0.6 instead of 0.8
+# jumps of 0.25 m from a 0.24 m stand and 0.278 m from any stand were infeasible); lower it
+# to keep the legs further from full extension (the knee stop) at take-off. Range [0, 1).
+takeoff_fraction: 0.8
 
 # Cost weights (seed cost: tracking of X_d, Xd_d, Xdd_d plus F' W_f F), per knot.
 # Units are 1/(unit of the tracked quantity)^2. Raise a tracking weight to pull the motion

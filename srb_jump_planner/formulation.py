@@ -124,13 +124,16 @@ def reach_box(robot, pos, euler, feet, in_contact):
     return [Rows("reach", ca.vertcat(*rows), np.array(lb), np.array(ub))]
 
 
-def takeoff_speed(vel, takeoff_vz):
-    """Take-off: the vertical velocity of the last push knot gives the requested rise.
+def takeoff_state(pos, vel, takeoff_z, takeoff_vz):
+    """Take-off: height and vertical velocity of the last push knot k_to give the apex.
 
-    takeoff_vz = sqrt(2 g h) + g dt / 2: knot velocities are interval means, so the speed at
-    the take-off instant is half a step of gravity below the last push knot's velocity.
+    The take-off state is p(k_to) with velocity ṗ(k_to) + g dt / 2 (knot velocities are
+    interval means, so the speed at the take-off instant is half a step of gravity below the
+    last push knot's velocity). Rows: p_z(k_to) = takeoff_z = stand_height + lift and
+    ṗ_z(k_to) = takeoff_vz = sqrt(2 g flight_rise) + g dt / 2, so the ballistic apex is
+    takeoff_z + flight_rise = stand_height + height.
     """
-    return [_rows("takeoff", vel[2] - takeoff_vz, 0.0, 0.0)]
+    return [_rows("takeoff", ca.vertcat(pos[2] - takeoff_z, vel[2] - takeoff_vz), 0.0, 0.0)]
 
 
 def initial_state(knot, init):

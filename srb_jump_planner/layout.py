@@ -131,11 +131,12 @@ WEIGHT_BLOCKS = ("position", "euler", "velocity", "omega", "acceleration", "omeg
 
 
 def global_param_layout():
-    """Parameters shared by all knots: step, initial state, goal, take-off speed, weights.
+    """Parameters shared by all knots: step, initial state, goal, take-off state, weights.
 
     The weight blocks are read when a transcription is built with weights as parameters.
     """
     return Layout("global_param", [("dt", 1), ("init_pos", 3), ("init_euler", 3),
                                    ("init_vel", 3), ("init_omega", 3), ("goal_pos", 3),
-                                   ("goal_euler", 3), ("takeoff_vz", 1)]
+                                   ("goal_euler", 3), ("takeoff_z", 1),
+                                   ("takeoff_vz", 1)]
                   + [(f"w_{name}", 3) for name in WEIGHT_BLOCKS])

@@ -41,9 +41,12 @@ JSON keys (arrays are nested lists; N = number of knots, C = number of contacts)
     phase_index     N ints: 0 push (stance), 1 flight, 2 landing (stance)
     phases          [{name: "push"|"flight"|"landing", t_start, t_end}] [s]
     takeoff         {knot, time, position, velocity} ballistic take-off state (see above)
-    metrics         {rise [m] (apex over take-off height: the requested `height`),
-                     apex_height [m], apex_over_stand [m] (apex over the stand height),
-                     flight_time [s], ballistic_flight_time [s], takeoff_height [m],
+    metrics         {rise [m] (apex over the start (stand) height: the requested `height`),
+                     flight_rise [m] (apex over the take-off height, v_z^2 / 2g of the
+                     take-off state), apex_height [m] (CoM height at the apex),
+                     takeoff_height [m] (CoM height at take-off), apex_over_stand [m] (same
+                     as rise, kept for readers of older files), flight_time [s],
+                     ballistic_flight_time [s] (2 v_z / g of the take-off state),
                      peak_force [N] (largest per-contact force norm), forward, lateral [m],
                      yaw [rad] (achieved)}
     solver          {name, formulation, model, status, success, iterations, solve_time_s,
@@ -164,12 +167,19 @@ class JumpPlan:
             return cls.from_dict(json.load(fh))
 
     def summary(self):
-        """One-line human summary: rise, flight time, peak force, solve time, iterations."""
+        """One-line human summary: rise, flight, peak force, solve time, iterations.
+
+        The rise is the apex over the start (stand) height, the requested `height`; the
+        flight rise in brackets is the part above the take-off height.
+        """
         m, s = self.metrics, self.solver
-        return (f"rise {m.get('rise', float('nan')) * 100:.1f} cm, flight "
-                f"{m.get('flight_time', float('nan')) * 1e3:.0f} ms, peak force "
-                f"{m.get('peak_force', float('nan')):.1f} N, solve "
-                f"{s.get('solve_time_s', float('nan')) * 1e3:.1f} ms "
+        nan = float("nan")
+        return (f"rise {m.get('rise', nan) * 100:.1f} cm (flight rise "
+                f"{m.get('flight_rise', nan) * 100:.1f} cm from take-off at "
+                f"{m.get('takeoff_height', nan) * 100:.1f} cm), flight "
+                f"{m.get('flight_time', nan) * 1e3:.0f} ms, peak force "
+                f"{m.get('peak_force', nan):.1f} N, solve "
+                f"{s.get('solve_time_s', nan) * 1e3:.1f} ms "
                 f"({s.get('name', '?')}/{s.get('formulation', '?')}, "
                 f"{s.get('iterations', '?')} iterations, {s.get('status', '?')})")
 

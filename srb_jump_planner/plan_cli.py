@@ -18,7 +18,8 @@ def add_arguments(parser, name="plan"):
     req.add_argument("--type", dest="jump_type", default=None,
                      help="vertical | forward | turn (default: inferred)")
     req.add_argument("--height", type=float, default=0.10,
-                     help="apex rise over the take-off height [m] (default 0.10)")
+                     help="apex rise of the CoM above its start (stand) height [m] "
+                     "(default 0.10)")
     req.add_argument("--forward", type=float, default=0.0, help="forward displacement [m]")
     req.add_argument("--lateral", type=float, default=0.0, help="lateral displacement [m]")
     req.add_argument("--yaw", type=float, default=0.0, help="heading change [rad]")
@@ -26,11 +27,13 @@ def add_arguments(parser, name="plan"):
                      help="CoM height at rest [m] (default: the robot's)")
     req.add_argument("--push-duration", type=float, default=None, help="[s]")
     req.add_argument("--flight-duration", type=float, default=None,
-                     help="[s] (default: from the rise, 2 sqrt(2h/g))")
+                     help="[s] (default: from the flight rise over the take-off "
+                     "height, 2 sqrt(2 h_f / g))")
     req.add_argument("--landing-duration", type=float, default=None, help="[s]")
     req.add_argument("--dt-max", type=float, default=None, help="largest knot spacing [s]")
     sol = parser.add_argument_group("planner")
-    sol.add_argument("--robot", default="wheel_biped", help="robot name or YAML path")
+    sol.add_argument("--robot", default=None,
+                     help="robot name or YAML path (default: `robot` of the planner YAML)")
     sol.add_argument("--config", default=None, help="planner YAML (default config/planner.yaml)")
     sol.add_argument("--solver", choices=("ipopt", "fatrop"), default=None)
     sol.add_argument("--formulation", choices=("seed", "condensed"), default=None)
@@ -56,8 +59,8 @@ def run(args):
     if args.repeat < 1:
         raise CliError(f"--repeat: {args.repeat} must be an integer >= 1")
     try:
-        robot = load_robot(args.robot)
         config = load_planner_config(args.config)
+        robot = load_robot(config.robot if args.robot is None else args.robot)
         if args.time_limit is not None:
             config = config.with_(time_limit_s=args.time_limit)
         solver = args.solver

@@ -3,8 +3,9 @@
 Layers: `dynamics` (model as casadi Functions) -> `formulation` (costs, constraint families)
 -> `transcription` (seed or condensed decision vector) -> solver choice (here: IPOPT or
 fatrop through casadi nlpsol). Everything a request changes - stand height, displacement,
-yaw, rise, dt, reference, contact points - is a parameter of the built NLP, so a service only
-pays for construction once per schedule shape (numbers of push, flight and landing knots).
+yaw, take-off height and speed, dt, reference, contact points - is a parameter of the built
+NLP, so a service only pays for construction once per schedule shape (numbers of push,
+flight and landing knots).
 """
 
 import time
@@ -230,20 +231,21 @@ def _make_plan(robot, spec, schedule, arrays, solver_info):
     k_to = schedule.takeoff_knot
     g_vec = robot.gravity_vector
     v_takeoff = arrays["velocity"][k_to] + 0.5 * dt * g_vec
-    rise = max(v_takeoff[2], 0.0) ** 2 / (2 * robot.g)
+    z_takeoff = float(arrays["position"][k_to, 2])
+    flight_rise = float(max(v_takeoff[2], 0.0) ** 2 / (2 * robot.g))
+    apex = z_takeoff + flight_rise
     t_p, t_f = spec.n_push * dt, spec.n_flight * dt
     phases = [{"name": "push", "t_start": 0.0, "t_end": t_p},
               {"name": "flight", "t_start": t_p, "t_end": t_p + t_f},
               {"name": "landing", "t_start": t_p + t_f, "t_end": n * dt}]
     final = arrays["position"][-1]
     metrics = {
-        "rise": rise, "apex_height": float(arrays["position"][k_to, 2] + rise),
-        "apex_over_stand": float(arrays["position"][k_to, 2] + rise - spec.stand_height),
+        "rise": apex - spec.stand_height, "flight_rise": flight_rise, "apex_height": apex,
+        "apex_over_stand": apex - spec.stand_height,
         "flight_time": t_f, "ballistic_flight_time": 2 * max(v_takeoff[2], 0.0) / robot.g,
         "peak_force": float(np.linalg.norm(forces, axis=2).max()),
         "forward": float(final[0]), "lateral": float(final[1]),
-        "yaw": float(arrays["euler"][-1, 2]),
-        "takeoff_height": float(arrays["position"][k_to, 2])}
+        "yaw": float(arrays["euler"][-1, 2]), "takeoff_height": z_takeoff}
     takeoff = {"knot": int(k_to), "time": float(t[k_to]),
                "position": arrays["position"][k_to].tolist(), "velocity": v_takeoff.tolist()}
     return JumpPlan(

@@ -4,6 +4,7 @@ The YAML file documents each value with its unit and tuning advice.
 """
 
 from dataclasses import dataclass, fields, replace
+from pathlib import Path
 
 import yaml
 
@@ -53,6 +54,8 @@ class PlannerConfig:
     linear_solver: str = "mumps"
     fallback_solver: object = "ipopt"   # solver for the same NLP when the first one fails
     fatrop_max_iter: int = 50        # [-]
+    takeoff_fraction: float = 0.8    # [-] take-off lift / (leg_extension - stand_height)
+    robot: str = "wheel_biped"       # robot name (config/robots/NAME.yaml) or YAML path
     source: str = ""
 
     def with_(self, **changes):
@@ -78,6 +81,9 @@ def validate_planner_config(cfg):
     if cfg.fallback_solver is not None:
         choice(cfg.fallback_solver, "fallback_solver", SOLVERS)
     integer(cfg.fatrop_max_iter, "fatrop_max_iter", 1, 100000)
+    number(cfg.takeoff_fraction, "takeoff_fraction", 0.0, 1.0, hi_open=True)
+    if not isinstance(cfg.robot, str) or not cfg.robot.strip():
+        raise ConfigError("robot", f"expected a robot name or a YAML path, got {cfg.robot!r}")
     if cfg.formulation == "seed" and cfg.solver == "fatrop":
         raise ConfigError("solver", "fatrop needs the stage structure of the condensed "
                           "formulation; use formulation condensed or solver ipopt")
@@ -113,9 +119,23 @@ def planner_config_from_dict(data, source=""):
         linear_solver=str(data.get("linear_solver", "mumps")),
         fallback_solver=data.get("fallback_solver", "ipopt"),
         fatrop_max_iter=integer(data.get("fatrop_max_iter", 50), "fatrop_max_iter", 1, 100000),
+        takeoff_fraction=number(data.get("takeoff_fraction", 0.8), "takeoff_fraction", 0.0,
+                                1.0, hi_open=True),
+        robot=_robot(data.get("robot", "wheel_biped"), source),
         source=str(source),
     )
     return validate_planner_config(cfg)
+
+
+def _robot(value, source):
+    """The `robot` entry: a name, or a YAML path (relative paths from the config's folder)."""
+    if not isinstance(value, str) or not value.strip():
+        raise ConfigError("robot", f"expected a robot name or a YAML path, got {value!r}")
+    path = Path(value)
+    if path.suffix in (".yaml", ".yml") and not path.is_absolute() and source:
+        path = Path(source).resolve().parent / path
+        return str(path)
+    return value
 
 
 def load_planner_config(path=None):

@@ -1,7 +1,7 @@
 """Jump phases, contact schedule, and the reference motion / cold initial guess.
 
 Phases are small builders (push, flight, landing) that `make_schedule` concatenates into
-per-knot arrays; the take-off row links push to flight, the goal stance flight to landing.
+per-knot arrays; the take-off rows link push to flight, the goal stance flight to landing.
 
 The reference is a ballistic interpolation of the jump.
 
@@ -23,9 +23,10 @@ PUSH, FLIGHT, LANDING = 0, 1, 2
 class Phase:
     """One contact phase: its knots share which contacts are in stance and where they are.
 
-    Phases are linked by explicit constraints of the formulation: the take-off speed row on
-    the last push knot (push -> flight), and the landing contacts, fixed at the goal stance,
-    that the reach box and the final rest rows tie the body to (flight -> landing).
+    Phases are linked by explicit constraints of the formulation: the take-off height and
+    speed rows on the last push knot (push -> flight), and the landing contacts, fixed at the
+    goal stance, that the reach box and the final rest rows tie the body to (flight ->
+    landing).
     """
 
     name: str                   # push | flight | landing
@@ -119,8 +120,8 @@ def reference_motion(robot, spec, schedule):
     span = t_p / 2 + t_f + t_l / 2
     rate = (goal - start) / span
     rate[2] = 0.0
-    # Vertical: take off half-way up the stroke with the speed of the requested rise.
-    z_to = spec.stand_height + 0.5 * (robot.leg_extension - spec.stand_height)
+    # Vertical: take off at the spec's take-off height with the speed of its flight rise.
+    z_to = spec.takeoff_height
     v_e = spec.takeoff_speed
     to = start + rate * t_p / 2
     to[2] = z_to

@@ -5,15 +5,19 @@ allowed range) and answers requests beyond the robot's capability with Infeasibl
 
 Meaning of the fields (SI units):
   jump_type     vertical | forward | turn; None or "" infers it from the displacement and yaw
-  height        apex rise [m] of the ballistic flight over the take-off CoM height
-                (= v_z^2 / 2g at take-off)
+  height        apex rise of the CoM above its start height [m] (the start height is the
+                stand height): apex z = stand_height + height. The rise is split into the lift
+                of the push (take-off CoM height over the stand height, see `takeoff_lift`) and
+                the ballistic flight rise v_z^2 / 2g over the take-off height
+  takeoff_height   resolved CoM height at the take-off instant [m] (stand_height + lift)
+  flight_rise   resolved apex rise over the take-off height [m] (height - lift)
   forward, lateral   CoM displacement of the whole jump in the start frame [m]
   yaw           heading change [rad]
   stand_height  CoM height over the ground at start and end [m] (robot default if None)
   push_duration, landing_duration   stance phase lengths [s] (config defaults if None; the
                 default push grows with the rise, to 0.45 s at the height bound)
-  flight_duration   [s]; None derives it from the rise: 2 sqrt(2 h / g), so the robot lands
-                at its take-off height
+  flight_duration   [s]; None derives it from the flight rise: 2 sqrt(2 flight_rise / g),
+                so the robot lands at its take-off height
   dt_max        largest knot spacing [s] (config default, 10 ms)
   weights       cost weights (planner_config.Weights or a dict of some of its fields;
                 config default); other weights than the config's build their own NLP
@@ -31,6 +35,13 @@ from .planner_config import Weights
 JUMP_TYPES = ("vertical", "forward", "turn")
 MAX_KNOTS = 2000
 PUSH_AT_BOUND = 0.45  # default push duration for a jump at the height bound [s]
+# Smallest height [m]: the flight rise (at least half the height) then lifts the wheels at least
+# 5 mm off the ground for at least 64 ms; lower jumps are lost in the tracking error of a
+# simulated or real robot (a few mm), so they are rejected rather than planned.
+MIN_HEIGHT = 0.01
+# Largest share of the height taken by the lift of the push (see `takeoff_lift`) [-].
+LIFT_SHARE = 0.5
+LIFT_SHARE_DISPLACED = 0.25
 
 
 @dataclass(frozen=True)
@@ -51,6 +62,8 @@ class JumpSpec:
     n_flight: int
     n_landing: int
     flight_from_rise: bool
+    takeoff_height: float
+    flight_rise: float
     robot_name: str
     g: float
     weights: Weights
@@ -66,9 +79,17 @@ class JumpSpec:
         return (self.n_push, self.n_flight, self.n_landing)
 
     @property
+    def takeoff_lift(self):
+        """Take-off CoM height over the stand height [m] (height = lift + flight_rise)."""
+        return self.takeoff_height - self.stand_height
+
+    @property
     def takeoff_speed(self):
-        """Vertical speed at the take-off instant that gives the requested rise [m/s]."""
-        return math.sqrt(2.0 * self.g * self.height)
+        """Vertical speed at the take-off instant that gives the flight rise [m/s].
+
+        From the take-off height it carries the CoM to stand_height + height.
+        """
+        return math.sqrt(2.0 * self.g * self.flight_rise)
 
     def to_dict(self):
         """Plain dict of all fields (the `request` entry of a plan file), JSON types only."""
@@ -80,8 +101,8 @@ class JumpSpec:
                landing_duration=None, dt_max=None, weights=None):
         """Validate a request against `robot` (RobotConfig) and `config` (PlannerConfig)."""
         g = robot.g
-        height = _finite("height", height, "a number in (0, {bound:.3f}] m",
-                         bound=max_rise(robot))
+        height = _finite("height", height, "a number in [{lo:.3f}, {bound:.3f}] m",
+                         lo=MIN_HEIGHT, bound=max_rise(robot))
         forward = _finite("forward", forward, "a number in [-{b:.2f}, {b:.2f}] m",
                           b=max_displacement(robot, config, 0))
         lateral = _finite("lateral", lateral, "a number in [-{b:.2f}, {b:.2f}] m",
@@ -92,8 +113,8 @@ class JumpSpec:
         stand = _finite("stand_height", stand, "a number in [{lo}, {hi}] m", lo=sh.min, hi=sh.max)
 
         if height <= 0.0:
-            raise SpecError("height", f"{height} m must be positive: the apex rise lies in "
-                            f"(0, {max_rise(robot):.3f}] m")
+            raise SpecError("height", f"{height} m must be positive: the apex rise over the "
+                            f"stand height lies in [{MIN_HEIGHT:.3f}, {max_rise(robot):.3f}] m")
         if abs(yaw) > robot.max_yaw:
             raise SpecError("yaw", f"{yaw} rad is beyond what {robot.name} can turn in one "
                             f"jump: allowed [-{robot.max_yaw}, {robot.max_yaw}] rad")
@@ -127,6 +148,13 @@ class JumpSpec:
                 f"F_max = {robot.n_contacts * robot.max_normal_force:.0f} N, m g = "
                 f"{robot.mass * g:.1f} N, stroke = {robot.leg_stroke:.3f} m", bound=bound)
 
+        if height < MIN_HEIGHT:
+            raise SpecError("height", f"{height} m is too small to leave the ground "
+                            f"meaningfully: the apex rise over the stand height lies in "
+                            f"[{MIN_HEIGHT:.3f}, {bound:.3f}] m")
+        lift = takeoff_lift(robot, config, height, stand, displaced=bool(forward or lateral))
+        flight_rise = height - lift
+
         dt_max = config.dt_max if dt_max is None else dt_max
         dt_max = _finite("dt_max", dt_max, "a number in [0.001, 0.025] s")
         if not 0.001 <= dt_max <= 0.025:
@@ -140,7 +168,7 @@ class JumpSpec:
                             if landing_duration is None else landing_duration, 0.05, 3.0)
         flight_given = flight_duration if flight_duration is not None else config.flight_duration
         if flight_given is None:
-            flight = 2.0 * math.sqrt(2.0 * height / g)
+            flight = 2.0 * math.sqrt(2.0 * flight_rise / g)
         else:
             flight = _duration("flight_duration", flight_given, 0.02, 3.0)
 
@@ -163,15 +191,34 @@ class JumpSpec:
                    yaw=yaw, stand_height=stand, push_duration=n_push * dt,
                    flight_duration=n_flight * dt, landing_duration=n_landing * dt, dt=dt,
                    n_push=n_push, n_flight=n_flight, n_landing=n_landing,
-                   flight_from_rise=flight_given is None, robot_name=robot.name, g=g,
+                   flight_from_rise=flight_given is None, takeoff_height=stand + lift,
+                   flight_rise=flight_rise, robot_name=robot.name, g=g,
                    weights=_weights(config.weights if weights is None else weights))
 
 
+def takeoff_lift(robot, config, height, stand_height, displaced=False):
+    """Take-off CoM height over the stand height [m] for a jump of `height` from `stand_height`.
+
+    lift = min(takeoff_fraction * (leg_extension - stand_height), share * height): the push
+    ends that far up the legs' travel above the stand (short of full extension, where the
+    legs could not push at take-off speed), and takes at most a share of the height, so the
+    flight rise height - lift is at least (1 - share) * height and the robot leaves the
+    ground. share is 1/2 for jumps in place (vertical, turn) and 1/4 for jumps that move
+    horizontally (`displaced`): those need the flight time more than the push stroke (with
+    1/2, a 0.20 m forward jump of 0.08 m height was not solvable).
+    """
+    share = LIFT_SHARE_DISPLACED if displaced else LIFT_SHARE
+    reach = config.takeoff_fraction * (robot.leg_extension - stand_height)
+    return max(0.0, min(reach, share * height))
+
+
 def max_rise(robot):
-    """Upper bound of the apex rise [m]: (F_max/(m g) - 1) * stroke.
+    """Upper bound of the requested height [m]: (F_max/(m g) - 1) * stroke.
 
     Pushing with the full normal force of all legs over the whole stroke (deepest crouch to
-    full extension) gives the largest take-off energy; more is physically impossible.
+    full extension) gives the largest take-off energy, (F_max - m g) * stroke, i.e. this rise
+    over the take-off height. Applied to `height` (the rise over the stand height) it is
+    conservative by the lift from the stand to the take-off height.
     """
     ratio = robot.n_contacts * robot.max_normal_force / (robot.mass * robot.g)
     return (ratio - 1.0) * robot.leg_stroke

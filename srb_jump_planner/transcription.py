@@ -105,6 +105,7 @@ class Transcription:
                             init_omega=init_state["omega"],
                             goal_pos=[spec.forward, spec.lateral, spec.stand_height],
                             goal_euler=[0.0, 0.0, spec.yaw],
+                            takeoff_z=spec.takeoff_height,
                             takeoff_vz=spec.takeoff_speed
                             - 0.5 * self.robot.gravity_vector[2] * spec.dt,
                             **{f"w_{name}": getattr(spec.weights, name)
@@ -163,7 +164,8 @@ class SeedTranscription(Transcription):
         self.add(fm.force_families(self.robot, knot["force"], contact, kp["heading"]))
         self.add(fm.reach_box(self.robot, knot["pos"], knot.get("euler"), kp["feet"], contact))
         if k == self.takeoff_knot:
-            self.add(fm.takeoff_speed(knot["vel"], self.gp["takeoff_vz"]))
+            self.add(fm.takeoff_state(knot["pos"], knot["vel"], self.gp["takeoff_z"],
+                                      self.gp["takeoff_vz"]))
         if k == self.n:
             self.add(fm.final_rest_state(knot, self.gp["goal_pos"], self.gp["goal_euler"]))
             self.add(fm.final_rest_accel(knot))
@@ -258,12 +260,13 @@ class CondensedTranscription(Transcription):
         }
 
     def _state_rows(self, k, xk):
-        """Rows on the state of knot k (1..N): reach box, take-off speed."""
+        """Rows on the state of knot k (1..N): reach box, take-off height and speed."""
         contact = self.in_contact[k - 1]
         self.add(fm.reach_box(self.robot, xk["pos"], xk.get("euler"), self.kp[k - 1]["feet"],
                               contact))
         if k == self.takeoff_knot:
-            self.add(fm.takeoff_speed(xk["vel"], self.gp["takeoff_vz"]))
+            self.add(fm.takeoff_state(xk["pos"], xk["vel"], self.gp["takeoff_z"],
+                                      self.gp["takeoff_vz"]))
 
     def pack_guess(self, guess):
         """Decision vector from knot arrays (reference_motion layout)."""

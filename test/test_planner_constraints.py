@@ -85,13 +85,30 @@ def test_boundary_states(solved):
 
 def test_requested_motion_is_met(solved):
     req, m = solved.request, solved.metrics
+    # The requested height is the apex rise of the CoM above its start (stand) height.
     assert abs(m["rise"] - req["height"]) <= 0.005
+    assert m["apex_height"] == pytest.approx(req["stand_height"] + req["height"], abs=1e-6)
     assert abs(m["forward"] - req["forward"]) <= 0.01
     assert abs(m["lateral"] - req["lateral"]) <= 0.01
     assert abs(m["yaw"] - req["yaw"]) <= 0.02
     # The rise is visible in the knots, not only in the take-off velocity.
+    z = solved.position[:, 2]
+    assert z[0] == pytest.approx(req["stand_height"], abs=1e-12)
+    assert abs(z.max() - z[0] - req["height"]) <= 0.005
+
+
+def test_takeoff_state_splits_the_height(solved):
+    # Take-off at the spec's height; the flight rise v^2 / 2g carries the CoM the rest.
+    req, m = solved.request, solved.metrics
     takeoff_z = solved.position[solved.takeoff["knot"], 2]
-    assert abs(solved.position[:, 2].max() - takeoff_z - req["height"]) <= 0.005
+    assert takeoff_z == pytest.approx(req["takeoff_height"], abs=1e-7)
+    assert m["takeoff_height"] == pytest.approx(takeoff_z, abs=1e-12)
+    assert m["flight_rise"] == pytest.approx(req["flight_rise"], abs=1e-6)
+    assert req["takeoff_height"] - req["stand_height"] + req["flight_rise"] == pytest.approx(
+        req["height"], abs=1e-12)
+    assert takeoff_z > req["stand_height"] and m["flight_rise"] >= req["height"] / 2 - 1e-6
+    # Take-off inside the legs' reach, short of full extension.
+    assert takeoff_z < robot().leg_extension
 
 
 def test_dt_at_most_10ms_and_knot_times(solved):

@@ -70,10 +70,13 @@ def test_flight_is_ballistic(request_):
     assert np.allclose(p.forces[flight - 1], 0.0, atol=1e-9)
     # Apex v^2 / 2g and flight time 2 v / g from the take-off state.
     vz = v_to[2]
-    assert p.metrics["rise"] == pytest.approx(vz**2 / (2 * g), abs=1e-9)
+    assert p.metrics["flight_rise"] == pytest.approx(vz**2 / (2 * g), abs=1e-9)
     t_apex = vz / g
     apex_analytic = p_to[2] + vz**2 / (2 * g)
     assert p.metrics["apex_height"] == pytest.approx(apex_analytic, abs=1e-9)
+    # The requested height is the apex over the start height, not over the take-off.
+    assert p.metrics["rise"] == pytest.approx(apex_analytic - p.position[0, 2], abs=1e-9)
+    assert apex_analytic == pytest.approx(p.stand_height + p.request["height"], abs=1e-6)
     # The sampled maximum is within the curvature of one knot of the analytic apex.
     assert apex_analytic - p.position[:, 2].max() <= g * p.dt**2 / 8 + 1e-9
     assert p.t[flight[-1]] - t_to == pytest.approx(2 * vz / g, abs=1e-6)

@@ -49,5 +49,6 @@ def test_same_trajectory(golden, key):
 def test_same_cost_and_metrics(golden):
     ref, cur = golden
     assert cur.solver["cost"] == pytest.approx(ref.solver["cost"], rel=1e-6)
-    for key in ("rise", "apex_height", "flight_time", "peak_force"):
+    for key in ("rise", "flight_rise", "apex_height", "takeoff_height", "flight_time",
+                "peak_force"):
         assert cur.metrics[key] == pytest.approx(ref.metrics[key], rel=1e-5, abs=1e-9), key

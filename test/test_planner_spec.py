@@ -18,8 +18,14 @@ def test_default_spec_schedule():
     assert spec.jump_type == "vertical"
     assert spec.stand_height == robot().stand_height.default
     assert spec.dt <= 0.010
-    # Flight time from the rise: 2 sqrt(2 h / g).
-    assert spec.flight_duration == pytest.approx(2 * math.sqrt(2 * 0.10 / robot().g))
+    # Height = lift of the push + flight rise; the flight time follows the flight rise.
+    lift = min(config().takeoff_fraction * (robot().leg_extension - spec.stand_height), 0.05)
+    assert spec.takeoff_height == pytest.approx(spec.stand_height + lift)
+    assert spec.takeoff_lift == pytest.approx(lift)
+    assert spec.flight_rise == pytest.approx(0.10 - lift)
+    assert spec.takeoff_speed == pytest.approx(math.sqrt(2 * robot().g * spec.flight_rise))
+    assert spec.flight_duration == pytest.approx(2 * math.sqrt(2 * spec.flight_rise
+                                                               / robot().g))
     assert spec.n_flight * spec.dt == pytest.approx(spec.flight_duration)
     assert spec.n_knots == spec.n_push + spec.n_flight + spec.n_landing
     assert spec.to_dict()["height"] == 0.10
@@ -35,7 +41,9 @@ def test_jump_type_is_inferred(kw, jump_type):
 
 @pytest.mark.parametrize("kw, field, text", [
     (dict(height=-0.05), "height", "must be positive"),
-    (dict(height=0.0), "height", "(0, 0.279]"),
+    (dict(height=0.0), "height", "[0.010, 0.279] m"),
+    (dict(height=0.005), "height", "too small to leave the ground meaningfully"),
+    (dict(height=0.009), "height", "[0.010, 0.279] m"),
     (dict(height=float("nan")), "height", "not finite"),
     (dict(height="high"), "height", "expected a number"),
     (dict(height=0.1, yaw=3.5), "yaw", "[-3.14, 3.14] rad"),
@@ -104,3 +112,55 @@ def test_bad_weights_name_the_weight():
     assert err.value.field == "weights.force" and ">= 0" in str(err.value)
     with pytest.raises(SpecError, match="weights: unknown weights"):
         create(height=0.1, weights={"jerk": (1.0, 1.0, 1.0)})
+
+
+@pytest.mark.parametrize("height, stand", [(0.01, 0.18), (0.05, 0.15), (0.10, 0.18),
+                                           (0.10, 0.24), (0.20, 0.16), (0.27, 0.18)])
+def test_takeoff_height_splits_the_rise(height, stand):
+    r, cfg = robot(), config()
+    spec = create(height=height, stand_height=stand)
+    lift = spec.takeoff_height - stand
+    # Short of the legs' travel, at most half the height: the robot always leaves the ground.
+    assert 0.0 < lift <= cfg.takeoff_fraction * (r.leg_extension - stand) + 1e-12
+    assert lift <= height / 2 + 1e-12
+    assert spec.flight_rise == pytest.approx(height - lift, abs=1e-15)
+    assert spec.takeoff_height < r.leg_extension
+    assert spec.to_dict()["takeoff_height"] == spec.takeoff_height
+
+
+def test_takeoff_fraction_from_config():
+    low = JumpSpec.create(robot(), config().with_(takeoff_fraction=0.2), height=0.20)
+    high = JumpSpec.create(robot(), config().with_(takeoff_fraction=0.8), height=0.20)
+    extension = robot().leg_extension - low.stand_height
+    assert low.takeoff_lift == pytest.approx(0.2 * extension)
+    assert high.takeoff_lift == pytest.approx(min(0.8 * extension, 0.10))
+    # A higher take-off needs less flight: shorter flight time, lower take-off speed.
+    assert high.flight_duration < low.flight_duration
+    assert high.takeoff_speed < low.takeoff_speed
+
+
+@pytest.mark.parametrize("changes, field", [
+    (dict(takeoff_fraction=1.0), "takeoff_fraction"),
+    (dict(takeoff_fraction=-0.1), "takeoff_fraction"),
+    (dict(robot=""), "robot")])
+def test_bad_planner_settings_name_the_field(changes, field):
+    from srb_jump_planner.errors import ConfigError
+
+    with pytest.raises(ConfigError) as err:
+        config().with_(**changes)
+    assert err.value.field == field
+
+
+def test_planner_yaml_names_the_robot(tmp_path):
+    import yaml
+
+    from srb_jump_planner.planner_config import load_planner_config
+    from srb_jump_planner.resources import config_path
+
+    assert config().robot == "wheel_biped" and config().takeoff_fraction == pytest.approx(0.8)
+    data = yaml.safe_load(config_path("planner.yaml").read_text())
+    data["robot"] = "robots/mine.yaml"
+    path = tmp_path / "planner.yaml"
+    path.write_text(yaml.safe_dump(data))
+    # A relative robot path is taken from the planner file's folder.
+    assert load_planner_config(str(path)).robot == str(tmp_path / "robots" / "mine.yaml")
