@@ -74,6 +74,7 @@ def default_jump(robot, config, repeats, naive_repeats):
         iterations.append(result.solver["iterations"])
     med, p90 = stats(solver_times)
     out = {"solver": config.solver, "formulation": config.formulation, "N": spec.n_knots,
+           "takeoff_lift_m": spec.takeoff_lift, "rise_m": plan.metrics["rise"],
            "dt_ms": spec.dt * 1e3, "first_request_s": first,
            "setup_s": plan.solver["nlp_setup_time_s"], "resolve_median_ms": med,
            "resolve_p90_ms": p90, "resolve_min_ms": fastest(solver_times),
@@ -102,7 +103,9 @@ def default_jump(robot, config, repeats, naive_repeats):
 
 def table(robot, config, repeats, targets=(50, 100, 200)):
     """Rows of the N x solver x formulation table."""
-    total = config.push_duration + 2 * np.sqrt(2 * 0.10 / robot.g) + config.landing_duration
+    # Duration of the default jump (the flight follows the flight rise over the take-off).
+    base = JumpPlanner(robot, config, build_default=False).create_spec(height=0.10)
+    total = base.push_duration + base.flight_duration + base.landing_duration
     rows = []
     for target in targets:
         dt_max = total / (target - 0.5)
@@ -149,7 +152,8 @@ def markdown(info, default, rows, growth):
         f"Machine: nproc {info['nproc']}, {info['cpu']}, Python {info['python']}, load average "
         f"{info['loadavg'][0]} at the end of the run (other jobs share the machine, so "
         "timings carry their noise).", "",
-        f"Default vertical jump (rise 0.10 m, N = {d['N']}, dt = {d['dt_ms']:.2f} ms), "
+        f"Default vertical jump (apex 0.10 m above the stand height, take-off "
+        f"{d['takeoff_lift_m'] * 100:.1f} cm above it, N = {d['N']}, dt = {d['dt_ms']:.2f} ms), "
         f"{d['solver']} / {d['formulation']} (config/planner.yaml):", "",
         "| quantity | value | floor |", "|---|---|---|",
         f"| re-solve from cold guess, NLP built: median | {d['resolve_median_ms']:.1f} ms | "

@@ -140,9 +140,14 @@ def write_plot(plan, path):
     shade(ax)
     ax.plot(t, plan.position[:, 2], "k", label="CoM z")
     ax.axhline(plan.stand_height, color="gray", ls=":", lw=1)
+    if "takeoff_height" in plan.metrics:
+        ax.axhline(plan.metrics["takeoff_height"], color="gray", ls="--", lw=1,
+                   label="take-off")
     ax.set_ylabel("height [m]")
     ax.legend(loc="upper right", fontsize=8, ncol=4)
-    ax.set_title(f"jump plan {plan.plan_id}: rise {plan.metrics.get('rise', 0) * 100:.1f} cm")
+    ax.set_title(f"jump plan {plan.plan_id}: rise {plan.metrics.get('rise', 0) * 100:.1f} cm "
+                 f"over the stand height (flight rise "
+                 f"{plan.metrics.get('flight_rise', 0) * 100:.1f} cm)")
 
     ax = axes[1]
     shade(ax)
