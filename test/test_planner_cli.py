@@ -40,6 +40,7 @@ def test_turn_with_seed_formulation_and_ipopt(tmp_path):
 
 @pytest.mark.parametrize("args, text", [
     (("--height", "-0.1"), "height: -0.1 m must be positive"),
+    (("--height", "0.005"), "height: 0.005 m is too small to leave the ground meaningfully"),
     (("--height", "nan"), "height: nan is not finite"),
     (("--height", "0.6"), "INFEASIBLE: height: a rise of 0.600 m exceeds"),
     (("--yaw", "4"), "yaw: 4.0 rad is beyond what wheel_biped can turn"),
@@ -53,6 +54,22 @@ def test_bad_requests_exit_nonzero_without_traceback(args, text):
     assert out.returncode == 2
     assert text in out.stderr
     assert "Traceback" not in out.stderr and out.stdout == ""
+
+
+def test_robot_comes_from_the_planner_yaml(tmp_path):
+    import yaml
+
+    from srb_jump_planner.resources import config_path
+
+    data = yaml.safe_load(config_path("planner.yaml").read_text())
+    data["robot"] = "nope"
+    path = tmp_path / "planner.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = run_plan("--config", str(path))
+    assert out.returncode == 2 and "unknown robot 'nope'" in out.stderr
+    # An explicit --robot wins over the file.
+    out = run_plan("--config", str(path), "--robot", "wheel_biped", "--quiet")
+    assert out.returncode == 0, out.stderr
 
 
 def test_unwritable_output_is_a_clean_error(tmp_path):

@@ -128,6 +128,15 @@ def test_takeoff_height_splits_the_rise(height, stand):
     assert spec.to_dict()["takeoff_height"] == spec.takeoff_height
 
 
+def test_displaced_jumps_keep_more_of_the_height_for_the_flight():
+    # Jumps that move horizontally lift by at most a quarter of the height (flight time).
+    spec = create(height=0.08, forward=0.20)
+    assert spec.takeoff_lift == pytest.approx(0.02)
+    assert spec.flight_rise == pytest.approx(0.06)
+    assert create(height=0.08, lateral=-0.05).takeoff_lift == pytest.approx(0.02)
+    assert create(height=0.08, yaw=0.5).takeoff_lift == pytest.approx(0.04)
+
+
 def test_takeoff_fraction_from_config():
     low = JumpSpec.create(robot(), config().with_(takeoff_fraction=0.2), height=0.20)
     high = JumpSpec.create(robot(), config().with_(takeoff_fraction=0.8), height=0.20)
