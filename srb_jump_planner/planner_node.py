@@ -23,7 +23,6 @@ from srb_jump_planner.service import PlanRequest, PlanService
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-DEFAULT_ROBOT = "wheel_biped"
 REQUEST_QUEUE = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                            reliability=ReliabilityPolicy.RELIABLE)
 
@@ -37,7 +36,7 @@ class PlannerNode(Node):
         config = load_planner_config(config_file)
         overrides = {name: self.declare_parameter(name, "").value
                      for name in ("robot", "solver", "formulation")}
-        robot = load_robot(overrides["robot"] or DEFAULT_ROBOT)
+        robot = load_robot(overrides["robot"] or config.robot)
         solver = overrides["solver"] or config.solver
         formulation = overrides["formulation"] or config.formulation
         config = config.with_(solver=solver, formulation=formulation)
