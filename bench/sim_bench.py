@@ -181,8 +181,8 @@ def report(stand, jumps, sweep, sweep_fwd=()):
         out.append("")
     if jumps:
         out += ["### Jumps (nominal)", "",
-                "Apex = CoM rise above the start height; flight rise = apex above the take-off "
-                "CoM height (the planner's `height`). Landing error = horizontal CoM distance "
+                "Apex = CoM rise above the start height (the request's `height`); flight rise = "
+                "apex above the take-off CoM height. Landing error = horizontal CoM distance "
                 "from the plan at touchdown. Yaw error at touchdown and after settling.", "",
                 "| case | plan | success | apex plan / sim [m] | apex error (rel.) | flight rise "
                 "plan / sim [m] | landing error [m] | yaw error td / end [deg] | "
