@@ -111,3 +111,17 @@ def test_bad_requests_are_answered_and_the_node_keeps_serving(planner, fields, c
         assert word in bad.message, bad.message
     good = ask(planner, height=0.10)
     assert good.success, good.message
+
+
+def test_a_burst_of_requests_is_queued_and_every_one_answered(planner):
+    node, executor, client, proc, log = planner
+    assert spin_until(executor, client.service_is_ready, 60, proc), log.read_text()
+    heights = [0.05 + 0.005 * (i % 5) for i in range(20)]
+    futures = [client.call_async(PlanJump.Request(height=h, dry_run=True)) for h in heights]
+    assert spin_until(executor, lambda: all(f.done() for f in futures), 120, proc), \
+        f"{sum(f.done() for f in futures)} of {len(futures)} answered\n{log.read_text()}"
+    answers = [f.result() for f in futures]
+    assert all(a.success for a in answers), [a.message for a in answers if not a.success]
+    assert len({a.trajectory.plan_id for a in answers}) == len(answers)
+    for h, a in zip(heights, answers):
+        assert a.trajectory.height == pytest.approx(h)
