@@ -107,7 +107,7 @@ def _fmt(x, digits=3):
 
 
 def floors(stand, jumps, sweep):
-    """Summary table: each floor of the issue against what was measured."""
+    """Summary table: each floor against what was measured."""
     rows = []
     if stand:
         worst = max(r["max_pitch_after_1s_deg"] for r in stand)

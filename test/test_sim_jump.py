@@ -1,4 +1,4 @@
-"""Jumps in the MuJoCo simulation meet the issue's floors; plans are validated on arm.
+"""Jumps in the MuJoCo simulation meet the product's floors; plans are validated on arm.
 
 Plans come from the real planner when it is importable (about a second per plan), otherwise
 from the analytic reference plan of the same format.
