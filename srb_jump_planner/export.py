@@ -155,6 +155,7 @@ def write_plot(plan, path):
     ax.plot(t, plan.position[:, 1], label="y")
     ax.set_ylabel("horizontal [m]")
     ax.legend(loc="upper left", fontsize=8)
+    _min_span(ax, plan.position[:, :2], 0.02)
 
     ax = axes[2]
     shade(ax)
@@ -162,6 +163,7 @@ def write_plot(plan, path):
         ax.plot(t, plan.euler[:, i], label=lab)
     ax.set_ylabel("attitude [rad]")
     ax.legend(loc="upper left", fontsize=8)
+    _min_span(ax, plan.euler, 0.1)
 
     ax = axes[3]
     shade(ax)
@@ -175,3 +177,11 @@ def write_plot(plan, path):
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def _min_span(ax, values, span):
+    """Keep at least `span` of y range, so solver round-off is not drawn as motion."""
+    lo, hi = float(values.min()), float(values.max())
+    if hi - lo < span:
+        mid = 0.5 * (lo + hi)
+        ax.set_ylim(mid - span / 2, mid + span / 2)
