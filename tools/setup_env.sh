@@ -59,7 +59,8 @@ msgs_digest="$(digest "$ROOT"/msg_defs/CMakeLists.txt "$ROOT"/msg_defs/package.x
   "$ROOT"/msg_defs/msg/*.msg "$ROOT"/msg_defs/srv/*.srv)"
 if ! fresh msgs "$msgs_digest" || ! "$VENV/bin/python" -c 'import srb_jump_msgs.srv' 2>/dev/null; then
   log "building srb_jump_msgs"
-  build="$ROOT/build/srb_jump_msgs"
+  # Inside the venv: a colcon build of this tree uses build/ for its own packages.
+  build="$VENV/build/srb_jump_msgs"
   rm -rf "$build"; mkdir -p "$build"
   (
     export PATH="$VENV/bin:$PATH" AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
