@@ -256,6 +256,15 @@ class Simulation:
             "max_z": self.truth["com"][2], "max_pitch": 0.0, "max_roll": 0.0, "err2": [],
             "settle_time": None, "wall0": time.perf_counter(), "qp_us": [],
         }
+        # The plan's flight is the parabola through its knots (semi-implicit Euler), which
+        # leaves the last push knot slower by g dt/2 than the end-of-interval velocity that
+        # continuous physics reaches under the same force. Releasing the push early by tau,
+        # with (F_z/m) tau = g dt/2, lifts off onto that parabola.
+        k_last = plan.knot_index(self.jump["t_push_end"] - 0.5 * plan.dt)
+        a_push = float(plan.forces[k_last, :, 2].sum()) / plan.mass
+        if a_push > 0:
+            tau = min(0.5 * plan.dt, 0.5 * plan.dt * float(np.linalg.norm(plan.gravity)) / a_push)
+            self.jump["t_push_end"] -= tau
         # Landing posture: the plan's CoM height at touchdown (legs long, little motion in
         # flight, so the base keeps its attitude), plus the configured extension.
         z_td = plan.knot_state(self.jump["t_td_plan"])[0][2]
