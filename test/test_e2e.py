@@ -1,6 +1,7 @@
 """planner_node + sim_node + this test as a client: plan, arm, trigger, jump, result."""
 
 import time
+from pathlib import Path
 
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -27,7 +28,8 @@ def system(ros_env, ros_domain, tmp_path):
         assert spin_until(executor, lambda: status and trigger.get_subscription_count() > 0,
                           60, sim), (tmp_path / "sim.log").read_text()
         yield dict(node=node, executor=executor, status=status, results=results,
-                   trigger=trigger, planner=planner, sim=sim, logs=tmp_path)
+                   trigger=trigger, planner=planner, sim=sim, logs=tmp_path,
+                   golden=Path(__file__).with_name("golden") / "default_vertical_plan.json")
 
 
 def test_trigger_without_a_plan_does_nothing_harmful(system):
@@ -76,3 +78,36 @@ def test_stand_height_and_reset(system):
     client = node.create_client(Trigger, "/sim/reset")
     answer = call_service(ex, client, Trigger.Request(), 20, system["sim"])
     assert answer.success and status and system["sim"].poll() is None
+
+
+def test_plans_for_another_robot_or_with_bad_content_are_rejected(system):
+    from srb_jump_msgs.msg import JumpTrajectory
+
+    from srb_jump_planner.msg_convert import plan_to_msg
+    from srb_jump_planner.plan import JumpPlan
+
+    node, ex, status = system["node"], system["executor"], system["status"]
+    golden = JumpPlan.load_json(str(system["golden"]))
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    pub = node.create_publisher(JumpTrajectory, "/jump_trajectory", latched)
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 10)
+    sim_log = system["logs"] / "sim.log"
+
+    other = plan_to_msg(golden)
+    other.robot, other.plan_id = "quadruped", "other-robot"
+    pub.publish(other)
+    assert spin_until(ex, lambda: "other-robot' rejected" in sim_log.read_text(), 10)
+    broken = plan_to_msg(golden)
+    broken.plan_id = "broken"
+    broken.points[5].forces = broken.points[5].forces[:1]
+    pub.publish(broken)
+    assert spin_until(ex, lambda: "'broken' rejected" in sim_log.read_text(), 10)
+    assert "point 5" in sim_log.read_text()
+    t_end = time.monotonic() + 0.5
+    spin_until(ex, lambda: time.monotonic() > t_end, 1.0)
+    assert status[-1].mode == "STANDING" and status[-1].armed_plan_id == ""
+
+    good = plan_to_msg(golden)
+    pub.publish(good)
+    assert spin_until(ex, lambda: status[-1].armed_plan_id == good.plan_id, 10)
