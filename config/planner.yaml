@@ -71,6 +71,12 @@ max_iter: 300
 # for the fallback solver.
 fatrop_max_iter: 50
 
+# How many built NLPs to keep [-]. One NLP is built per schedule shape (knot counts of push,
+# flight and landing, which follow from the requested rise) in about 0.7 s and takes about
+# 35 MB; the least recently used is dropped beyond this number. Raise it when requests cycle
+# through more heights than this and memory allows.
+max_built_nlps: 8
+
 # Solver that gets the same NLP when the first one fails: ipopt | null (fail instead).
 # fatrop is fastest on ordinary jumps but has no restoration phase as robust as IPOPT's.
 fallback_solver: ipopt

@@ -8,6 +8,7 @@ NLP, so a service only pays for construction once per schedule shape (numbers of
 flight and landing knots).
 """
 
+import collections
 import time
 import uuid
 
@@ -98,7 +99,7 @@ class JumpPlanner:
         self.robot = robot
         self.solver_name, self.formulation, self.model_name = solver, formulation, model
         self.model = SrbModel(robot, attitude=(model == "srb"))
-        self._built = {}
+        self._built = collections.OrderedDict()  # least recently used first
         if build_default:
             self.prepare(self.default_spec())
 
@@ -119,10 +120,15 @@ class JumpPlanner:
         parameters), so a request with other weights than the config's builds once more.
         """
         key = self._key(spec)
-        if key not in self._built:
-            schedule = make_schedule(self.robot, spec)
-            self._built[key] = _BuiltNlp(self.model, self.config, self.solver_name,
-                                         self.formulation, schedule, spec.weights)
+        if key in self._built:
+            self._built.move_to_end(key)
+            return self._built[key]
+        # Each built NLP holds tens of MB of expanded functions: keep the recent ones only.
+        while len(self._built) >= self.config.max_built_nlps:
+            self._built.popitem(last=False)
+        schedule = make_schedule(self.robot, spec)
+        self._built[key] = _BuiltNlp(self.model, self.config, self.solver_name,
+                                     self.formulation, schedule, spec.weights)
         return self._built[key]
 
     @staticmethod
