@@ -111,3 +111,31 @@ def test_plans_for_another_robot_or_with_bad_content_are_rejected(system):
     good = plan_to_msg(golden)
     pub.publish(good)
     assert spin_until(ex, lambda: status[-1].armed_plan_id == good.plan_id, 10)
+
+
+def test_command_line_call_and_trigger(system, ros_env, tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    ex, results = system["executor"], system["results"]
+    cli = [sys.executable, "-m", "srb_jump_planner.cli"]
+    out = tmp_path / "called_plan.json"
+    call = subprocess.run(cli + ["call", "--height", "0.08", "--out", str(out)], env=ros_env,
+                          capture_output=True, text=True, timeout=120)
+    assert call.returncode == 0, call.stderr
+    assert "rise 8.0 cm" in call.stdout and "round trip" in call.stdout
+    plan = json.loads(out.read_text())
+    assert plan["format"] == "srb_jump_plan/1" and plan["request"]["height"] == 0.08
+
+    bad = subprocess.run(cli + ["call", "--height", "-0.1"], env=ros_env, capture_output=True,
+                         text=True, timeout=120)
+    assert bad.returncode == 2 and "INVALID_REQUEST" in bad.stderr and "height" in bad.stderr
+    assert "Traceback" not in bad.stderr
+
+    assert spin_until(ex, lambda: system["status"][-1].armed_plan_id == plan["plan_id"], 30)
+    trig = subprocess.run(cli + ["trigger"], env=ros_env, capture_output=True, text=True,
+                          timeout=120)
+    assert trig.returncode == 0, trig.stderr
+    assert spin_until(ex, lambda: results, 60, system["sim"])
+    assert results[0].plan_id == plan["plan_id"] and results[0].success
