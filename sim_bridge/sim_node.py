@@ -9,7 +9,6 @@ import sys
 
 import rclpy
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -23,6 +22,7 @@ from sim_bridge.pacing import WallClockPacer
 from sim_bridge.plan_io import load_plan
 from sim_bridge.simulation import Simulation
 from srb_jump_planner.msg_convert import msg_to_plan
+from srb_jump_planner.node_main import run_node
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -185,6 +185,11 @@ class SimNode(Node):
             if tick % status_every == 0 or self.sim.mode.value != self.last_mode:
                 self.publish_status(pacer.measure(self.sim.time))
 
+    def close(self):
+        """Finish a video in progress."""
+        if self.video is not None:
+            self.video.close()
+
     def on_key(self, code):
         """Viewer keys: space publishes /jump_trigger, up/down stand height, r resets."""
         if code == 32:
@@ -199,26 +204,7 @@ class SimNode(Node):
 
 def main(args=None):
     """Entry point of `ros2 run srb_jump_planner sim_node`."""
-    rclpy.init(args=args)
-    try:
-        node = SimNode()
-    except Exception as exc:  # noqa: BLE001 - report a bad configuration in one line
-        print(f"sim_node: error: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        node.run(executor)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        if node.video is not None:
-            node.video.close()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("sim_node", SimNode, run=SimNode.run, args=args)
 
 
 if __name__ == "__main__":

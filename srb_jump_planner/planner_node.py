@@ -7,7 +7,6 @@ queued, not dropped). Every failure is answered with success=false, an error cod
 
 import sys
 
-import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from srb_jump_msgs.msg import JumpTrajectory
@@ -15,6 +14,7 @@ from srb_jump_msgs.srv import PlanJump
 from visualization_msgs.msg import MarkerArray
 
 from srb_jump_planner.msg_convert import plan_markers, plan_to_msg
+from srb_jump_planner.node_main import run_node
 from srb_jump_planner.planner import JumpPlanner
 from srb_jump_planner.planner_config import load_planner_config
 from srb_jump_planner.resources import config_path
@@ -91,21 +91,7 @@ class PlannerNode(Node):
 
 def main(args=None):
     """Entry point of `ros2 run srb_jump_planner planner_node`."""
-    rclpy.init(args=args)
-    try:
-        node = PlannerNode()
-    except Exception as exc:  # noqa: BLE001 - report a bad configuration in one line
-        print(f"planner_node: error: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("planner_node", PlannerNode, args=args)
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # Modules that talk to ROS on purpose; they stay thin around the core.
 ROS_MODULES = {
     "srb_jump_planner.planner_node",
+    "srb_jump_planner.node_main",
     "srb_jump_planner.keyboard_teleop",
     "srb_jump_planner.ros_cli",
     "srb_jump_planner.msg_convert",
