@@ -37,7 +37,7 @@ class SimNode(Node):
         p = {name: self.declare_parameter(name, default).value for name, default in (
             ("headless", True), ("real_time_factor", 1.0), ("publish_rate", 100.0),
             ("status_rate", 10.0), ("robot", "wheel_biped"), ("stand_height", 0.0),
-            ("perturb", ""), ("config", ""), ("video", ""))}
+            ("perturb", ""), ("config", ""), ("video", ""), ("rearm", True))}
         self.params = p
         self.sim = Simulation(stand_height=p["stand_height"] or None, perturb=p["perturb"],
                               config=p["config"] or None, robot=p["robot"])
@@ -59,6 +59,8 @@ class SimNode(Node):
         self.create_service(Trigger, "sim/reset", self.on_reset)
         self.last_mode = None
         self.pending_plan = None
+        self.rearm = False
+        self.rtf = 0.0
         self.get_logger().info(
             f"ready: {p['robot']} standing at {self.sim.stand_height:.3f} m, control "
             f"{self.sim.control_rate_hz:.0f} Hz, real-time factor {p['real_time_factor']:g}")
@@ -122,9 +124,10 @@ class SimNode(Node):
         self.pub_joints.publish(sim_msgs.joint_state(self.sim, when))
         self.pub_forces.publish(sim_msgs.contact_forces(self.sim, when))
 
-    def publish_status(self, rtf=0.0):
-        """SimStatus: mode, armed plan, stand height."""
-        msg = sim_msgs.status(self.sim, rtf)
+    def publish_status(self, rtf=None):
+        """SimStatus: mode, armed plan, stand height, last measured real-time factor."""
+        self.rtf = self.rtf if rtf is None else rtf
+        msg = sim_msgs.status(self.sim, self.rtf)
         self.pub_status.publish(msg)
         self.last_mode = msg.mode
 
@@ -133,6 +136,7 @@ class SimNode(Node):
         while self.sim.results:
             msg = sim_msgs.jump_result(self.sim.results.popleft(), sim_msgs.stamp(self.sim.time))
             self.pub_result.publish(msg)
+            self.rearm = self.params["rearm"] and not msg.fell
             if self.video is not None:
                 path = self.video.finish()
                 self.get_logger().info(f"video written to {path}")
@@ -175,13 +179,17 @@ class SimNode(Node):
                 self.publish_results()
                 if viewer is not None:
                     viewer.sync()
+            if self.rearm and self.pending_plan is None and self.sim.mode.value == "STANDING":
+                # Like the space bar of the workflow this replaces: the same jump again.
+                self.rearm = False
+                self.pending_plan = self.sim.last_plan
             if self.pending_plan is not None and self.sim.mode.value not in BUSY:
                 plan, self.pending_plan = self.pending_plan, None
                 try:
-                    self.sim.arm(plan)
-                    self.get_logger().info(f"armed queued plan {plan['plan_id']}")
+                    data = self.sim.arm(plan)
+                    self.get_logger().info(f"armed plan {data.plan_id} again / from the queue")
                 except ValueError as exc:
-                    self.get_logger().error(f"queued plan {plan['plan_id']} rejected: {exc}")
+                    self.get_logger().error(f"queued plan rejected: {exc}")
             if tick % status_every == 0 or self.sim.mode.value != self.last_mode:
                 self.publish_status(pacer.measure(self.sim.time))
 

@@ -60,8 +60,13 @@ def test_plan_trigger_jump_result(system):
     assert r.planned_apex == pytest.approx(0.10, abs=0.005)
     assert abs(r.achieved_apex - r.planned_apex) <= 0.15 * r.planned_apex
     seen = {s.mode for s in status}
-    assert {"ARMED", "PUSH", "FLIGHT", "LANDING"} <= seen, seen
-    assert spin_until(ex, lambda: status[-1].mode == "STANDING", 10, system["sim"])
+    assert {"ARMED", "PUSH", "FLIGHT", "LANDING", "STANDING"} <= seen, seen
+    # Balanced again, the same plan is armed for the next trigger, as the space bar was.
+    assert spin_until(ex, lambda: status[-1].mode == "ARMED"
+                      and status[-1].armed_plan_id == plan_id, 10, system["sim"])
+    system["trigger"].publish(Empty())
+    assert spin_until(ex, lambda: len(results) == 2, 60, system["sim"])
+    assert results[1].plan_id == plan_id and results[1].success
 
 
 def test_stand_height_and_reset(system):
