@@ -6,7 +6,7 @@ request (defaults, validation, error codes, messages) are unit-tested here.
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from srb_jump_planner.planner import SolverError
 from srb_jump_planner.spec import InfeasibleError, JumpSpec, SpecError
@@ -39,7 +39,6 @@ class PlanOutcome:
     message: str
     plan: object = None
     solve_time: float = 0.0
-    extra: dict = field(default_factory=dict)
 
 
 def spec_from_request(request, robot, config):
@@ -77,14 +76,13 @@ class PlanService:
         except SpecError as exc:
             return PlanOutcome(False, INVALID_REQUEST, f"invalid request: {exc}")
         except InfeasibleError as exc:
-            return PlanOutcome(False, INFEASIBLE, f"infeasible: {exc}")
+            return PlanOutcome(False, INFEASIBLE, str(exc))
         try:
             plan = self.planner.solve(spec)
         except SpecError as exc:
             return PlanOutcome(False, INVALID_REQUEST, f"invalid request: {exc}")
         except InfeasibleError as exc:
-            return PlanOutcome(False, INFEASIBLE, f"infeasible: {exc}",
-                               solve_time=time.perf_counter() - start)
+            return PlanOutcome(False, INFEASIBLE, str(exc), solve_time=time.perf_counter() - start)
         except SolverError as exc:
             code = TIMEOUT if getattr(exc, "timeout", False) else SOLVER_FAILED
             return PlanOutcome(False, code, f"{ERROR_NAMES[code].lower()}: {exc}",

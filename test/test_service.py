@@ -74,3 +74,12 @@ def test_time_limit_is_answered_as_timeout(robot, config):
                                       formulation=tight.formulation), robot, tight)
     outcome = service.handle(PlanRequest(height=0.10))
     assert (outcome.success, outcome.error_code) == (False, TIMEOUT), outcome.message
+
+
+def test_error_codes_are_the_service_constants():
+    from srb_jump_msgs.srv import PlanJump
+
+    from srb_jump_planner.service import ERROR_NAMES
+
+    for code, name in ERROR_NAMES.items():
+        assert getattr(PlanJump.Response, name) == code
