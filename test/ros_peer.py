@@ -12,9 +12,11 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from srb_jump_msgs.msg import JumpTrajectory, JumpTrajectoryPoint
 from srb_jump_msgs.srv import PlanJump
 
+from srb_jump_planner.node_main import run_node
 
-def main():
-    rclpy.init()
+
+def make_peer():
+    """The peer node: /plan_jump echoing into a latched /jump_trajectory."""
     node = rclpy.create_node("ros_peer")
     qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -41,14 +43,11 @@ def main():
 
     node.create_service(PlanJump, "/plan_jump", serve)
     print("ros_peer ready", flush=True)
-    try:
-        rclpy.spin(node)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return node
+
+
+def main():
+    return run_node("ros_peer", make_peer)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,6 @@
 
 import os
 import pty
-import signal
 import subprocess
 import sys
 import termios
@@ -10,7 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
-from ros_helpers import ros_node, spin_until
+from ros_helpers import ros_node, spin_until, stop_process
 
 from srb_jump_planner.keyboard_teleop import StandHeight, actions, parse_keys
 
@@ -118,12 +117,6 @@ def test_keys_through_a_terminal_reach_another_process(ros_env, ros_domain, tmp_
         text = log_path.read_text()
         assert "jump trigger sent" in text and "stand height 0.170 m" in text
     finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        stop_process(proc)
         os.close(master)
         os.close(slave)
