@@ -73,9 +73,9 @@ fatrop_max_iter: 50
 
 # How many built NLPs to keep [-]. One NLP is built per schedule shape (knot counts of push,
 # flight and landing, which follow from the requested rise) in about 0.7 s and takes about
-# 35 MB; the least recently used is dropped beyond this number. Raise it when requests cycle
-# through more heights than this and memory allows.
-max_built_nlps: 8
+# 35 MB; the least recently used is dropped beyond this number. Requests that cycle through
+# more shapes than this rebuild on every call (about 1 s each): raise it if memory allows.
+max_built_nlps: 16
 
 # Solver that gets the same NLP when the first one fails: ipopt | null (fail instead).
 # fatrop is fastest on ordinary jumps but has no restoration phase as robust as IPOPT's.
