@@ -18,9 +18,21 @@ formulation: condensed
 # variant: no attitude, no moment balance; turn jumps are rejected).
 model: srb
 
-# Largest knot spacing [s]. The flight phase fixes the actual dt (a whole number of knots
-# spans the ballistic flight time); smaller values give finer plans and slower solves.
-dt_max: 0.01
+# Knots per phase [-]. The counts are fixed, so one built NLP serves every request of the
+# robot; each phase's time step is a parameter (phase duration / knots). More knots give finer
+# plans and slower solves (about linear in the total).
+knots:
+  push: 18
+  flight: 14
+  landing: 18
+
+# Largest |roll| and |pitch| of the planned body [deg]. Lower keeps the body flatter at the
+# price of less reachable jumps (forward force then needs the wheels further behind the CoM).
+max_tilt_deg: 10.0
+
+# Cost on the rolling speed of wheel contacts [s^2/m^2]: keeps the wheels from rolling back
+# and forth without need. Raise it for calmer wheels; 0 leaves their motion to the forces.
+rolling_weight: 0.02
 
 # Default phase durations [s]. Push must be long enough to crouch and extend: raise it for
 # jumps close to the height bound. Landing must absorb the touchdown speed within the stroke.
@@ -34,8 +46,7 @@ durations:
 # Take-off CoM height [-, fraction of the legs' travel above the stand height]. A request's
 # height (apex rise over the stand height) is split into the lift of the push and the
 # ballistic flight rise: lift = min(takeoff_fraction * (leg_extension - stand_height),
-# height / 2) (height / 4 for jumps with a forward or lateral displacement, which need the
-# flight time), flight rise = height - lift, take-off height = stand_height + lift. Raise it
+# height / 2), flight rise = height - lift, take-off height = stand_height + lift. Raise it
 # for lower take-off speeds and push forces (a longer push stroke: with 0.6 instead of 0.8
 # jumps of 0.25 m from a 0.24 m stand and 0.278 m from any stand were infeasible); lower it
 # to keep the legs further from full extension (the knee stop) at take-off. Range [0, 1).

@@ -85,13 +85,14 @@ def friction_pyramid(robot, force, in_contact):
 
 
 def rolling_force(robot, force, in_contact, heading):
-    """Wheel torque limit: the force along the rolling direction is at most tau/r.
+    """Wheel torque limit: a wheel's force along its rolling direction is at most tau/r.
 
     The rolling direction is the stance heading (a parameter), which keeps the row linear.
+    Point feet have no such limit (friction only).
     """
     lim = robot.max_rolling_force
     rows = [heading[0] * force[3 * i] + heading[1] * force[3 * i + 1]
-            for i in range(robot.n_contacts) if in_contact[i]]
+            for i in robot.rolling_contacts if in_contact[i]]
     if not rows:
         return []
     return [_rows("rolling_force", ca.vertcat(*rows), -lim, lim)]
@@ -108,7 +109,108 @@ def force_families(robot, force, in_contact, heading, schedule_rows=True):
             + rolling_force(robot, force, in_contact, heading))
 
 
+# ---- contact points -----------------------------------------------------------------------
+
+def contact_points(robot, feet_param, wheels):
+    """All contact points (3 C): wheels' (x, y) from the variables on the ground (z = 0),
+    point feet from the parameters."""
+    if wheels is None:
+        return feet_param
+    parts, j = [], 0
+    for i, contact in enumerate(robot.contacts):
+        if contact.rolls:
+            parts.append(ca.vertcat(wheels[2 * j:2 * j + 2], 0))
+            j += 1
+        else:
+            parts.append(feet_param[3 * i:3 * i + 3])
+    return ca.vertcat(*parts)
+
+
+def wheel_xy(robot, feet_param):
+    """The (x, y) parameter entries of the rolling contacts (2 per wheel)."""
+    return ca.vertcat(*[feet_param[3 * i:3 * i + 2] for i in robot.rolling_contacts])
+
+
+def wheel_modes(robot, stance_before, stance_after):
+    """How each wheel moves from one knot to the next: roll, touchdown, or carried.
+
+    roll: in stance at both knots, so it rolls along the heading; touchdown: lands at the
+    later knot (its point there is free); carried: in the air, where it keeps its lift-off
+    point.
+    """
+    modes = []
+    for i in robot.rolling_contacts:
+        if stance_before[i] and stance_after[i]:
+            modes.append("roll")
+        elif stance_after[i]:
+            modes.append("touchdown")
+        else:
+            modes.append("carried")
+    return modes
+
+
+def wheel_motion(robot, before, after, heading, dt, modes):
+    """Seed form: rows tying the wheels' points of consecutive knots, and the rolling speeds.
+
+    A rolling wheel moves only along the heading (no sideways slip) at most at the wheel
+    speed limit; a wheel in the air keeps its lift-off point; a touchdown point is free.
+    """
+    v_max = robot.max_rolling_speed
+    rows, speeds = [], []
+    for j, mode in enumerate(modes):
+        d = after[2 * j:2 * j + 2] - before[2 * j:2 * j + 2]
+        if mode == "roll":
+            speed = (heading[0] * d[0] + heading[1] * d[1]) / dt
+            rows.append(_rows("no_slip", -heading[1] * d[0] + heading[0] * d[1], 0.0, 0.0))
+            rows.append(_rows("rolling_speed", speed, -v_max, v_max))
+            speeds.append(speed)
+        elif mode == "carried":
+            rows.append(_rows("wheel_in_air", d, 0.0, 0.0))
+    return rows, speeds
+
+
+def wheel_step(wheels, heading, dt, speeds, jumps, modes):
+    """Condensed form: the wheels' points at the next knot from this knot's and the controls."""
+    parts, r, t = [], 0, 0
+    for j, mode in enumerate(modes):
+        w = wheels[2 * j:2 * j + 2]
+        if mode == "roll":
+            parts.append(w + dt * speeds[r] * heading)
+            r += 1
+        elif mode == "touchdown":
+            parts.append(w + jumps[2 * t:2 * t + 2])
+            t += 1
+        else:
+            parts.append(w)
+    return ca.vertcat(*parts)
+
+
+def rolling_speed_bound(robot, speeds):
+    """Wheel speed limit on the rolling speeds of one stage (condensed form)."""
+    if speeds.shape[0] == 0:
+        return []
+    v = robot.max_rolling_speed
+    return [_rows("rolling_speed", speeds, -v, v)]
+
+
+def rolling_cost(speeds, weight):
+    """Small cost on rolling: the wheels move where the forces need them, not back and forth."""
+    if not weight or speeds.shape[0] == 0:
+        return 0
+    return weight * ca.sumsqr(speeds)
+
+
+def final_wheels(wheels, goal):
+    """The wheels end the landing at the goal stance (under the CoM at rest)."""
+    return [_rows("final_wheels", wheels - goal, 0.0, 0.0)]
+
+
 # ---- state families -----------------------------------------------------------------------
+
+def tilt_bound(euler, max_tilt):
+    """Attitude bound of the plan: |roll| and |pitch| at most max_tilt [rad]."""
+    return [_rows("tilt", euler[0:2], -max_tilt, max_tilt)]
+
 
 def reach_box(robot, pos, euler, feet, in_contact):
     """Kinematic reach: each stance contact inside its box relative to the CoM, body frame."""

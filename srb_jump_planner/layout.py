@@ -88,41 +88,63 @@ class Layout:
         return ca.SX.sym(label, self.size)
 
 
-def knot_layout(n_contacts, attitude=True):
+def knot_layout(n_contacts, attitude=True, n_rolling=0):
     """The seed's per-knot decision vector [Xdd, Xd, X, F] (24 values for two contacts).
 
     Xdd = [p̈, ω̇], Xd = [ṗ, ω], X = [p, α]; without attitude only the translational parts.
+    Rolling contacts (wheels) add their ground point (x, y) per knot after F; with point feet
+    only the vector is exactly the seed's.
     """
     if attitude:
-        return Layout("seed_knot", [("acc", 3), ("omega_dot", 3), ("vel", 3), ("omega", 3),
-                                    ("pos", 3), ("euler", 3), ("force", 3 * n_contacts)])
-    return Layout("seed_knot_xyz", [("acc", 3), ("vel", 3), ("pos", 3),
-                                    ("force", 3 * n_contacts)])
+        blocks = [("acc", 3), ("omega_dot", 3), ("vel", 3), ("omega", 3), ("pos", 3),
+                  ("euler", 3), ("force", 3 * n_contacts)]
+    else:
+        blocks = [("acc", 3), ("vel", 3), ("pos", 3), ("force", 3 * n_contacts)]
+    if n_rolling:
+        blocks.append(("wheels", 2 * n_rolling))
+    return Layout("seed_knot" if attitude else "seed_knot_xyz", blocks)
 
 
-def state_layout(attitude=True):
-    """State of the condensed form: [p, α, ṗ, ω] (or [p, ṗ] without attitude)."""
-    if attitude:
-        return Layout("state", [("pos", 3), ("euler", 3), ("vel", 3), ("omega", 3)])
-    return Layout("state_xyz", [("pos", 3), ("vel", 3)])
+def state_layout(attitude=True, n_rolling=0):
+    """State of the condensed form: [p, α, ṗ, ω] (or [p, ṗ] without attitude).
+
+    Rolling contacts add their ground point (x, y): where the wheel is in stance, where it
+    left the ground in flight.
+    """
+    blocks = ([("pos", 3), ("euler", 3), ("vel", 3), ("omega", 3)] if attitude
+              else [("pos", 3), ("vel", 3)])
+    if n_rolling:
+        blocks.append(("wheels", 2 * n_rolling))
+    return Layout("state" if attitude else "state_xyz", blocks)
 
 
-def control_layout(n_contacts, attitude=True):
+def control_layout(n_contacts, attitude=True, n_rolling=0, n_touchdown=0):
     """Control of the condensed form: contact forces and (with attitude) α̇ and ω̇.
 
     α̇ and ω̇ are controls because Eqs 7 and 2 are implicit in the knot-k state; stage rows tie
     them to E(α(k)) ω(k) and to the moment balance, so x(k) = f(x(k-1), u) stays explicit
-    (and linear in u).
+    (and linear in u). Wheels rolling over the stage add their rolling speed along the
+    heading; wheels touching down at the end of the stage add their jump (x, y) to the
+    touchdown point.
     """
     blocks = [("force", 3 * n_contacts)]
     if attitude:
         blocks += [("euler_rate", 3), ("omega_dot", 3)]
+    if n_rolling:
+        blocks.append(("roll_speed", n_rolling))
+    if n_touchdown:
+        blocks.append(("touchdown", 2 * n_touchdown))
     return Layout("control" if attitude else "control_xyz", blocks)
 
 
 def knot_param_layout(n_contacts):
-    """Per-knot parameters: contact points, wheel heading, and the tracking reference."""
-    return Layout("knot_param", [("feet", 3 * n_contacts), ("heading", 2), ("ref_pos", 3),
+    """Per-knot parameters: time step, contact points, wheel heading, tracking reference.
+
+    feet: the fixed points of point feet; for wheels the stance's start (push) or end
+    (landing) point, which the initial and final rows use.
+    """
+    return Layout("knot_param", [("dt", 1), ("feet", 3 * n_contacts), ("heading", 2),
+                                 ("ref_pos", 3),
                                  ("ref_euler", 3), ("ref_vel", 3), ("ref_omega", 3),
                                  ("ref_acc", 3), ("ref_omega_dot", 3)])
 
@@ -131,11 +153,11 @@ WEIGHT_BLOCKS = ("position", "euler", "velocity", "omega", "acceleration", "omeg
 
 
 def global_param_layout():
-    """Parameters shared by all knots: step, initial state, goal, take-off state, weights.
+    """Parameters shared by all knots: initial state, goal, take-off state, weights.
 
     The weight blocks are read when a transcription is built with weights as parameters.
     """
-    return Layout("global_param", [("dt", 1), ("init_pos", 3), ("init_euler", 3),
+    return Layout("global_param", [("init_pos", 3), ("init_euler", 3),
                                    ("init_vel", 3), ("init_omega", 3), ("goal_pos", 3),
                                    ("goal_euler", 3), ("takeoff_z", 1),
                                    ("takeoff_vz", 1)]

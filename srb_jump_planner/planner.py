@@ -1,11 +1,11 @@
-"""JumpPlanner: builds the jump NLP once per schedule shape and re-solves it per request.
+"""JumpPlanner: builds the jump NLP once and re-solves it per request.
 
 Layers: `dynamics` (model as casadi Functions) -> `formulation` (costs, constraint families)
 -> `transcription` (seed or condensed decision vector) -> solver choice (here: IPOPT or
-fatrop through casadi nlpsol). Everything a request changes - stand height, displacement,
-yaw, take-off height and speed, dt, reference, contact points - is a parameter of the built
-NLP, so a service only pays for construction once per schedule shape (numbers of push,
-flight and landing knots).
+fatrop through casadi nlpsol). The knot counts of the phases are fixed by the config and
+everything a request changes - stand height, displacement, yaw, take-off height and speed,
+each phase's time step, reference, contact points - is a parameter of the built NLP, so one
+NLP (per robot, solver, formulation and cost weights) serves every request.
 """
 
 import collections
@@ -47,7 +47,9 @@ class _BuiltNlp:
     def __init__(self, model, config, solver, formulation, schedule, weights):
         t0 = time.perf_counter()
         self.transcription = TRANSCRIPTIONS[formulation](
-            model, schedule.phase_index, schedule.in_contact, weights=weights)
+            model, schedule.phase_index, schedule.in_contact, weights=weights,
+            max_tilt=float(np.radians(config.max_tilt_deg)) if model.attitude else None,
+            rolling_weight=config.rolling_weight)
         tr = self.transcription
         self.solver = ca.nlpsol(f"jump_{formulation}_{solver}", solver, tr.nlp,
                                 solver_options(config, solver, tr.equality))
@@ -55,13 +57,21 @@ class _BuiltNlp:
         self.last = None
         self._fallbacks = {}
 
-    def fallback(self, config, solver):
-        """The same NLP with another solver, built on first use."""
-        if solver not in self._fallbacks:
+    def fallback(self, config, solver, time_left):
+        """The same NLP with another solver (built on first use), limited to `time_left` s."""
+        key = (solver, round(time_left, 3))
+        if solver != "ipopt":
+            key = (solver, None)
+        if key not in self._fallbacks:
             tr = self.transcription
-            self._fallbacks[solver] = ca.nlpsol(f"jump_{tr.name}_{solver}", solver, tr.nlp,
-                                                solver_options(config, solver, tr.equality))
-        return self._fallbacks[solver]
+            # IPOPT's wall-time option is fixed at construction; keep a few variants only.
+            if len(self._fallbacks) > 4:
+                self._fallbacks.clear()
+            self._fallbacks[key] = ca.nlpsol(
+                f"jump_{tr.name}_{solver}", solver, tr.nlp,
+                solver_options(config.with_(time_limit_s=max(time_left, 1e-3)), solver,
+                               tr.equality))
+        return self._fallbacks[key]
 
     @property
     def n_variables(self):
@@ -78,8 +88,9 @@ class JumpPlanner:
     """Plans jumps for one robot; the NLP is built once and re-parameterised per request.
 
     solver: "ipopt" | "fatrop"; formulation: "seed" | "condensed"; model: "srb" | "xyz"
-    (defaults from `config`). The NLP for the default jump's schedule is built in the
-    constructor; other schedule shapes are built on first use and cached.
+    (defaults from `config`). The NLP is built in the constructor (build_default) and serves
+    every request with the config's knot counts and weights; requests with other weights
+    build one more on first use (kept, least recently used first out).
     """
 
     def __init__(self, robot, config, solver=None, formulation=None, model=None,
@@ -100,6 +111,7 @@ class JumpPlanner:
         self.solver_name, self.formulation, self.model_name = solver, formulation, model
         self.model = SrbModel(robot, attitude=(model == "srb"))
         self._built = collections.OrderedDict()  # least recently used first
+        self.builds = 0  # NLP constructions so far (the service should need one)
         if build_default:
             self.prepare(self.default_spec())
 
@@ -114,7 +126,7 @@ class JumpPlanner:
         return JumpSpec.create(self.robot, self.config, **kwargs)
 
     def prepare(self, spec):
-        """Build (or fetch) the NLP for the schedule shape of `spec`; returns it.
+        """Build (or fetch) the NLP for `spec`; returns it.
 
         The cost weights are baked into the NLP as constants (faster solves than weights as
         parameters), so a request with other weights than the config's builds once more.
@@ -124,6 +136,7 @@ class JumpPlanner:
             self._built.move_to_end(key)
             return self._built[key]
         # Each built NLP holds tens of MB of expanded functions: keep the recent ones only.
+        self.builds += 1
         while len(self._built) >= self.config.max_built_nlps:
             self._built.popitem(last=False)
         schedule = make_schedule(self.robot, spec)
@@ -159,6 +172,8 @@ class JumpPlanner:
 
         warm_start: start from the previous solution of the same NLP (config default);
         repeat: solve that many times from the cold guess, timing each (the plan is the last).
+        The time limit bounds the whole request, the fallback solver included: a solve that
+        succeeds within it is a success, one that does not finish within it is a timeout.
         Raises SolverError when the solver fails or exceeds the time limit.
         """
         if not isinstance(spec, JumpSpec):
@@ -173,48 +188,29 @@ class JumpPlanner:
         params = tr.pack_params(spec, schedule, reference, init)
         cold = tr.pack_guess(reference)
         warm = self.config.warm_start if warm_start is None else warm_start
-        args = {"p": params, "lbg": tr.lbg, "ubg": tr.ubg}
+        limit = self.config.time_limit_s
         times = []
-        solver_fn, solver_name, fallback_from = nlp.solver, self.solver_name, None
-        warm_used = False
         for _ in range(max(1, int(repeat))):
-            if warm and nlp.last is not None and repeat <= 1:
-                args.update(x0=nlp.last["x"], lam_g0=nlp.last["lam_g"])
-                warm_used = True
-            else:
-                args.update(x0=cold)
-                args.pop("lam_g0", None)
+            use_warm = warm and nlp.last is not None and repeat <= 1
             t0 = time.perf_counter()
-            sol = solver_fn(**args)
+            attempt = self._attempt(nlp, params, cold, use_warm, t0 + limit)
             times.append(time.perf_counter() - t0)
-            status, iterations, ok, timeout = self._status(solver_fn)
-            if not ok and self.config.fallback_solver and solver_name != \
-                    self.config.fallback_solver:
-                # fatrop has no globalisation as robust as IPOPT's restoration phase; the same
-                # NLP is handed to the fallback solver instead of failing the request.
-                fallback_from = solver_name
-                solver_name = self.config.fallback_solver
-                solver_fn = nlp.fallback(self.config, solver_name)
-                args.update(x0=cold)
-                args.pop("lam_g0", None)
-                t0 = time.perf_counter()
-                sol = solver_fn(**args)
-                times[-1] += time.perf_counter() - t0
-                status, iterations, ok, timeout = self._status(solver_fn)
+            sol, solver_name, status, iterations, ok, fallback_from = attempt
             if not ok:
                 break
-        timeout = timeout or times[-1] > self.config.time_limit_s
-        if not ok or timeout:
+        elapsed = times[-1]
+        timeout = not ok and (status in _TIMEOUT_STATUS or elapsed > limit)
+        if not ok:
             nlp.last = None
             hint = ""
             if spec.height > 0.8 * max_rise(self.robot):
                 hint = (f"; the rise is close to the bound {max_rise(self.robot):.3f} m: a "
                         "longer push_duration or a lower stand_height helps")
+            tried = f"{fallback_from} then {solver_name}" if fallback_from else solver_name
             raise SolverError(
-                f"{solver_name} did not solve the jump NLP ({self.formulation}, "
+                f"{tried} did not solve the jump NLP ({self.formulation}, "
                 f"N={spec.n_knots}): status {status} after {iterations} iterations in "
-                f"{times[-1]:.3f} s" + (f" (time limit {self.config.time_limit_s} s)"
-                                         if timeout else "") + hint,
+                f"{elapsed:.3f} s" + (f" (time limit {limit} s)" if timeout else "") + hint,
                 status=status, timeout=timeout, iterations=iterations)
         nlp.last = {"x": np.array(sol["x"]).ravel(), "lam_g": np.array(sol["lam_g"]).ravel()}
         arrays = {k: np.array(v) for k, v in
@@ -222,44 +218,84 @@ class JumpPlanner:
         solver_info = {
             "name": solver_name, "fallback_from": fallback_from, "formulation": self.formulation,
             "model": self.model_name, "status": status, "success": True,
-            "iterations": iterations, "solve_time_s": times[-1],
+            "iterations": iterations, "solve_time_s": elapsed,
             "setup_time_s": 0.0 if built_before else nlp.setup_time_s,
             "nlp_setup_time_s": nlp.setup_time_s, "solve_times_s": times,
-            "warm_start": warm_used, "cost": float(sol["f"]), "n_variables": nlp.n_variables,
-            "n_constraints": nlp.n_constraints}
+            "warm_start": bool(warm and repeat <= 1 and times and nlp.last is not None),
+            "cost": float(sol["f"]), "n_variables": nlp.n_variables,
+            "n_constraints": nlp.n_constraints, "time_limit_s": limit}
         return _make_plan(self.robot, spec, schedule, arrays, solver_info)
+
+    def _attempt(self, nlp, params, cold, use_warm, deadline):
+        """One request: the configured solver, then the fallback with the time that is left.
+
+        Returns (solution, solver name, status, iterations, success, fallback_from).
+        """
+        args = {"p": params, "lbg": nlp.transcription.lbg, "ubg": nlp.transcription.ubg,
+                "x0": cold}
+        if use_warm:
+            args.update(x0=nlp.last["x"], lam_g0=nlp.last["lam_g"])
+        solver_fn, name = nlp.solver, self.solver_name
+        sol = solver_fn(**args)
+        status, iterations, ok, _ = self._status(solver_fn)
+        fallback = self.config.fallback_solver
+        time_left = deadline - time.perf_counter()
+        if ok or not fallback or fallback == name or time_left <= 0.0:
+            return sol, name, status, iterations, ok, None
+        # fatrop has no globalisation as robust as IPOPT's restoration phase; the same NLP
+        # goes to the fallback solver, from the cold guess, with what is left of the limit.
+        solver_fn = nlp.fallback(self.config, fallback, time_left)
+        args.update(x0=cold)
+        args.pop("lam_g0", None)
+        sol = solver_fn(**args)
+        status, iterations, ok, _ = self._status(solver_fn)
+        return sol, fallback, status, iterations, ok, name
 
 
 def _make_plan(robot, spec, schedule, arrays, solver_info):
-    n, c, dt = spec.n_knots, robot.n_contacts, spec.dt
-    t = np.arange(n + 1) * dt
+    n, c = spec.n_knots, robot.n_contacts
+    t = schedule.t
     forces = arrays["forces"].reshape(n, c, 3)
+    feet = arrays["feet"].reshape(n, c, 3)
     k_to = schedule.takeoff_knot
     g_vec = robot.gravity_vector
-    v_takeoff = arrays["velocity"][k_to] + 0.5 * dt * g_vec
+    v_takeoff = arrays["velocity"][k_to] + 0.5 * spec.dt_flight * g_vec
     z_takeoff = float(arrays["position"][k_to, 2])
     flight_rise = float(max(v_takeoff[2], 0.0) ** 2 / (2 * robot.g))
     apex = z_takeoff + flight_rise
-    t_p, t_f = spec.n_push * dt, spec.n_flight * dt
-    phases = [{"name": "push", "t_start": 0.0, "t_end": t_p},
-              {"name": "flight", "t_start": t_p, "t_end": t_p + t_f},
-              {"name": "landing", "t_start": t_p + t_f, "t_end": n * dt}]
+    t_p, t_f = spec.push_duration, spec.flight_duration
+    phases = [{"name": "push", "t_start": 0.0, "t_end": t_p, "dt": spec.dt_push,
+               "knots": spec.n_push},
+              {"name": "flight", "t_start": t_p, "t_end": t_p + t_f, "dt": spec.dt_flight,
+               "knots": spec.n_flight},
+              {"name": "landing", "t_start": t_p + t_f, "t_end": float(t[-1]),
+               "dt": spec.dt_landing, "knots": spec.n_landing}]
     final = arrays["position"][-1]
+    stance = schedule.in_contact
+    steps = np.abs(np.diff(forces, axis=0))[(stance[1:] & stance[:-1])
+                                            & (schedule.phase_index[1:]
+                                               == schedule.phase_index[:-1])[:, None]]
+    rolled = [float(np.ptp(feet[schedule.phase_index == ph][:, i, :2], axis=0).max())
+              for i in robot.rolling_contacts for ph in (0, 2)]
     metrics = {
         "rise": apex - spec.stand_height, "flight_rise": flight_rise, "apex_height": apex,
         "apex_over_stand": apex - spec.stand_height,
         "flight_time": t_f, "ballistic_flight_time": 2 * max(v_takeoff[2], 0.0) / robot.g,
         "peak_force": float(np.linalg.norm(forces, axis=2).max()),
         "forward": float(final[0]), "lateral": float(final[1]),
-        "yaw": float(arrays["euler"][-1, 2]), "takeoff_height": z_takeoff}
+        "yaw": float(arrays["euler"][-1, 2]), "takeoff_height": z_takeoff,
+        "max_abs_roll": float(np.abs(arrays["euler"][:, 0]).max()),
+        "max_abs_pitch": float(np.abs(arrays["euler"][:, 1]).max()),
+        "max_force_step": float(steps.max()) if steps.size else 0.0,
+        "max_wheel_travel": max(rolled) if rolled else 0.0}
     takeoff = {"knot": int(k_to), "time": float(t[k_to]),
                "position": arrays["position"][k_to].tolist(), "velocity": v_takeoff.tolist()}
     return JumpPlan(
         plan_id=f"{time.strftime('%Y%m%dT%H%M%S', time.gmtime())}-{uuid.uuid4().hex[:8]}",
-        robot=robot.to_dict(), gravity=g_vec.copy(), dt=float(dt),
+        robot=robot.to_dict(), gravity=g_vec.copy(), dt=float(spec.dt_flight),
         stand_height=float(spec.stand_height), t=t, position=arrays["position"],
         euler=arrays["euler"], velocity=arrays["velocity"], omega=arrays["omega"],
         acceleration=arrays["acceleration"], omega_dot=arrays["omega_dot"], forces=forces,
-        in_contact=schedule.in_contact.copy(), foot_positions=schedule.feet.copy(),
+        in_contact=schedule.in_contact.copy(), foot_positions=feet,
         phase_index=schedule.phase_index.copy(), phases=phases, takeoff=takeoff,
         metrics=metrics, solver=solver_info, request=spec.to_dict())

@@ -41,7 +41,9 @@ class PlannerConfig:
     solver: str = "fatrop"
     formulation: str = "condensed"
     model: str = "srb"
-    dt_max: float = 0.01             # [s]
+    knots: tuple = (18, 14, 18)      # [-] knots of push, flight, landing (fixed: one NLP)
+    max_tilt_deg: float = 10.0       # [deg] bound on |roll| and |pitch| of the plan
+    rolling_weight: float = 0.02     # [s^2/m^2] cost on the rolling speed of wheel contacts
     push_duration: float = 0.25      # [s]
     flight_duration: object = None   # [s] or None: derived from the requested rise
     landing_duration: float = 0.30   # [s]
@@ -69,7 +71,12 @@ def validate_planner_config(cfg):
     choice(cfg.solver, "solver", SOLVERS)
     choice(cfg.formulation, "formulation", FORMULATIONS)
     choice(cfg.model, "model", MODELS)
-    number(cfg.dt_max, "dt_max", 1e-4, 0.05)
+    if not isinstance(cfg.knots, tuple) or len(cfg.knots) != 3:
+        raise ConfigError("knots", f"expected (push, flight, landing) counts, got {cfg.knots!r}")
+    for name, n in zip(("push", "flight", "landing"), cfg.knots):
+        integer(n, f"knots.{name}", 2, 500)
+    number(cfg.max_tilt_deg, "max_tilt_deg", 0.5, 60.0)
+    number(cfg.rolling_weight, "rolling_weight", 0.0, 1e6)
     number(cfg.push_duration, "durations.push", 0.02, 5.0)
     if cfg.flight_duration is not None:
         number(cfg.flight_duration, "durations.flight", 0.02, 5.0)
@@ -105,7 +112,9 @@ def planner_config_from_dict(data, source=""):
         solver=str(require(data, "solver")),
         formulation=str(require(data, "formulation")),
         model=str(data.get("model", "srb")),
-        dt_max=number(require(data, "dt_max"), "dt_max", 1e-4, 0.05),
+        knots=_knots(require(data, "knots")),
+        max_tilt_deg=number(data.get("max_tilt_deg", 10.0), "max_tilt_deg", 0.5, 60.0),
+        rolling_weight=number(data.get("rolling_weight", 0.02), "rolling_weight", 0.0, 1e6),
         push_duration=number(require(dur, "push", "durations."), "durations.push", 0.02, 5.0),
         flight_duration=None if flight is None else number(flight, "durations.flight", 0.02,
                                                            5.0),
@@ -128,6 +137,14 @@ def planner_config_from_dict(data, source=""):
         source=str(source),
     )
     return validate_planner_config(cfg)
+
+
+def _knots(value):
+    """The `knots` entry: {push, flight, landing} knot counts."""
+    if not isinstance(value, dict):
+        raise ConfigError("knots", f"expected a mapping with push, flight, landing, got {value!r}")
+    return tuple(integer(require(value, name, "knots."), f"knots.{name}", 2, 500)
+                 for name in ("push", "flight", "landing"))
 
 
 def _robot(value, source):

@@ -33,14 +33,17 @@ class Phase:
     index: int                  # 0, 1, 2 (phase_index in plan files)
     knots: int                  # number of knots
     in_contact: tuple           # per contact: in stance during this phase
-    feet: np.ndarray            # (C, 3) contact points on the ground, world frame
+    feet: np.ndarray            # (C, 3) contact points on the ground, world frame (wheels:
+                                # where they start the stance; point feet: for the stance)
     heading: tuple              # (cos ψ, sin ψ) wheel rolling direction of the stance
+    dt: float                   # time step of the phase's knots [s]
 
 
 def push_phase(robot, spec):
     """Stance on the start feet (nominal stance under the CoM at the origin, yaw 0)."""
     feet = np.array([[c.nominal[0], c.nominal[1], 0.0] for c in robot.contacts])
-    return Phase("push", PUSH, spec.n_push, (True,) * robot.n_contacts, feet, (1.0, 0.0))
+    return Phase("push", PUSH, spec.n_push, (True,) * robot.n_contacts, feet, (1.0, 0.0),
+                 spec.dt_push)
 
 
 def landing_phase(robot, spec):
@@ -48,14 +51,14 @@ def landing_phase(robot, spec):
     nominal = np.array([[c.nominal[0], c.nominal[1], 0.0] for c in robot.contacts])
     feet = nominal @ _rot_z(spec.yaw).T + np.array([spec.forward, spec.lateral, 0.0])
     return Phase("landing", LANDING, spec.n_landing, (True,) * robot.n_contacts, feet,
-                 (float(np.cos(spec.yaw)), float(np.sin(spec.yaw))))
+                 (float(np.cos(spec.yaw)), float(np.sin(spec.yaw))), spec.dt_landing)
 
 
 def flight_phase(robot, spec):
     """No contact; the reported contact points are the touchdown points of the landing."""
     land = landing_phase(robot, spec)
     return Phase("flight", FLIGHT, spec.n_flight, (False,) * robot.n_contacts, land.feet,
-                 land.heading)
+                 land.heading, spec.dt_flight)
 
 
 def jump_phases(robot, spec):
@@ -71,7 +74,18 @@ class Schedule:
     in_contact: np.ndarray      # (N, C) bool
     feet: np.ndarray            # (N, C, 3) world contact points (touchdown points in flight)
     heading: np.ndarray         # (N, 2) wheel rolling direction (cos ψ, sin ψ) of the stance
+    dt: np.ndarray              # (N,) time step of the interval that ends at each knot [s]
     takeoff_knot: int           # last push knot k_to (1-based knot index)
+
+    @property
+    def t(self):
+        """Knot times t[0] = 0 .. t[N] [s]."""
+        return np.concatenate([[0.0], np.cumsum(self.dt)])
+
+    @property
+    def goal_feet(self):
+        """(C, 3) contact points at the end of the jump (the landing stance) [m]."""
+        return self.feet[-1]
 
 
 def _hermite(t, t1, y0, v0, y1, v1):
@@ -104,14 +118,16 @@ def make_schedule(robot, spec, phases=None):
         in_contact=np.repeat(np.array([ph.in_contact for ph in phases], bool), rep, axis=0),
         feet=np.repeat(np.stack([ph.feet for ph in phases]), rep, axis=0),
         heading=np.repeat(np.array([ph.heading for ph in phases]), rep, axis=0),
+        dt=np.repeat([ph.dt for ph in phases], rep),
         takeoff_knot=int(phases[0].knots))
 
 
 def reference_motion(robot, spec, schedule):
     """Knot arrays of the ballistic interpolation (dict of numpy arrays, world frame)."""
-    n, dt, g = spec.n_knots, spec.dt, robot.g
-    t_p, t_f, t_l = spec.n_push * dt, spec.n_flight * dt, spec.n_landing * dt
-    t = np.arange(n + 1) * dt
+    g = robot.g
+    t_p, t_f, t_l = spec.push_duration, spec.flight_duration, spec.landing_duration
+    t = schedule.t
+    dt = schedule.dt[:, None]
     goal_pos, goal_euler = goal_pose(spec)
     start = np.array([0.0, 0.0, spec.stand_height, 0.0, 0.0, 0.0])
     goal = np.concatenate([goal_pos, goal_euler])
@@ -132,9 +148,11 @@ def reference_motion(robot, spec, schedule):
     v_td = rate.copy()
     v_td[2] = v_e - g * t_f
 
+    n = len(t) - 1
     x = np.empty((n + 1, 6))
-    push = t <= t_p
-    land = t >= t_p + t_f
+    eps = 1e-9
+    push = t <= t_p + eps
+    land = t >= t_p + t_f - eps
     fly = ~push & ~land
     x[push] = _hermite(t[push], t_p, start, np.zeros(6), to, v_to)
     tau = t[fly] - t_p
@@ -151,10 +169,19 @@ def reference_motion(robot, spec, schedule):
     omega = np.zeros((n + 1, 3))
     omega[:, 2] = vel[:, 5]
     omega_dot = np.diff(omega, axis=0) / dt
+    # Wheels roll with the CoM's motion along the heading from where their stance starts (push)
+    # to where it ends (landing); point feet stay at the phase's points.
+    feet = schedule.feet.copy()
+    anchor = np.where((schedule.phase_index == PUSH)[:, None], pos[0, :2], pos[-1, :2])
+    along = np.sum(schedule.heading * (pos[1:, :2] - anchor), axis=1)
+    for i in robot.rolling_contacts:
+        stance = schedule.in_contact[:, i]
+        feet[stance, i, :2] += (schedule.heading * along[:, None])[stance]
 
     c = robot.n_contacts
     total = robot.mass * (acc[:, :3] - robot.gravity_vector)
     total[:, 2] = np.clip(total[:, 2], 0.0, c * robot.max_normal_force)
     forces = np.repeat(total[:, None, :] / c, c, axis=1) * schedule.in_contact[:, :, None]
     return {"t": t, "position": pos, "euler": euler, "velocity": vel[:, :3], "omega": omega,
-            "acceleration": acc[:, :3], "omega_dot": omega_dot, "forces": forces}
+            "acceleration": acc[:, :3], "omega_dot": omega_dot, "forces": forces,
+            "feet": feet, "heading": schedule.heading}

@@ -14,10 +14,16 @@ from ._validate import number, require, vector
 from .errors import ConfigError
 from .resources import robot_path
 
+CONTACT_KINDS = ("wheel", "point")
+
 
 @dataclass(frozen=True)
 class ContactConfig:
     """One ground contact (a wheel's contact point or a point foot).
+
+    kind: "wheel" (the contact point rolls along the body heading during stance, no sideways
+        slip, its force along the heading bounded by wheel torque / radius) or "point" (a
+        foot that stays where it touched down for the whole stance).
 
     nominal: (x, y) of the contact relative to the CoM in the body frame at stand [m].
     reach: ((x_min, x_max), (y_min, y_max), (z_min, z_max)) box of the contact relative to the
@@ -27,6 +33,12 @@ class ContactConfig:
     name: str
     nominal: tuple
     reach: tuple
+    kind: str = "point"
+
+    @property
+    def rolls(self):
+        """Whether the contact is a wheel that rolls along the heading during stance."""
+        return self.kind == "wheel"
 
     @property
     def reach_lower(self):
@@ -61,6 +73,7 @@ class RobotConfig:
     max_normal_force: float     # per-contact normal force upper bound [N]
     wheel_torque_limit: float   # [N m]
     wheel_radius: float         # [m]
+    wheel_speed_limit: float    # largest wheel spin [rad/s]
     stand_height: StandHeight
     max_yaw: float              # largest yaw change per jump [rad]
     source: str = ""            # file the config was read from (informational)
@@ -96,6 +109,16 @@ class RobotConfig:
         return self.wheel_torque_limit / self.wheel_radius
 
     @property
+    def max_rolling_speed(self):
+        """Largest speed of a wheel's contact point along the ground: spin limit * radius [m/s]."""
+        return self.wheel_speed_limit * self.wheel_radius
+
+    @property
+    def rolling_contacts(self):
+        """Indices of the contacts that roll (wheels), in array order."""
+        return tuple(i for i, c in enumerate(self.contacts) if c.rolls)
+
+    @property
     def leg_extension(self):
         """CoM height over the ground with the shortest leg fully extended [m]."""
         return float(min(-c.reach[2][0] for c in self.contacts))
@@ -117,6 +140,7 @@ class RobotConfig:
             "mass": self.mass,
             "inertia": [list(r) for r in self.inertia],
             "contact_names": list(self.contact_names),
+            "contact_kinds": [c.kind for c in self.contacts],
             "friction": self.friction,
             "max_normal_force": self.max_normal_force,
             "max_rolling_force": self.max_rolling_force,
@@ -146,7 +170,10 @@ def _contact(data, i):
         if not lo <= nominal[axis] <= hi:
             raise ConfigError(prefix + "nominal", f"{'xy'[axis]}={nominal[axis]} outside the "
                               f"reach box [{lo}, {hi}]")
-    return ContactConfig(name=name, nominal=nominal, reach=tuple(reach))
+    kind = data.get("kind", "point")
+    if kind not in CONTACT_KINDS:
+        raise ConfigError(prefix + "kind", f"{kind!r} is not one of {', '.join(CONTACT_KINDS)}")
+    return ContactConfig(name=name, nominal=nominal, reach=tuple(reach), kind=kind)
 
 
 def robot_from_dict(data, source=""):
@@ -179,6 +206,8 @@ def robot_from_dict(data, source=""):
     torque = number(require(data, "wheel_torque_limit"), "wheel_torque_limit", 0.0, 1e5,
                     lo_open=True)
     radius = number(require(data, "wheel_radius"), "wheel_radius", 0.0, 2.0, lo_open=True)
+    spin = number(data.get("wheel_speed_limit", 30.0), "wheel_speed_limit", 0.0, 1e4,
+                  lo_open=True)
     sh = require(data, "stand_height")
     stand = StandHeight(
         default=number(require(sh, "default", "stand_height."), "stand_height.default", 0.0, 5.0),
@@ -189,7 +218,8 @@ def robot_from_dict(data, source=""):
     max_yaw = number(require(data, "max_yaw"), "max_yaw", 0.0, np.pi + 1e-9)
     robot = RobotConfig(name=name, mass=mass, inertia=inertia, gravity=gravity,
                         friction=friction, contacts=contacts, max_normal_force=fmax,
-                        wheel_torque_limit=torque, wheel_radius=radius, stand_height=stand,
+                        wheel_torque_limit=torque, wheel_radius=radius,
+                        wheel_speed_limit=spin, stand_height=stand,
                         max_yaw=max_yaw, source=str(source))
     if stand.min < robot.leg_crouch or stand.max > robot.leg_extension:
         raise ConfigError("stand_height", f"range [{stand.min}, {stand.max}] must lie inside "

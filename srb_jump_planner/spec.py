@@ -18,22 +18,23 @@ Meaning of the fields (SI units):
                 default push grows with the rise, to 0.45 s at the height bound)
   flight_duration   [s]; None derives it from the flight rise: 2 sqrt(2 flight_rise / g),
                 so the robot lands at its take-off height
-  dt_max        largest knot spacing [s] (config default, 10 ms)
   weights       cost weights (planner_config.Weights or a dict of some of its fields;
                 config default); other weights than the config's build their own NLP
-The knot spacing is dt = flight_duration / n_flight with n_flight = ceil(flight / dt_max);
-push and landing are rounded to whole knots of that dt.
+The knot counts of the phases are fixed by the config (`knots`), so every request has the
+same NLP shape; each phase's time step is its duration over its knots (dt_push, dt_flight,
+dt_landing), a parameter of the built NLP.
 """
 
 import json
 import math
 from dataclasses import asdict, dataclass, fields, replace
 
+import numpy as np
+
 from .errors import InfeasibleError, SpecError
 from .planner_config import Weights
 
 JUMP_TYPES = ("vertical", "forward", "turn")
-MAX_KNOTS = 2000
 PUSH_AT_BOUND = 0.45  # default push duration for a jump at the height bound [s]
 # Smallest height [m]: the flight rise (at least half the height) then lifts the wheels at least
 # 5 mm off the ground for at least 64 ms; lower jumps are lost in the tracking error of a
@@ -41,7 +42,6 @@ PUSH_AT_BOUND = 0.45  # default push duration for a jump at the height bound [s]
 MIN_HEIGHT = 0.01
 # Largest share of the height taken by the lift of the push (see `takeoff_lift`) [-].
 LIFT_SHARE = 0.5
-LIFT_SHARE_DISPLACED = 0.25
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,9 @@ class JumpSpec:
     push_duration: float
     flight_duration: float
     landing_duration: float
-    dt: float
+    dt_push: float
+    dt_flight: float
+    dt_landing: float
     n_push: int
     n_flight: int
     n_landing: int
@@ -75,8 +77,18 @@ class JumpSpec:
 
     @property
     def shape(self):
-        """Schedule shape (n_push, n_flight, n_landing): one built NLP per shape."""
+        """Schedule shape (n_push, n_flight, n_landing), the same for every request."""
         return (self.n_push, self.n_flight, self.n_landing)
+
+    @property
+    def knot_dt(self):
+        """Time step of each knot 1..N (the interval that ends at it) [s], shape (N,)."""
+        return np.repeat([self.dt_push, self.dt_flight, self.dt_landing], self.shape)
+
+    @property
+    def dt(self):
+        """Time step of the flight phase [s]: the spacing of the ballistic knots."""
+        return self.dt_flight
 
     @property
     def takeoff_lift(self):
@@ -98,7 +110,7 @@ class JumpSpec:
     @classmethod
     def create(cls, robot, config, jump_type=None, height=None, forward=0.0, lateral=0.0,
                yaw=0.0, stand_height=None, push_duration=None, flight_duration=None,
-               landing_duration=None, dt_max=None, weights=None):
+               landing_duration=None, weights=None):
         """Validate a request against `robot` (RobotConfig) and `config` (PlannerConfig)."""
         g = robot.g
         height = _finite("height", height, "a number in [{lo:.3f}, {bound:.3f}] m",
@@ -152,13 +164,9 @@ class JumpSpec:
             raise SpecError("height", f"{height} m is too small to leave the ground "
                             f"meaningfully: the apex rise over the stand height lies in "
                             f"[{MIN_HEIGHT:.3f}, {bound:.3f}] m")
-        lift = takeoff_lift(robot, config, height, stand, displaced=bool(forward or lateral))
+        lift = takeoff_lift(robot, config, height, stand)
         flight_rise = height - lift
 
-        dt_max = config.dt_max if dt_max is None else dt_max
-        dt_max = _finite("dt_max", dt_max, "a number in [0.001, 0.025] s")
-        if not 0.001 <= dt_max <= 0.025:
-            raise SpecError("dt_max", f"{dt_max} s outside the allowed range [0.001, 0.025] s")
         if push_duration is None:
             # High jumps need time to crouch and then push over the full stroke: scale the
             # default push up to PUSH_AT_BOUND s at the height bound.
@@ -180,34 +188,29 @@ class JumpSpec:
                     f"{flight:.3f} s flight (stance travel inside the reach box plus the "
                     "take-off speed the friction and wheel-torque limits allow)", bound=b)
 
-        n_flight = max(1, math.ceil(flight / dt_max - 1e-9))
-        dt = flight / n_flight
-        n_push = max(2, round(push / dt))
-        n_landing = max(2, round(landing / dt))
-        if n_push + n_flight + n_landing > MAX_KNOTS:
-            raise SpecError("dt_max", f"{dt_max} s gives more than {MAX_KNOTS} knots; "
-                            "use a larger dt_max or shorter phases")
+        n_push, n_flight, n_landing = config.knots
         return cls(jump_type=jump_type, height=height, forward=forward, lateral=lateral,
-                   yaw=yaw, stand_height=stand, push_duration=n_push * dt,
-                   flight_duration=n_flight * dt, landing_duration=n_landing * dt, dt=dt,
-                   n_push=n_push, n_flight=n_flight, n_landing=n_landing,
+                   yaw=yaw, stand_height=stand, push_duration=push,
+                   flight_duration=flight, landing_duration=landing, dt_push=push / n_push,
+                   dt_flight=flight / n_flight, dt_landing=landing / n_landing, n_push=n_push,
+                   n_flight=n_flight, n_landing=n_landing,
                    flight_from_rise=flight_given is None, takeoff_height=stand + lift,
                    flight_rise=flight_rise, robot_name=robot.name, g=g,
                    weights=_weights(config.weights if weights is None else weights))
 
 
-def takeoff_lift(robot, config, height, stand_height, displaced=False):
+def takeoff_lift(robot, config, height, stand_height):
     """Take-off CoM height over the stand height [m] for a jump of `height` from `stand_height`.
 
     lift = min(takeoff_fraction * (leg_extension - stand_height), share * height): the push
     ends that far up the legs' travel above the stand (short of full extension, where the
     legs could not push at take-off speed), and takes at most a share of the height, so the
     flight rise height - lift is at least (1 - share) * height and the robot leaves the
-    ground. share is 1/2 for jumps in place (vertical, turn) and 1/4 for jumps that move
-    horizontally (`displaced`): those need the flight time more than the push stroke (with
-    1/2, a 0.20 m forward jump of 0.08 m height was not solvable).
+    ground. share is 1/2 for every jump: with rolling wheels a displaced jump gets its
+    horizontal speed from the wheels, not from a longer flight (with 1/4 its push needed the
+    full normal force and fatrop stalled on some of them).
     """
-    share = LIFT_SHARE_DISPLACED if displaced else LIFT_SHARE
+    share = LIFT_SHARE
     reach = config.takeoff_fraction * (robot.leg_extension - stand_height)
     return max(0.0, min(reach, share * height))
 

@@ -6,6 +6,11 @@
   [p, α, ṗ, ω], control [F, α̇] and x(k+1) = f(x(k), u(k)). Each stage lists its dynamics gap
   first and then its path rows, the order fatrop's structure detection needs.
 
+Wheels (rolling contacts) add their ground point (x, y) to the knot vector (seed) or the state
+(condensed); it rolls along the heading in stance, stays at its lift-off point in the air and
+lands where the solver puts it. Point feet stay parameters. Each knot's time step is a
+parameter, so one built NLP serves every phase duration.
+
 Both read the same parameter vector (layout.global_param_layout + per-knot params), use the
 same constraint families and costs from `formulation`, and expose a casadi Function that maps
 (w, p) to the knot arrays, so results are unpacked in one way.
@@ -33,11 +38,14 @@ class Transcription:
 
     name = ""
 
-    def __init__(self, model, phase_index, in_contact, weights=None):
+    def __init__(self, model, phase_index, in_contact, weights=None, max_tilt=None,
+                 rolling_weight=0.0):
         """Build the NLP expressions for one schedule shape.
 
         weights: a planner_config.Weights to bake into the cost as constants (about 4 %
         faster solves), or None to read them from the parameter vector at every solve.
+        max_tilt: bound on |roll| and |pitch| of every knot [rad] (None: unbounded).
+        rolling_weight: cost on the wheels' rolling speed [s^2/m^2].
         """
         self.model = model
         self.robot = model.robot
@@ -46,6 +54,9 @@ class Transcription:
         self.in_contact = np.asarray(in_contact, bool)
         self.n = len(self.phase_index)
         self.c = self.robot.n_contacts
+        self.n_wheels = len(self.robot.rolling_contacts)
+        self.max_tilt = max_tilt
+        self.rolling_weight = float(rolling_weight)
         self.takeoff_knot = int(np.count_nonzero(self.phase_index == 0))
         self.gpar = global_param_layout()
         self.kpar = knot_param_layout(self.c)
@@ -76,7 +87,7 @@ class Transcription:
                                    ["w", "p"], list(self._array_names))
 
     _array_names = ("position", "euler", "velocity", "omega", "acceleration", "omega_dot",
-                    "forces")
+                    "forces", "feet")
 
     def add(self, rows):
         """Append constraint rows (a list of formulation.Rows) in order."""
@@ -98,21 +109,67 @@ class Transcription:
             blocks.update(euler=self.gp["init_euler"], omega=self.gp["init_omega"])
         return blocks
 
+    def stance(self, k):
+        """Per contact: in stance at knot k (0..N; the initial state stands)."""
+        return np.ones(self.c, bool) if k == 0 else self.in_contact[k - 1]
+
+    def wheel_modes(self, k):
+        """How each wheel moves from knot k to knot k+1 (formulation.wheel_modes)."""
+        return fm.wheel_modes(self.robot, self.stance(k), self.stance(k + 1))
+
+    def contact_points(self, k, wheels):
+        """The 3 C contact points of knot k (1..N) with the wheels' points `wheels`."""
+        return fm.contact_points(self.robot, self.kp[k - 1]["feet"], wheels)
+
+    def reported_feet(self, feet):
+        """Plan's contact points per knot: in flight the touchdown points of the landing."""
+        flight = [k for k in range(self.n) if not self.in_contact[k].any()]
+        if flight and flight[-1] + 1 < self.n:
+            touchdown = feet[flight[-1] + 1]
+            feet = [touchdown if k in flight else f for k, f in enumerate(feet)]
+        return feet
+
+    def stage_constraints(self, k, knot, euler, feet):
+        """Rows on knot k (1..N): reach box, take-off height and speed, attitude bound."""
+        contact = self.in_contact[k - 1]
+        rows = fm.reach_box(self.robot, knot["pos"], euler, feet, contact)
+        if k == self.takeoff_knot:
+            rows += fm.takeoff_state(knot["pos"], knot["vel"], self.gp["takeoff_z"],
+                                     self.gp["takeoff_vz"])
+        if euler is not None and self.max_tilt is not None:
+            rows += fm.tilt_bound(euler, self.max_tilt)
+        return rows
+
+    def wheel_guess(self, guess):
+        """(N+1, 2 W) wheel points of the guess: in flight the lift-off point."""
+        feet = guess["feet"]
+        rolling = list(self.robot.rolling_contacts)
+        w = np.empty((self.n + 1, 2 * self.n_wheels))
+        w[0] = feet[0][rolling, :2].ravel()
+        for k in range(1, self.n + 1):
+            carried = [m == "carried" for m in self.wheel_modes(k - 1)]
+            for j, i in enumerate(rolling):
+                w[k, 2 * j:2 * j + 2] = w[k - 1, 2 * j:2 * j + 2] if carried[j] \
+                    else feet[k - 1][i, :2]
+        return w
+
     def pack_params(self, spec, schedule, reference, init_state):
         """Numeric parameter vector for one request."""
-        gp = self.gpar.join(dt=spec.dt, init_pos=init_state["position"],
+        # The ballistic take-off speed is half a flight step of gravity below the knot mean.
+        dt_flight = float(schedule.dt[min(self.takeoff_knot, self.n - 1)])
+        gp = self.gpar.join(init_pos=init_state["position"],
                             init_euler=init_state["euler"], init_vel=init_state["velocity"],
                             init_omega=init_state["omega"],
                             goal_pos=[spec.forward, spec.lateral, spec.stand_height],
                             goal_euler=[0.0, 0.0, spec.yaw],
                             takeoff_z=spec.takeoff_height,
                             takeoff_vz=spec.takeoff_speed
-                            - 0.5 * self.robot.gravity_vector[2] * spec.dt,
+                            - 0.5 * self.robot.gravity_vector[2] * dt_flight,
                             **{f"w_{name}": getattr(spec.weights, name)
                                for name in WEIGHT_BLOCKS})
         n = self.n
         kps = self.kpar.stack(
-            n, feet=schedule.feet.reshape(n, -1), heading=schedule.heading,
+            n, dt=schedule.dt, feet=schedule.feet.reshape(n, -1), heading=schedule.heading,
             ref_pos=reference["position"][1:], ref_euler=reference["euler"][1:],
             ref_vel=reference["velocity"][1:], ref_omega=reference["omega"][1:],
             ref_acc=reference["acceleration"], ref_omega_dot=reference["omega_dot"])
@@ -125,24 +182,34 @@ class SeedTranscription(Transcription):
     name = "seed"
 
     def _build(self):
-        lay = self.layout = knot_layout(self.c, self.attitude)
+        lay = self.layout = knot_layout(self.c, self.attitude, self.n_wheels)
         z = [lay.sym(f"z{k + 1}") for k in range(self.n)]
         self._w_parts = z
         knots = [lay.split(zk) for zk in z]
         prev = self.init_blocks()
+        prev_wheels = fm.wheel_xy(self.robot, self.kp[0]["feet"]) if self.n_wheels else None
+        feet_per_knot = []
         for k, knot in enumerate(knots):
             kp = self.kp[k]
-            dt = self.gp["dt"]
+            dt = kp["dt"]
+            feet = self.contact_points(k + 1, knot.get("wheels"))
+            feet_per_knot.append(feet)
             if self.attitude:
                 res = self.model.residual(knot["acc"], knot["omega_dot"], knot["vel"],
                                           knot["omega"], knot["pos"], knot["euler"],
                                           knot["force"], prev["vel"], prev["omega"],
-                                          prev["pos"], prev["euler"], kp["feet"], dt)
+                                          prev["pos"], prev["euler"], feet, dt)
             else:
                 res = self.model.residual(knot["acc"], knot["vel"], knot["pos"], knot["force"],
-                                          prev["vel"], prev["pos"], kp["feet"], dt)
+                                          prev["vel"], prev["pos"], feet, dt)
             self.add([fm.Rows("dynamics", res, np.zeros(res.shape[0]), np.zeros(res.shape[0]))])
-            self._knot_rows(k + 1, knot, kp)
+            if self.n_wheels:
+                rows, speeds = fm.wheel_motion(self.robot, prev_wheels, knot["wheels"],
+                                               kp["heading"], dt, self.wheel_modes(k))
+                self.add(rows)
+                self.cost += fm.rolling_cost(ca.vertcat(*speeds), self.rolling_weight)
+                prev_wheels = knot["wheels"]
+            self._knot_rows(k + 1, knot, kp, feet)
             self.cost += fm.tracking_cost(knot, kp, self.weights,
                                           fm.STATE_BLOCKS + fm.ACCEL_BLOCKS)
             self.cost += fm.force_cost(knot["force"], self.weights, self.c)
@@ -157,18 +224,18 @@ class SeedTranscription(Transcription):
             "acceleration": [kn["acc"] for kn in knots],
             "omega_dot": [kn.get("omega_dot", zero3) for kn in knots],
             "forces": [kn["force"] for kn in knots],
+            "feet": self.reported_feet(feet_per_knot),
         }
 
-    def _knot_rows(self, k, knot, kp):
+    def _knot_rows(self, k, knot, kp, feet):
         contact = self.in_contact[k - 1]
         self.add(fm.force_families(self.robot, knot["force"], contact, kp["heading"]))
-        self.add(fm.reach_box(self.robot, knot["pos"], knot.get("euler"), kp["feet"], contact))
-        if k == self.takeoff_knot:
-            self.add(fm.takeoff_state(knot["pos"], knot["vel"], self.gp["takeoff_z"],
-                                      self.gp["takeoff_vz"]))
+        self.add(self.stage_constraints(k, knot, knot.get("euler"), feet))
         if k == self.n:
             self.add(fm.final_rest_state(knot, self.gp["goal_pos"], self.gp["goal_euler"]))
             self.add(fm.final_rest_accel(knot))
+            if self.n_wheels:
+                self.add(fm.final_wheels(knot["wheels"], fm.wheel_xy(self.robot, kp["feet"])))
 
     def pack_guess(self, guess):
         """Decision vector from knot arrays (reference_motion layout)."""
@@ -178,6 +245,8 @@ class SeedTranscription(Transcription):
         if self.attitude:
             blocks.update(omega_dot=guess["omega_dot"], omega=guess["omega"][1:],
                           euler=guess["euler"][1:])
+        if self.n_wheels:
+            blocks["wheels"] = self.wheel_guess(guess)[1:]
         return self.layout.stack(n, **blocks).ravel()
 
 
@@ -192,46 +261,60 @@ class CondensedTranscription(Transcription):
         return self.robot.mass * self.robot.g / self.robot.n_contacts
 
     def _build(self):
-        xl = self.xlay = state_layout(self.attitude)
+        xl = self.xlay = state_layout(self.attitude, self.n_wheels)
+        self.modes = [self.wheel_modes(k) for k in range(self.n)]
         # Controls carry forces only for the contacts in the schedule: in flight the control is
         # just (α̇, ω̇), which makes those stages cheaper for fatrop than zero-force rows would.
-        self.ulays = [control_layout(int(np.count_nonzero(self.in_contact[k])), self.attitude)
+        self.ulays = [control_layout(int(np.count_nonzero(self.in_contact[k])), self.attitude,
+                                     self.modes[k].count("roll"),
+                                     self.modes[k].count("touchdown"))
                       for k in range(self.n)]
         xs = [xl.sym(f"x{k}") for k in range(self.n + 1)]
         us = [self.ulays[k].sym(f"u{k}") for k in range(self.n)]
         self._w_parts = [v for k in range(self.n) for v in (xs[k], us[k])] + [xs[self.n]]
-        dt = self.gp["dt"]
         states = [xl.split(x) for x in xs]
         accs, omega_dots = [], []
         forces = []
         for k in range(self.n):
             xk, uk, kp = states[k], self.ulays[k].split(us[k]), self.kp[k]
+            dt = kp["dt"]
             contact = self.in_contact[k]
             # The force control is in units of the static per-contact load: it puts forces
             # on the scale of the other variables, which fatrop (no automatic scaling) needs.
             uk["force"] = fm.scheduled_force(self.force_scale * uk["force"], contact)
             forces.append(uk["force"])
+            wheels = None
+            if self.n_wheels:
+                wheels = fm.wheel_step(xk["wheels"], kp["heading"], dt, uk.get("roll_speed"),
+                                       uk.get("touchdown"), self.modes[k])
+            feet = self.contact_points(k + 1, wheels)
             if self.attitude:
                 pos, euler, vel, omega, acc, rate_res = self.model.step(
                     xk["pos"], xk["euler"], xk["vel"], xk["omega"], uk["force"],
-                    uk["euler_rate"], uk["omega_dot"], kp["feet"], dt)
+                    uk["euler_rate"], uk["omega_dot"], feet, dt)
                 omega_dot = uk["omega_dot"]
-                nxt = xl.join(pos=pos, euler=euler, vel=vel, omega=omega)
+                nxt = xl.join(pos=pos, euler=euler, vel=vel, omega=omega, **(
+                    {"wheels": wheels} if self.n_wheels else {}))
             else:
-                pos, vel, acc = self.model.step(xk["pos"], xk["vel"], uk["force"], kp["feet"],
-                                                dt)
+                pos, vel, acc = self.model.step(xk["pos"], xk["vel"], uk["force"], feet, dt)
                 omega_dot, rate_res = None, None
-                nxt = xl.join(pos=pos, vel=vel)
+                nxt = xl.join(pos=pos, vel=vel, **({"wheels": wheels} if self.n_wheels else {}))
             # Stage k: gap first, then rows on (x_k, u_k) only.
             gap = xs[k + 1] - nxt
             self.add([fm.Rows("dynamics", gap, np.zeros(xl.size), np.zeros(xl.size))])
             if k == 0:
-                self.add(fm.initial_state(xk, self.init_blocks()))
+                init = self.init_blocks()
+                if self.n_wheels:
+                    init["wheels"] = fm.wheel_xy(self.robot, kp["feet"])
+                self.add(fm.initial_state(xk, init))
             else:
                 self._state_rows(k, xk)
             nxt_knot = {"force": uk["force"], "acc": acc}
             self.add(fm.force_families(self.robot, uk["force"], contact, kp["heading"],
                                        schedule_rows=False))
+            if "roll_speed" in uk:
+                self.add(fm.rolling_speed_bound(self.robot, uk["roll_speed"]))
+                self.cost += fm.rolling_cost(uk["roll_speed"], self.rolling_weight)
             if rate_res is not None:
                 self.add([fm.Rows("dynamics", rate_res, np.zeros(6), np.zeros(6))])
                 nxt_knot["omega_dot"] = omega_dot
@@ -244,10 +327,13 @@ class CondensedTranscription(Transcription):
             self.cost += fm.force_cost(uk["force"], self.weights, self.c)
             accs.append(acc)
             omega_dots.append(omega_dot if omega_dot is not None else ca.SX.zeros(3))
-        self._state_rows(self.n, states[self.n])
-        self.add(fm.final_rest_state(states[self.n], self.gp["goal_pos"], self.gp["goal_euler"]))
-        self.cost += fm.tracking_cost(states[self.n], self.kp[self.n - 1], self.weights,
-                                      fm.STATE_BLOCKS)
+        last = states[self.n]
+        self._state_rows(self.n, last)
+        self.add(fm.final_rest_state(last, self.gp["goal_pos"], self.gp["goal_euler"]))
+        if self.n_wheels:
+            self.add(fm.final_wheels(last["wheels"],
+                                     fm.wheel_xy(self.robot, self.kp[self.n - 1]["feet"])))
+        self.cost += fm.tracking_cost(last, self.kp[self.n - 1], self.weights, fm.STATE_BLOCKS)
         zero3 = ca.SX.zeros(3)
         self._knot_arrays = {
             "position": [s["pos"] for s in states],
@@ -257,31 +343,43 @@ class CondensedTranscription(Transcription):
             "acceleration": accs,
             "omega_dot": omega_dots,
             "forces": forces,
+            "feet": self.reported_feet([self.contact_points(k, states[k].get("wheels"))
+                                        for k in range(1, self.n + 1)]),
         }
 
     def _state_rows(self, k, xk):
-        """Rows on the state of knot k (1..N): reach box, take-off height and speed."""
-        contact = self.in_contact[k - 1]
-        self.add(fm.reach_box(self.robot, xk["pos"], xk.get("euler"), self.kp[k - 1]["feet"],
-                              contact))
-        if k == self.takeoff_knot:
-            self.add(fm.takeoff_state(xk["pos"], xk["vel"], self.gp["takeoff_z"],
-                                      self.gp["takeoff_vz"]))
+        """Rows on the state of knot k (1..N): reach box, take-off, attitude bound."""
+        feet = self.contact_points(k, xk.get("wheels"))
+        self.add(self.stage_constraints(k, xk, xk.get("euler"), feet))
 
     def pack_guess(self, guess):
         """Decision vector from knot arrays (reference_motion layout)."""
         n = self.n
-        dt = guess["t"][1] - guess["t"][0]
+        dt = np.diff(guess["t"])
         xb = dict(pos=guess["position"], vel=guess["velocity"])
         if self.attitude:
             xb.update(euler=guess["euler"], omega=guess["omega"])
+        wheels = None
+        if self.n_wheels:
+            wheels = self.wheel_guess(guess)
+            xb["wheels"] = wheels
         x = self.xlay.stack(n + 1, **xb)
-        euler_rate = np.diff(guess["euler"], axis=0) / dt
+        euler_rate = np.diff(guess["euler"], axis=0) / dt[:, None]
+        heading = guess["heading"]
         parts = []
         for k in range(n):
             ub = dict(force=guess["forces"][k][self.in_contact[k]].ravel() / self.force_scale)
             if self.attitude:
                 ub.update(euler_rate=euler_rate[k], omega_dot=guess["omega_dot"][k])
+            if wheels is not None:
+                d = (wheels[k + 1] - wheels[k]).reshape(-1, 2)
+                modes = self.modes[k]
+                rolls = [j for j, m in enumerate(modes) if m == "roll"]
+                lands = [j for j, m in enumerate(modes) if m == "touchdown"]
+                if rolls:
+                    ub["roll_speed"] = d[rolls] @ heading[k] / dt[k]
+                if lands:
+                    ub["touchdown"] = d[lands].ravel()
             parts += [x[k], self.ulays[k].join(**ub)]
         return np.concatenate(parts + [x[-1]])
 

@@ -22,8 +22,11 @@ gravity: [0.0, 0.0, -9.81]
 friction: 0.8
 
 # Contacts (the wheels' ground contact points), in a fixed order used by every array.
+# kind: wheel (the contact point rolls along the body heading during stance, no sideways slip)
+# or point (a foot that stays where it touched down).
 contacts:
   - name: left_wheel
+    kind: wheel
     # Nominal contact position relative to the CoM in the body frame at stand [m]; z is set
     # by the stand height (contact on the ground, CoM at stand_height above it).
     nominal: [0.0, 0.15]
@@ -31,6 +34,7 @@ contacts:
     # [[x_min, x_max], [y_min, y_max], [z_min, z_max]]. z_min = -(fully extended leg).
     reach: [[-0.08, 0.08], [0.10, 0.20], [-0.30, -0.12]]
   - name: right_wheel
+    kind: wheel
     nominal: [0.0, -0.15]
     reach: [[-0.08, 0.08], [-0.20, -0.10], [-0.30, -0.12]]
 
@@ -40,6 +44,9 @@ max_normal_force: 150.0
 # Horizontal force along the wheel's rolling direction is bounded by wheel torque / radius.
 wheel_torque_limit: 5.0   # [N m]
 wheel_radius: 0.06        # [m]
+# Largest wheel spin [rad/s]: with the radius it bounds how fast a rolling contact point moves
+# (30 rad/s = 1.8 m/s). Lower it to keep the planned wheel motion gentle.
+wheel_speed_limit: 30.0
 
 # CoM height above the ground while standing [m]. The seed's 16-20 cm lie inside the range.
 stand_height:

@@ -1,0 +1,460 @@
+"""Jump envelope of the wheel biped: plan and simulate a grid of jumps, pass or fail each.
+
+What it measures, per case (a jump request at a stand height):
+
+* planning with the core API (one JumpPlanner for every case, config/planner.yaml): the solver
+  that produced the plan (and the one it fell back from), iterations, solve time, the plan's
+  largest |pitch| and |roll|, the largest knot-to-knot change of any contact force component
+  within a stance phase ("force step", N), and the share of stance knots at which a normal
+  force sits on the robot's max_normal_force bound;
+* the headless simulation of that plan (sim_bridge.runner.run_jump): success, fall, apex error,
+  landing error, largest |pitch|, settle time.
+
+A case passes when all of these hold:
+
+* planned by fatrop without a fallback to another solver;
+* plan max |pitch| <= 10 deg;
+* the simulation did not fall;
+* |apex error| <= 5 % of the planned rise;
+* landing error <= 2 cm (horizontal CoM distance from the plan at touchdown);
+* simulated max |pitch| <= 15 deg;
+* settled, within 2 s of touchdown.
+
+Grid: forward {0, 0.10, 0.20, 0.30} m x height {0.08, 0.12, 0.16, 0.20} m at stand 0.18 m;
+backward 0.20 m, lateral 0.10 m, forward 0.20 m with a 90 deg turn (height 0.12 m, stand
+0.18 m); the vertical and the 0.20 m forward jump (height 0.12 m) at stand 0.16 and 0.20 m.
+
+`--perturbed` adds a sweep: 20 forward jumps of 0.20 m at height 0.10 m and 20 at 0.08 m, each
+with mass x U(0.9, 1.1), friction U(0.6, 1.2), initial tilt U(-0.035, 0.035) rad, sensor noise
+1.0 (seeded numpy generator; the same 20 perturbations at both heights). It reports the
+simulation's successes per height; it does not change the exit code.
+
+    .venv/bin/python bench/envelope.py                # grid, prints the Markdown table
+    .venv/bin/python bench/envelope.py --quick        # 4 cases (and 2 perturbed per height)
+    .venv/bin/python bench/envelope.py --write --perturbed   # also "## Jump envelope" of
+                                                      # bench/RESULTS.md and bench/envelope.png
+
+Exit code 0 when every case passes, 1 otherwise.
+"""
+
+import argparse
+import json
+import multiprocessing
+import re
+import subprocess
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+from machine import describe
+
+from sim_bridge.runner import public_result, run_jump
+from srb_jump_planner.errors import InfeasibleError, SolverError, SpecError
+from srb_jump_planner.planner import JumpPlanner
+from srb_jump_planner.planner_config import load_planner_config
+from srb_jump_planner.robot import load_robot
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "bench" / "RESULTS.md"
+FIGURE = ROOT / "bench" / "envelope.png"
+SECTION = "## Jump envelope"
+COMMAND = ".venv/bin/python bench/envelope.py --write --perturbed"
+
+# Pass criteria (see the module docstring).
+MAX_PLAN_PITCH_DEG = 10.0
+MAX_SIM_PITCH_DEG = 15.0
+MAX_APEX_ERROR_REL = 0.05
+MAX_LANDING_ERROR_M = 0.02
+MAX_SETTLE_S = 2.0
+# A normal force within this share of max_normal_force counts as on the bound: interior-point
+# solvers stop a little inside it.
+AT_BOUND_TOL = 1e-3
+
+STAND = 0.18
+GRID_FORWARD = (0.0, 0.10, 0.20, 0.30)
+GRID_HEIGHT = (0.08, 0.12, 0.16, 0.20)
+PERTURBED_HEIGHTS = (0.10, 0.08)
+PERTURBED_FORWARD = 0.20
+
+
+def case(forward=0.0, height=0.12, lateral=0.0, yaw=0.0, stand=STAND):
+    """One jump request as a plain dict (the keyword names of JumpPlanner.create_spec)."""
+    return {"forward": forward, "lateral": lateral, "yaw": yaw, "height": height,
+            "stand_height": stand}
+
+
+def grid_cases(quick=False):
+    """The benchmark's cases (4 diverse ones with quick, for checking the script)."""
+    if quick:
+        return [case(0.0, 0.12), case(0.20, 0.08), case(0.30, 0.20),
+                case(0.20, 0.12, yaw=1.5708)]
+    cases = [case(f, h) for h in GRID_HEIGHT for f in GRID_FORWARD]
+    cases += [case(-0.20), case(0.0, lateral=0.10), case(0.20, yaw=1.5708)]
+    cases += [case(f, 0.12, stand=s) for s in (0.16, 0.20) for f in (0.0, 0.20)]
+    return cases
+
+
+def force_figures(plan, max_normal_force):
+    """(largest force step within a stance phase [N], share of stance knots at the Fz bound).
+
+    Only steps between two knots of the same stance phase count: the jumps at take-off and
+    touchdown are the schedule, not roughness of the solution.
+    """
+    forces = np.asarray(plan.forces, dtype=float)        # N x C x 3
+    phase = np.asarray(plan.phase_index)
+    stance = phase != 1
+    same = (phase[1:] == phase[:-1]) & stance[1:]
+    steps = np.abs(np.diff(forces, axis=0))[same]
+    step = float(steps.max()) if steps.size else 0.0
+    fz = forces[stance][:, :, 2]
+    at_bound = (fz >= (1.0 - AT_BOUND_TOL) * max_normal_force).any(axis=1)
+    share = float(at_bound.mean()) if at_bound.size else 0.0
+    return step, share
+
+
+def plan_case(planner, request):
+    """Plan one case: (row with the plan figures or the error, plan dict or None)."""
+    row = {"request": dict(request)}
+    try:
+        spec = planner.create_spec(**request)
+        plan = planner.solve(spec)
+    except (SpecError, InfeasibleError, SolverError) as exc:
+        row["plan_error"] = f"{type(exc).__name__}: {exc}"
+        return row, None
+    step, share = force_figures(plan, planner.robot.max_normal_force)
+    s = plan.solver
+    row.update(plan_id=plan.plan_id, solver=s.get("name"), fallback_from=s.get("fallback_from"),
+               iterations=s.get("iterations"), solve_ms=1e3 * s.get("solve_time_s", np.nan),
+               setup_s=s.get("setup_time_s"),
+               plan_pitch_deg=float(np.degrees(np.abs(plan.euler[:, 1]).max())),
+               plan_roll_deg=float(np.degrees(np.abs(plan.euler[:, 0]).max())),
+               force_step_n=step, at_bound_share=share)
+    return row, plan.to_dict()
+
+
+def simulate(plan_dict, perturb=None):
+    """Run one jump headless (in a worker process); a crash of the run is a failed result."""
+    try:
+        return public_result(run_jump(plan_dict, perturb=perturb, keep_log=False))
+    except Exception as exc:  # noqa: BLE001 - reported as the case's failure, not swallowed
+        return {"success": False, "error": f"{type(exc).__name__}: {exc}"}
+
+
+def _sim_reasons(sim):
+    """Failed simulation criteria as (short code, text) pairs."""
+    if sim.get("error"):
+        return [("sim error", sim["error"])]
+    out = []
+    if sim.get("fell"):
+        out.append(("fell", f"fell ({sim.get('fall_reason') or 'no reason given'})"))
+    apex = sim.get("apex_error_rel")
+    if apex is None or not abs(apex) <= MAX_APEX_ERROR_REL:
+        out.append(("apex", "apex error " + ("-" if apex is None else f"{100 * apex:+.1f} %")))
+    land = sim.get("landing_error")
+    if land is None or not land <= MAX_LANDING_ERROR_M:
+        out.append(("landing", "no touchdown" if land is None
+                    else f"landing error {100 * land:.1f} cm"))
+    pitch = sim.get("max_abs_pitch")
+    if pitch is None or not np.degrees(pitch) <= MAX_SIM_PITCH_DEG:
+        out.append(("sim pitch", "sim pitch " + ("-" if pitch is None
+                                                  else f"{np.degrees(pitch):.1f} deg")))
+    settle = sim.get("settle_time_s")
+    if settle is None or settle > MAX_SETTLE_S:
+        out.append(("settle", "not settled" if settle is None else f"settle {settle:.2f} s"))
+    return out
+
+
+def evaluate(row):
+    """Set row['passed'] and row['reasons'] ((code, text) pairs of every failed criterion)."""
+    if "plan_error" in row:
+        reasons = [("plan failed", row["plan_error"])]
+    else:
+        reasons = []
+        if row["solver"] != "fatrop" or row["fallback_from"] is not None:
+            via = f" (fallback from {row['fallback_from']})" if row["fallback_from"] else ""
+            reasons.append(("solver", f"solver {row['solver']}{via}"))
+        if not row["plan_pitch_deg"] <= MAX_PLAN_PITCH_DEG:
+            reasons.append(("plan pitch", f"plan pitch {row['plan_pitch_deg']:.1f} deg"))
+        reasons += _sim_reasons(row.get("sim") or {"error": "not simulated"})
+    row["reasons"] = reasons
+    row["passed"] = not reasons
+    return row
+
+
+def perturbations(n, seed=0):
+    """N perturbation strings (reproducible for a seed)."""
+    rng = np.random.default_rng(seed)
+    return [f"mass={rng.uniform(0.9, 1.1):.3f},friction={rng.uniform(0.6, 1.2):.3f},"
+            f"tilt={rng.uniform(-0.035, 0.035):.4f},noise=1.0,seed={i}" for i in range(n)]
+
+
+def run(cases, perturbed_n=0, seed=0, workers=2, log=print):
+    """Plan every case, then simulate the plans in a pool; returns (rows, perturbed groups)."""
+    robot, config = load_robot(), load_planner_config()
+    planner = JumpPlanner(robot, config)
+    # Plan everything before simulating: the recorded solve times then do not include
+    # competition for the two cores with the simulation workers.
+    rows, plans = [], []
+    for request in cases:
+        row, plan = plan_case(planner, request)
+        rows.append(row)
+        plans.append(plan)
+        log(f"[plan] {_label(request)}: " + (row["plan_error"] if plan is None else
+            f"{row['solver']}/{row['iterations']} it, {row['solve_ms']:.0f} ms, "
+            f"pitch {row['plan_pitch_deg']:.1f} deg"))
+    groups = []
+    for height in PERTURBED_HEIGHTS if perturbed_n else ():
+        request = case(PERTURBED_FORWARD, height)
+        row, plan = plan_case(planner, request)
+        groups.append({"request": request, "plan": row, "plan_dict": plan,
+                       "perturb": perturbations(perturbed_n, seed), "runs": []})
+    # spawn, not fork: the parent holds CasADi solvers and their threads.
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        sims = [pool.submit(simulate, p) if p is not None else None for p in plans]
+        pert = [[pool.submit(simulate, g["plan_dict"], s) for s in g["perturb"]]
+                if g["plan_dict"] is not None else [] for g in groups]
+        for row, fut in zip(rows, sims):
+            if fut is not None:
+                row["sim"] = fut.result()
+            evaluate(row)
+            log(f"[sim]  {_label(row['request'])}: " + ("pass" if row["passed"] else
+                "FAIL: " + "; ".join(text for _, text in row["reasons"])))
+        for group, futs in zip(groups, pert):
+            group["runs"] = [dict(f.result(), perturb_text=s)
+                             for f, s in zip(futs, group["perturb"])]
+            ok = sum(1 for r in group["runs"] if r.get("success"))
+            log(f"[perturbed] height {group['request']['height']:.2f}: "
+                f"{ok}/{len(group['perturb'])} succeeded")
+    for group in groups:
+        group.pop("plan_dict")
+    return rows, groups
+
+
+def _label(request):
+    parts = [f"fwd {request['forward']:+.2f}", f"h {request['height']:.2f}"]
+    if request["lateral"]:
+        parts.append(f"lat {request['lateral']:+.2f}")
+    if request["yaw"]:
+        parts.append(f"yaw {np.degrees(request['yaw']):.0f} deg")
+    parts.append(f"stand {request['stand_height']:.2f}")
+    return " ".join(parts)
+
+
+def _num(value, scale=1.0, digits=1):
+    if value is None or not np.isfinite(value):
+        return "-"
+    return f"{scale * value:.{digits}f}"
+
+
+def _cell(text, limit=90):
+    """Table-safe text: no pipes or newlines, long messages cut (the full ones follow)."""
+    text = " ".join(str(text).replace("|", "/").split())
+    return text if len(text) <= limit else text[:limit - 1] + "…"
+
+
+def table(rows):
+    """Markdown table, one row per case."""
+    out = ["| forward [m] | lateral [m] | yaw [deg] | height [m] | stand [m] | solver / it "
+           "| solve [ms] | plan pitch / roll [deg] | force step [N] | Fz at bound [%] "
+           "| apex err [%] | landing err [cm] | sim pitch [deg] | settle [s] | result |",
+           "|" + "---|" * 15]
+    for r in rows:
+        q = r["request"]
+        head = (f"| {q['forward']:.2f} | {q['lateral']:.2f} | {np.degrees(q['yaw']):.0f} | "
+                f"{q['height']:.2f} | {q['stand_height']:.2f} | ")
+        verdict = "pass" if r["passed"] else "FAIL: " + "; ".join(t for _, t in r["reasons"])
+        if "plan_error" in r:
+            # Cut here; the full message follows the table.
+            out.append(head + "- | - | - | - | - | - | - | - | - | " + _cell(verdict) + " |")
+            continue
+        s = r.get("sim") or {}
+        solver = f"{r['solver']} / {r['iterations']}"
+        if r["fallback_from"]:
+            solver = f"{r['fallback_from']}→{solver}"
+        out.append(
+            head + f"{solver} | {r['solve_ms']:.0f} | {r['plan_pitch_deg']:.1f} / "
+            f"{r['plan_roll_deg']:.1f} | {r['force_step_n']:.1f} | "
+            f"{100 * r['at_bound_share']:.0f} | {_num(s.get('apex_error_rel'), 100)} | "
+            f"{_num(s.get('landing_error'), 100)} | "
+            f"{_num(s.get('max_abs_pitch'), 180 / np.pi)} | "
+            f"{_num(s.get('settle_time_s'), 1, 2)} | {_cell(verdict, 300)} |")
+    return out
+
+
+def perturbed_summary(groups):
+    """Markdown lines: successes per height of the perturbed sweep, and its failures."""
+    out = []
+    for g in groups:
+        q, runs = g["request"], g["runs"]
+        head = f"- forward {q['forward']:.2f} m, height {q['height']:.2f} m: "
+        if "plan_error" in g["plan"]:
+            out.append(head + f"not planned ({_cell(g['plan']['plan_error'], 200)})")
+            continue
+        ok = sum(1 for r in runs if r.get("success"))
+        strict = sum(1 for r in runs if not _sim_reasons(r))
+        apex = [abs(r["apex_error_rel"]) for r in runs if r.get("apex_error_rel") is not None]
+        land = [r["landing_error"] for r in runs if r.get("landing_error") is not None]
+        pitch = [r["max_abs_pitch"] for r in runs if r.get("max_abs_pitch") is not None]
+        p = g["plan"]
+        out.append(
+            head + f"**{ok}/{len(runs)} succeeded** (no fall, landed, settled); "
+            f"{strict}/{len(runs)} within the simulation criteria above; "
+            f"|apex error| median {_num(np.median(apex) if apex else None, 100)} %, "
+            f"landing error worst {_num(max(land) if land else None, 100)} cm, "
+            f"max pitch {_num(max(pitch) if pitch else None, 180 / np.pi)} deg "
+            f"(plan: {p['solver']}/{p['iterations']} it, pitch {p['plan_pitch_deg']:.1f} deg)")
+        for r in runs:
+            misses = "; ".join(t for _, t in _sim_reasons(r))
+            if misses or not r.get("success"):
+                head = "succeeded" if r.get("success") else "FAILED"
+                out.append(f"  - `{r['perturb_text']}`: {head}; {_cell(misses, 200)}")
+    return out
+
+
+def machine_line():
+    """Date, commit and machine, as the other sections of RESULTS.md record them."""
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
+                            capture_output=True, text=True).stdout.strip() or "unknown"
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+                           capture_output=True, text=True).stdout.strip()
+    when = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    return (f"`{COMMAND}`, {when}, commit {commit}{' (with local changes)' if dirty else ''}. "
+            f"Machine: {describe()}.")
+
+
+def report(rows, groups, figure=None, elapsed_s=None):
+    """The '## Jump envelope' section."""
+    passed = sum(1 for r in rows if r["passed"])
+    out = [SECTION, "", machine_line() + (f" Run time {elapsed_s:.0f} s." if elapsed_s else ""),
+           "", "Each case is planned by the planner with config/planner.yaml and simulated "
+           "headless. It passes when planned by fatrop with no fallback, plan |pitch| <= "
+           f"{MAX_PLAN_PITCH_DEG:.0f} deg, no fall, |apex error| <= "
+           f"{100 * MAX_APEX_ERROR_REL:.0f} %, landing error <= "
+           f"{100 * MAX_LANDING_ERROR_M:.0f} cm, simulated |pitch| <= "
+           f"{MAX_SIM_PITCH_DEG:.0f} deg and settled within {MAX_SETTLE_S:.0f} s. Force step = "
+           "largest knot-to-knot change of a contact force component within a stance phase; "
+           "Fz at bound = share of stance knots with a normal force at max_normal_force.", "",
+           f"**{passed}/{len(rows)} cases pass.**", ""]
+    out += table(rows) + [""]
+    failed_plans = [r for r in rows if "plan_error" in r]
+    if failed_plans:
+        out += ["Planning failures in full:", ""]
+        out += [f"- {_label(r['request'])}: {' '.join(r['plan_error'].split())}"
+                for r in failed_plans]
+        out.append("")
+    if figure is not None:
+        out += [f"![jump envelope at stand {STAND:.2f} m]({figure.name})", ""]
+    if groups:
+        out += ["### Perturbed forward jumps", "",
+                f"{len(groups[0]['perturb'])} runs per height: mass x U(0.9, 1.1), friction "
+                "U(0.6, 1.2), initial tilt U(-0.035, 0.035) rad, sensor noise 1.0 (seeded; the "
+                "same perturbations at each height).", ""]
+        out += perturbed_summary(groups) + [""]
+    return "\n".join(out)
+
+
+def write_section(text, path=RESULTS):
+    """Replace (or append) the '## Jump envelope' section of RESULTS.md, leaving others alone."""
+    old = path.read_text(encoding="utf-8") if path.exists() else "# Benchmark results\n\n"
+    pattern = re.compile(rf"^{re.escape(SECTION)}\n.*?(?=^## |\Z)", re.S | re.M)
+    text = text.rstrip("\n") + "\n"
+    if pattern.search(old):
+        new = pattern.sub(lambda _m: text + "\n", old, count=1).rstrip("\n") + "\n"
+    else:
+        new = old.rstrip("\n") + "\n\n" + text
+    path.write_text(new, encoding="utf-8")
+
+
+def _grid_values(rows):
+    """Forward x height arrays at the stand height of the grid (NaN where no case ran)."""
+    shape = (len(GRID_HEIGHT), len(GRID_FORWARD))
+    vals = {k: np.full(shape, np.nan) for k in ("pass", "apex", "landing", "pitch")}
+    notes = np.full(shape, "", dtype=object)
+    for r in rows:
+        q = r["request"]
+        if q["lateral"] or q["yaw"] or not np.isclose(q["stand_height"], STAND):
+            continue
+        try:
+            i = [round(h, 3) for h in GRID_HEIGHT].index(round(q["height"], 3))
+            j = [round(f, 3) for f in GRID_FORWARD].index(round(q["forward"], 3))
+        except ValueError:
+            continue
+        s = r.get("sim") or {}
+        vals["pass"][i, j] = 1.0 if r["passed"] else 0.0
+        notes[i, j] = "pass" if r["passed"] else "\n".join(c for c, _ in r["reasons"][:3])
+        for key, field, scale in (("apex", "apex_error_rel", 100), ("landing", "landing_error",
+                                  100), ("pitch", "max_abs_pitch", 180 / np.pi)):
+            if s.get(field) is not None:
+                vals[key][i, j] = scale * s[field]
+    return vals, notes
+
+
+def write_heatmap(rows, path=FIGURE):
+    """Four panels over forward x height at the grid's stand height, cells annotated."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    vals, notes = _grid_values(rows)
+    panels = (("pass", "pass (criteria)", "RdYlGn", (0, 1), None),
+              ("apex", "apex error [%]", "coolwarm", (-20, 20), "{:+.1f}"),
+              ("landing", "landing error [cm]", "viridis_r", (0, 5), "{:.1f}"),
+              ("pitch", "max sim |pitch| [deg]", "magma_r", (0, 40), "{:.1f}"))
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4.6))
+    for ax, (key, title, cmap, (lo, hi), fmt) in zip(axes, panels):
+        data = np.ma.masked_invalid(vals[key])
+        ax.imshow(data, origin="lower", cmap=cmap, vmin=lo, vmax=hi, aspect="auto")
+        for i in range(len(GRID_HEIGHT)):
+            for j in range(len(GRID_FORWARD)):
+                value = vals[key][i, j]
+                text = notes[i, j] if key == "pass" else ("-" if np.isnan(value)
+                                                          else fmt.format(value))
+                ax.text(j, i, text or "-", ha="center", va="center", fontsize=8)
+        ax.set_xticks(range(len(GRID_FORWARD)), [f"{f:.2f}" for f in GRID_FORWARD])
+        ax.set_yticks(range(len(GRID_HEIGHT)), [f"{h:.2f}" for h in GRID_HEIGHT])
+        ax.set_xlabel("forward [m]")
+        ax.set_ylabel("height [m]")
+        ax.set_title(title)
+    fig.suptitle(f"Jump envelope, wheel biped at stand {STAND:.2f} m")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def main(argv=None):
+    """Run the envelope; exit 0 when every case passes."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--write", action="store_true",
+                        help=f"replace the '{SECTION}' section of bench/RESULTS.md and write "
+                        "bench/envelope.png")
+    parser.add_argument("--perturbed", action="store_true", help="add the perturbed sweep")
+    parser.add_argument("--quick", action="store_true",
+                        help="4 cases (2 perturbed runs per height), to check the script")
+    parser.add_argument("--workers", type=int, default=2, help="simulation processes")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the perturbations")
+    parser.add_argument("--json", type=Path, help="also dump the raw rows to this file")
+    args = parser.parse_args(argv)
+    if args.write and args.quick:
+        parser.error("--write records the whole grid; run it without --quick")
+    t0 = time.monotonic()
+    n_perturbed = (2 if args.quick else 20) if args.perturbed else 0
+    rows, groups = run(grid_cases(args.quick), n_perturbed, args.seed, args.workers)
+    figure = write_heatmap(rows) if args.write else None
+    text = report(rows, groups, figure, time.monotonic() - t0)
+    print(text)
+    if args.json:
+        args.json.write_text(json.dumps({"cases": rows, "perturbed": groups}, indent=1,
+                                        default=float))
+    if args.write:
+        write_section(text)
+        print(f"[envelope] wrote {RESULTS.relative_to(ROOT)} and {figure.relative_to(ROOT)}")
+    return 0 if all(r["passed"] for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
