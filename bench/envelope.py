@@ -384,7 +384,8 @@ def _grid_values(rows):
             continue
         s = r.get("sim") or {}
         vals["pass"][i, j] = 1.0 if r["passed"] else 0.0
-        notes[i, j] = "pass" if r["passed"] else "\n".join(c for c, _ in r["reasons"][:3])
+        notes[i, j] = "pass" if r["passed"] else "\n".join(
+            ["FAIL"] + [c for c, _ in r["reasons"][:3]])
         for key, field, scale in (("apex", "apex_error_rel", 100), ("landing", "landing_error",
                                   100), ("pitch", "max_abs_pitch", 180 / np.pi)):
             if s.get(field) is not None:
@@ -400,10 +401,16 @@ def write_heatmap(rows, path=FIGURE):
     import matplotlib.pyplot as plt
 
     vals, notes = _grid_values(rows)
-    panels = (("pass", "pass (criteria)", "RdYlGn", (0, 1), None),
-              ("apex", "apex error [%]", "coolwarm", (-20, 20), "{:+.1f}"),
-              ("landing", "landing error [cm]", "viridis_r", (0, 5), "{:.1f}"),
-              ("pitch", "max sim |pitch| [deg]", "magma_r", (0, 40), "{:.1f}"))
+    # Colour ranges span twice each limit, so the middle colour is the pass limit; the pass
+    # panel's range is widened so that the annotations stay readable on it.
+    apex, land = 100 * MAX_APEX_ERROR_REL, 100 * MAX_LANDING_ERROR_M
+    panels = (("pass", "passes the criteria", "RdYlGn", (-0.6, 1.6), None),
+              ("apex", f"apex error [%] (limit ±{apex:.0f})", "coolwarm",
+               (-2 * apex, 2 * apex), "{:+.1f}"),
+              ("landing", f"landing error [cm] (limit {land:.0f})", "YlOrRd", (0, 2 * land),
+               "{:.1f}"),
+              ("pitch", f"max sim |pitch| [deg] (limit {MAX_SIM_PITCH_DEG:.0f})", "YlOrRd",
+               (0, 2 * MAX_SIM_PITCH_DEG), "{:.1f}"))
     fig, axes = plt.subplots(1, 4, figsize=(17, 4.6))
     for ax, (key, title, cmap, (lo, hi), fmt) in zip(axes, panels):
         data = np.ma.masked_invalid(vals[key])

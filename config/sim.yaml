@@ -27,8 +27,8 @@ balance:
 
 push:
   # Centroidal feedback on the plan error, added to the plan's feed-forward acceleration.
-  kp_pos: [300.0, 200.0, 300.0]   # [1/s^2]  x (forward), y, z
-  kd_pos: [60.0, 25.0, 30.0]      # [1/s]
+  kp_pos: [300.0, 300.0, 300.0]   # [1/s^2]  x (forward), y, z
+  kd_pos: [60.0, 50.0, 30.0]      # [1/s]
   # Attitude: small P on the base angles, strong damping of the centroidal angular momentum
   # (legs included), so that the robot leaves the ground with the planned spin.
   kp_att: [10.0, 10.0, 200.0]     # [1/s^2] roll, pitch, yaw
@@ -49,7 +49,7 @@ push:
   foot_pitch_kd: 0.0              # [m s/rad]
   foot_pitch_max: 0.04            # [m]
   # Hip torque on base-pitch error (the legs' own motion turns the base) [N m/rad, N m s/rad].
-  hip_pitch_kp: 2.0
+  hip_pitch_kp: 20.0
   hip_pitch_kd: 0.1
 
 flight:
@@ -67,6 +67,11 @@ flight:
 
 landing:
   touchdown_force: 15.0           # [N] total normal force that marks touchdown
+  # Share of the plan's landing phase tracked with the force QP (wheels rolling to the plan's
+  # contact points, braking the forward speed); the wheel balance takes over for the rest,
+  # where the plan is nearly at rest. 0 = balance from touchdown on.
+  track_fraction: 0.8
+  handover_time: 0.05             # [s] fade from the tracking torques to the balance's
   leg_kp: 150.0                   # softer legs absorb the impact (joint impedance)
   leg_kd: 5.0
   duration: 0.4                   # [s] of impedance before the normal stance gains return

@@ -575,6 +575,11 @@ class Simulation:
             j["liftoff_z"] = float(self.truth["com"][2])
             self._flight()
             return
+        self._track(tp)
+
+    def _track(self, tp):
+        """Contact-force QP on the plan at plan time tp: push, and the landing's stance."""
+        j = self.jump
         pc = self.cfg["push"]
         s = self.meas
         ref = self._plan_ref(tp)
@@ -709,16 +714,33 @@ class Simulation:
         t_since = self.time - j["touchdown"]
         h = self.stand_height
         self.height_cmd = h
-        # Hold the touchdown pitch and bring it back to level over `pitch_recover_time`.
+        # The plan's landing stance (wheels rolling, forces braking the forward speed) is
+        # tracked like the push; the balance takes over before its end, where it is at rest.
+        t_track = lc["track_fraction"] * (j["plan"].duration - j["t_td_plan"])
+        if t_since < t_track:
+            self._track(j["t_td_plan"] + t_since)
+            j["td_pitch"] = float(self.meas["euler"][1])
+            j["handover"] = self.time
+            j["tau_track"] = self.tau.copy()
+            return
+        t_since_handover = self.time - j.get("handover", j["touchdown"])
+        # Fade from the last tracking torques to the balance: a step in leg torque at the
+        # hand-over makes the robot hop.
+        blend = 1.0
+        if "tau_track" in j and lc["handover_time"] > 0:
+            blend = min(1.0, t_since_handover / lc["handover_time"])
+        # Hold the pitch at the hand-over and bring it back to level over `pitch_recover_time`.
         t_rec = lc["pitch_recover_time"]
-        fade = max(0.0, 1.0 - t_since / t_rec) if t_rec > 0 else 0.0
+        fade = max(0.0, 1.0 - t_since_handover / t_rec) if t_rec > 0 else 0.0
         pitch_ref = j["td_pitch"] * fade
         pitch_ref = min(0.5, max(-0.5, pitch_ref))
-        if t_since < lc["duration"]:
+        if t_since_handover < lc["duration"]:
             self.tau = self._balance(leg_kp=lc["leg_kp"], leg_kd=lc["leg_kd"],
                                      pitch_ref=pitch_ref)
         else:
             self.tau = self._balance(pitch_ref=pitch_ref)
+        if blend < 1.0:
+            self.tau = blend * self.tau + (1.0 - blend) * j["tau_track"]
         if self._is_settled():
             self._settle_count += 1
         else:

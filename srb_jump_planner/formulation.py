@@ -112,8 +112,10 @@ def force_families(robot, force, in_contact, heading, schedule_rows=True):
 # ---- contact points -----------------------------------------------------------------------
 
 def contact_points(robot, feet_param, wheels):
-    """All contact points (3 C): wheels' (x, y) from the variables on the ground (z = 0),
-    point feet from the parameters."""
+    """All contact points (3 C): wheels' (x, y) from the variables, point feet from params.
+
+    Wheels touch the ground (z = 0).
+    """
     if wheels is None:
         return feet_param
     parts, j = [], 0

@@ -134,4 +134,4 @@ def test_heatmap_is_written_with_missing_cells(tmp_path):
     assert path.stat().st_size > 10_000
     vals, notes = envelope._grid_values(rows)
     assert vals["pass"][1, 2] == 1.0 and vals["pass"][3, 3] == 0.0
-    assert np.isnan(vals["pass"][0, 0]) and notes[3, 3] == "plan failed"
+    assert np.isnan(vals["pass"][0, 0]) and notes[3, 3] == "FAIL\nplan failed"

@@ -1,12 +1,16 @@
 """`make demo`: the whole loop in separate processes over DDS on loopback.
 
-planner_node and sim_node start and a recorder writes a rosbag2 MCAP bag. By default two jumps
-run in the same session: a vertical jump (height 0.10 m), then a front jump (forward 0.20 m,
-height 0.08 m). For each, /plan_jump is called, the plan arrives at the simulator,
-/jump_trigger makes it jump, and the /jump_result of that plan is printed next to the plan.
+planner_node and sim_node start and a recorder writes a rosbag2 MCAP bag per jump. By
+default two jumps run in the same session: a vertical jump (height 0.10 m), then a front jump
+(forward 0.20 m, height 0.08 m). For each, /plan_jump is called, the plan arrives at the
+simulator, /jump_trigger makes it jump, and the /jump_result of that plan is printed next to
+the plan.
 Between the two, the demo waits until the simulator stands again (sim_node re-arms the last
 plan after a landing) and calls /sim/reset so that the second jump starts from the origin.
-Finally the bag is analysed into a plot per jump.
+Each jump gets its own bag (jump_bag, jump_2_bag; a reset restarts the simulated clock, and a
+bag whose stamps go back in time can only be analysed on receive times, which do not follow
+simulated time while the video slows the simulation down), video (jump.mp4, jump_2.mp4) and
+plot of the bag's analysis (jump.png, jump_2.png).
 
     .venv/bin/python tools/demo.py                        # vertical, then front jump
     .venv/bin/python tools/demo.py --height 0.12          # only this one jump
@@ -17,6 +21,7 @@ Exit code 0 only when every jump succeeded (and the bag could be analysed).
 """
 
 import argparse
+import math
 import os
 import signal
 import subprocess
@@ -71,10 +76,11 @@ def summary_line(i, outcome):
     r = outcome.get("result")
     if r is None:
         return f"{head}: FAILED - {outcome.get('error', 'no result')}"
-    verdict = "OK" if r.success else ("FAILED - fell" if r.fell else "FAILED - not settled")
+    verdict = "OK" if r.success else "FAILED - " + (
+        "fell" if r.fell else "not settled" if not r.settled else "no touchdown")
     return (f"{head}: {verdict}; rise {r.achieved_apex:.3f} / {r.planned_apex:.3f} m, landing "
             f"error {100 * r.landing_error:.1f} cm, max |pitch| "
-            f"{57.29578 * r.max_abs_pitch:.1f} deg, solve {outcome['solve_ms']:.0f} ms "
+            f"{math.degrees(r.max_abs_pitch):.1f} deg, solve {outcome['solve_ms']:.0f} ms "
             f"({outcome['solver']}, {outcome['iterations']} it)")
 
 
@@ -94,7 +100,7 @@ def main():
     env.setdefault("ROS_DOMAIN_ID", "42")
     env.setdefault("MUJOCO_GL", "egl")
     os.environ.update(env)
-    bag, video = out / "jump_bag", out / "jump.mp4"
+    video = out / "jump.mp4"
     t0 = time.monotonic()
     print(f"[demo] ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, discovery on localhost; output in {out}")
 
@@ -109,8 +115,6 @@ def main():
         "planner_node": start("planner_node", ["-m", "srb_jump_planner.planner_node"], env, out),
         "sim_node": start("sim_node", ["-m", "sim_bridge.sim_node", "--ros-args", "-p",
                                        f"video:={video}"], env, out),
-        "recorder": start("recorder", ["-m", "srb_jump_planner.cli", "record", "-o", str(bag)],
-                          env, out),
     }
     rclpy.init()
     node = rclpy.create_node("srb_jump_demo")
@@ -133,6 +137,21 @@ def main():
                     raise DemoError(f"{name} exited; see {out / (name + '.log')}")
             rclpy.spin_once(node, timeout_sec=0.05)
         raise DemoError(f"timed out after {timeout:.0f} s waiting for {what}")
+
+    def start_recorder(i):
+        """Record the i-th jump's bag; returns once it subscribes to the topics that matter."""
+        bag = out / ("jump_bag" if i == 1 else f"jump_{i}_bag")
+        name = "recorder" if i == 1 else f"recorder_{i}"
+        procs[name] = start(name, ["-m", "srb_jump_planner.cli", "record", "-o", str(bag)],
+                            env, out)
+        # The recorder is the only /odom subscriber; /jump_trigger has sim_node's too.
+        wait("the recorder", lambda: node.count_subscribers("/odom") >= 1
+             and node.count_subscribers("/jump_trigger") >= 2, 30)
+        return bag, name
+
+    def stop_recorder(name):
+        stop(procs.pop(name))
+        wait("the recorder to leave", lambda: node.count_subscribers("/odom") == 0, 10)
 
     def mode():
         return status[-1].mode if status else ""
@@ -195,19 +214,22 @@ def main():
             raise DemoError(f"/sim/reset refused: {answer.message}")
         print(f"[demo] /sim/reset: {answer.message}")
 
-    outcomes = []
+    outcomes, recorder = [], None
     try:
         wait("/plan_jump", client.service_is_ready, 60)
         wait("the simulator to stand", lambda: mode() == "STANDING", 60)
-        wait("the recorder", lambda: any(n == "srb_jump_recorder" for n in
-                                         node.get_node_names()), 30)
-        print(f"[demo] nodes up after {time.monotonic() - t0:.1f} s")
-        for i, jump in enumerate(jumps):
-            if i:
-                back_to_origin(outcomes[-1])
-            outcomes.append({"jump": jump})
-            run_one(jump, outcomes[-1])
-        time.sleep(1.0)  # let the recorder take the settling phase
+        for i, jump in enumerate(jumps, 1):
+            outcome = {"jump": jump}
+            outcomes.append(outcome)
+            if i > 1:
+                back_to_origin(outcomes[-2])
+            outcome["bag"], recorder = start_recorder(i)
+            if i == 1:
+                print(f"[demo] nodes up after {time.monotonic() - t0:.1f} s")
+            run_one(jump, outcome)
+            time.sleep(1.0)  # let the recorder take the settling phase
+            stop_recorder(recorder)
+            recorder = None
     except DemoError as exc:
         print(f"[demo] {exc}")
         if outcomes and "result" not in outcomes[-1]:
@@ -215,29 +237,32 @@ def main():
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-        stop(procs["recorder"])
+        if recorder is not None:
+            stop(procs[recorder])
         stop(procs["sim_node"])
         stop(procs["planner_node"])
 
-    # One plot per executed jump, named like the videos (jump.png, jump_2.png, ...).
-    analysed = [o for o in outcomes if "result" in o]
-    plots, analysis_ok = [], True
-    for i, outcome in enumerate(analysed):
-        plot = out / ("jump.png" if i == 0 else f"jump_{i + 1}.png")
-        print(f"[demo] analysis of the {outcome['jump'][0]} jump ({outcome['plan_id']}):")
+    analysis_ok, plots = True, []
+    for i, outcome in enumerate(outcomes, 1):
+        if "result" not in outcome:
+            continue
+        plot = out / ("jump.png" if i == 1 else f"jump_{i}.png")
+        print(f"[demo] analysis of the {outcome['jump'][0]} jump ({outcome['bag'].name}):")
         sys.stdout.flush()
         analysis = subprocess.run([sys.executable, "-m", "srb_jump_planner.cli", "analyze",
-                                   str(bag), "--plan-id", outcome["plan_id"], "--plot",
-                                   str(plot)], env=env, cwd=ROOT)
+                                   str(outcome["bag"]), "--plan-id", outcome["plan_id"],
+                                   "--plot", str(plot)], env=env, cwd=ROOT)
         analysis_ok = analysis_ok and analysis.returncode == 0
         plots.append(plot)
     for i, outcome in enumerate(outcomes, 1):
         print(summary_line(i, outcome))
-    videos = [video] + [video.with_name(f"jump_{i}.mp4") for i in range(2, len(analysed) + 1)]
-    print(f"[demo] bag:   {bag}")
+    for outcome in outcomes:
+        if "bag" in outcome:
+            print(f"[demo] bag:   {outcome['bag']}")
     for plot in plots:
         print(f"[demo] plot:  {plot}" + ("" if plot.exists() else " (not written)"))
-    for path in videos:
+    # sim_node numbers the videos by trigger: jump.mp4, jump_2.mp4, ...
+    for path in sorted(out.glob("jump*.mp4")) or [video]:
         print(f"[demo] video: {path}" + ("" if path.exists() else " (not written)"))
     print(f"[demo] logs:  {out}/*.log; finished in {time.monotonic() - t0:.1f} s")
     ok = len(outcomes) == len(jumps) and all(
