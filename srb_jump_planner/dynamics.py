@@ -8,8 +8,8 @@ knot as the gyroscopic term ω(k-1) × I_w ω(k-1) of Eq 2.
 Two evaluation forms share the same equations:
 * `residual`: the 18 (9 without attitude) equality residuals of the seed's per-knot vector;
 * `step`: the transition used by the condensed transcription, explicit in the control
-  (F, α̇, ω̇), with Eqs 2 and 5 as six residual rows per stage (Eq 2 expressed in body axes,
-  an exact rewrite with the same solutions).
+  (F, α̇), with Eq 2 as three residual rows per stage (expressed in body axes, and Eq 5
+  solved for ω: exact rewrites with the same solutions).
 """
 
 import casadi as ca
@@ -37,6 +37,16 @@ def euler_rate_matrix(euler):
                       ca.horzcat(cp * tt, sp * tt, 1))
 
 
+def euler_rate_inverse(euler):
+    """T(α) = E(α)⁻¹: ω = T(α) α̇ for ZYX angles, ω in the world frame."""
+    theta, psi = euler[1], euler[2]
+    ct, st = ca.cos(theta), ca.sin(theta)
+    cp, sp = ca.cos(psi), ca.sin(psi)
+    return ca.vertcat(ca.horzcat(cp * ct, -sp, 0),
+                      ca.horzcat(sp * ct, cp, 0),
+                      ca.horzcat(-st, 0, 1))
+
+
 class SrbModel:
     """The seed's discrete SRB dynamics for one robot, as casadi Functions.
 
@@ -45,8 +55,8 @@ class SrbModel:
       residual(acc, omega_dot, vel, omega, pos, euler, force,
                vel_prev, omega_prev, pos_prev, euler_prev, feet, dt) -> r (18)
                                                                   Eqs 1-7 (seed form)
-      step(pos, euler, vel, omega, force, euler_rate, omega_dot, feet, dt)
-           -> (pos+, euler+, vel+, omega+, acc+, implicit (6))     shooting form
+      step(pos, euler, vel, omega, force, euler_rate, feet, dt)
+           -> (pos+, euler+, vel+, omega+, acc+, omega_dot+, implicit (3))   shooting form
     Without attitude (`attitude=False`, the seed's xyz variant) Eqs 2, 4, 5, 7 are dropped,
     `residual` has 9 rows and `step` maps (pos, vel, force, feet, dt) -> (pos+, vel+, acc+).
     """
@@ -106,15 +116,16 @@ class SrbModel:
             ["acc", "omega_dot", "vel", "omega", "pos", "euler", "force", "vel_prev",
              "omega_prev", "pos_prev", "euler_prev", "feet", "dt"], ["r"])
 
-        # Shooting form: the transition is explicit and linear in the control (F, α̇, ω̇);
-        # the implicit parts, Eq 2 (moment balance) and Eq 5 (Euler rates at knot k), are
-        # returned as residual rows. Keeping ω̇ a control (instead of inverting I_w) keeps the
-        # Hessian as sparse and cheap as the seed form's.
+        # Shooting form: the transition is explicit in the control (F, α̇). Eq 5 is used as
+        # ω(k) = T(α(k)) α̇(k) with T = E⁻¹ (exact while cos θ ≠ 0), so α(k), ω(k) and, by Eq 4,
+        # ω̇(k) follow from the control; only Eq 2 (moment balance) remains as three residual
+        # rows. Fewer controls and rows per stage than keeping ω̇ a control: faster fatrop.
         euler_rate = ca.SX.sym("euler_rate", 3)
         vel_n = vel_p + dt * acc_expr                                                 # Eq 3
         pos_n = pos_p + dt * vel_n                                                    # Eq 6
-        omega_n = omega_p + dt * omega_dot                                            # Eq 4
         euler_n = euler_p + dt * euler_rate                                           # Eq 7
+        omega_n = euler_rate_inverse(euler_n) @ euler_rate                            # Eq 5
+        omega_dot_n = (omega_n - omega_p) / dt                                        # Eq 4
         # Eq 2 premultiplied by R(α(k-1))ᵀ: the same equation in body axes, where I_w becomes
         # the constant I_body (cross products commute with rotations). The moment uses
         # p(k) × ΣF = (p(k-1) + dt ṗ(k-1) + dt² g) × ΣF, since the ΣF/m part of p(k) is
@@ -123,12 +134,11 @@ class SrbModel:
         moment_n = (ca.sum2(ca.cross(ca.reshape(feet, 3, c), f))
                     - ca.cross(pos_p + dt * vel_p + dt**2 * g, f_sum))
         omega_b = rot_p.T @ omega_p
-        implicit = ca.vertcat(
-            inertia_body @ (rot_p.T @ omega_dot) + ca.cross(omega_b, inertia_body @ omega_b)
-            - rot_p.T @ moment_n,                                                     # Eq 2
-            euler_rate - euler_rate_matrix(euler_n) @ omega_n)                        # Eq 5
+        implicit = (inertia_body @ (rot_p.T @ omega_dot_n)
+                    + ca.cross(omega_b, inertia_body @ omega_b) - rot_p.T @ moment_n)  # Eq 2
         self.step = ca.Function(
-            "srb_step", [pos_p, euler_p, vel_p, omega_p, force, euler_rate, omega_dot, feet, dt],
-            [pos_n, euler_n, vel_n, omega_n, acc_expr, implicit],
-            ["pos", "euler", "vel", "omega", "force", "euler_rate", "omega_dot", "feet", "dt"],
-            ["pos_next", "euler_next", "vel_next", "omega_next", "acc_next", "implicit"])
+            "srb_step", [pos_p, euler_p, vel_p, omega_p, force, euler_rate, feet, dt],
+            [pos_n, euler_n, vel_n, omega_n, acc_expr, omega_dot_n, implicit],
+            ["pos", "euler", "vel", "omega", "force", "euler_rate", "feet", "dt"],
+            ["pos_next", "euler_next", "vel_next", "omega_next", "acc_next", "omega_dot_next",
+             "implicit"])

@@ -119,17 +119,17 @@ def state_layout(attitude=True, n_rolling=0):
 
 
 def control_layout(n_contacts, attitude=True, n_rolling=0, n_touchdown=0):
-    """Control of the condensed form: contact forces and (with attitude) α̇ and ω̇.
+    """Control of the condensed form: contact forces and (with attitude) α̇.
 
-    α̇ and ω̇ are controls because Eqs 7 and 2 are implicit in the knot-k state; stage rows tie
-    them to E(α(k)) ω(k) and to the moment balance, so x(k) = f(x(k-1), u) stays explicit
-    (and linear in u). Wheels rolling over the stage add their rolling speed along the
+    α̇ is a control because Eq 7 is implicit in the knot-k state: with it, α(k), ω(k) and ω̇(k)
+    are explicit (Eq 5 solved for ω), and a stage row ties them to the moment balance (Eq 2),
+    so x(k) = f(x(k-1), u) stays explicit. Wheels rolling over the stage add their rolling speed along the
     heading; wheels touching down at the end of the stage add their jump (x, y) to the
     touchdown point.
     """
     blocks = [("force", 3 * n_contacts)]
     if attitude:
-        blocks += [("euler_rate", 3), ("omega_dot", 3)]
+        blocks += [("euler_rate", 3)]
     if n_rolling:
         blocks.append(("roll_speed", n_rolling))
     if n_touchdown:

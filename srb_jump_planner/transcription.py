@@ -251,7 +251,7 @@ class SeedTranscription(Transcription):
 
 
 class CondensedTranscription(Transcription):
-    """Multiple shooting: state [p, α, ṗ, ω], control [F, α̇, ω̇], stage-ordered for fatrop."""
+    """Multiple shooting: state [p, α, ṗ, ω], control [F, α̇], stage-ordered for fatrop."""
 
     name = "condensed"
 
@@ -289,10 +289,9 @@ class CondensedTranscription(Transcription):
                                        uk.get("touchdown"), self.modes[k])
             feet = self.contact_points(k + 1, wheels)
             if self.attitude:
-                pos, euler, vel, omega, acc, rate_res = self.model.step(
+                pos, euler, vel, omega, acc, omega_dot, rate_res = self.model.step(
                     xk["pos"], xk["euler"], xk["vel"], xk["omega"], uk["force"],
-                    uk["euler_rate"], uk["omega_dot"], feet, dt)
-                omega_dot = uk["omega_dot"]
+                    uk["euler_rate"], feet, dt)
                 nxt = xl.join(pos=pos, euler=euler, vel=vel, omega=omega, **(
                     {"wheels": wheels} if self.n_wheels else {}))
             else:
@@ -316,7 +315,7 @@ class CondensedTranscription(Transcription):
                 self.add(fm.rolling_speed_bound(self.robot, uk["roll_speed"]))
                 self.cost += fm.rolling_cost(uk["roll_speed"], self.rolling_weight)
             if rate_res is not None:
-                self.add([fm.Rows("dynamics", rate_res, np.zeros(6), np.zeros(6))])
+                self.add([fm.Rows("dynamics", rate_res, np.zeros(3), np.zeros(3))])
                 nxt_knot["omega_dot"] = omega_dot
             if k + 1 == self.n:
                 self.add(fm.final_rest_accel(nxt_knot))
@@ -370,7 +369,7 @@ class CondensedTranscription(Transcription):
         for k in range(n):
             ub = dict(force=guess["forces"][k][self.in_contact[k]].ravel() / self.force_scale)
             if self.attitude:
-                ub.update(euler_rate=euler_rate[k], omega_dot=guess["omega_dot"][k])
+                ub.update(euler_rate=euler_rate[k])
             if wheels is not None:
                 d = (wheels[k + 1] - wheels[k]).reshape(-1, 2)
                 modes = self.modes[k]
