@@ -64,10 +64,11 @@ weights:
   omega_dot: [1.0e-4, 1.0e-4, 1.0e-4]      # [s^4/rad^2] smoothness of the rotation
   force: [1.0e-4, 1.0e-4, 1.0e-5]          # [1/N^2] force regularisation per axis x, y, z
 
-# Wall-clock limit for one solve [s]; a solve that exceeds it raises SolverError(timeout=True).
-# IPOPT stops itself at the limit; fatrop has no clock option and is bounded by
-# fatrop_max_iter, the total (fatrop + fallback) is checked against the limit afterwards.
-# A cold solve of the default jump takes ~25 ms; keep ample margin for big N.
+# Wall-clock limit for a whole request [s]: the solver and, when it fails, the fallback
+# solver, which only gets the time that is left (IPOPT stops itself there; fatrop has no
+# clock option and is bounded by fatrop_max_iter). A request that succeeds within it is a
+# success; one that does not is SolverError(timeout=True) (TIMEOUT at the service). Grid
+# jumps take 15-60 ms with fatrop; long jumps that need the fallback about 0.5-0.8 s.
 time_limit_s: 2.0
 
 # Convergence tolerance of the solver (KKT error) [-]. The plan's dynamics residuals are of
@@ -82,11 +83,10 @@ max_iter: 300
 # for the fallback solver.
 fatrop_max_iter: 50
 
-# How many built NLPs to keep [-]. One NLP is built per schedule shape (knot counts of push,
-# flight and landing, which follow from the requested rise) in about 0.7 s and takes about
-# 35 MB; the least recently used is dropped beyond this number. Requests that cycle through
-# more shapes than this rebuild on every call (about 1 s each): raise it if memory allows.
-max_built_nlps: 16
+# How many built NLPs to keep [-]. One NLP (about 0.6 s to build, a few tens of MB) serves
+# every request with the configured knots and weights; only requests with other cost weights
+# (CLI, scripts) build another. The least recently used is dropped beyond this number.
+max_built_nlps: 4
 
 # Solver that gets the same NLP when the first one fails: ipopt | null (fail instead).
 # fatrop is fastest on ordinary jumps but has no restoration phase as robust as IPOPT's.

@@ -72,6 +72,10 @@ landing:
   # where the plan is nearly at rest. 0 = balance from touchdown on.
   track_fraction: 0.8
   handover_time: 0.05             # [s] fade from the tracking torques to the balance's
+  # Pitch off the plan beyond this hands over to the balance early [rad]: the wheel balance
+  # catches a heavy or hard landing better than the tracking. Below ~0.1 fast landings are
+  # handed over while still moving, which the balance does not take well.
+  max_pitch_error: 0.15
   leg_kp: 150.0                   # softer legs absorb the impact (joint impedance)
   leg_kd: 5.0
   duration: 0.4                   # [s] of impedance before the normal stance gains return

@@ -23,6 +23,7 @@ DEFAULTS = {
                "wheel_speed_kd": 0.05, "wheel_torque": 5.0, "max_pitch_comp": 0.5,
                "wheel_pitch_kp": 10.0, "wheel_pitch_kd": 1.0},
     "landing": {"touchdown_force": 15.0, "track_fraction": 0.8, "handover_time": 0.05,
+                "max_pitch_error": 0.15,
                 "leg_kp": 150.0,
                 "leg_kd": 5.0, "duration": 0.4, "pitch_recover_time": 0.4},
     "fall": {"max_tilt": 0.7, "max_tilt_flight": 1.2},

@@ -214,6 +214,8 @@ class Simulation:
         self.tau = np.zeros(6)
         self.qp_times = []
         self._settle_count = 0
+        self._weigh_ticks = self._weight_samples = 0
+        self._weight = 0.0
         self._estimate()
 
     def set_stand_height(self, h):
@@ -247,7 +249,11 @@ class Simulation:
         s = self.meas
         plan = self.plan
         yaw0 = s["euler"][2]
+        g = float(np.linalg.norm(plan.gravity))
+        # The weighed mass once the stance has been measured for a while (0.2 s), else the model's.
+        mass = self._weight / g if self._weight_samples >= 20 else self.ctrl_mass
         self.jump = {
+            "mass": mass,
             "plan": plan, "t0": self.time, "yaw0": yaw0, "rz": _rz(yaw0),
             "origin": np.array([s["com"][0], s["com"][1], s["com"][2] - plan.position[0, 2]]),
             "t_push_end": plan.phase_time("push", "t_end"),
@@ -517,6 +523,7 @@ class Simulation:
         self.height_cmd += min(step, max(-step, self.stand_height - self.height_cmd))
         if self.mode in (Mode.STANDING, Mode.ARMED):
             self.tau = self._balance()
+            self._weigh()
         elif self.mode == Mode.PUSH:
             self._push()
         elif self.mode == Mode.FLIGHT:
@@ -527,6 +534,22 @@ class Simulation:
             self._record(s)
         self.tau = np.clip(self.tau, -self.rm.ctrl_limit[self.rm.act],
                            self.rm.ctrl_limit[self.rm.act])
+
+    def _weigh(self):
+        """Running estimate of the robot's weight from the wheels' normal forces at rest.
+
+        The jump's force feed-forward uses it, so a robot heavier or lighter than its model
+        still pushes off with the planned acceleration.
+        """
+        self._weigh_ticks += 1
+        if self._weigh_ticks % 10 or np.linalg.norm(self.meas["vcom"]) > 0.05:
+            return
+        fz = sum(f[2] for f in self.contact_forces().values())
+        if self.perturb.noise > 0:
+            fz += self.rng.normal(0.0, 2.0 * self.perturb.noise)
+        self._weight_samples += 1
+        rate = max(0.05, 1.0 / self._weight_samples)
+        self._weight += rate * (fz - self._weight)
 
     def _fallen(self):
         # In the air a pitched base is no fall yet: only a larger tilt counts there.
@@ -601,7 +624,7 @@ class Simulation:
         w_eff = np.linalg.solve(iw, s["angmom"])
         wd_des = ref["wd"] + np.multiply(pc["kp_att"], e_rot) \
             + np.multiply(pc["kd_att"], ref["w"] - w_eff)
-        b = np.concatenate([self.ctrl_mass * (a_des - GRAVITY), iw @ wd_des])
+        b = np.concatenate([j["mass"] * (a_des - GRAVITY), iw @ wd_des])
         pts = self._contact_points()
         r_list = [p - s["com"] for p in pts]
         f = self.qp.solve(r_list, b, ref["f"], ref["contact"], s["euler"][2],
@@ -717,7 +740,13 @@ class Simulation:
         # The plan's landing stance (wheels rolling, forces braking the forward speed) is
         # tracked like the push; the balance takes over before its end, where it is at rest.
         t_track = lc["track_fraction"] * (j["plan"].duration - j["t_td_plan"])
-        if t_since < t_track:
+        if t_since < t_track and "handover_pitch" not in j:
+            # A pitch far off the plan (a heavier robot than planned, a hard touchdown) is
+            # better caught by the wheel balance than tracked further.
+            ref_pitch = self._plan_ref(j["t_td_plan"] + t_since)["euler"][1]
+            if abs(self.meas["euler"][1] - ref_pitch) > lc["max_pitch_error"]:
+                j["handover_pitch"] = float(self.meas["euler"][1])
+        if t_since < t_track and "handover_pitch" not in j:
             self._track(j["t_td_plan"] + t_since)
             j["td_pitch"] = float(self.meas["euler"][1])
             j["handover"] = self.time
