@@ -78,6 +78,7 @@ def c_header_text(plan, prefix="SRB_JUMP_PLAN"):
         f"#define {up}_UNUSED", "#endif", "",
         f"#define {up}_N_KNOTS {n}", f"#define {up}_N_CONTACTS {c}",
         f"#define {up}_N_PHASES {len(plan.phases)}",
+        f"/* time step of the flight phase; each phase's step is in {low}_phase_dt */",
         f"#define {up}_DT {dbl(plan.dt)}", f"#define {up}_STAND_HEIGHT {dbl(plan.stand_height)}",
         f"#define {up}_MASS {dbl(plan.robot.get('mass', 0.0))}",
         f"#define {up}_DURATION {dbl(plan.t[-1])}", "",
@@ -104,6 +105,8 @@ def c_header_text(plan, prefix="SRB_JUMP_PLAN"):
         ("phase_t_start", np.array([p["t_start"] for p in plan.phases]), "double",
          f"[{up}_N_PHASES]"),
         ("phase_t_end", np.array([p["t_end"] for p in plan.phases]), "double",
+         f"[{up}_N_PHASES]"),
+        ("phase_dt", np.array([p.get("dt", plan.dt) for p in plan.phases]), "double",
          f"[{up}_N_PHASES]"),
     ]
     for name, values, ctype, dims in arrays:

@@ -123,9 +123,9 @@ def control_layout(n_contacts, attitude=True, n_rolling=0, n_touchdown=0):
 
     α̇ is a control because Eq 7 is implicit in the knot-k state: with it, α(k), ω(k) and ω̇(k)
     are explicit (Eq 5 solved for ω), and a stage row ties them to the moment balance (Eq 2),
-    so x(k) = f(x(k-1), u) stays explicit. Wheels rolling over the stage add their rolling speed along the
-    heading; wheels touching down at the end of the stage add their jump (x, y) to the
-    touchdown point.
+    so x(k) = f(x(k-1), u) stays explicit. Wheels rolling over the stage add their rolling
+    speed along the heading; wheels touching down at the end of the stage add their jump
+    (x, y) to the touchdown point.
     """
     blocks = [("force", 3 * n_contacts)]
     if attitude:

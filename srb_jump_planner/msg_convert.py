@@ -125,7 +125,8 @@ def msg_to_plan(msg):
         times = [t[k + 1] for k, p in enumerate(knots) if p.phase == index]
         if times:
             start = t[next(k for k, p in enumerate(knots) if p.phase == index)]
-            phases.append({"name": name, "t_start": start, "t_end": max(times)})
+            phases.append({"name": name, "t_start": start, "t_end": max(times),
+                           "dt": (max(times) - start) / len(times), "knots": len(times)})
     return {
         "format": "srb_jump_plan/1",
         "plan_id": msg.plan_id,

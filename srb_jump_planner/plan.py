@@ -1,8 +1,9 @@
 """JumpPlan: the solved jump trajectory and its JSON file format ``srb_jump_plan/1``.
 
 Conventions: SI units, world frame z up, angles ZYX (roll φ, pitch θ, yaw ψ, R = Rz(ψ)Ry(θ)Rx(φ)),
-angular velocity ω and forces in the world frame. N knots k = 1..N with uniform step `dt`;
-knot 0 is the given initial state (CoM at (0, 0, stand_height), yaw 0, at rest). The last knot
+angular velocity ω and forces in the world frame. N knots k = 1..N; each phase has its own
+time step (its duration over its fixed number of knots), dt(k) = t[k] - t[k-1]; knot 0 is the
+given initial state (CoM at (0, 0, stand_height), yaw 0, at rest). The last knot
 is at rest at the stand height, displaced by (forward, lateral) and rotated by yaw.
 
 Discretisation (the seed's Eqs 1-7, semi-implicit Euler): knot k holds Ẍ(k), Ẋ(k), X(k), F(k);
@@ -11,12 +12,12 @@ the force F(k) acts over the interval (t[k-1], t[k]] and produces the accelerati
     p̈(k) = Σ_i f_i(k)/m + g
     I_w ω̇(k) + ω(k-1) × I_w ω(k-1) = Σ_i (foot_i(k) − p(k)) × f_i(k)
         with I_w = R(α(k-1)) I_body R(α(k-1))ᵀ
-    ṗ(k) = ṗ(k-1) + dt p̈(k),   ω(k) = ω(k-1) + dt ω̇(k)
-    p(k) = p(k-1) + dt ṗ(k),   α(k) = α(k-1) + dt E(α(k)) ω(k)
+    ṗ(k) = ṗ(k-1) + dt(k) p̈(k),   ω(k) = ω(k-1) + dt(k) ω̇(k)
+    p(k) = p(k-1) + dt(k) ṗ(k),   α(k) = α(k-1) + dt(k) E(α(k)) ω(k)
 
 Because of this scheme the velocity of knot k is the mean velocity over (t[k-1], t[k]]; in
 flight the knots lie exactly on the ballistic parabola that leaves p(k_to) at t[k_to] with
-velocity ṗ(k_to) + g dt/2 (k_to = last push knot).
+velocity ṗ(k_to) + g dt/2 (k_to = last push knot, dt the flight phase's step).
 
 JSON keys (arrays are nested lists; N = number of knots, C = number of contacts):
 
@@ -25,7 +26,7 @@ JSON keys (arrays are nested lists; N = number of knots, C = number of contacts)
     robot           {name, mass [kg], inertia (3x3 body frame, kg m^2), contact_names (C),
                      friction, max_normal_force [N], max_rolling_force [N]}
     gravity         [gx, gy, gz] m/s^2
-    dt              knot spacing [s]
+    dt              time step of the flight phase [s] (each phase's step is in `phases`)
     stand_height    CoM height over the ground at rest [m]
     t               (N+1) knot times [s], t[0] = 0 is the initial state
     position        (N+1)x3 CoM position [m]
@@ -37,9 +38,10 @@ JSON keys (arrays are nested lists; N = number of knots, C = number of contacts)
     forces          N x C x 3 contact forces on the robot, world frame [N] (zero in flight)
     in_contact      N x C booleans
     foot_positions  N x C x 3 contact points on the ground, world frame [m]; in flight the
-                    touchdown points of the landing
+                    touchdown points of the landing. Wheels roll: their points move along
+                    the heading during a stance; point feet stay where they touched down
     phase_index     N ints: 0 push (stance), 1 flight, 2 landing (stance)
-    phases          [{name: "push"|"flight"|"landing", t_start, t_end}] [s]
+    phases          [{name: "push"|"flight"|"landing", t_start, t_end [s], dt [s], knots}]
     takeoff         {knot, time, position, velocity} ballistic take-off state (see above)
     metrics         {rise [m] (apex over the start (stand) height: the requested `height`),
                      flight_rise [m] (apex over the take-off height, v_z^2 / 2g of the
@@ -48,9 +50,14 @@ JSON keys (arrays are nested lists; N = number of knots, C = number of contacts)
                      as rise, kept for readers of older files), flight_time [s],
                      ballistic_flight_time [s] (2 v_z / g of the take-off state),
                      peak_force [N] (largest per-contact force norm), forward, lateral [m],
-                     yaw [rad] (achieved)}
-    solver          {name, formulation, model, status, success, iterations, solve_time_s,
-                     setup_time_s, solve_times_s (list; one per repeat), cost}
+                     yaw [rad] (achieved), max_abs_roll, max_abs_pitch [rad],
+                     max_force_step [N] (largest knot-to-knot change of a force component
+                     within a stance phase), max_wheel_travel [m] (largest distance a wheel
+                     rolls within a stance)}
+    solver          {name, fallback_from (the solver that failed first, or null),
+                     formulation, model, status, success, iterations, solve_time_s (all
+                     attempts of the request), setup_time_s, solve_times_s (list; one per
+                     repeat), time_limit_s, cost}
     request         the JumpSpec as a dict
 
 Writers also offer CSV (one row per knot) and a C header; see srb_jump_planner.export.

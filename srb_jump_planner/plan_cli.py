@@ -4,6 +4,7 @@ Examples:
   srb-jump plan --height 0.10 --out plan.json --plot plan.png --export-c plan.h --csv plan.csv
   srb-jump plan --forward 0.20 --height 0.08
   srb-jump plan --yaw 1.57 --height 0.10 --solver ipopt --formulation seed
+  srb-jump plan --height 0.10 --knots 24,20,24
 """
 
 import time
@@ -30,7 +31,6 @@ def add_arguments(parser, name="plan"):
                      help="[s] (default: from the flight rise over the take-off "
                      "height, 2 sqrt(2 h_f / g))")
     req.add_argument("--landing-duration", type=float, default=None, help="[s]")
-    req.add_argument("--dt-max", type=float, default=None, help="largest knot spacing [s]")
     sol = parser.add_argument_group("planner")
     sol.add_argument("--robot", default=None,
                      help="robot name or YAML path (default: `robot` of the planner YAML)")
@@ -38,6 +38,9 @@ def add_arguments(parser, name="plan"):
     sol.add_argument("--solver", choices=("ipopt", "fatrop"), default=None)
     sol.add_argument("--formulation", choices=("seed", "condensed"), default=None)
     sol.add_argument("--model", choices=("srb", "xyz"), default=None)
+    sol.add_argument("--knots", default=None, metavar="P,F,L",
+                     help="knots of push, flight and landing (default: `knots` of the planner "
+                     "YAML); each phase's time step is its duration over its knots")
     sol.add_argument("--time-limit", type=float, default=None, help="solver time limit [s]")
     sol.add_argument("--repeat", type=int, default=1,
                      help="solve K times from the cold guess with the built NLP (timing)")
@@ -47,6 +50,21 @@ def add_arguments(parser, name="plan"):
     out.add_argument("--export-c", default=None, help="C header with the plan arrays")
     out.add_argument("--plot", default=None, help="PNG figure")
     out.add_argument("--quiet", action="store_true", help="no summary line")
+
+
+def _knots(text):
+    """The --knots value "P,F,L" as a tuple of three integers (CliError otherwise)."""
+    from .cli import CliError
+
+    parts = [part.strip() for part in str(text).split(",")]
+    try:
+        knots = tuple(int(part) for part in parts)
+    except ValueError:
+        knots = ()
+    if len(knots) != 3:
+        raise CliError(f"--knots: {text!r} must be three integers P,F,L (knots of push, "
+                       "flight and landing), e.g. 18,14,18")
+    return knots
 
 
 def run(args):
@@ -63,6 +81,8 @@ def run(args):
         robot = load_robot(config.robot if args.robot is None else args.robot)
         if args.time_limit is not None:
             config = config.with_(time_limit_s=args.time_limit)
+        if args.knots is not None:
+            config = config.with_(knots=_knots(args.knots))
         solver = args.solver
         formulation = args.formulation
         # fatrop needs the condensed stage structure: pick the matching default.
@@ -77,7 +97,7 @@ def run(args):
             jump_type=args.jump_type, height=args.height, forward=args.forward,
             lateral=args.lateral, yaw=args.yaw, stand_height=args.stand_height,
             push_duration=args.push_duration, flight_duration=args.flight_duration,
-            landing_duration=args.landing_duration, dt_max=args.dt_max)
+            landing_duration=args.landing_duration)
         plan = planner.solve(spec, repeat=args.repeat)
         first_request = time.perf_counter() - t0
     except (SpecError, InfeasibleError, ConfigError) as exc:
@@ -104,7 +124,9 @@ def run(args):
             times = sorted(plan.solver["solve_times_s"])
             line += f", median of {args.repeat}: {times[len(times) // 2] * 1e3:.1f} ms"
         print(line)
+        knots = "+".join(str(ph["knots"]) for ph in plan.phases)
+        steps = "/".join(f"{ph['dt'] * 1e3:.2f}" for ph in plan.phases)
         print(f"setup {plan.solver['nlp_setup_time_s']:.2f} s, first request "
-              f"{first_request:.2f} s, N={plan.n_knots}, dt={plan.dt * 1e3:.2f} ms"
-              + (f"; wrote {', '.join(written)}" if written else ""))
+              f"{first_request:.2f} s, N={plan.n_knots} ({knots}), dt push/flight/landing "
+              f"{steps} ms" + (f"; wrote {', '.join(written)}" if written else ""))
     return 0

@@ -26,10 +26,60 @@ from .transcription import TRANSCRIPTIONS
 _TIMEOUT_STATUS = ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded")
 
 
-def solver_options(config, solver, equality):
-    """Casadi nlpsol options for `solver` with the settings of `config` (PlannerConfig)."""
+class Deadline(ca.Callback):
+    """IPOPT iteration callback that stops the solve once a wall-clock deadline has passed.
+
+    IPOPT's own max_wall_time is fixed when the solver is built; the deadline is set per call
+    (`at`, a time.perf_counter() value), so a fallback solve gets only what is left of the
+    request's time limit.
+    """
+
+    def __init__(self, n_x, n_g, n_p):
+        """Create the callback for an NLP with n_x variables, n_g rows and n_p parameters."""
+        ca.Callback.__init__(self)
+        self._sizes = {"x": n_x, "lam_x": n_x, "g": n_g, "lam_g": n_g, "lam_p": n_p, "f": 1}
+        self.at = float("inf")
+        self.construct("deadline", {})
+
+    def get_n_in(self):
+        """Inputs: the solver's outputs at the current iterate."""
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        """One output: non-zero stops the solver."""
+        return 1
+
+    def get_name_in(self, i):
+        """Name of input i."""
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        """Name of the output."""
+        return "stop"
+
+    def get_sparsity_in(self, i):
+        """Dense column of the size of input i."""
+        return ca.Sparsity.dense(self._sizes.get(ca.nlpsol_out(i), 0), 1)
+
+    def eval(self, arg):
+        """Stop when the deadline has passed."""
+        return [1 if time.perf_counter() > self.at else 0]
+
+    @property
+    def passed(self):
+        """Whether the deadline has passed."""
+        return time.perf_counter() > self.at
+
+
+def solver_options(config, solver, equality, deadline=None):
+    """Casadi nlpsol options for `solver` with the settings of `config` (PlannerConfig).
+
+    deadline: a Deadline callback that stops IPOPT at the request's time limit.
+    """
     common = {"expand": bool(config.expand), "print_time": False, "error_on_fail": False}
     if solver == "ipopt":
+        if deadline is not None:
+            common["iteration_callback"] = deadline
         return {**common, "ipopt": {
             "print_level": 0, "sb": "yes", "tol": config.tolerance,
             "constr_viol_tol": config.tolerance, "max_iter": config.max_iter,
@@ -51,27 +101,19 @@ class _BuiltNlp:
             max_tilt=float(np.radians(config.max_tilt_deg)) if model.attitude else None,
             rolling_weight=config.rolling_weight)
         tr = self.transcription
-        self.solver = ca.nlpsol(f"jump_{formulation}_{solver}", solver, tr.nlp,
-                                solver_options(config, solver, tr.equality))
+        self.deadline = Deadline(tr.w.shape[0], tr.g.shape[0], tr.p.shape[0])
+        self.solver = self._build(config, solver)
+        # The fallback is built now too: a request that needs it must not pay for a build.
+        fallback = config.fallback_solver
+        self.fallback = self._build(config, fallback) if fallback not in (None, solver) \
+            else None
         self.setup_time_s = time.perf_counter() - t0
         self.last = None
-        self._fallbacks = {}
 
-    def fallback(self, config, solver, time_left):
-        """The same NLP with another solver (built on first use), limited to `time_left` s."""
-        key = (solver, round(time_left, 3))
-        if solver != "ipopt":
-            key = (solver, None)
-        if key not in self._fallbacks:
-            tr = self.transcription
-            # IPOPT's wall-time option is fixed at construction; keep a few variants only.
-            if len(self._fallbacks) > 4:
-                self._fallbacks.clear()
-            self._fallbacks[key] = ca.nlpsol(
-                f"jump_{tr.name}_{solver}", solver, tr.nlp,
-                solver_options(config.with_(time_limit_s=max(time_left, 1e-3)), solver,
-                               tr.equality))
-        return self._fallbacks[key]
+    def _build(self, config, solver):
+        tr = self.transcription
+        return ca.nlpsol(f"jump_{tr.name}_{solver}", solver, tr.nlp,
+                         solver_options(config, solver, tr.equality, self.deadline))
 
     @property
     def n_variables(self):
@@ -158,14 +200,15 @@ class JumpPlanner:
         return self.prepare(spec or self.default_spec()).setup_time_s
 
     @staticmethod
-    def _status(solver_fn):
-        """(status name, iterations, success, timed out) of the last call of `solver_fn`."""
+    def _status(solver_fn, deadline):
+        """(status name, iterations, success) of the last call of `solver_fn`."""
         stats = solver_fn.stats()
         status = stats.get("return_status", "unknown")
         if not isinstance(status, str):  # fatrop reports an int flag; use casadi's name
             status = str(stats.get("unified_return_status", status))
-        return (status, int(stats.get("iter_count", -1)), bool(stats.get("success", False)),
-                status in _TIMEOUT_STATUS)
+        if status == "User_Requested_Stop" and deadline.passed:
+            status = "Maximum_WallTime_Exceeded"
+        return status, int(stats.get("iter_count", -1)), bool(stats.get("success", False))
 
     def solve(self, spec, warm_start=None, repeat=1):
         """Solve `spec` (a JumpSpec) and return a JumpPlan.
@@ -198,6 +241,7 @@ class JumpPlanner:
             sol, solver_name, status, iterations, ok, fallback_from = attempt
             if not ok:
                 break
+        warm_used = use_warm and fallback_from is None  # the fallback starts cold
         elapsed = times[-1]
         timeout = not ok and (status in _TIMEOUT_STATUS or elapsed > limit)
         if not ok:
@@ -221,7 +265,7 @@ class JumpPlanner:
             "iterations": iterations, "solve_time_s": elapsed,
             "setup_time_s": 0.0 if built_before else nlp.setup_time_s,
             "nlp_setup_time_s": nlp.setup_time_s, "solve_times_s": times,
-            "warm_start": bool(warm and repeat <= 1 and times and nlp.last is not None),
+            "warm_start": bool(warm_used),
             "cost": float(sol["f"]), "n_variables": nlp.n_variables,
             "n_constraints": nlp.n_constraints, "time_limit_s": limit}
         return _make_plan(self.robot, spec, schedule, arrays, solver_info)
@@ -235,21 +279,19 @@ class JumpPlanner:
                 "x0": cold}
         if use_warm:
             args.update(x0=nlp.last["x"], lam_g0=nlp.last["lam_g"])
+        nlp.deadline.at = deadline
         solver_fn, name = nlp.solver, self.solver_name
         sol = solver_fn(**args)
-        status, iterations, ok, _ = self._status(solver_fn)
-        fallback = self.config.fallback_solver
-        time_left = deadline - time.perf_counter()
-        if ok or not fallback or fallback == name or time_left <= 0.0:
+        status, iterations, ok = self._status(solver_fn, nlp.deadline)
+        if ok or nlp.fallback is None or nlp.deadline.passed:
             return sol, name, status, iterations, ok, None
         # fatrop has no globalisation as robust as IPOPT's restoration phase; the same NLP
         # goes to the fallback solver, from the cold guess, with what is left of the limit.
-        solver_fn = nlp.fallback(self.config, fallback, time_left)
         args.update(x0=cold)
         args.pop("lam_g0", None)
-        sol = solver_fn(**args)
-        status, iterations, ok, _ = self._status(solver_fn)
-        return sol, fallback, status, iterations, ok, name
+        sol = nlp.fallback(**args)
+        status, iterations, ok = self._status(nlp.fallback, nlp.deadline)
+        return sol, self.config.fallback_solver, status, iterations, ok, name
 
 
 def _make_plan(robot, spec, schedule, arrays, solver_info):
@@ -275,8 +317,12 @@ def _make_plan(robot, spec, schedule, arrays, solver_info):
     steps = np.abs(np.diff(forces, axis=0))[(stance[1:] & stance[:-1])
                                             & (schedule.phase_index[1:]
                                                == schedule.phase_index[:-1])[:, None]]
-    rolled = [float(np.ptp(feet[schedule.phase_index == ph][:, i, :2], axis=0).max())
-              for i in robot.rolling_contacts for ph in (0, 2)]
+    rolled = []
+    for ph in (0, 2):
+        knots = schedule.phase_index == ph
+        heading = schedule.heading[knots][0]
+        for i in robot.rolling_contacts:
+            rolled.append(float(np.ptp(feet[knots][:, i, :2] @ heading)))
     metrics = {
         "rise": apex - spec.stand_height, "flight_rise": flight_rise, "apex_height": apex,
         "apex_over_stand": apex - spec.stand_height,

@@ -57,7 +57,7 @@ class PlannerConfig:
     fallback_solver: object = "ipopt"   # solver for the same NLP when the first one fails
     fatrop_max_iter: int = 50        # [-]
     takeoff_fraction: float = 0.8    # [-] take-off lift / (leg_extension - stand_height)
-    max_built_nlps: int = 16         # [-] NLPs kept built (one per schedule shape), LRU
+    max_built_nlps: int = 4          # [-] NLPs kept built (one per set of weights), LRU
     robot: str = "wheel_biped"       # robot name (config/robots/NAME.yaml) or YAML path
     source: str = ""
 
@@ -132,7 +132,7 @@ def planner_config_from_dict(data, source=""):
         fatrop_max_iter=integer(data.get("fatrop_max_iter", 50), "fatrop_max_iter", 1, 100000),
         takeoff_fraction=number(data.get("takeoff_fraction", 0.8), "takeoff_fraction", 0.0,
                                 1.0, hi_open=True),
-        max_built_nlps=integer(data.get("max_built_nlps", 16), "max_built_nlps", 1, 1000),
+        max_built_nlps=integer(data.get("max_built_nlps", 4), "max_built_nlps", 1, 1000),
         robot=_robot(data.get("robot", "wheel_biped"), source),
         source=str(source),
     )

@@ -48,6 +48,9 @@ def test_turn_with_seed_formulation_and_ipopt(tmp_path):
     (("--robot", "nope"), "unknown robot 'nope'"),
     (("--solver", "fatrop", "--formulation", "seed"), "fatrop needs the stage structure"),
     (("--repeat", "0"), "--repeat: 0 must be an integer >= 1"),
+    (("--knots", "18,14"), "--knots: '18,14' must be three integers P,F,L"),
+    (("--knots", "a,b,c"), "--knots: 'a,b,c' must be three integers P,F,L"),
+    (("--knots", "1,14,18"), "knots.push: 1 is not an integer in [2, 500]"),
 ])
 def test_bad_requests_exit_nonzero_without_traceback(args, text):
     out = run_plan(*args)
@@ -83,3 +86,20 @@ def test_solver_failure_is_a_clean_error():
     assert out.returncode == 2
     assert "solver failed: ipopt did not solve" in out.stderr and "time limit" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_knots_option_sets_the_phase_knots(tmp_path):
+    out = run_plan("--height", "0.10", "--knots", "10, 8,12", "--out", str(tmp_path / "p.json"))
+    assert out.returncode == 0, out.stderr
+    data = json.loads((tmp_path / "p.json").read_text())
+    assert [ph["knots"] for ph in data["phases"]] == [10, 8, 12]
+    assert len(data["t"]) == 10 + 8 + 12 + 1
+    for ph in data["phases"]:
+        assert ph["dt"] * ph["knots"] == pytest.approx(ph["t_end"] - ph["t_start"], rel=1e-12)
+    assert data["dt"] == data["phases"][1]["dt"]
+    assert "N=30 (10+8+12)" in out.stdout.splitlines()[1]
+
+
+def test_dt_max_option_is_gone():
+    out = run_plan("--height", "0.10", "--dt-max", "0.01")
+    assert out.returncode == 2 and "unrecognized arguments: --dt-max" in out.stderr

@@ -2,7 +2,19 @@
 
 import numpy as np
 import pytest
-from test_planner_support import DEFAULT, FORWARD, LOW_STAND, TURN, plan, robot, rot_zyx
+from test_planner_support import (
+    DEFAULT,
+    FORWARD,
+    LOW_STAND,
+    TURN,
+    config,
+    heading,
+    plan,
+    robot,
+    rot_zyx,
+    stance_steps,
+    wheel_rolls,
+)
 
 TOL = 1e-6
 
@@ -40,13 +52,14 @@ def test_friction_pyramid(solved):
 
 
 def test_wheel_rolling_force_limit(solved):
-    yaw_goal = solved.request["yaw"]
-    for k in range(solved.n_knots):
-        yaw = 0.0 if solved.phase_index[k] == 0 else yaw_goal
-        heading = np.array([np.cos(yaw), np.sin(yaw)])
-        for i in range(solved.n_contacts):
-            if solved.in_contact[k, i]:
-                assert abs(heading @ solved.forces[k, i, :2]) <= robot().max_rolling_force + TOL
+    # Only wheels have the torque limit tau / r along their rolling direction.
+    wheels = robot().rolling_contacts
+    assert wheels == (0, 1)
+    for k in range(1, solved.n_knots + 1):
+        for i in wheels:
+            if solved.in_contact[k - 1, i]:
+                along = heading(solved, k) @ solved.forces[k - 1, i, :2]
+                assert abs(along) <= robot().max_rolling_force + TOL, (k, i, along)
 
 
 def test_reach_box_in_stance(solved):
@@ -59,12 +72,30 @@ def test_reach_box_in_stance(solved):
                 assert (rel <= contact.reach_upper + TOL).all(), (k, i, rel)
 
 
-def test_feet_fixed_and_on_the_ground_in_stance(solved):
+def test_wheels_roll_on_the_ground_along_the_heading(solved):
     feet = solved.foot_positions
+    assert feet.shape == (solved.n_knots, solved.n_contacts, 3)
     assert np.abs(feet[..., 2]).max() == 0.0
-    for phase in (0, 2):
-        sel = feet[solved.phase_index == phase]
-        assert np.ptp(sel, axis=0).max() == 0.0
+    steps = stance_steps(solved)
+    assert len(steps) == solved.n_contacts * (int(solved.in_contact.all(axis=1).sum()) - 1)
+    for k, i, step, dt in steps:
+        h = heading(solved, k)
+        # No sideways slip: the step is along the heading; its speed within the wheel limit.
+        assert abs(h[0] * step[1] - h[1] * step[0]) <= 1e-7, (k, i, step)
+        assert abs(h @ step[:2]) / dt <= robot().max_rolling_speed + 1e-6, (k, i, step)
+    # In flight the plan reports the touchdown points, where the landing starts.
+    flight = np.flatnonzero(solved.phase_index == 1)
+    np.testing.assert_array_equal(feet[flight], np.broadcast_to(feet[flight[-1] + 1],
+                                                                feet[flight].shape))
+
+
+def test_wheels_end_at_the_goal_stance(solved):
+    req = solved.request
+    yaw = req["yaw"]
+    rz = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+    for i, contact in enumerate(robot().contacts):
+        goal = rz @ np.asarray(contact.nominal) + [req["forward"], req["lateral"]]
+        np.testing.assert_allclose(solved.foot_positions[-1, i, :2], goal, atol=1e-7)
 
 
 def test_boundary_states(solved):
@@ -111,7 +142,44 @@ def test_takeoff_state_splits_the_height(solved):
     assert takeoff_z < robot().leg_extension
 
 
-def test_dt_at_most_10ms_and_knot_times(solved):
-    assert solved.dt <= 0.010 + 1e-12
-    np.testing.assert_allclose(np.diff(solved.t), solved.dt, atol=1e-12)
-    assert solved.t[0] == 0.0
+def test_knot_times_follow_the_phase_steps(solved):
+    req, t = solved.request, solved.t
+    assert t[0] == 0.0 and len(t) == solved.n_knots + 1
+    durations = (req["push_duration"], req["flight_duration"], req["landing_duration"])
+    k0 = 0
+    for index, (ph, knots, duration) in enumerate(zip(solved.phases, config().knots,
+                                                      durations)):
+        # Fixed knot counts from the config; each phase's step is its duration over them.
+        assert ph["knots"] == knots == int(np.count_nonzero(solved.phase_index == index))
+        assert ph["dt"] == pytest.approx(duration / knots, rel=1e-12)
+        np.testing.assert_allclose(np.diff(t[k0:k0 + knots + 1]), ph["dt"], rtol=1e-12)
+        assert ph["t_start"] == pytest.approx(t[k0], abs=1e-12)
+        assert ph["t_end"] == pytest.approx(t[k0 + knots], abs=1e-12)
+        assert ph["t_end"] - ph["t_start"] == pytest.approx(duration, rel=1e-12)
+        k0 += knots
+    assert k0 == solved.n_knots
+    assert solved.dt == solved.phases[1]["dt"]
+    # Flight without a given duration is the ballistic time of the flight rise.
+    g = robot().g
+    assert req["flight_duration"] == pytest.approx(2 * np.sqrt(2 * req["flight_rise"] / g))
+
+
+def test_attitude_within_the_tilt_bound(solved):
+    bound = np.radians(config().max_tilt_deg)
+    assert np.abs(solved.euler[:, :2]).max() <= bound + 1e-6
+    assert solved.metrics["max_abs_roll"] == pytest.approx(np.abs(solved.euler[:, 0]).max())
+    assert solved.metrics["max_abs_pitch"] == pytest.approx(np.abs(solved.euler[:, 1]).max())
+
+
+def test_force_step_and_wheel_travel_metrics(solved):
+    # Largest knot-to-knot change of a force component within a stance phase.
+    steps = [np.abs(solved.forces[k] - solved.forces[k - 1]).max()
+             for k in range(1, solved.n_knots)
+             if solved.phase_index[k] == solved.phase_index[k - 1] != 1]
+    assert solved.metrics["max_force_step"] == pytest.approx(max(steps), rel=1e-12)
+    # Largest distance a wheel rolls within one stance phase: at least the spread of its
+    # points along the heading, at most the length of its path.
+    rolls = wheel_rolls(solved)
+    travel = solved.metrics["max_wheel_travel"]
+    assert max(extent for extent, _ in rolls) - 1e-12 <= travel
+    assert travel <= max(path for _, path in rolls) + 1e-12

@@ -3,6 +3,8 @@
 The equations are checked by an independent numpy model written here.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 from test_planner_support import (
@@ -30,10 +32,26 @@ def test_plans_satisfy_seed_equations(request_):
         assert res[name] < 1e-7, (name, res)
 
 
-def test_seed_formulation_satisfies_seed_equations():
-    p = plan(DEFAULT, "ipopt", "seed")
+@pytest.mark.parametrize("request_", [DEFAULT, FORWARD], ids=["vertical", "forward"])
+def test_seed_formulation_satisfies_seed_equations(request_):
+    p = plan(request_, "ipopt", "seed")
     res = seed_residuals(p, robot().inertia_matrix, robot().mass)
     assert max(res.values()) < 1e-6, res
+
+
+def test_moment_balance_uses_the_rolling_contact_points():
+    # The wheels of a forward jump roll, so Eq 2 holds only with the per-knot contact points:
+    # holding them at the first push knot's and the last landing knot's points leaves a moment
+    # residual.
+    p = plan(FORWARD)
+    fixed = p.foot_positions.copy()
+    for phase, knot in ((0, 0), (2, -1)):
+        sel = p.phase_index == phase
+        fixed[sel] = p.foot_positions[knot]
+    assert np.abs(fixed - p.foot_positions).max() > 0.01
+    moved = dataclasses.replace(p, foot_positions=fixed)
+    assert seed_residuals(p, robot().inertia_matrix, robot().mass)["eq2"] < 1e-6
+    assert seed_residuals(moved, robot().inertia_matrix, robot().mass)["eq2"] > 1e-2
 
 
 def test_casadi_residual_matches_numpy_on_random_point():
@@ -77,6 +95,9 @@ def test_flight_is_ballistic(request_):
     # The requested height is the apex over the start height, not over the take-off.
     assert p.metrics["rise"] == pytest.approx(apex_analytic - p.position[0, 2], abs=1e-9)
     assert apex_analytic == pytest.approx(p.stand_height + p.request["height"], abs=1e-6)
+    # The flight knots are evenly spaced by the flight step, and the plan's dt is that step.
+    np.testing.assert_allclose(np.diff(p.t[k_to:flight[-1] + 1]), p.dt, rtol=1e-12)
+    assert p.dt == pytest.approx(p.request["flight_duration"] / len(flight), rel=1e-12)
     # The sampled maximum is within the curvature of one knot of the analytic apex.
     assert apex_analytic - p.position[:, 2].max() <= g * p.dt**2 / 8 + 1e-9
     assert p.t[flight[-1]] - t_to == pytest.approx(2 * vz / g, abs=1e-6)

@@ -42,13 +42,24 @@ def test_turn_agrees_between_seed_and_condensed():
     assert diff["position"] <= 1e-5 and diff["euler"] <= 1e-5, diff
 
 
-def test_seed_decision_vector_is_24_per_knot():
-    p = planner("ipopt", "seed")
+def test_seed_decision_vector_is_24_per_knot_with_point_feet():
+    # Point feet are parameters: the knot vector is exactly the seed's [Xdd, Xd, X, F].
+    p = planner("ipopt", "seed", contacts="point")
     spec = p.create_spec(height=0.10)
     nlp = p.prepare(spec)
     assert nlp.n_variables == 24 * spec.n_knots
     assert nlp.transcription.layout.names == ("acc", "omega_dot", "vel", "omega", "pos",
                                               "euler", "force")
+
+
+def test_seed_decision_vector_adds_the_wheel_points():
+    # Each wheel's ground point (x, y) is a decision variable of every knot, after F.
+    p = planner("ipopt", "seed")
+    spec = p.create_spec(height=0.10)
+    lay = p.prepare(spec).transcription.layout
+    assert lay.names == ("acc", "omega_dot", "vel", "omega", "pos", "euler", "force", "wheels")
+    assert lay.size == 24 + 2 * len(robot().rolling_contacts) == 28
+    assert p.prepare(spec).n_variables == 28 * spec.n_knots
 
 
 def test_nlp_is_built_once_and_reparameterised():
@@ -99,7 +110,8 @@ def test_xyz_variant_has_no_attitude():
     # Without the moment balance the vertical motion is the same problem's translational part.
     np.testing.assert_allclose(p.position[:, 2], full.position[:, 2], atol=1e-3)
     q = planner("ipopt", "seed", "xyz")
-    assert q.prepare(q.create_spec(height=0.1)).transcription.layout.size == 3 * 3 + 6
+    # [p̈, ṗ, p, F] and the two wheels' ground points.
+    assert q.prepare(q.create_spec(height=0.1)).transcription.layout.size == 3 * 3 + 6 + 4
 
 
 def test_xyz_condensed_with_fatrop():
@@ -180,13 +192,71 @@ def test_weights_as_parameters_give_the_same_plan():
     assert float(fa(w, par)) == pytest.approx(float(fb(w, par)), rel=1e-12)
 
 
-@pytest.mark.parametrize("solver", ["ipopt", "fatrop"])
-def test_time_limit_raises_solver_error_with_timeout(solver):
+def test_ipopt_past_the_time_limit_is_a_timeout():
     from srb_jump_planner.planner import SolverError
 
     cfg = config().with_(time_limit_s=1e-3, fallback_solver=None)
-    p = JumpPlanner(robot(), cfg, solver=solver, formulation="condensed", build_default=False)
+    p = JumpPlanner(robot(), cfg, solver="ipopt", formulation="condensed", build_default=False)
+    with pytest.raises(SolverError) as err:
+        p.solve(p.create_spec(height=0.10))
+    assert err.value.timeout is True and err.value.status == "Maximum_WallTime_Exceeded"
+    assert "time limit 0.001 s" in str(err.value)
+
+
+def test_fatrop_failing_past_the_time_limit_is_a_timeout():
+    from srb_jump_planner.planner import SolverError
+
+    # fatrop has no wall-clock option: stopped by its iteration limit after the time limit.
+    cfg = config().with_(time_limit_s=1e-3, fallback_solver=None, fatrop_max_iter=2)
+    p = JumpPlanner(robot(), cfg, solver="fatrop", formulation="condensed", build_default=False)
+    with pytest.raises(SolverError) as err:
+        p.solve(p.create_spec(height=0.10))
+    assert err.value.timeout is True and 0 < err.value.iterations <= 3
+    assert "time limit 0.001 s" in str(err.value)
+
+
+def test_fatrop_failing_within_the_time_limit_is_not_a_timeout():
+    from srb_jump_planner.planner import SolverError
+
+    cfg = config().with_(fallback_solver=None, fatrop_max_iter=2)
+    p = JumpPlanner(robot(), cfg, solver="fatrop", formulation="condensed", build_default=False)
+    with pytest.raises(SolverError) as err:
+        p.solve(p.create_spec(height=0.10))
+    assert err.value.timeout is False and "time limit" not in str(err.value)
+
+
+def test_fallback_without_time_left_is_a_timeout():
+    from srb_jump_planner.planner import SolverError
+
+    # fatrop fails after the whole request's time is spent: the fallback is not started.
+    cfg = config().with_(time_limit_s=1e-4, fatrop_max_iter=2)
+    assert cfg.fallback_solver == "ipopt"
+    p = JumpPlanner(robot(), cfg, solver="fatrop", formulation="condensed", build_default=False)
     with pytest.raises(SolverError) as err:
         p.solve(p.create_spec(height=0.10))
     assert err.value.timeout is True
-    assert "time limit 0.001 s" in str(err.value)
+    assert str(err.value).startswith("fatrop did not solve") and "ipopt" not in str(err.value)
+    assert "time limit 0.0001 s" in str(err.value)
+
+
+def test_fallback_with_time_left_solves_and_is_reported():
+    cfg = config().with_(fatrop_max_iter=2)
+    p = JumpPlanner(robot(), cfg, solver="fatrop", formulation="condensed", build_default=False)
+    result = p.solve(p.create_spec(height=0.10))
+    info = result.solver
+    assert info["success"] and info["name"] == "ipopt" and info["fallback_from"] == "fatrop"
+    assert info["time_limit_s"] == cfg.time_limit_s and info["solve_time_s"] < cfg.time_limit_s
+    # The same plan as fatrop's own (the same NLP).
+    np.testing.assert_allclose(result.position, plan(DEFAULT).position, atol=1e-6)
+
+
+def test_success_close_to_the_time_limit_is_a_success():
+    spec = planner().create_spec(height=0.08, forward=0.20)
+    measured = max(planner().solve(spec, warm_start=False).solver["solve_time_s"]
+                   for _ in range(3))
+    limit = 1.5 * measured
+    p = JumpPlanner(robot(), config().with_(time_limit_s=limit), build_default=False)
+    for _ in range(3):
+        result = p.solve(spec, warm_start=False)
+        assert result.solver["success"] and result.solver["time_limit_s"] == limit
+        assert result.solver["fallback_from"] is None

@@ -19,7 +19,7 @@ GOLDEN = Path(__file__).resolve().parent / "golden" / "default_vertical_plan.jso
 # Tolerances well above the solver tolerance (1e-8) and the IPOPT/fatrop difference (~1e-7),
 # well below any change of the formulation that matters.
 TOL = {"position": 1e-6, "euler": 1e-6, "velocity": 1e-5, "omega": 1e-5, "acceleration": 1e-3,
-       "omega_dot": 1e-3, "forces": 1e-2}
+       "omega_dot": 1e-3, "forces": 1e-2, "foot_positions": 1e-6}
 
 
 @pytest.fixture(scope="module")
@@ -34,9 +34,15 @@ def golden():
 def test_same_schedule(golden):
     ref, cur = golden
     assert cur.n_knots == ref.n_knots and cur.dt == pytest.approx(ref.dt, rel=1e-12)
+    # Knot times (a time step per phase) and the phases with their steps and knot counts.
+    np.testing.assert_allclose(cur.t, ref.t, rtol=0, atol=1e-12)
+    assert [ph["name"] for ph in cur.phases] == [ph["name"] for ph in ref.phases]
+    for a, b in zip(cur.phases, ref.phases):
+        assert a["knots"] == b["knots"]
+        for key in ("t_start", "t_end", "dt"):
+            assert a[key] == pytest.approx(b[key], rel=1e-12, abs=1e-15), (a, b)
     np.testing.assert_array_equal(cur.phase_index, ref.phase_index)
     np.testing.assert_array_equal(cur.in_contact, ref.in_contact)
-    np.testing.assert_allclose(cur.foot_positions, ref.foot_positions, atol=1e-12)
     assert cur.request == ref.request
 
 
@@ -50,5 +56,9 @@ def test_same_cost_and_metrics(golden):
     ref, cur = golden
     assert cur.solver["cost"] == pytest.approx(ref.solver["cost"], rel=1e-6)
     for key in ("rise", "flight_rise", "apex_height", "takeoff_height", "flight_time",
-                "peak_force"):
+                "peak_force", "max_force_step"):
         assert cur.metrics[key] == pytest.approx(ref.metrics[key], rel=1e-5, abs=1e-9), key
+    # A vertical jump stays level and its wheels stay put (up to the solver tolerance).
+    for key in ("max_abs_roll", "max_abs_pitch", "max_wheel_travel"):
+        assert cur.metrics[key] == pytest.approx(ref.metrics[key], abs=1e-6), key
+        assert cur.metrics[key] < 1e-6, key

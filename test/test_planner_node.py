@@ -19,7 +19,8 @@ NODE = ["-m", "srb_jump_planner.planner_node"]
 
 def seed_residuals(plan):
     """Largest residuals of the seed's Eqs (1), (3), (6) and (7) on a received plan."""
-    dt = plan["dt"]
+    # Each knot's own time step (push, flight and landing have their own), from the times.
+    dt = np.diff(np.asarray(plan["t"]))[:, None]
     m = plan["robot"]["mass"]
     g = np.asarray(plan["gravity"])
     p, v = np.asarray(plan["position"]), np.asarray(plan["velocity"])

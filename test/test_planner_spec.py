@@ -2,11 +2,12 @@
 
 import math
 
+import numpy as np
 import pytest
 from test_planner_support import config, robot
 
 from srb_jump_planner.errors import InfeasibleError, SpecError
-from srb_jump_planner.spec import JumpSpec, max_rise
+from srb_jump_planner.spec import LIFT_SHARE, JumpSpec, max_displacement, max_rise, takeoff_lift
 
 
 def create(**kw):
@@ -17,7 +18,19 @@ def test_default_spec_schedule():
     spec = create(height=0.10)
     assert spec.jump_type == "vertical"
     assert spec.stand_height == robot().stand_height.default
-    assert spec.dt <= 0.010
+    # Fixed knot counts from the config; each phase's step is its duration over its knots.
+    assert spec.shape == config().knots == (18, 14, 18)
+    assert spec.push_duration == pytest.approx(config().push_duration)
+    assert spec.landing_duration == pytest.approx(config().landing_duration)
+    for dt, duration, n in ((spec.dt_push, spec.push_duration, spec.n_push),
+                            (spec.dt_flight, spec.flight_duration, spec.n_flight),
+                            (spec.dt_landing, spec.landing_duration, spec.n_landing)):
+        assert dt == pytest.approx(duration / n, rel=1e-12)
+    assert spec.dt == spec.dt_flight
+    np.testing.assert_array_equal(spec.knot_dt, [spec.dt_push] * 18 + [spec.dt_flight] * 14
+                                  + [spec.dt_landing] * 18)
+    assert spec.knot_dt.sum() == pytest.approx(spec.push_duration + spec.flight_duration
+                                               + spec.landing_duration, rel=1e-12)
     # Height = lift of the push + flight rise; the flight time follows the flight rise.
     lift = min(config().takeoff_fraction * (robot().leg_extension - spec.stand_height), 0.05)
     assert spec.takeoff_height == pytest.approx(spec.stand_height + lift)
@@ -58,7 +71,6 @@ def test_jump_type_is_inferred(kw, jump_type):
     (dict(height=0.1, push_duration=0.01), "push_duration", "[0.05, 3.0] s"),
     (dict(height=0.1, landing_duration=10.0), "landing_duration", "[0.05, 3.0] s"),
     (dict(height=0.1, flight_duration=-1.0), "flight_duration", "[0.02, 3.0] s"),
-    (dict(height=0.1, dt_max=0.05), "dt_max", "[0.001, 0.025] s"),
 ])
 def test_bad_inputs_name_field_and_range(kw, field, text):
     with pytest.raises(SpecError) as err:
@@ -67,6 +79,23 @@ def test_bad_inputs_name_field_and_range(kw, field, text):
     assert str(err.value).startswith(field + ":")
     assert text in str(err.value)
     assert isinstance(err.value, ValueError)
+
+
+def test_dt_max_is_gone():
+    # The knots are fixed by the config; a knot spacing is no longer a request field.
+    with pytest.raises(TypeError, match="dt_max"):
+        create(height=0.1, dt_max=0.01)
+
+
+def test_knots_from_config_set_the_steps():
+    spec = JumpSpec.create(robot(), config().with_(knots=(10, 20, 30)), height=0.10)
+    assert spec.shape == (10, 20, 30) and spec.n_knots == 60
+    base = create(height=0.10)
+    # The same durations, other steps.
+    assert spec.flight_duration == pytest.approx(base.flight_duration)
+    assert spec.dt_push == pytest.approx(base.push_duration / 10)
+    assert spec.dt_flight == pytest.approx(base.flight_duration / 20)
+    assert spec.dt_landing == pytest.approx(base.landing_duration / 30)
 
 
 def test_xyz_model_rejects_turns():
@@ -88,16 +117,35 @@ def test_infeasible_height_states_the_bound():
     assert msg.startswith("INFEASIBLE: height:")
     assert "at most 0.279 m" in msg and "(F_max/(m g) - 1) * stroke" in msg
     assert err.value.bound == pytest.approx(max_rise(robot()))
+    assert f"{max_rise(robot()):.3f} m" in msg
     assert err.value.field == "height"
+
+
+@pytest.mark.parametrize("height", [max_rise(robot()) + 0.001, 0.35, 1.0])
+def test_any_height_above_max_rise_names_the_bound(height):
+    with pytest.raises(InfeasibleError) as err:
+        create(height=height)
+    assert err.value.field == "height" and err.value.bound == pytest.approx(max_rise(robot()))
+    assert f"a rise of {height:.3f} m" in str(err.value)
+    assert f"at most {max_rise(robot()):.3f} m" in str(err.value)
 
 
 def test_infeasible_displacement_states_the_bound():
     with pytest.raises(InfeasibleError) as err:
         create(height=0.05, forward=2.0)
     assert err.value.field == "forward"
-    assert f"achievable {err.value.bound:.3f} m" in str(err.value)
-    with pytest.raises(InfeasibleError, match="lateral"):
+    assert str(err.value).startswith("INFEASIBLE: forward:")
+    spec = create(height=0.05)
+    bound = max_displacement(robot(), config(), 0, spec.push_duration, spec.flight_duration)
+    assert err.value.bound == pytest.approx(bound)
+    assert f"2.000 m exceeds the achievable {bound:.3f} m" in str(err.value)
+    with pytest.raises(InfeasibleError, match="lateral") as err:
         create(height=0.05, lateral=-2.0)
+    assert err.value.field == "lateral"
+    side = max_displacement(robot(), config(), 1, spec.push_duration, spec.flight_duration)
+    assert f"achievable {side:.3f} m" in str(err.value)
+    # Just inside the bound is accepted (the spec does not reject what may be solvable).
+    assert create(height=0.05, forward=0.99 * bound).forward == pytest.approx(0.99 * bound)
 
 
 def test_spec_is_frozen():
@@ -128,13 +176,16 @@ def test_takeoff_height_splits_the_rise(height, stand):
     assert spec.to_dict()["takeoff_height"] == spec.takeoff_height
 
 
-def test_displaced_jumps_keep_more_of_the_height_for_the_flight():
-    # Jumps that move horizontally lift by at most a quarter of the height (flight time).
-    spec = create(height=0.08, forward=0.20)
-    assert spec.takeoff_lift == pytest.approx(0.02)
-    assert spec.flight_rise == pytest.approx(0.06)
-    assert create(height=0.08, lateral=-0.05).takeoff_lift == pytest.approx(0.02)
-    assert create(height=0.08, yaw=0.5).takeoff_lift == pytest.approx(0.04)
+@pytest.mark.parametrize("kw", [dict(forward=0.20), dict(lateral=-0.05), dict(yaw=0.5), {}],
+                         ids=["forward", "lateral", "turn", "vertical"])
+def test_every_jump_lifts_by_at_most_half_the_height(kw):
+    # Displaced jumps get their horizontal speed from the rolling wheels: the same share.
+    assert LIFT_SHARE == 0.5
+    spec = create(height=0.08, **kw)
+    assert spec.takeoff_lift == pytest.approx(0.04)
+    assert spec.flight_rise == pytest.approx(0.04)
+    assert takeoff_lift(robot(), config(), 0.08, spec.stand_height) == pytest.approx(
+        spec.takeoff_lift, abs=1e-15)
 
 
 def test_takeoff_fraction_from_config():
@@ -151,7 +202,11 @@ def test_takeoff_fraction_from_config():
 @pytest.mark.parametrize("changes, field", [
     (dict(takeoff_fraction=1.0), "takeoff_fraction"),
     (dict(takeoff_fraction=-0.1), "takeoff_fraction"),
-    (dict(robot=""), "robot")])
+    (dict(robot=""), "robot"),
+    (dict(knots=(1, 14, 18)), "knots.push"),
+    (dict(knots=(18, 14)), "knots"),
+    (dict(max_tilt_deg=0.0), "max_tilt_deg"),
+    (dict(rolling_weight=-1.0), "rolling_weight")])
 def test_bad_planner_settings_name_the_field(changes, field):
     from srb_jump_planner.errors import ConfigError
 

@@ -11,6 +11,7 @@ from srb_jump_planner.service import (
     INFEASIBLE,
     INVALID_REQUEST,
     OK,
+    SOLVER_FAILED,
     TIMEOUT,
     PlanRequest,
     PlanService,
@@ -68,12 +69,59 @@ def test_outcomes(service):
     assert service.handle(PlanRequest(height=0.05)).success
 
 
-def test_time_limit_is_answered_as_timeout(robot, config):
-    tight = config.with_(time_limit_s=1e-4)
-    service = PlanService(JumpPlanner(robot, tight, solver=tight.solver,
-                                      formulation=tight.formulation), robot, tight)
-    outcome = service.handle(PlanRequest(height=0.10))
+def test_infeasible_answers_name_the_bound(service, robot, config):
+    from srb_jump_planner.spec import max_displacement, max_rise
+
+    high = service.handle(PlanRequest(height=0.40))
+    assert (high.success, high.error_code) == (False, INFEASIBLE)
+    assert high.message.startswith("INFEASIBLE: height:")
+    assert f"at most {max_rise(robot):.3f} m" in high.message
+    far = service.handle(PlanRequest(height=0.05, forward=3.0))
+    assert (far.success, far.error_code) == (False, INFEASIBLE)
+    spec = spec_from_request(PlanRequest(height=0.05), robot, config)
+    bound = max_displacement(robot, config, 0, spec.push_duration, spec.flight_duration)
+    assert far.message.startswith("INFEASIBLE: forward:")
+    assert f"achievable {bound:.3f} m" in far.message
+
+
+def _service(robot, config):
+    return PlanService(JumpPlanner(robot, config, solver=config.solver,
+                                   formulation=config.formulation), robot, config)
+
+
+def test_exhausted_time_with_the_fallback_needed_is_a_timeout(robot, config):
+    # fatrop stops at its iteration limit after the whole request's time is spent: no time is
+    # left for the fallback, and the failure is answered as a timeout.
+    tight = config.with_(time_limit_s=1e-4, fatrop_max_iter=2)
+    assert tight.fallback_solver == "ipopt"
+    outcome = _service(robot, tight).handle(PlanRequest(height=0.10))
     assert (outcome.success, outcome.error_code) == (False, TIMEOUT), outcome.message
+    assert outcome.message.startswith("timeout: fatrop did not solve")
+    assert "time limit 0.0001 s" in outcome.message and outcome.plan is None
+
+
+def test_failure_within_the_time_limit_is_solver_failed(robot, config):
+    failing = config.with_(fatrop_max_iter=2, fallback_solver=None)
+    outcome = _service(robot, failing).handle(PlanRequest(height=0.10))
+    assert (outcome.success, outcome.error_code) == (False, SOLVER_FAILED), outcome.message
+    assert outcome.message.startswith("solver_failed: fatrop did not solve")
+
+
+def test_success_close_to_the_time_limit_is_ok(service, robot, config):
+    # Measure the request, then allow about 1.5 times that for the whole request.
+    request = PlanRequest(height=0.10, forward=0.10)
+    times = []
+    for _ in range(3):
+        measured = service.handle(request)
+        assert measured.success, measured.message
+        times.append(measured.solve_time)
+    limit = 1.5 * max(times)
+    close = _service(robot, config.with_(time_limit_s=limit))
+    for _ in range(3):
+        outcome = close.handle(request)
+        assert (outcome.success, outcome.error_code) == (True, OK), outcome.message
+        assert outcome.plan.solver["time_limit_s"] == limit
+        assert outcome.plan.solver["fallback_from"] is None
 
 
 def test_error_codes_are_the_service_constants():

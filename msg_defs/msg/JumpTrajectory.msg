@@ -15,7 +15,8 @@ geometry_msgs/Vector3 gravity
 
 string[] contact_names
 
-# Knot 0 is the initial state; knots 1..N follow at `dt`.
+# Knot 0 is the initial state; each point's time_from_start is its knot time (every phase has
+# its own time step). dt is the flight phase's step [s].
 float64 dt
 float64 stand_height
 JumpTrajectoryPoint[] points
