@@ -138,3 +138,47 @@ def test_bad_plans_are_rejected_with_the_reason(mutate, word):
     with pytest.raises(ValueError, match=word):
         sim.arm(_bad(mutate))
     assert sim.mode == Mode.STANDING
+
+
+@pytest.fixture(scope="module")
+def front_plan():
+    """The README's front jump, 0.20 m forward at 0.08 m height, from the real planner."""
+    from srb_jump_planner.planner import JumpPlanner
+    from srb_jump_planner.planner_config import load_planner_config
+    from srb_jump_planner.robot import load_robot
+
+    planner = JumpPlanner(load_robot(), load_planner_config())
+    return planner.solve(planner.create_spec(height=0.08, forward=0.20)).to_dict()
+
+
+def test_front_jump_lands_on_the_planned_point_upright(front_plan):
+    r = run_jump(front_plan, settle_time=0.5, keep_log=False)
+    assert r["success"] and not r["fell"]
+    assert abs(r["apex_error_rel"]) <= 0.05
+    assert r["landing_error"] <= 0.02
+    assert r["final_position_error"] <= 0.02
+    assert r["max_abs_pitch"] <= np.radians(15.0)
+    assert r["settle_time_s"] <= 2.0
+    assert r["achieved_landing"][0] > 0.10  # touched down well forward of the start
+
+
+def test_wheels_roll_with_the_planned_contact_points_during_the_push(front_plan):
+    sim = Simulation(stand_height=front_plan["stand_height"])
+    sim.arm(front_plan)
+    sim.step_for(0.5)
+    assert sim.trigger()
+    start = np.array(sim._contact_points())[:, 0]
+    errors, travel = [], []
+    while True:
+        sim.step()
+        if sim.mode != Mode.PUSH:
+            break
+        ref = sim._plan_ref(sim.time - sim.jump["t0"])
+        wheels = np.array(sim._contact_points())
+        errors.append(np.abs(wheels[:, 0] - ref["feet"][:, 0]).max())
+        travel.append(np.abs(wheels[:, 0] - start).max())
+        assert np.abs(wheels[:, 2]).max() < 0.005  # on the ground
+    planned = np.asarray(front_plan["foot_positions"])[:18, :, 0]
+    assert np.ptp(planned) > 0.04  # the plan rolls the wheels back, then under the body
+    assert max(travel) > 0.03
+    assert max(errors) < 0.02
