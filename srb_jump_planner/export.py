@@ -154,8 +154,12 @@ def write_plot(plan, path):
 
     ax = axes[1]
     shade(ax)
-    ax.plot(t, plan.position[:, 0], label="x")
-    ax.plot(t, plan.position[:, 1], label="y")
+    ax.plot(t, plan.position[:, 0], label="CoM x")
+    ax.plot(t, plan.position[:, 1], label="CoM y")
+    # Contact points in stance: rolling wheels move under the body, point feet stay put.
+    for i, name in enumerate(plan.contact_names):
+        stance = np.where(plan.in_contact[:, i], plan.foot_positions[:, i, 0], np.nan)
+        ax.plot(tk, stance, ls=":", lw=1.2, label=f"{name} x")
     ax.set_ylabel("horizontal [m]")
     ax.legend(loc="upper left", fontsize=8)
     _min_span(ax, plan.position[:, :2], 0.02)
