@@ -129,8 +129,10 @@ def machine_line(command):
     """Command, date, commit and machine, as the other sections of RESULTS.md record them."""
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
                             capture_output=True, text=True).stdout.strip() or "unknown"
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                           capture_output=True, text=True).stdout.strip()
+    # RESULTS.md itself does not count: the benchmarks write it.
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                            ":!bench/RESULTS.md"], cwd=ROOT, capture_output=True,
+                           text=True).stdout.strip()
     when = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     return (f"`{command}`, {when}, commit {commit}{' (with local changes)' if dirty else ''}. "
             f"Machine: {describe()}.")

@@ -249,7 +249,8 @@ def markdown(m, args, command):
         r = m["sim"]
         lines += [
             f"| sim_node real-time factor (sim time / wall time, 1 kHz physics, "
-            f"{args.sim_seconds:g} s) | {r['rtf']:.3f} | >= 1.0 | {_met(r['rtf'] >= 1.0)} |",
+            f"{args.sim_seconds:g} s; paced, so 1.0 at best) | {r['rtf']:.3f} | >= 1.0 "
+            f"(within 0.5 %) | {_met(r['rtf'] >= 0.995)} |",
             f"| /odom, /joint_states rate | {r['odom_hz']:.0f} Hz, {r['joint_hz']:.0f} Hz | | |"]
     lines += ["", f"Varied requests: heights U[0.05, 0.20] m, forward U[-0.3, 0.3] m, yaw "
               f"U[-1.5, 1.5] rad, stand U[0.16, 0.22] m (seed {args.seed}); lateral 0. "

@@ -111,34 +111,30 @@ def force_families(robot, force, in_contact, heading, schedule_rows=True):
 
 # ---- contact points -----------------------------------------------------------------------
 
-def contact_points(robot, feet_param, wheels):
-    """All contact points (3 C): wheels' (x, y) from the variables, point feet from params.
+def contact_points(robot, feet_param, heading, wheels):
+    """All contact points (3 C): wheels rolled along the heading, point feet from params.
 
-    Wheels touch the ground (z = 0).
+    A wheel's variable is how far it has rolled along the stance heading from the stance's
+    reference point (the parameter: where the push starts, where the landing ends), so it
+    cannot slip sideways and stays on the ground by construction.
     """
     if wheels is None:
         return feet_param
     parts, j = [], 0
     for i, contact in enumerate(robot.contacts):
+        point = feet_param[3 * i:3 * i + 3]
         if contact.rolls:
-            parts.append(ca.vertcat(wheels[2 * j:2 * j + 2], 0))
+            point = point + wheels[j] * ca.vertcat(heading[0], heading[1], 0)
             j += 1
-        else:
-            parts.append(feet_param[3 * i:3 * i + 3])
+        parts.append(point)
     return ca.vertcat(*parts)
-
-
-def wheel_xy(robot, feet_param):
-    """The (x, y) parameter entries of the rolling contacts (2 per wheel)."""
-    return ca.vertcat(*[feet_param[3 * i:3 * i + 2] for i in robot.rolling_contacts])
 
 
 def wheel_modes(robot, stance_before, stance_after):
     """How each wheel moves from one knot to the next: roll, touchdown, or carried.
 
     roll: in stance at both knots, so it rolls along the heading; touchdown: lands at the
-    later knot (its point there is free); carried: in the air, where it keeps its lift-off
-    point.
+    later knot (where along the landing heading is free); carried: in the air.
     """
     modes = []
     for i in robot.rolling_contacts:
@@ -151,39 +147,36 @@ def wheel_modes(robot, stance_before, stance_after):
     return modes
 
 
-def wheel_motion(robot, before, after, heading, dt, modes):
-    """Seed form: rows tying the wheels' points of consecutive knots, and the rolling speeds.
+def wheel_motion(robot, before, after, dt, modes):
+    """Seed form: rows tying the wheels' roll of consecutive knots, and the rolling speeds.
 
-    A rolling wheel moves only along the heading (no sideways slip) at most at the wheel
-    speed limit; a wheel in the air keeps its lift-off point; a touchdown point is free.
+    A rolling wheel moves at most at the wheel speed limit; a wheel in the air keeps its
+    value; a touchdown is free.
     """
     v_max = robot.max_rolling_speed
     rows, speeds = [], []
     for j, mode in enumerate(modes):
-        d = after[2 * j:2 * j + 2] - before[2 * j:2 * j + 2]
+        d = after[j] - before[j]
         if mode == "roll":
-            speed = (heading[0] * d[0] + heading[1] * d[1]) / dt
-            rows.append(_rows("no_slip", -heading[1] * d[0] + heading[0] * d[1], 0.0, 0.0))
-            rows.append(_rows("rolling_speed", speed, -v_max, v_max))
-            speeds.append(speed)
+            speeds.append(d / dt)
+            rows.append(_rows("rolling_speed", d / dt, -v_max, v_max))
         elif mode == "carried":
             rows.append(_rows("wheel_in_air", d, 0.0, 0.0))
     return rows, speeds
 
 
-def wheel_step(wheels, heading, dt, speeds, jumps, modes):
-    """Condensed form: the wheels' points at the next knot from this knot's and the controls."""
+def wheel_step(wheels, dt, speeds, jumps, modes):
+    """Condensed form: the wheels' roll at the next knot from this knot's and the controls."""
     parts, r, t = [], 0, 0
     for j, mode in enumerate(modes):
-        w = wheels[2 * j:2 * j + 2]
         if mode == "roll":
-            parts.append(w + dt * speeds[r] * heading)
+            parts.append(wheels[j] + dt * speeds[r])
             r += 1
         elif mode == "touchdown":
-            parts.append(w + jumps[2 * t:2 * t + 2])
+            parts.append(wheels[j] + jumps[t])
             t += 1
         else:
-            parts.append(w)
+            parts.append(wheels[j])
     return ca.vertcat(*parts)
 
 
@@ -202,9 +195,9 @@ def rolling_cost(speeds, weight):
     return weight * ca.sumsqr(speeds)
 
 
-def final_wheels(wheels, goal):
+def final_wheels(wheels):
     """The wheels end the landing at the goal stance (under the CoM at rest)."""
-    return [_rows("final_wheels", wheels - goal, 0.0, 0.0)]
+    return [_rows("final_wheels", wheels, 0.0, 0.0)]
 
 
 # ---- state families -----------------------------------------------------------------------

@@ -92,8 +92,8 @@ def knot_layout(n_contacts, attitude=True, n_rolling=0):
     """The seed's per-knot decision vector [Xdd, Xd, X, F] (24 values for two contacts).
 
     Xdd = [p̈, ω̇], Xd = [ṗ, ω], X = [p, α]; without attitude only the translational parts.
-    Rolling contacts (wheels) add their ground point (x, y) per knot after F; with point feet
-    only the vector is exactly the seed's.
+    Rolling contacts (wheels) add how far each has rolled along the heading, one value per
+    wheel after F; with point feet only the vector is exactly the seed's.
     """
     if attitude:
         blocks = [("acc", 3), ("omega_dot", 3), ("vel", 3), ("omega", 3), ("pos", 3),
@@ -101,20 +101,20 @@ def knot_layout(n_contacts, attitude=True, n_rolling=0):
     else:
         blocks = [("acc", 3), ("vel", 3), ("pos", 3), ("force", 3 * n_contacts)]
     if n_rolling:
-        blocks.append(("wheels", 2 * n_rolling))
+        blocks.append(("wheels", n_rolling))
     return Layout("seed_knot" if attitude else "seed_knot_xyz", blocks)
 
 
 def state_layout(attitude=True, n_rolling=0):
     """State of the condensed form: [p, α, ṗ, ω] (or [p, ṗ] without attitude).
 
-    Rolling contacts add their ground point (x, y): where the wheel is in stance, where it
-    left the ground in flight.
+    Rolling contacts add how far each has rolled along the stance heading from the stance's
+    reference point (kept unchanged in the air).
     """
     blocks = ([("pos", 3), ("euler", 3), ("vel", 3), ("omega", 3)] if attitude
               else [("pos", 3), ("vel", 3)])
     if n_rolling:
-        blocks.append(("wheels", 2 * n_rolling))
+        blocks.append(("wheels", n_rolling))
     return Layout("state" if attitude else "state_xyz", blocks)
 
 
@@ -124,8 +124,8 @@ def control_layout(n_contacts, attitude=True, n_rolling=0, n_touchdown=0):
     α̇ is a control because Eq 7 is implicit in the knot-k state: with it, α(k), ω(k) and ω̇(k)
     are explicit (Eq 5 solved for ω), and a stage row ties them to the moment balance (Eq 2),
     so x(k) = f(x(k-1), u) stays explicit. Wheels rolling over the stage add their rolling
-    speed along the heading; wheels touching down at the end of the stage add their jump
-    (x, y) to the touchdown point.
+    speed along the heading; wheels touching down at the end of the stage add where along the
+    landing heading they touch down.
     """
     blocks = [("force", 3 * n_contacts)]
     if attitude:
@@ -133,15 +133,15 @@ def control_layout(n_contacts, attitude=True, n_rolling=0, n_touchdown=0):
     if n_rolling:
         blocks.append(("roll_speed", n_rolling))
     if n_touchdown:
-        blocks.append(("touchdown", 2 * n_touchdown))
+        blocks.append(("touchdown", n_touchdown))
     return Layout("control" if attitude else "control_xyz", blocks)
 
 
 def knot_param_layout(n_contacts):
     """Per-knot parameters: time step, contact points, wheel heading, tracking reference.
 
-    feet: the fixed points of point feet; for wheels the stance's start (push) or end
-    (landing) point, which the initial and final rows use.
+    feet: the fixed points of point feet; for wheels the stance's reference point (where the
+    push starts, where the landing ends) from which they roll along the heading.
     """
     return Layout("knot_param", [("dt", 1), ("feet", 3 * n_contacts), ("heading", 2),
                                  ("ref_pos", 3),

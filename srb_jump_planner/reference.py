@@ -174,9 +174,11 @@ def reference_motion(robot, spec, schedule):
     feet = schedule.feet.copy()
     anchor = np.where((schedule.phase_index == PUSH)[:, None], pos[0, :2], pos[-1, :2])
     along = np.sum(schedule.heading * (pos[1:, :2] - anchor), axis=1)
-    for i in robot.rolling_contacts:
+    rolled = np.zeros((len(along), len(robot.rolling_contacts)))
+    for j, i in enumerate(robot.rolling_contacts):
         stance = schedule.in_contact[:, i]
         feet[stance, i, :2] += (schedule.heading * along[:, None])[stance]
+        rolled[stance, j] = along[stance]
 
     c = robot.n_contacts
     total = robot.mass * (acc[:, :3] - robot.gravity_vector)
@@ -184,4 +186,4 @@ def reference_motion(robot, spec, schedule):
     forces = np.repeat(total[:, None, :] / c, c, axis=1) * schedule.in_contact[:, :, None]
     return {"t": t, "position": pos, "euler": euler, "velocity": vel[:, :3], "omega": omega,
             "acceleration": acc[:, :3], "omega_dot": omega_dot, "forces": forces,
-            "feet": feet, "heading": schedule.heading}
+            "feet": feet, "rolled": rolled}

@@ -6,10 +6,10 @@
   [p, α, ṗ, ω], control [F, α̇] and x(k+1) = f(x(k), u(k)). Each stage lists its dynamics gap
   first and then its path rows, the order fatrop's structure detection needs.
 
-Wheels (rolling contacts) add their ground point (x, y) to the knot vector (seed) or the state
-(condensed); it rolls along the heading in stance, stays at its lift-off point in the air and
-lands where the solver puts it. Point feet stay parameters. Each knot's time step is a
-parameter, so one built NLP serves every phase duration.
+Wheels (rolling contacts) add how far they have rolled along the heading to the knot vector
+(seed) or the state (condensed): in stance a wheel rolls, in the air its value is kept, and it
+lands where along the landing heading the solver puts it. Point feet stay parameters. Each
+knot's time step is a parameter, so one built NLP serves every phase duration.
 
 Both read the same parameter vector (layout.global_param_layout + per-knot params), use the
 same constraint families and costs from `formulation`, and expose a casadi Function that maps
@@ -118,8 +118,9 @@ class Transcription:
         return fm.wheel_modes(self.robot, self.stance(k), self.stance(k + 1))
 
     def contact_points(self, k, wheels):
-        """The 3 C contact points of knot k (1..N) with the wheels' points `wheels`."""
-        return fm.contact_points(self.robot, self.kp[k - 1]["feet"], wheels)
+        """The 3 C contact points of knot k (1..N) with the wheels rolled by `wheels`."""
+        kp = self.kp[k - 1]
+        return fm.contact_points(self.robot, kp["feet"], kp["heading"], wheels)
 
     def reported_feet(self, feet):
         """Plan's contact points per knot: in flight the touchdown points of the landing."""
@@ -141,16 +142,12 @@ class Transcription:
         return rows
 
     def wheel_guess(self, guess):
-        """(N+1, 2 W) wheel points of the guess: in flight the lift-off point."""
-        feet = guess["feet"]
-        rolling = list(self.robot.rolling_contacts)
-        w = np.empty((self.n + 1, 2 * self.n_wheels))
-        w[0] = feet[0][rolling, :2].ravel()
+        """(N+1, W) wheel roll of the guess (knot 0 included): kept in the air."""
+        rolled = guess["rolled"]
+        w = np.zeros((self.n + 1, self.n_wheels))
         for k in range(1, self.n + 1):
             carried = [m == "carried" for m in self.wheel_modes(k - 1)]
-            for j, i in enumerate(rolling):
-                w[k, 2 * j:2 * j + 2] = w[k - 1, 2 * j:2 * j + 2] if carried[j] \
-                    else feet[k - 1][i, :2]
+            w[k] = np.where(carried, w[k - 1], rolled[k - 1])
         return w
 
     def pack_params(self, spec, schedule, reference, init_state):
@@ -187,7 +184,7 @@ class SeedTranscription(Transcription):
         self._w_parts = z
         knots = [lay.split(zk) for zk in z]
         prev = self.init_blocks()
-        prev_wheels = fm.wheel_xy(self.robot, self.kp[0]["feet"]) if self.n_wheels else None
+        prev_wheels = ca.SX.zeros(self.n_wheels)  # the push starts at the reference points
         feet_per_knot = []
         for k, knot in enumerate(knots):
             kp = self.kp[k]
@@ -204,8 +201,8 @@ class SeedTranscription(Transcription):
                                           prev["vel"], prev["pos"], feet, dt)
             self.add([fm.Rows("dynamics", res, np.zeros(res.shape[0]), np.zeros(res.shape[0]))])
             if self.n_wheels:
-                rows, speeds = fm.wheel_motion(self.robot, prev_wheels, knot["wheels"],
-                                               kp["heading"], dt, self.wheel_modes(k))
+                rows, speeds = fm.wheel_motion(self.robot, prev_wheels, knot["wheels"], dt,
+                                               self.wheel_modes(k))
                 self.add(rows)
                 self.cost += fm.rolling_cost(ca.vertcat(*speeds), self.rolling_weight)
                 prev_wheels = knot["wheels"]
@@ -235,7 +232,7 @@ class SeedTranscription(Transcription):
             self.add(fm.final_rest_state(knot, self.gp["goal_pos"], self.gp["goal_euler"]))
             self.add(fm.final_rest_accel(knot))
             if self.n_wheels:
-                self.add(fm.final_wheels(knot["wheels"], fm.wheel_xy(self.robot, kp["feet"])))
+                self.add(fm.final_wheels(knot["wheels"]))
 
     def pack_guess(self, guess):
         """Decision vector from knot arrays (reference_motion layout)."""
@@ -285,7 +282,7 @@ class CondensedTranscription(Transcription):
             forces.append(uk["force"])
             wheels = None
             if self.n_wheels:
-                wheels = fm.wheel_step(xk["wheels"], kp["heading"], dt, uk.get("roll_speed"),
+                wheels = fm.wheel_step(xk["wheels"], dt, uk.get("roll_speed"),
                                        uk.get("touchdown"), self.modes[k])
             feet = self.contact_points(k + 1, wheels)
             if self.attitude:
@@ -304,7 +301,7 @@ class CondensedTranscription(Transcription):
             if k == 0:
                 init = self.init_blocks()
                 if self.n_wheels:
-                    init["wheels"] = fm.wheel_xy(self.robot, kp["feet"])
+                    init["wheels"] = ca.SX.zeros(self.n_wheels)
                 self.add(fm.initial_state(xk, init))
             else:
                 self._state_rows(k, xk)
@@ -330,8 +327,7 @@ class CondensedTranscription(Transcription):
         self._state_rows(self.n, last)
         self.add(fm.final_rest_state(last, self.gp["goal_pos"], self.gp["goal_euler"]))
         if self.n_wheels:
-            self.add(fm.final_wheels(last["wheels"],
-                                     fm.wheel_xy(self.robot, self.kp[self.n - 1]["feet"])))
+            self.add(fm.final_wheels(last["wheels"]))
         self.cost += fm.tracking_cost(last, self.kp[self.n - 1], self.weights, fm.STATE_BLOCKS)
         zero3 = ca.SX.zeros(3)
         self._knot_arrays = {
@@ -364,21 +360,20 @@ class CondensedTranscription(Transcription):
             xb["wheels"] = wheels
         x = self.xlay.stack(n + 1, **xb)
         euler_rate = np.diff(guess["euler"], axis=0) / dt[:, None]
-        heading = guess["heading"]
         parts = []
         for k in range(n):
             ub = dict(force=guess["forces"][k][self.in_contact[k]].ravel() / self.force_scale)
             if self.attitude:
                 ub.update(euler_rate=euler_rate[k])
             if wheels is not None:
-                d = (wheels[k + 1] - wheels[k]).reshape(-1, 2)
+                d = wheels[k + 1] - wheels[k]
                 modes = self.modes[k]
                 rolls = [j for j, m in enumerate(modes) if m == "roll"]
                 lands = [j for j, m in enumerate(modes) if m == "touchdown"]
                 if rolls:
-                    ub["roll_speed"] = d[rolls] @ heading[k] / dt[k]
+                    ub["roll_speed"] = d[rolls] / dt[k]
                 if lands:
-                    ub["touchdown"] = d[lands].ravel()
+                    ub["touchdown"] = d[lands]
             parts += [x[k], self.ulays[k].join(**ub)]
         return np.concatenate(parts + [x[-1]])
 

@@ -52,14 +52,14 @@ def test_seed_decision_vector_is_24_per_knot_with_point_feet():
                                               "euler", "force")
 
 
-def test_seed_decision_vector_adds_the_wheel_points():
-    # Each wheel's ground point (x, y) is a decision variable of every knot, after F.
+def test_seed_decision_vector_adds_the_wheel_roll():
+    # How far each wheel has rolled along the heading is a decision variable of every knot.
     p = planner("ipopt", "seed")
     spec = p.create_spec(height=0.10)
     lay = p.prepare(spec).transcription.layout
     assert lay.names == ("acc", "omega_dot", "vel", "omega", "pos", "euler", "force", "wheels")
-    assert lay.size == 24 + 2 * len(robot().rolling_contacts) == 28
-    assert p.prepare(spec).n_variables == 28 * spec.n_knots
+    assert lay.size == 24 + len(robot().rolling_contacts) == 26
+    assert p.prepare(spec).n_variables == 26 * spec.n_knots
 
 
 def test_nlp_is_built_once_and_reparameterised():
@@ -110,8 +110,8 @@ def test_xyz_variant_has_no_attitude():
     # Without the moment balance the vertical motion is the same problem's translational part.
     np.testing.assert_allclose(p.position[:, 2], full.position[:, 2], atol=1e-3)
     q = planner("ipopt", "seed", "xyz")
-    # [p̈, ṗ, p, F] and the two wheels' ground points.
-    assert q.prepare(q.create_spec(height=0.1)).transcription.layout.size == 3 * 3 + 6 + 4
+    # [p̈, ṗ, p, F] and the two wheels' roll.
+    assert q.prepare(q.create_spec(height=0.1)).transcription.layout.size == 3 * 3 + 6 + 2
 
 
 def test_xyz_condensed_with_fatrop():

@@ -157,13 +157,14 @@ def test_constraint_families_follow_the_contact_kinds():
     fw = wheel.prepare(spec).transcription.families
     fp = point.prepare(spec).transcription.families
     n_push, n_flight, n_landing = config().knots
-    # Two wheels: tau / r in every stance knot, no slip and a speed bound per rolling step
-    # (from the initial stance through the push, and within the landing), fixed in the air.
+    # Two wheels: tau / r in every stance knot, a speed bound per rolling step (from the
+    # initial stance through the push, and within the landing), kept in the air. No slip is
+    # structural: a wheel's variable is its roll along the heading.
     assert fw["rolling_force"] == 2 * (n_push + n_landing)
-    assert fw["no_slip"] == fw["rolling_speed"] == 2 * (n_push + n_landing - 1)
-    assert fw["wheel_in_air"] == 2 * 2 * n_flight
-    assert fw["final_wheels"] == 4
-    for family in ("rolling_force", "no_slip", "rolling_speed", "wheel_in_air", "final_wheels"):
+    assert fw["rolling_speed"] == 2 * (n_push + n_landing - 1)
+    assert fw["wheel_in_air"] == 2 * n_flight
+    assert fw["final_wheels"] == 2
+    for family in ("rolling_force", "rolling_speed", "wheel_in_air", "final_wheels"):
         assert family not in fp
     # The tilt bound on every knot, for both.
     assert fw["tilt"] == fp["tilt"] == 2 * spec.n_knots
