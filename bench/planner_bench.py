@@ -45,7 +45,7 @@ KNOT_SCALES = (0.5, 1.0, 2.0, 4.0)   # of the config's knots: N = 25, 50, 100, 2
 RESULTS = ROOT / "bench" / "RESULTS.md"
 SECTION = "## Planner"
 COMMAND = ".venv/bin/python bench/planner_bench.py --write"
-RESOLVE_FLOOR_MS = 25.0      # hot solve of the default jump, median
+RESOLVE_FLOOR_MS = 15.0      # hot solve of the default jump, median
 FIRST_REQUEST_FLOOR_S = 1.5  # construction + first solve
 
 # The grid of bench/envelope.py (kept here too: that script imports the simulator).
