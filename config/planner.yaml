@@ -92,10 +92,10 @@ max_built_nlps: 4
 # fatrop is fastest on ordinary jumps but has no restoration phase as robust as IPOPT's.
 fallback_solver: ipopt
 
-# Start from the previous solution (primal and constraint multipliers) of the same NLP when
-# there is one [bool]. With the interior-point settings tuned for cold starts it saved no
-# iterations in our measurements (the barrier restarts at mu_init), so it is off; turn it on
-# for requests that change little. --repeat always starts cold.
+# Start from the previous solution (primal and constraint multipliers) of the NLP [bool].
+# Measured over 20 varied requests on the one built NLP: 9.05 iterations warm against 9.2 cold
+# and no faster solves (the barrier restarts at mu_init), so it is off; turn it on for streams
+# of requests that change little. --repeat always starts cold.
 warm_start: false
 
 # Expand the NLP to scalar (SX) graphs before solving [bool]: much faster function

@@ -40,7 +40,7 @@ class Transcription:
 
     def __init__(self, model, phase_index, in_contact, weights=None, max_tilt=None,
                  rolling_weight=0.0):
-        """Build the NLP expressions for one schedule shape.
+        """Build the NLP expressions for one contact schedule (knot counts and contacts).
 
         weights: a planner_config.Weights to bake into the cost as constants (about 4 %
         faster solves), or None to read them from the parameter vector at every solve.
