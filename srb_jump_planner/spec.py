@@ -186,7 +186,8 @@ class JumpSpec:
                 raise InfeasibleError(
                     field, f"{abs(value):.3f} m exceeds the achievable {b:.3f} m for a "
                     f"{flight:.3f} s flight (stance travel inside the reach box plus the "
-                    "take-off speed the friction and wheel-torque limits allow)", bound=b)
+                    "take-off speed that friction, the wheel torque and speed limits and, "
+                    "across the wheels, the reach box allow, times the flight time)", bound=b)
 
         n_push, n_flight, n_landing = config.knots
         return cls(jump_type=jump_type, height=height, forward=forward, lateral=lateral,
@@ -230,17 +231,26 @@ def max_rise(robot):
 def max_displacement(robot, config, axis, push=None, flight=None):
     """Upper bound of the horizontal displacement along `axis` (0 forward, 1 lateral) [m].
 
-    Stance travel: the CoM can move across the reach box during push and landing. Flight:
-    the horizontal take-off speed is bounded by the horizontal impulse of the push (friction
-    mu * F_max per contact, and along the rolling direction the wheel force limit).
+    Stance: the CoM crosses the reach box (half of it in the push, from the centred start,
+    half in the landing). Flight: the take-off speed times the flight time. Along the
+    rolling direction of wheels (forward, when every contact rolls) the wheels roll with the
+    body, so the take-off speed is bounded by the horizontal impulse of the push (friction
+    mu * F_max per contact and the wheel force limit) and by the wheel speed plus what the CoM
+    gains on the wheels inside the reach box. Across it (and for point feet) the contacts stay
+    put, so the CoM must reach its speed within half the reach box: v^2 <= 2 a_max span/2
+    with a_max = mu * (total F_max) / m.
     """
     push = config.push_duration if push is None else push
     flight = 1.0 if flight is None else flight
     span = min(c.reach[axis][1] - c.reach[axis][0] for c in robot.contacts)
     f_h = robot.friction * robot.max_normal_force
-    if axis == 0:
-        f_h = min(f_h, robot.max_rolling_force)
-    v_max = robot.n_contacts * f_h * push / robot.mass
+    v_impulse = robot.n_contacts * f_h * push / robot.mass
+    v_in_box = math.sqrt(robot.n_contacts * f_h / robot.mass * span)
+    if axis == 0 and len(robot.rolling_contacts) == robot.n_contacts:
+        f_roll = robot.n_contacts * min(f_h, robot.max_rolling_force)
+        v_max = min(f_roll * push / robot.mass, robot.max_rolling_speed + v_in_box)
+    else:
+        v_max = min(v_impulse, v_in_box)
     return span + v_max * flight
 
 

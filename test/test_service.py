@@ -131,3 +131,24 @@ def test_error_codes_are_the_service_constants():
 
     for code, name in ERROR_NAMES.items():
         assert getattr(PlanJump.Response, name) == code
+
+
+def test_requests_across_the_whole_range_are_planned_or_refused_with_the_bound(service):
+    # Every request the spec admits is either planned or refused as INFEASIBLE naming a
+    # physical bound; none runs into the solver's time limit or fails in the solver.
+    import numpy as np
+
+    rng = np.random.default_rng(7)
+    codes = []
+    for _ in range(30):
+        request = PlanRequest(height=float(rng.uniform(0.02, 0.27)),
+                              forward=float(rng.uniform(-1.0, 1.0)),
+                              lateral=float(rng.choice([0.0, rng.uniform(-0.5, 0.5)])),
+                              yaw=float(rng.choice([0.0, rng.uniform(-3.0, 3.0)])),
+                              stand_height=float(rng.uniform(0.15, 0.24)))
+        outcome = service.handle(request)
+        assert outcome.error_code in (OK, INFEASIBLE), (request, outcome.message)
+        if outcome.error_code == INFEASIBLE:
+            assert "exceeds" in outcome.message and "m" in outcome.message
+        codes.append(outcome.error_code)
+    assert OK in codes and INFEASIBLE in codes
