@@ -39,9 +39,10 @@ setup(
     entry_points={
         "console_scripts": [
             "srb-jump = srb_jump_planner.cli:main",
-            "planner_node = srb_jump_planner.planner_node:main",
-            "sim_node = sim_bridge.sim_node:main",
-            "keyboard_teleop = srb_jump_planner.keyboard_teleop:main",
+            # Through node_main: SIGINT/SIGTERM are a clean stop from the first import on.
+            "planner_node = srb_jump_planner.node_main:planner_node",
+            "sim_node = srb_jump_planner.node_main:sim_node",
+            "keyboard_teleop = srb_jump_planner.node_main:keyboard_teleop",
         ],
     },
 )

@@ -92,3 +92,50 @@ settle:
   rate: 0.2                       # [rad/s]
   hold: 0.3                       # [s]
   window: 2.0                     # must settle within this time after touchdown [s]
+
+plan_gate:
+  # Every plan is checked against the robot the simulation drives before it is armed (sim_node,
+  # `srb-jump sim`); a plan that fails a check is refused with the field and the bound, reported
+  # on /sim/status, and the robot keeps balancing. The robot's own limits (force, friction,
+  # reach, wheel torque and speed, stand range, yaw) come from its robot YAML; these are the
+  # sizes and the allowances on top. Loosen an allowance only for plans of another solver that
+  # are known to be safe; the planner's plans pass with orders of magnitude to spare.
+  max_points: 2000             # knot times of a plan (N + 1) [-]; the planner's have ~51
+  max_message_bytes: 2000000   # serialized JumpTrajectory [bytes]; 51 points are ~17 kB
+  max_file_bytes: 20000000     # plan file read by `srb-jump sim --plan` [bytes]
+  max_text: 128                # plan_id, robot and contact name length [characters]
+  max_duration: 5.0            # plan length [s]; the planner's jumps last under 1 s
+  min_dt: 0.0002               # smallest knot time step [s]
+  mass_tolerance: 0.02         # |plan robot.mass - robot mass| / robot mass [-]
+  inertia_tolerance: 0.05      # |plan robot.inertia - robot inertia| / |robot inertia| [-] (Frobenius)
+  gravity_tolerance: 0.05      # |plan gravity - the simulation's gravity| [m/s^2]
+  friction_tolerance: 0.02     # plan robot.friction may exceed the robot's by this share [-]
+  force_margin: 0.05           # share above max_normal_force and wheel torque / radius [-]
+  force_tolerance: 0.5         # [N] below zero normal force, outside the friction pyramid, in flight
+  reach_margin: 0.02           # around each contact's reach box (relative to the CoM, body frame) [m]
+  ground_tolerance: 0.01       # |height| of a stance contact point over the ground [m]
+  wheel_slip: 0.002            # sideways move of a wheel per knot (wheels roll along the heading) [m]
+  max_tilt: 0.35               # planned |roll| and |pitch| [rad] (the planner keeps 10 deg; a fall is 0.7)
+  yaw_margin: 0.05             # planned |yaw| beyond the robot's max_yaw [rad]
+  max_com_distance: 2.0        # horizontal distance of CoM and contact points from the start [m]
+  com_height: [0.05, 1.0]      # planned CoM height over the ground, min and max [m]
+  start_tolerance: 0.002       # the plan starts at (0, 0, stand_height) at rest: [m], [m/s]
+  final_speed: 0.05            # the plan ends at rest: largest CoM speed [m/s]
+  final_rate: 0.1              # ... and angular rate [rad/s]
+  # The plan's own dynamics: largest |residual| of the seed's Eqs 1-7 at any knot, with the
+  # plan's mass, inertia, gravity and per-knot time steps. The planner's are below 1e-7; a
+  # plan whose forces do not produce its motion would be tracked into a fall.
+  dynamics:
+    eq1: 1.0e-3                # CoM acceleration vs sum of forces / m + g [m/s^2]
+    eq2: 1.0e-3                # moment balance I w_dot + w x I w - sum r x f [N m]
+    eq3: 1.0e-4                # velocity update [m/s]
+    eq4: 1.0e-3                # angular velocity update [rad/s]
+    eq5_7: 1.0e-4              # Euler angle update from the angular velocity [rad]
+    eq6: 1.0e-5                # position update [m]
+
+result:
+  # A jump result's `success` = no fall, settled (see `settle`) and these. Tighten them to
+  # grade the tracking (bench/envelope.py uses 5 % and 2 cm); loosen for perturbed runs.
+  apex_tolerance: 0.15         # |achieved - planned apex| / planned apex [-]
+  apex_tolerance_min: 0.005    # ... but never below this [m] (very low jumps)
+  landing_tolerance: 0.05      # horizontal touchdown CoM vs the plan's [m]

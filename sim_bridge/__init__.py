@@ -4,7 +4,9 @@ Modules:
   model       the MJCF wheel biped (models/wheel_biped.xml), perturbations, stand postures
   simulation  `Simulation`: the controller state machine at 1 kHz (LQR balance, contact-force
               QP push, flight, landing, fall detection) and the accessors a node needs
-  plan_io     reading and validating `srb_jump_plan/1` plans
+  plan_io     reading `srb_jump_plan/1` plans: fields, types, shapes, size limits
+  plan_gate   what a plan must satisfy to be armed (robot, limits, phases, reach, the
+              plan's own Eqs 1-7); `Simulation.arm` runs it, `PlanRejected` names why
   runner      `run_jump(plan, perturb=...)` -> `srb_jump_result/1` dict; result/plot files
   media       offscreen video (Mesa EGL/OSMesa + ffmpeg): `VideoWriter`, `JumpVideo`
   sim_cli     `srb-jump sim --plan plan.json --out result.json [--video] [--plot] [--viewer]`
@@ -13,7 +15,8 @@ Modules:
 
 Driving a `Simulation` (what the ROS node does):
     sim = Simulation(stand_height=0.18, perturb="noise=1.0")
-    sim.arm(plan)            # JumpPlan, dict or JSON path; ValueError names what is wrong
+    sim.arm(plan)            # JumpPlan, dict or JSON path; the plan gate's ValueError
+                             # names the field and the bound it breaks
     sim.step_for(0.5)        # or sim.step() per 1 ms tick
     sim.trigger()            # False unless ARMED
     while not sim.results: sim.step()

@@ -28,6 +28,19 @@ DEFAULTS = {
                 "leg_kd": 5.0, "duration": 0.4, "pitch_recover_time": 0.4},
     "fall": {"max_tilt": 0.7, "max_tilt_flight": 1.2},
     "settle": {"pitch": 0.035, "speed": 0.10, "rate": 0.2, "hold": 0.3, "window": 2.0},
+    # sim_bridge.plan_gate: what a plan must satisfy to be armed (see config/sim.yaml).
+    "plan_gate": {"max_points": 2000, "max_message_bytes": 2_000_000,
+                  "max_file_bytes": 20_000_000, "max_text": 128, "max_duration": 5.0,
+                  "min_dt": 2.0e-4, "mass_tolerance": 0.02, "inertia_tolerance": 0.05,
+                  "gravity_tolerance": 0.05, "friction_tolerance": 0.02,
+                  "force_margin": 0.05, "force_tolerance": 0.5, "reach_margin": 0.02,
+                  "ground_tolerance": 0.01, "wheel_slip": 0.002, "max_tilt": 0.35,
+                  "yaw_margin": 0.05, "max_com_distance": 2.0, "com_height": [0.05, 1.0],
+                  "start_tolerance": 0.002, "final_speed": 0.05, "final_rate": 0.1,
+                  "dynamics": {"eq1": 1.0e-3, "eq2": 1.0e-3, "eq3": 1.0e-4, "eq4": 1.0e-3,
+                               "eq5_7": 1.0e-4, "eq6": 1.0e-5}},
+    # What `success` of a jump result means besides no fall and settled (see config/sim.yaml).
+    "result": {"apex_tolerance": 0.15, "apex_tolerance_min": 0.005, "landing_tolerance": 0.05},
 }
 
 

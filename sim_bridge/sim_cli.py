@@ -25,8 +25,9 @@ def add_arguments(parser, name="sim"):
 
 def run(args):
     """Execute the sub-command."""
+    from sim_bridge.config import load_sim_config
     from sim_bridge.model import Perturbation
-    from sim_bridge.plan_io import load_plan
+    from sim_bridge.simulation import Simulation
 
     try:
         perturb = Perturbation.parse(args.perturb)
@@ -37,28 +38,28 @@ def run(args):
     if not 0.0 <= args.settle_time <= 60.0:
         raise CliError(f"--settle-time {args.settle_time} outside 0..60 s")
     try:
-        plan = load_plan(args.plan)
+        config = load_sim_config(args.config)
+        # The plan gate of the robot that will run it, before anything is simulated or
+        # written: the file's size limit, then every field against the robot's limits.
+        probe = Simulation(perturb=perturb, config=config)
+        plan = probe.gate.check(args.plan)
     except ValueError as exc:
         raise CliError(str(exc)) from None
     if args.viewer:
         from sim_bridge.viewer import run_viewer
 
-        return run_viewer(plan, perturb, config=args.config)
+        return run_viewer(plan, perturb, config=config)
     from sim_bridge import runner
 
     video = None
     try:
         if args.video:
-            from sim_bridge.simulation import Simulation
-
-            probe = Simulation(stand_height=plan.stand_height, perturb=perturb,
-                               config=args.config)
             try:
                 video = runner.VideoWriter(args.video, probe.model)
             except RuntimeError as exc:
                 raise CliError(str(exc)) from None
         result = runner.run_jump(plan, perturb=perturb, stand_time=args.stand_time,
-                                 settle_time=args.settle_time, config=args.config,
+                                 settle_time=args.settle_time, config=config,
                                  frame_callback=video)
     except ValueError as exc:
         raise CliError(str(exc)) from None
@@ -72,6 +73,6 @@ def run(args):
     summary = runner.public_result(result)
     keys = ("plan_id", "success", "fell", "planned_apex", "achieved_apex", "apex_error",
             "landing_error", "yaw_error", "max_abs_pitch", "settled", "real_time_factor",
-            "qp_solve_us_median")
+            "qp_solve_us_median", "failed")
     print(json.dumps({k: summary.get(k) for k in keys}, indent=1))
     return 0 if result.get("success") else 1

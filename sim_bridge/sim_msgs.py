@@ -1,4 +1,9 @@
-"""Messages of the simulator's state: the translation sim_node publishes (ROS side)."""
+"""Messages of the simulator's state: the translation sim_node publishes (ROS side).
+
+Stamps (`when`) are the node's simulated clock, the time it publishes on /clock: it starts at 0
+and never runs backwards (a reset continues it; MuJoCo's own time restarts at 0, and that is
+what SimStatus.sim_time reports).
+"""
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -14,8 +19,8 @@ RESULT_FIELDS = ("success", "fell", "planned_apex", "achieved_apex", "apex_error
 
 def stamp(seconds):
     """builtin_interfaces/Time of a simulated time [s]."""
-    sec = int(seconds)
-    return Time(sec=sec, nanosec=int((seconds - sec) * 1e9))
+    sec, nanosec = divmod(int(round(seconds * 1e9)), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def odometry(sim, when):
@@ -54,13 +59,13 @@ def contact_forces(sim, when):
     return msg
 
 
-def status(sim, real_time_factor):
-    """SimStatus: mode, armed plan, stand height, simulated time."""
+def status(sim, real_time_factor, when=None):
+    """SimStatus: mode, armed plan, stand height, simulated time since the last reset."""
     s = sim.status()
     msg = SimStatus(mode=s["mode"], armed_plan_id=s["plan_id"] if s["mode"] == "ARMED" else "",
                     stand_height=float(s["stand_height"]), sim_time=sim.time,
                     real_time_factor=float(real_time_factor))
-    msg.header.stamp = stamp(sim.time)
+    msg.header.stamp = stamp(sim.time) if when is None else when
     return msg
 
 

@@ -3,14 +3,27 @@
 Physics and control run in this node's main loop at the simulation's control rate, paced to
 wall time by `real_time_factor` (0 = as fast as possible); ROS callbacks are served between
 ticks, so the simulation is never touched from two threads.
+
+Time: /clock and every stamp are the node's simulated clock, which never runs backwards. MuJoCo's
+time restarts at 0 on /sim/reset; the clock continues from where it was (an offset accumulated
+over the resets, plus one control step), and the pacer re-anchors, so the simulation goes on at
+the requested real-time factor instead of racing to catch up. A stall longer than the pacer's
+max_lag is dropped the same way. SimStatus.sim_time is MuJoCo's time since the last reset.
+
+Parameters (see PARAMS): headless, robot, config, perturb and video are read at start-up
+(read-only: the perturbation is built into the MuJoCo model, restart the node to change it);
+real_time_factor, publish_rate, status_rate, stand_height and rearm are applied at once.
 """
 
 import sys
+from pathlib import Path
 
 import rclpy
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from srb_jump_msgs.msg import ContactForces, JumpResult, JumpTrajectory, SimStatus
@@ -18,15 +31,43 @@ from std_msgs.msg import Empty, Float64
 from std_srvs.srv import Trigger
 
 from sim_bridge import sim_msgs
-from sim_bridge.pacing import WallClockPacer
-from sim_bridge.plan_io import load_plan
+from sim_bridge.pacing import MAX_FACTOR, SimClock, WallClockPacer
+from sim_bridge.plan_gate import shorten
 from sim_bridge.simulation import Simulation
 from srb_jump_planner.msg_convert import msg_to_plan
 from srb_jump_planner.node_main import run_node
+from srb_jump_planner.node_params import Param, accept, declare, finalize, refuse
+from srb_jump_planner.resources import config_path
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# The last results reach a subscriber that joins late (`ros2 topic echo /jump_result`).
+RESULTS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 BUSY = ("PUSH", "FLIGHT", "LANDING")
+PARAMS = (
+    Param("headless", True, "run without the MuJoCo viewer; read at start-up", read_only=True),
+    Param("real_time_factor", 1.0, "simulated seconds per wall second; 0 = as fast as "
+          "possible. Applied at once", range=(0.0, MAX_FACTOR)),
+    Param("publish_rate", 100.0, "rate of /clock, /odom, /joint_states, /sim/contact_forces "
+          "[Hz] (at most the control rate); applied at once", range=(0.1, 1000.0)),
+    Param("status_rate", 10.0, "rate of /sim/status [Hz], also published on every mode "
+          "change; applied at once", range=(0.1, 1000.0)),
+    Param("robot", "wheel_biped", "robot name (config/robots/NAME); read at start-up",
+          read_only=True),
+    Param("stand_height", 0.0, "commanded CoM height while standing [m], within the robot's "
+          "range (0 at start-up: the robot's default); applied at once, like /stand_height, "
+          "and follows /stand_height and the stand height of an armed plan"),
+    Param("perturb", "", "model perturbation, e.g. mass=1.1,friction=0.7,tilt=0.03,noise=1.0,"
+          "seed=3; built into the MuJoCo model at start-up (restart the node to change it)",
+          read_only=True),
+    Param("config", "", "controller YAML (empty: config/sim.yaml); read at start-up",
+          read_only=True),
+    Param("video", "", "mp4 path: record each jump (empty: no video); read at start-up",
+          read_only=True),
+    Param("rearm", True, "after landing, arm the same plan again so the next trigger repeats "
+          "it; applied at once"),
+)
 
 
 class SimNode(Node):
@@ -34,13 +75,19 @@ class SimNode(Node):
 
     def __init__(self):
         super().__init__("sim_node")
-        p = {name: self.declare_parameter(name, default).value for name, default in (
-            ("headless", True), ("real_time_factor", 1.0), ("publish_rate", 100.0),
-            ("status_rate", 10.0), ("robot", "wheel_biped"), ("stand_height", 0.0),
-            ("perturb", ""), ("config", ""), ("video", ""), ("rearm", True))}
-        self.params = p
+        p = declare(self, PARAMS)
+        p["config"] = p["config"] or str(config_path("sim.yaml"))
+        if not Path(p["config"]).is_file():
+            raise ValueError(f"config: {p['config']!r} is not a file")
         self.sim = Simulation(stand_height=p["stand_height"] or None, perturb=p["perturb"],
-                              config=p["config"] or None, robot=p["robot"])
+                              config=p["config"], robot=p["robot"])
+        p["stand_height"] = self.sim.stand_height
+        finalize(self, PARAMS, p, ranges={"stand_height": self.sim.height_range})
+        self.params = p
+        self.sim_clock = SimClock(1.0 / self.sim.control_rate_hz)  # /clock, stamps
+        self.pacer = WallClockPacer(self.sim_time(), p["real_time_factor"])
+        self.pub_every = self.status_every = 1
+        self.set_rates(p["publish_rate"], p["status_rate"])
         self.video = None
         if p["video"]:
             from sim_bridge.media import JumpVideo
@@ -51,9 +98,11 @@ class SimNode(Node):
         self.pub_joints = self.create_publisher(JointState, "joint_states", 10)
         self.pub_forces = self.create_publisher(ContactForces, "sim/contact_forces", 10)
         self.pub_status = self.create_publisher(SimStatus, "sim/status", 10)
-        self.pub_result = self.create_publisher(JumpResult, "jump_result", 10)
+        self.pub_result = self.create_publisher(JumpResult, "jump_result", RESULTS)
         self.pub_trigger = self.create_publisher(Empty, "jump_trigger", 10)
-        self.create_subscription(JumpTrajectory, "jump_trajectory", self.on_trajectory, LATCHED)
+        # Raw: the gate sizes a trajectory before it is deserialized (see on_trajectory).
+        self.create_subscription(JumpTrajectory, "jump_trajectory", self.on_trajectory, LATCHED,
+                                 raw=True)
         self.create_subscription(Empty, "jump_trigger", self.on_trigger, 10)
         self.create_subscription(Float64, "stand_height", self.on_stand_height, 10)
         self.create_service(Trigger, "sim/reset", self.on_reset)
@@ -61,27 +110,47 @@ class SimNode(Node):
         self.pending_plan = None
         self.rearm = False
         self.rtf = 0.0
+        self.add_on_set_parameters_callback(self.on_set_parameters)
         self.get_logger().info(
             f"ready: {p['robot']} standing at {self.sim.stand_height:.3f} m, control "
             f"{self.sim.control_rate_hz:.0f} Hz, real-time factor {p['real_time_factor']:g}")
 
     # -------------------------------------------------------------- subscriptions
     def on_trajectory(self, msg):
-        """Arm a received plan, or log why it is rejected."""
+        """Gate a received plan and arm it; a refused one is logged and shown on /sim/status.
+
+        The size comes first, before any conversion: from a raw subscription (serialized
+        bytes) the byte count before deserializing, from a message its point count, then its
+        serialized size. rclpy deserializes a message at ~50 us per point before the callback
+        runs, so only the raw form keeps a 100 000-point trajectory from stalling the loop.
+        """
+        gate = self.sim.gate
+        plan_id = "(not deserialized)"
         try:
-            plan = msg_to_plan(msg)
+            size = None
+            if isinstance(msg, (bytes, bytearray, memoryview)):
+                size = len(msg)
+                gate.check_message_size(plan_id, 0, size)
+                msg = deserialize_message(bytes(msg), JumpTrajectory)
+            plan_id = shorten(msg.plan_id)
+            gate.check_message_size(msg.plan_id, len(msg.points),
+                                    size or (lambda: len(serialize_message(msg))))
+            try:
+                plan = msg_to_plan(msg)
+            except ValueError as exc:
+                raise gate.reject(msg.plan_id, str(exc)) from None
             if self.sim.mode.value in BUSY:
                 # Checked now, armed once the running jump has landed.
-                load_plan(plan, robot=self.sim.robot)
-                self.pending_plan = plan
-                self.get_logger().info(f"plan {msg.plan_id} queued until the jump has landed")
+                self.pending_plan = gate.check(plan)
+                self.get_logger().info(f"plan {plan_id} queued until the jump has landed")
                 return
             self.sim.arm(plan)
         except ValueError as exc:
-            self.get_logger().error(f"plan {msg.plan_id!r} rejected: {exc}")
+            self.get_logger().error(f"plan {plan_id!r} rejected: {exc}")
+            self.publish_status()
             return
-        self.get_logger().info(f"armed plan {msg.plan_id} ({msg.jump_type or 'jump'}, rise "
-                               f"{msg.height:.3f} m); waiting for /jump_trigger")
+        self.get_logger().info(f"armed plan {plan_id} ({shorten(msg.jump_type or 'jump', 40)}, "
+                               f"rise {msg.height:.3f} m); waiting for /jump_trigger")
         self.publish_status()
 
     def on_trigger(self, _msg):
@@ -102,15 +171,20 @@ class SimNode(Node):
         except ValueError as exc:
             self.get_logger().error(f"/stand_height rejected: {exc}")
             return
+        self.sync_stand_height()
         self.get_logger().info(f"stand height set to {msg.data:.3f} m")
 
     def on_reset(self, _request, response):
         """Put the robot back standing at the origin."""
+        before = self.sim.time
         try:
             self.sim.reset()
         except ValueError as exc:
             response.success, response.message = False, str(exc)
             return response
+        # MuJoCo's time restarts at 0; the published clock goes on, one control step later.
+        self.sim_clock.reset(before, self.sim.time)
+        self.pacer.restart(self.sim_time())
         response.success, response.message = True, "reset: standing at the origin"
         self.publish_status()
         return response
@@ -118,7 +192,7 @@ class SimNode(Node):
     # ------------------------------------------------------------------- publishing
     def publish_state(self):
         """Clock, odometry, joint states and contact forces at the current sim time."""
-        when = sim_msgs.stamp(self.sim.time)
+        when = sim_msgs.stamp(self.sim_time())
         self.pub_clock.publish(Clock(clock=when))
         self.pub_odom.publish(sim_msgs.odometry(self.sim, when))
         self.pub_joints.publish(sim_msgs.joint_state(self.sim, when))
@@ -127,14 +201,19 @@ class SimNode(Node):
     def publish_status(self, rtf=None):
         """SimStatus: mode, armed plan, stand height, last measured real-time factor."""
         self.rtf = self.rtf if rtf is None else rtf
-        msg = sim_msgs.status(self.sim, self.rtf)
+        msg = sim_msgs.status(self.sim, self.rtf, sim_msgs.stamp(self.sim_time()))
+        gate = self.sim.gate  # the last refused plan and why
+        msg.last_rejected_plan_id, msg.last_rejection = (gate.last_rejected_plan_id,
+                                                         gate.last_rejection)
+        msg.rejected_plans = gate.rejected
         self.pub_status.publish(msg)
         self.last_mode = msg.mode
 
     def publish_results(self):
         """One JumpResult per finished jump."""
         while self.sim.results:
-            msg = sim_msgs.jump_result(self.sim.results.popleft(), sim_msgs.stamp(self.sim.time))
+            msg = sim_msgs.jump_result(self.sim.results.popleft(),
+                                       sim_msgs.stamp(self.sim_time()))
             self.pub_result.publish(msg)
             self.rearm = self.params["rearm"] and not msg.fell
             if self.video is not None:
@@ -147,8 +226,6 @@ class SimNode(Node):
     # --------------------------------------------------------------------- main loop
     def run(self, executor):
         """Step the simulation paced to wall time; serve callbacks between ticks."""
-        pub_every = max(1, int(round(self.sim.control_rate_hz / self.params["publish_rate"])))
-        status_every = max(1, int(round(self.sim.control_rate_hz / self.params["status_rate"])))
         viewer, keys = None, []
         if not self.params["headless"]:
             try:
@@ -158,15 +235,20 @@ class SimNode(Node):
                                                       key_callback=keys.append)
             except Exception as exc:  # noqa: BLE001 - no display: keep simulating headless
                 self.get_logger().error(f"viewer unavailable ({exc}); running headless")
-        pacer = WallClockPacer(self.sim.time, self.params["real_time_factor"])
-        tick = 0
+        pacer = self.pacer
+        pacer.restart(self.sim_time())
+        stalls, tick = pacer.stalls, 0
         while rclpy.ok() and (viewer is None or viewer.is_running()):
             executor.spin_once(timeout_sec=0.0)
             while keys:  # the viewer calls back from its own thread
                 self.on_key(keys.pop(0))
-            if self.sim.time < pacer.sim0:
-                pacer.restart(self.sim.time)
-            wait = pacer.wait_time(self.sim.time)
+            wait = pacer.wait_time(self.sim_time())
+            if pacer.stalls != stalls:
+                stalls = pacer.stalls
+                self.get_logger().warning(
+                    f"simulation stalled or slower than real_time_factor {pacer.rtf:g}: "
+                    f"{pacer.dropped:.2f} s of wall time dropped so far (not caught up)",
+                    throttle_duration_sec=10.0)
             if wait > 0.002:
                 executor.spin_once(timeout_sec=wait - 0.001)
                 continue
@@ -174,7 +256,7 @@ class SimNode(Node):
             tick += 1
             if self.video is not None:
                 self.video.capture()
-            if tick % pub_every == 0:
+            if tick % self.pub_every == 0:
                 self.publish_state()
                 self.publish_results()
                 if viewer is not None:
@@ -190,8 +272,43 @@ class SimNode(Node):
                     self.get_logger().info(f"armed plan {data.plan_id} again / from the queue")
                 except ValueError as exc:
                     self.get_logger().error(f"queued plan rejected: {exc}")
-            if tick % status_every == 0 or self.sim.mode.value != self.last_mode:
-                self.publish_status(pacer.measure(self.sim.time))
+            if tick % self.status_every == 0 or self.sim.mode.value != self.last_mode:
+                self.publish_status(pacer.measure(self.sim_time()))
+                self.sync_stand_height()
+
+    # ------------------------------------------------------------------- parameters
+    def sim_time(self):
+        """The published simulated time [s]: MuJoCo's time plus the offset of the resets."""
+        return self.sim_clock.time(self.sim.time)
+
+    def set_rates(self, publish_rate, status_rate):
+        """Publish state and status every so many control ticks."""
+        hz = self.sim.control_rate_hz
+        self.pub_every = max(1, int(round(hz / publish_rate)))
+        self.status_every = max(1, int(round(hz / status_rate)))
+
+    def sync_stand_height(self):
+        """Keep the stand_height parameter at the height the controller uses."""
+        if self.get_parameter("stand_height").value != self.sim.stand_height:
+            self.set_parameters([Parameter("stand_height", value=float(self.sim.stand_height))])
+
+    def on_set_parameters(self, params):
+        """Apply real_time_factor, rates, stand height and rearm, or refuse with the reason."""
+        new = {p.name: p.value for p in params}
+        if "stand_height" in new and new["stand_height"] != self.sim.stand_height:
+            try:
+                self.sim.set_stand_height(new["stand_height"])
+            except ValueError as exc:
+                return refuse(f"stand_height: {exc}")
+        if "real_time_factor" in new:
+            self.pacer.set_rate(new["real_time_factor"], self.sim_time())
+        if "publish_rate" in new or "status_rate" in new:
+            self.set_rates(new.get("publish_rate", self.params["publish_rate"]),
+                           new.get("status_rate", self.params["status_rate"]))
+        if new.get("rearm") is False:
+            self.rearm = False
+        self.params.update({k: v for k, v in new.items() if k in self.params})
+        return accept()
 
     def close(self):
         """Finish a video in progress."""

@@ -22,7 +22,8 @@ import scipy.sparse as sp
 
 from sim_bridge.config import load_sim_config
 from sim_bridge.model import JOINT_NAMES, Perturbation, RobotModel
-from sim_bridge.plan_io import load_plan
+from sim_bridge.plan_gate import PlanGate
+from srb_jump_planner.robot import robot_from_dict
 
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
@@ -223,9 +224,23 @@ class Simulation:
         self._check_height(h)
         self.stand_height = float(h)
 
+    @property
+    def gate(self):
+        """The plan gate for this robot and this simulation's gravity (built on first use)."""
+        gate = self.__dict__.get("_gate")
+        if gate is None:
+            gate = self._gate = PlanGate(robot_from_dict(self.robot),
+                                         self.model.opt.gravity.copy(), self.cfg["plan_gate"])
+        return gate
+
     def arm(self, plan):
-        """Load a plan for the next trigger; ValueError names what is wrong with it."""
-        data = load_plan(plan, robot=self.robot)
+        """Load a plan for the next trigger; ValueError names what is wrong with it.
+
+        The plan gate checks it first (`sim_bridge.plan_gate`): a refused plan raises
+        `PlanRejected` and changes nothing (the robot keeps balancing, a plan armed before
+        stays armed).
+        """
+        data = self.gate.check(plan)
         if self.mode in (Mode.PUSH, Mode.FLIGHT, Mode.LANDING):
             raise ValueError(f"arm: cannot arm while in {self.mode.value}")
         if self.mode == Mode.FALLEN:
@@ -848,10 +863,28 @@ class Simulation:
         qp = np.asarray(j["qp_us"]) if j["qp_us"] else np.zeros(1)
         final_com = self.data.subtree_com[self.rm.base_body].copy()
         planned_end = j["origin"] + j["rz"] @ plan.position[-1]
+        # success: no fall, settled, apex and touchdown where the plan put them (config
+        # `result`); `failed` names every criterion that was missed, with the bound.
+        rc = self.cfg["result"]
+        apex_tol = max(rc["apex_tolerance"] * abs(planned_apex), rc["apex_tolerance_min"])
+        failed = []
+        if fell:
+            failed.append(f"fell ({self.fall_reason})")
+        elif not settled:
+            failed.append(f"not settled within {self.cfg['settle']['window']:g} s of touchdown")
+        if not abs(apex_error) <= apex_tol:
+            failed.append(f"apex {achieved:.3f} m vs planned {planned_apex:.3f} m: off by "
+                          f"{abs(apex_error):.3f} m, above {apex_tol:.3f} m "
+                          f"(result.apex_tolerance {rc['apex_tolerance']:.0%})")
+        if not landing_error <= rc["landing_tolerance"]:
+            failed.append("no touchdown" if j["touchdown"] is None else
+                          f"touchdown {landing_error:.3f} m from the plan's, above "
+                          f"{rc['landing_tolerance']:.3f} m (result.landing_tolerance)")
         result = {
             "format": "srb_jump_result/1",
             "plan_id": plan.plan_id,
-            "success": bool(not fell and settled and j["touchdown"] is not None),
+            "success": not failed,
+            "failed": failed,
             "fell": bool(fell),
             "fall_reason": self.fall_reason if fell else "",
             "planned_apex": planned_apex,

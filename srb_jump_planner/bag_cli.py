@@ -1,10 +1,16 @@
 """`srb-jump record` and `srb-jump analyze`: rosbag2 MCAP bags without the ros2 CLI.
 
 Also runnable as `python -m srb_jump_planner.bag_cli record|analyze ...` (same options).
+Outputs appear only complete: `record` writes the bag into a hidden folder next to BAG and
+renames it to BAG when the recording has ended; `analyze` writes its plot and JSON to temp
+files and moves both into place once both are written.
 """
 
 import json
+import os
+import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -50,24 +56,56 @@ def _record(args):
         raise CliError(f"-o: '{output}' exists already; rosbag2 bags are never overwritten")
     if not output.parent.is_dir():
         raise CliError(f"-o: folder '{output.parent}' does not exist")
-    bag_recorder.record(output, topics=args.topics or None, all_topics=args.all,
-                        duration=args.duration, log=lambda s: print(s, flush=True))
+    if not os.access(output.parent, os.W_OK | os.X_OK):
+        raise CliError(f"-o: folder '{output.parent}' is not writable")
+    # The bag is recorded under a hidden folder in the same directory and renamed when it is
+    # closed, so BAG is never seen half-written.
+    stage = Path(tempfile.mkdtemp(dir=output.parent, prefix=f".{output.name}.recording-"))
+    staged = stage / output.name
+
+    def log(text):
+        print(str(text).replace(str(staged), str(output)), flush=True)
+
+    try:
+        bag_recorder.record(staged, topics=args.topics or None, all_topics=args.all,
+                            duration=args.duration, log=log)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    try:
+        if output.exists():
+            raise OSError(f"'{output}' appeared while recording")
+        os.rename(staged, output)
+    except OSError as exc:
+        raise CliError(f"-o: cannot move the bag into place: {exc}; the recording is in "
+                       f"'{staged}'") from None
+    stage.rmdir()
     return 0
 
 
 def _analyze(args):
-    from srb_jump_planner import bag_analysis
+    from srb_jump_planner import bag_analysis, export
 
+    outputs = export.OutputSet()
+    jump = None
+    try:
+        outputs.add("--plot", args.plot, lambda p: bag_analysis.plot(jump, p))
+        outputs.add("--json", args.json, lambda p: Path(p).write_text(
+            json.dumps(jump.report, indent=2) + "\n"))
+    except export.OutputError as exc:
+        raise CliError(str(exc)) from None
     try:
         jump = bag_analysis.analyze_jump(args.bag, plan_id=args.plan_id)
     except bag_analysis.BagError as exc:
         raise CliError(str(exc)) from None
     print(bag_analysis.format_report(jump.report))
+    try:
+        outputs.commit()
+    except export.OutputError as exc:
+        raise CliError(str(exc)) from None
     if args.plot:
-        bag_analysis.plot(jump, args.plot)
         print(f"plot: {args.plot}")
     if args.json:
-        Path(args.json).write_text(json.dumps(jump.report, indent=2) + "\n")
         print(f"json: {args.json}")
     sys.stdout.flush()
     return 0

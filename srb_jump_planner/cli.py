@@ -39,15 +39,25 @@ def _parser(argv):
 
 def main(argv=None):
     """Entry point of the `srb-jump` console script."""
+    from srb_jump_planner.node_main import stop_on_signals
+
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = _parser(argv).parse_args(argv)
-    try:
-        return int(args._run(args) or 0)
-    except CliError as exc:
-        print(f"srb-jump {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        return 130
+    # SIGINT and SIGTERM end every sub-command with status 0 and no traceback.
+    with stop_on_signals() as received:
+        try:
+            args = _parser(argv).parse_args(argv)
+            return int(args._run(args) or 0)
+        except CliError as exc:
+            if received:
+                return 0
+            print(f"srb-jump {args.command}: error: {exc}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            return 0
+        except Exception:
+            if not received:
+                raise
+            return 0  # an error from a call the signal cut short
 
 
 if __name__ == "__main__":

@@ -8,10 +8,18 @@ phase) are empty.
 C header: sizes as macros (<PREFIX>_N_KNOTS, <PREFIX>_N_CONTACTS, <PREFIX>_DT, ...) and
 `static const` arrays with the same names and shapes as the JSON keys, so simulator or
 firmware code can include the plan instead of copying numbers by hand.
+
+OutputSet: the outputs of one command written all or nothing. Each file is written to a temp
+file in its target folder; only when every writer has succeeded are they moved into place
+with os.replace, so a failing output (a missing folder, a full disk) leaves every existing
+file untouched.
 """
 
 import csv
+import os
 import re
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
@@ -192,3 +200,97 @@ def _min_span(ax, values, span):
     if hi - lo < span:
         mid = 0.5 * (lo + hi)
         ax.set_ylim(mid - span / 2, mid + span / 2)
+
+
+class OutputError(Exception):
+    """An output file could not be written; the message names the option and the path."""
+
+    def __init__(self, option, path, reason, outcome="nothing was written"):
+        """Record the command-line option, the path and why it could not be written."""
+        super().__init__(f"{option}: cannot write {path}: {reason}; {outcome}")
+        self.option, self.path, self.reason = option, str(path), reason
+
+
+class OutputSet:
+    """Files of one command, written all or nothing (temp files, then os.replace).
+
+    add(option, path, writer) checks the path at once (the folder exists and is writable, the
+    path is not a folder, no two outputs share a path), so a command can refuse a bad path
+    before it does its work; commit() calls each writer(temp_path) and moves the files into
+    place only when all of them succeeded. The temp file keeps the target's extension
+    (matplotlib picks the image format from it) and the result gets the permissions of the
+    file it replaces (a new file: 0666 minus the umask).
+    """
+
+    def __init__(self):
+        """An empty set of outputs."""
+        self._items = []
+
+    def __len__(self):
+        """Number of outputs added."""
+        return len(self._items)
+
+    @property
+    def paths(self):
+        """Target paths in the order they were added."""
+        return [str(path) for _, path, _ in self._items]
+
+    def add(self, option, path, writer):
+        """Register `writer(path)` for `path` (skipped if path is None); OutputError if bad."""
+        if path is None or path == "":
+            return
+        target = Path(path)
+        folder = target.parent
+        if any(target.resolve() == p.resolve() for _, p, _ in self._items):
+            raise OutputError(option, path, "the same path is given for another output")
+        if target.is_dir():
+            raise OutputError(option, path, "it is a folder")
+        if not folder.is_dir():
+            raise OutputError(option, path, f"folder {folder} does not exist")
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise OutputError(option, path, f"folder {folder} is not writable")
+        self._items.append((option, target, writer))
+
+    def commit(self):
+        """Write every output to a temp file, then move all into place; OutputError if any fails.
+
+        Returns the target paths written.
+        """
+        staged = []
+        try:
+            for option, target, writer in self._items:
+                fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.stem}.",
+                                           suffix=f".tmp{target.suffix}")
+                os.close(fd)
+                staged.append((option, target, tmp))
+                try:
+                    writer(tmp)
+                    os.chmod(tmp, _mode_for(target))
+                except OSError as exc:
+                    raise OutputError(option, target, exc.strerror or str(exc)) from None
+                except Exception as exc:  # noqa: BLE001 - e.g. an image format matplotlib lacks
+                    raise OutputError(option, target, f"{type(exc).__name__}: {exc}") from None
+            done = []
+            for option, target, tmp in staged:
+                try:
+                    os.replace(tmp, target)
+                except OSError as exc:
+                    outcome = (f"already in place: {', '.join(done)}" if done
+                               else "nothing was written")
+                    raise OutputError(option, target, exc.strerror or str(exc), outcome) from None
+                done.append(str(target))
+        finally:
+            for _, _, tmp in staged:
+                if os.path.exists(tmp):
+                    os.unlink(tmp)
+        return self.paths
+
+
+def _mode_for(target):
+    """Permissions for a file that replaces `target`: its own, or 0666 minus the umask."""
+    try:
+        return os.stat(target).st_mode & 0o7777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask

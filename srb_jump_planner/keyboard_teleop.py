@@ -181,28 +181,22 @@ def run(teleop, executor, fd):
 
 
 def main(args=None):
-    """Entry point (`ros2 run srb_jump_planner keyboard_teleop`)."""
+    """Entry point (`ros2 run srb_jump_planner keyboard_teleop`); SIGINT/SIGTERM: exit 0."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    rclpy.init(args=args)
-    node = rclpy.create_node("keyboard_teleop")
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
     from srb_jump_planner.errors import ConfigError
+    from srb_jump_planner.node_main import run_node
 
-    try:
-        run(Teleop(node), executor, sys.stdin.fileno())
-    except ConfigError as exc:
-        print(f"keyboard_teleop: error: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    def drive(node, executor):
+        try:
+            run(Teleop(node), executor, sys.stdin.fileno())
+        except ConfigError as exc:
+            print(f"keyboard_teleop: error: {exc}", file=sys.stderr)
+            return 2
+        return 0
+
+    return run_node("keyboard_teleop", lambda: rclpy.create_node("keyboard_teleop"), run=drive,
+                    args=args)
 
 
 if __name__ == "__main__":

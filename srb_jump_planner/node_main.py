@@ -1,37 +1,171 @@
-"""The life cycle every node of this package shares: init, build, run until Ctrl-C, clean up."""
+"""The life cycle every node of this package shares: init, build, run until stopped, clean up.
 
+A node stops on SIGINT (Ctrl-C) or SIGTERM with exit status 0 and no traceback, also under
+`ros2 launch`. There Ctrl-C in a terminal reaches launch and its nodes, launch forwards SIGINT
+once more, and it sends SIGTERM when a node has not ended 5 s later. So: the first signal stops
+the node wherever it is (importing, building the NLP, serving a request, stepping the
+simulation); signals in the second after it are echoes of the same Ctrl-C and are ignored so that
+clean-up (closing a video, destroying the node) finishes; a signal after that stops whatever
+clean-up step is running and the rest goes on.
+
+rclpy's own handlers are not installed (`SignalHandlerOptions.NO`): they shut the context down
+from another thread, which races with the node's own loop (a publish after that shutdown raises),
+and they end in Python's SIGINT handler anyway. Without them a signal does not wake a blocking
+wait, so the default run spins in short slices and a custom run must wait in short slices too
+(`executor.spin_once(timeout_sec=...)`, as sim_node's loop does).
+"""
+
+import contextlib
+import importlib
+import signal
 import sys
+import time
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+# rclpy is imported when a node starts, not with this module: the console scripts below install
+# the handlers first, so a Ctrl-C while the slow imports run is a clean stop too.
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+ECHO_WINDOW_S = 1.0  # signals this soon after the first are the same Ctrl-C, forwarded
+SPIN_SLICE_S = 0.1   # longest the default run takes to notice a stop
+
+
+class StopRequested(KeyboardInterrupt):
+    """Raised in the main thread by SIGINT or SIGTERM.
+
+    A KeyboardInterrupt, so code that ends on Ctrl-C ends on SIGTERM the same way.
+    """
+
+    def __init__(self, signum):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def stop_on_signals(signals=STOP_SIGNALS):
+    """Within the block SIGINT and SIGTERM raise StopRequested (echoes of the first ignored).
+
+    Yields the list of signal numbers received so far. Outside the main thread (where Python
+    cannot install handlers) it changes nothing. The previous handlers are restored on exit.
+    """
+    received = []
+    first = []
+
+    def handler(signum, frame):
+        received.append(signum)
+        now = time.monotonic()
+        if not first:
+            first.append(now)
+        elif now - first[0] < ECHO_WINDOW_S:
+            return
+        raise StopRequested(signum)
+
+    previous = {}
+    try:
+        for sig in signals:
+            previous[sig] = signal.signal(sig, handler)
+    except ValueError:  # not the main thread
+        pass
+    try:
+        yield received
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def run_node(name, make_node, run=None, args=None):
-    """Run the node `make_node()` returns; 0 on a clean stop, 1 if it could not be built.
+    """Run the node `make_node()` returns; 0 on a clean stop (signals included), 1 on a bad build.
 
-    run(node, executor) drives it (default: spin the executor). A node with a close() method
-    has it called before it is destroyed, however the run ends.
+    run(node, executor) drives it (default: spin the executor); an int it returns is the exit
+    status. A node with a close() method has it called before it is destroyed, however the run
+    ends.
     """
-    rclpy.init(args=args)
-    try:
-        node = make_node()
-    except Exception as exc:  # noqa: BLE001 - a bad configuration is one line, not a traceback
-        print(f"{name}: error: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        if run is None:
-            executor.spin()
-        else:
-            run(node, executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if hasattr(node, "close"):
-            node.close()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    status = 0
+    with stop_on_signals() as received:
+        node = executor = None
+        try:
+            try:
+                rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+                try:
+                    node = make_node()
+                except Exception as exc:  # noqa: BLE001 - a bad configuration is one line
+                    if not received:  # (a stop while building may surface as any error)
+                        print(f"{name}: error: {exc}", file=sys.stderr)
+                        status = 1
+                else:
+                    executor = SingleThreadedExecutor()
+                    executor.add_node(node)
+                    if run is None:
+                        # Serve callbacks until stopped. A signal during a solve may be
+                        # swallowed by the solver (casadi prints "KeyboardInterrupt" and goes
+                        # on): `received` still ends the loop.
+                        while executor.context.ok() and not received:
+                            executor.spin_once(timeout_sec=SPIN_SLICE_S)
+                    else:
+                        status = run(node, executor) or 0
+            finally:
+                _clean_up(name, node, executor, received)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except Exception:
+            if not received:
+                raise
+            # Stopping: an error on the way out (say, from an interrupted call) is no news.
+    return status
+
+
+def _clean_up(name, node, executor, received):
+    """close(), destroy and shut down; each step runs even if a signal cut the one before."""
+    import rclpy
+
+    steps = []
+    if node is not None and hasattr(node, "close"):
+        steps.append(node.close)
+    if executor is not None:
+        steps.append(executor.shutdown)
+    if node is not None:
+        steps.append(node.destroy_node)
+    steps.append(rclpy.try_shutdown)
+    for step in steps:
+        try:
+            step()
+        except KeyboardInterrupt:
+            pass
+        except Exception as exc:  # noqa: BLE001 - report and go on cleaning up
+            if not received:
+                raise
+            print(f"{name}: while stopping: {exc}", file=sys.stderr)
+
+
+# ------------------------------------------------------------------ console scripts (setup.py)
+def _entry(module):
+    """Import `module` and run its main() with SIGINT/SIGTERM already a clean stop."""
+    with stop_on_signals() as received:
+        try:
+            return importlib.import_module(module).main()
+        except KeyboardInterrupt:  # stopped before the node's own handling began
+            return 0
+        except Exception:
+            if not received:
+                raise
+            # A stop in the middle of an extension module's import is re-raised as an
+            # ImportError ("initialization failed") caused by the KeyboardInterrupt.
+            return 0
+
+
+def planner_node():
+    """`ros2 run srb_jump_planner planner_node`."""
+    return _entry("srb_jump_planner.planner_node")
+
+
+def sim_node():
+    """`ros2 run srb_jump_planner sim_node`."""
+    return _entry("sim_bridge.sim_node")
+
+
+def keyboard_teleop():
+    """`ros2 run srb_jump_planner keyboard_teleop` (its rclpy handlers end in these)."""
+    return _entry("srb_jump_planner.keyboard_teleop")

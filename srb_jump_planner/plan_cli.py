@@ -69,13 +69,28 @@ def _knots(text):
 
 def run(args):
     """Solve the request in `args`; returns the exit code (CliError on bad input)."""
+    from . import export
     from .cli import CliError
     from .planner import JumpPlanner
     from .planner_config import load_planner_config
     from .robot import load_robot
+    from .service import shorten_message
 
     if args.repeat < 1:
         raise CliError(f"--repeat: {args.repeat} must be an integer >= 1")
+    # Outputs are checked before the solve and written all or nothing after it: a bad path
+    # fails at once and leaves every existing file untouched.
+    outputs = export.OutputSet()
+    plan = None
+    try:
+        for option, path, writer in (
+                ("--out", args.out, lambda p: plan.save_json(p)),
+                ("--csv", args.csv, lambda p: export.write_csv(plan, p)),
+                ("--export-c", args.export_c, lambda p: export.write_c_header(plan, p)),
+                ("--plot", args.plot, lambda p: export.write_plot(plan, p))):
+            outputs.add(option, path, writer)
+    except export.OutputError as exc:
+        raise CliError(str(exc)) from None
     try:
         config = load_planner_config(args.config)
         robot = load_robot(config.robot if args.robot is None else args.robot)
@@ -101,23 +116,17 @@ def run(args):
         plan = planner.solve(spec, repeat=args.repeat)
         first_request = time.perf_counter() - t0
     except (SpecError, InfeasibleError, ConfigError) as exc:
-        raise CliError(str(exc)) from None
+        typed = args.jump_type or ""
+        raise CliError(shorten_message(exc, [typed, typed.lower()])) from None
     except FileNotFoundError as exc:
-        raise CliError(str(exc)) from None
+        raise CliError(shorten_message(exc)) from None
     except SolverError as exc:
-        raise CliError(f"solver failed: {exc}") from None
+        raise CliError(shorten_message(f"solver failed: {exc}")) from None
 
-    from . import export
-    written = []
-    for path, writer in ((args.out, plan.save_json), (args.csv, lambda p: export.write_csv(
-            plan, p)), (args.export_c, lambda p: export.write_c_header(plan, p)),
-            (args.plot, lambda p: export.write_plot(plan, p))):
-        if path:
-            try:
-                writer(path)
-            except OSError as exc:
-                raise CliError(f"cannot write {path}: {exc.strerror}") from None
-            written.append(path)
+    try:
+        written = outputs.commit()
+    except export.OutputError as exc:
+        raise CliError(str(exc)) from None
     if not args.quiet:
         line = plan.summary()
         if args.repeat > 1:

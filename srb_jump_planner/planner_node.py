@@ -3,28 +3,52 @@
 The NLP is built once at start-up; each request only re-parameterises and re-solves it. Requests
 are served one at a time in arrival order (the service queue is deep enough that a burst is
 queued, not dropped). Every failure is answered with success=false, an error code and a reason.
+
+Parameters (see PARAMS): `config` and `robot` are read at start-up (read-only); `solver`,
+`formulation` and `time_limit_s` may change at run time. A change is checked at once (a bad
+value or combination is refused with the reason) and then applied by building a new planner on
+the executor thread (about 1 s) and swapping it in; requests are served by the old planner until
+the swap, and queued (not lost) while the new NLP is being built.
 """
 
 import sys
 
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from srb_jump_msgs.msg import JumpTrajectory
 from srb_jump_msgs.srv import PlanJump
 from visualization_msgs.msg import MarkerArray
 
+from srb_jump_planner.errors import ConfigError
 from srb_jump_planner.msg_convert import plan_markers, plan_to_msg
 from srb_jump_planner.node_main import run_node
+from srb_jump_planner.node_params import Param, accept, declare, finalize, refuse
 from srb_jump_planner.planner import JumpPlanner
-from srb_jump_planner.planner_config import load_planner_config
+from srb_jump_planner.planner_config import FORMULATIONS, SOLVERS, load_planner_config
 from srb_jump_planner.resources import config_path
 from srb_jump_planner.robot import load_robot
-from srb_jump_planner.service import PlanRequest, PlanService
+from srb_jump_planner.service import PlanRequest, PlanService, shorten_message
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-REQUEST_QUEUE = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
+# Keep all: a burst is queued, never dropped (keep-last 1000 lost 569 of 1600; ros_cli.py).
+REQUEST_QUEUE = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL,
                            reliability=ReliabilityPolicy.RELIABLE)
+PARAMS = (
+    Param("config", str(config_path("planner.yaml")), "planner YAML (solver, knots, weights, "
+          "time limit); read at start-up", read_only=True),
+    Param("robot", "", "robot name (config/robots/NAME.yaml) or robot YAML path; empty: the "
+          "config's robot. Read at start-up", read_only=True),
+    Param("solver", "", f"NLP solver: {' | '.join(SOLVERS)} (fatrop needs formulation "
+          "condensed); empty at start-up: the config's. A change rebuilds the NLP (about 1 s)"),
+    Param("formulation", "", f"transcription: {' | '.join(FORMULATIONS)}; empty at start-up: "
+          "the config's. A change rebuilds the NLP (about 1 s)"),
+    Param("time_limit_s", 0.0, "wall-clock limit of one request, fallback solver included [s]; "
+          "0 at start-up: the config's. A change rebuilds the NLP (about 1 s)",
+          range=(0.0, 3600.0)),
+)
+LIVE = ("solver", "formulation", "time_limit_s")  # parameters applied by a new planner
 
 
 class PlannerNode(Node):
@@ -32,16 +56,22 @@ class PlannerNode(Node):
 
     def __init__(self):
         super().__init__("planner_node")
-        config_file = self.declare_parameter("config", str(config_path("planner.yaml"))).value
-        config = load_planner_config(config_file)
-        overrides = {name: self.declare_parameter(name, "").value
-                     for name in ("robot", "solver", "formulation")}
-        robot = load_robot(overrides["robot"] or config.robot)
-        solver = overrides["solver"] or config.solver
-        formulation = overrides["formulation"] or config.formulation
-        config = config.with_(solver=solver, formulation=formulation)
-        self.planner = JumpPlanner(robot, config, solver=solver, formulation=formulation)
-        self.service = PlanService(self.planner, robot, config)
+        p = declare(self, PARAMS)
+        config = load_planner_config(p["config"])
+        # Empty / 0 means "from the config": resolved here, so `ros2 param get` tells the truth.
+        used = {"robot": p["robot"] or config.robot, "solver": p["solver"] or config.solver,
+                "formulation": p["formulation"] or config.formulation,
+                "time_limit_s": p["time_limit_s"] or config.time_limit_s}
+        config = config.with_(**{name: used[name] for name in LIVE})
+        robot = self.robot = load_robot(used["robot"])
+        finalize(self, PARAMS, used)
+        self.planner = JumpPlanner(robot, config)
+        self.service = self.make_service(self.planner, config)
+        self.config = config  # the config the planner in service was built with
+        self.wanted = config  # the config the parameters ask for (built on the next tick)
+        self.rebuild_timer = self.create_timer(0.0, self.rebuild)
+        self.rebuild_timer.cancel()
+        self.add_on_set_parameters_callback(self.on_set_parameters)
         self.traj_pub = self.create_publisher(JumpTrajectory, "jump_trajectory", LATCHED)
         self.marker_pub = self.create_publisher(MarkerArray, "jump_markers", LATCHED)
         self.create_service(PlanJump, "plan_jump", self.on_plan_jump, qos_profile=REQUEST_QUEUE)
@@ -50,8 +80,50 @@ class PlannerNode(Node):
         self.marker_timer = self.create_timer(0.0, self.publish_markers)
         self.marker_timer.cancel()
         self.get_logger().info(
-            f"ready: robot {robot.name}, {solver}/{formulation}, NLP built in "
-            f"{self.planner.setup_time_s():.2f} s")
+            f"ready: robot {robot.name}, {config.solver}/{config.formulation}, time limit "
+            f"{config.time_limit_s:g} s, NLP built in {self.planner.setup_time_s():.2f} s")
+
+    def make_service(self, planner, config):
+        """The ROS-free service that answers requests with `planner`."""
+        return PlanService(planner, self.robot, config)
+
+    # ---------------------------------------------------------------- parameters
+    def on_set_parameters(self, params):
+        """Check solver / formulation / time limit; a valid change is built on the next tick."""
+        changes = {p.name: p.value for p in params if p.name in LIVE}
+        if not changes:
+            return accept()
+        for name, allowed in (("solver", SOLVERS), ("formulation", FORMULATIONS)):
+            if name in changes and changes[name] not in allowed:
+                return refuse(f"{name}: {changes[name]!r} is not one of {', '.join(allowed)}")
+        try:
+            wanted = self.wanted.with_(**changes)  # validates, fatrop + seed included
+        except ConfigError as exc:
+            asked = ", ".join(f"{name} {value!r}" for name, value in changes.items())
+            return refuse(f"{asked} refused: {exc}")
+        self.wanted = wanted
+        self.rebuild_timer.reset()
+        return accept()
+
+    def rebuild(self):
+        """Build a planner for the wanted settings and swap it in (one-shot timer)."""
+        self.rebuild_timer.cancel()
+        wanted, config = self.wanted, self.config
+        if all(getattr(wanted, n) == getattr(config, n) for n in LIVE):
+            return
+        try:
+            planner = JumpPlanner(self.robot, wanted)
+        except Exception as exc:  # noqa: BLE001 - keep serving with the old planner
+            self.get_logger().error(f"{wanted.solver}/{wanted.formulation} could not be built "
+                                    f"({exc}); keeping {config.solver}/{config.formulation}")
+            self.wanted = config
+            self.set_parameters([Parameter(n, value=getattr(config, n)) for n in LIVE])
+            return
+        self.planner, self.service = planner, self.make_service(planner, wanted)
+        self.config = wanted
+        self.get_logger().info(
+            f"now planning with {wanted.solver}/{wanted.formulation}, time limit "
+            f"{wanted.time_limit_s:g} s (NLP built in {planner.setup_time_s():.2f} s)")
 
     def on_plan_jump(self, request, response):
         """Solve one request; publish the plan unless it is a dry run."""
@@ -68,7 +140,8 @@ class PlannerNode(Node):
             msg = plan_to_msg(outcome.plan, stamp=self.get_clock().now().to_msg())
         except Exception as exc:  # noqa: BLE001 - answer, never crash the node
             response.success, response.error_code = False, PlanJump.Response.SOLVER_FAILED
-            response.message = f"solver failed: plan could not be converted: {exc}"
+            response.message = shorten_message(
+                f"solver failed: plan could not be converted: {exc}")
             self.get_logger().error(response.message)
             return response
         response.trajectory = msg

@@ -1,9 +1,32 @@
-"""`srb-jump call` and `srb-jump trigger`: the ros2 CLI calls users need, from the wheels."""
+"""`srb-jump call` and `srb-jump trigger`: the ros2 CLI calls users need, from the wheels.
+
+Clients of /plan_jump should use `plan_client_qos()`. A service's QoS governs four DDS
+queues: the client's request writer and response reader (the client's profile) and the
+server's request reader and response writer (the server's). With the default profile (keep
+last 10) each of them drops the oldest sample once 10 are waiting: measured with 8 clients
+sending 25 requests at once to a server taking 30 ms per request, 15 of 200 were answered
+with default QoS on both sides, 176 with a deep server queue and default clients (requests
+overwritten in the clients' writers before they were acknowledged), and a client that
+spins late kept only 10 of 25 answers (its response reader). Keep-all on both sides: every
+one of 4000 (8 x 500) answered. planner_node serves with keep-all; the client side is here.
+"""
 
 import json
 import time
 
 from srb_jump_planner.cli import CliError
+
+
+def plan_client_qos():
+    """QoS for a /plan_jump client that loses no request and no answer: reliable, keep all.
+
+    Use it as `node.create_client(PlanJump, "/plan_jump", qos_profile=plan_client_qos())`.
+    """
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
 
 
 def add_arguments(parser, name):
@@ -39,11 +62,19 @@ def call(args):
     """Call /plan_jump once and print the answer; exit 0 only on success."""
     from srb_jump_msgs.srv import PlanJump
 
+    from srb_jump_planner import export
     from srb_jump_planner.msg_convert import msg_to_plan
 
+    # Checked before the call: a plan that is published must not be lost to a bad path.
+    outputs = export.OutputSet()
+    answer = {}
+    try:
+        outputs.add("--out", args.out, lambda p: _write_json(msg_to_plan(answer["plan"]), p))
+    except export.OutputError as exc:
+        raise CliError(str(exc)) from None
     rclpy, node = _node("srb_jump_call")
     try:
-        client = node.create_client(PlanJump, "/plan_jump")
+        client = node.create_client(PlanJump, "/plan_jump", qos_profile=plan_client_qos())
         if not client.wait_for_service(timeout_sec=args.timeout):
             raise CliError(f"service /plan_jump not available after {args.timeout} s "
                            "(is planner_node running in this ROS_DOMAIN_ID?)")
@@ -67,11 +98,19 @@ def call(args):
                        f"{response.message}")
     print(f"{response.message} (round trip {1e3 * round_trip:.1f} ms"
           f"{', dry run' if args.dry_run else ''})")
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(msg_to_plan(response.trajectory), f)
+    if len(outputs):
+        answer["plan"] = response.trajectory
+        try:
+            outputs.commit()
+        except export.OutputError as exc:
+            raise CliError(str(exc)) from None
         print(f"plan written to {args.out}")
     return 0
+
+
+def _write_json(data, path):
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump(data, f)
 
 
 def trigger(args):

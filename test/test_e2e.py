@@ -137,6 +137,10 @@ def test_command_line_call_and_trigger(system, ros_env, tmp_path):
                          text=True, timeout=120)
     assert bad.returncode == 2 and "INVALID_REQUEST" in bad.stderr and "height" in bad.stderr
     assert "Traceback" not in bad.stderr
+    huge = subprocess.run(cli + ["call", "--height", "1e308"], env=ros_env, capture_output=True,
+                          text=True, timeout=120)
+    assert huge.returncode == 2 and "INFEASIBLE: height: a rise of 1e+308 m" in huge.stderr
+    assert len(huge.stderr) < 400, huge.stderr
 
     assert spin_until(ex, lambda: system["status"][-1].armed_plan_id == plan["plan_id"], 30)
     trig = subprocess.run(cli + ["trigger"], env=ros_env, capture_output=True, text=True,

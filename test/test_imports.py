@@ -12,6 +12,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ROS_MODULES = {
     "srb_jump_planner.planner_node",
     "srb_jump_planner.node_main",
+    "srb_jump_planner.node_params",
     "srb_jump_planner.keyboard_teleop",
     "srb_jump_planner.ros_cli",
     "srb_jump_planner.msg_convert",

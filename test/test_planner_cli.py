@@ -43,6 +43,8 @@ def test_turn_with_seed_formulation_and_ipopt(tmp_path):
     (("--height", "0.005"), "height: 0.005 m is too small to leave the ground meaningfully"),
     (("--height", "nan"), "height: nan is not finite"),
     (("--height", "0.6"), "INFEASIBLE: height: a rise of 0.600 m exceeds"),
+    (("--height", "1e308"), "INFEASIBLE: height: a rise of 1e+308 m exceeds"),
+    (("--type", "Y" * 5000), "jump_type: '" + "y" * 37 + "... (5000 characters)' is not one of"),
     (("--yaw", "4"), "yaw: 4.0 rad is beyond what wheel_biped can turn"),
     (("--stand-height", "0.3"), "stand_height: 0.3 m outside the allowed range [0.15, 0.24] m"),
     (("--robot", "nope"), "unknown robot 'nope'"),
@@ -79,6 +81,75 @@ def test_unwritable_output_is_a_clean_error(tmp_path):
     out = run_plan("--height", "0.1", "--out", str(tmp_path / "missing" / "plan.json"))
     assert out.returncode == 2 and "cannot write" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+@pytest.mark.parametrize("bad, reason", [
+    (("--plot", "/missing/x.png"), "--plot: cannot write /missing/x.png: folder /missing does "
+     "not exist; nothing was written"),
+    (("--plot", "{tmp}/x.nope"), "--plot: cannot write {tmp}/x.nope: ValueError: Format 'nope' "
+     "is not supported"),
+    (("--csv", "{tmp}"), "--csv: cannot write {tmp}: it is a folder"),
+    (("--csv", "{tmp}/keep.json"), "--csv: cannot write {tmp}/keep.json: the same path is "
+     "given for another output"),
+])
+def test_a_failing_output_leaves_every_file_untouched(tmp_path, bad, reason):
+    keep = tmp_path / "keep.json"
+    keep.write_text('{"kept": true}\n')
+    args = [a.replace("{tmp}", str(tmp_path)) for a in bad]
+    out = run_plan("--height", "0.1", "--out", str(keep), "--export-c", str(tmp_path / "p.h"),
+                   *args)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert reason.replace("{tmp}", str(tmp_path)) in out.stderr
+    assert keep.read_text() == '{"kept": true}\n'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.json"]  # no temp files left
+
+
+def test_outputs_replace_existing_files_whole_and_keep_their_mode(tmp_path):
+    keep = tmp_path / "plan.json"
+    keep.write_text("old")
+    keep.chmod(0o640)
+    out = run_plan("--height", "0.1", "--out", str(keep), "--csv", str(tmp_path / "p.csv"),
+                   "--quiet")
+    assert out.returncode == 0, out.stderr
+    assert json.loads(keep.read_text())["format"] == "srb_jump_plan/1"
+    assert keep.stat().st_mode & 0o777 == 0o640
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.csv", "plan.json"]
+
+
+def test_output_set_writes_all_or_nothing(tmp_path):
+    from srb_jump_planner.export import OutputError, OutputSet
+
+    first, second = tmp_path / "a.txt", tmp_path / "b.txt"
+    first.write_text("old a")
+
+    def broken(path):
+        raise OSError(28, "No space left on device")
+
+    outputs = OutputSet()
+    outputs.add("--a", str(first), lambda p: open(p, "w").write("new a"))
+    outputs.add("--b", str(second), broken)
+    outputs.add("--none", None, broken)  # an option not given is skipped
+    assert len(outputs) == 2
+    with pytest.raises(OutputError, match="--b: cannot write .*b.txt: No space left on device; "
+                       "nothing was written"):
+        outputs.commit()
+    assert first.read_text() == "old a" and sorted(p.name for p in tmp_path.iterdir()) == \
+        ["a.txt"]
+    good = OutputSet()
+    good.add("--a", str(first), lambda p: open(p, "w").write("new a"))
+    good.add("--b", str(second), lambda p: open(p, "w").write("new b"))
+    assert good.commit() == [str(first), str(second)]
+    assert (first.read_text(), second.read_text()) == ("new a", "new b")
+
+
+def test_call_refuses_a_bad_output_path_before_calling(tmp_path, ros_env):
+    # No planner is running: the path is checked before the service is looked for.
+    out = subprocess.run([sys.executable, "-m", "srb_jump_planner.cli", "call", "--out",
+                          str(tmp_path / "missing" / "p.json"), "--timeout", "60"],
+                         capture_output=True, text=True, cwd=ROOT, timeout=30, env=ros_env)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert f"--out: cannot write {tmp_path}/missing/p.json: folder {tmp_path}/missing does " \
+        "not exist" in out.stderr
 
 
 def test_solver_failure_is_a_clean_error():

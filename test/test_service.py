@@ -152,3 +152,50 @@ def test_requests_across_the_whole_range_are_planned_or_refused_with_the_bound(s
             assert "exceeds" in outcome.message and "m" in outcome.message
         codes.append(outcome.error_code)
     assert OK in codes and INFEASIBLE in codes
+
+
+def test_echoed_numbers_and_strings_are_shortened(service):
+    from srb_jump_planner.service import MAX_ECHO, MAX_MESSAGE
+
+    high = service.handle(PlanRequest(height=1e308))
+    assert (high.success, high.error_code) == (False, INFEASIBLE)
+    assert high.message.startswith("INFEASIBLE: height: a rise of 1e+308 m exceeds")
+    far = service.handle(PlanRequest(height=0.1, forward=-1e308))
+    assert far.error_code == INFEASIBLE and "forward: 1e+308 m exceeds" in far.message
+    huge = "Backflip" * 1280  # 10 kB
+    bad = service.handle(PlanRequest(height=0.1, jump_type=huge))
+    assert bad.error_code == INVALID_REQUEST and bad.message.startswith("invalid request: "
+                                                                        "jump_type: 'backflip")
+    assert "... (10240 characters)' is not one of vertical, forward, turn" in bad.message
+    for outcome in (high, far, bad):
+        assert len(outcome.message) <= MAX_MESSAGE and "0000000000" not in outcome.message
+    quoted = bad.message.split("'")[1]
+    assert len(quoted) <= MAX_ECHO + len(" (10240 characters)")
+
+
+def test_shortening_helpers():
+    from srb_jump_planner.service import MAX_MESSAGE, format_number, shorten, shorten_message
+
+    assert shorten("vertical") == "vertical"
+    assert shorten("x" * 41) == "x" * 37 + "... (41 characters)"
+    assert format_number(1e308) == "1e+308" and format_number(0.1 + 0.2) == "0.3"
+    text = f"rise {1e308:.3f} m, {-1e300:.2f} m and 0.125 m; plan 20261215T144430-c4"
+    assert shorten_message(text) == "rise 1e+308 m, -1e+300 m and 0.125 m; plan 20261215T144430-c4"
+    long = shorten_message("reason " * 500)
+    assert len(long) <= MAX_MESSAGE and "characters] ..." in long
+
+
+def test_the_time_limit_bounds_the_whole_request(robot, config):
+    # Near the height bound fatrop stalls and IPOPT gets what is left: planned within the
+    # configured limit or a TIMEOUT that used it; the reported time is the whole request's.
+    # (Tighter limits can be overrun by more: the solver stops between iterations.)
+    limit = config.time_limit_s
+    service = _service(robot, config)
+    for height in (0.272, 0.276):
+        outcome = service.handle(PlanRequest(height=height))
+        assert outcome.error_code in (OK, TIMEOUT), outcome.message
+        assert outcome.solve_time <= 1.1 * limit, outcome.message
+        if outcome.error_code == TIMEOUT:
+            assert outcome.solve_time >= limit and not outcome.success
+        else:
+            assert outcome.solve_time >= outcome.plan.solver["solve_time_s"]

@@ -131,7 +131,7 @@ def _bad(mutate):
     (lambda p: p["position"][3].__setitem__(2, float("nan")), "position"),
     (lambda p: p.update(stand_height=0.5), "stand_height"),
     (lambda p: p.pop("phase_index"), "phase_index"),
-    (lambda p: p.update(t=list(reversed(p["t"]))), "'t'"),
+    (lambda p: p.update(t=list(reversed(p["t"]))), r"t\[0\]"),
 ])
 def test_bad_plans_are_rejected_with_the_reason(mutate, word):
     sim = Simulation()

@@ -18,3 +18,10 @@ float64 stand_height
 float64 sim_time
 # Simulated time / wall time over the last status period.
 float64 real_time_factor
+
+# The plan gate: the last plan it refused (empty: none since start), why (the field and the
+# bound it broke), and how many plans it has refused since start. A refused plan changes
+# nothing: the robot keeps balancing with what was armed before.
+string last_rejected_plan_id
+string last_rejection
+uint32 rejected_plans
