@@ -516,7 +516,11 @@ def test_100_fuzzed_messages_to_sim_node_none_armed_then_a_valid_one_jumps(
                               proc), \
                 (category, msg.plan_id[:40], log.read_text()[-3000:])
             last = status[-1]
-            assert last.last_rejected_plan_id.startswith(msg.plan_id[:40])
+            # A message over the byte limit is refused before it is deserialized: no id yet.
+            if "message_bytes" in last.last_rejection:
+                assert last.last_rejected_plan_id == "(not deserialized)"
+            else:
+                assert last.last_rejected_plan_id.startswith(msg.plan_id[:40])
             assert last.last_rejection.startswith("plan") and len(last.last_rejection) <= 420
         assert "rejected" in log.read_text()
         modes = {s.mode for s in status}
