@@ -1,6 +1,6 @@
 """The plan gate: valid plans pass, bad ones are refused with the field and the bound.
 
-Floors of issue 9: 1000 fuzzed plans given to the simulator (bad numbers, sizes, robots,
+Floors: 1000 fuzzed plans given to the simulator (bad numbers, sizes, robots,
 phases, forces, positions, dynamics) are all refused, none is armed, the robot keeps balancing
 between them, and a valid plan afterwards jumps; the same with 100 fuzzed JumpTrajectory
 messages published to a running sim_node. Every plan of the real planner across the envelope
