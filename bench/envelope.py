@@ -40,7 +40,6 @@ Exit code 0 when every case passes, 1 otherwise.
 import argparse
 import json
 import multiprocessing
-import re
 import subprocess
 import sys
 import time
@@ -49,6 +48,7 @@ from pathlib import Path
 
 import numpy as np
 from machine import describe
+from planner_bench import write_section as results_section
 
 from sim_bridge.runner import public_result, run_jump
 from srb_jump_planner.errors import InfeasibleError, SolverError, SpecError
@@ -358,14 +358,7 @@ def report(rows, groups, figure=None, elapsed_s=None):
 
 def write_section(text, path=RESULTS):
     """Replace (or append) the '## Jump envelope' section of RESULTS.md, leaving others alone."""
-    old = path.read_text(encoding="utf-8") if path.exists() else "# Benchmark results\n\n"
-    pattern = re.compile(rf"^{re.escape(SECTION)}\n.*?(?=^## |\Z)", re.S | re.M)
-    text = text.rstrip("\n") + "\n"
-    if pattern.search(old):
-        new = pattern.sub(lambda _m: text + "\n", old, count=1).rstrip("\n") + "\n"
-    else:
-        new = old.rstrip("\n") + "\n\n" + text
-    path.write_text(new, encoding="utf-8")
+    results_section(text, SECTION, path)
 
 
 def _grid_values(rows):
