@@ -3,7 +3,7 @@
 from glob import glob
 from pathlib import Path
 
-from setuptools import setup
+from setuptools import find_packages, setup
 
 PACKAGE = "srb_jump_planner"
 HERE = Path(__file__).resolve().parent
@@ -22,7 +22,7 @@ def tree(folder):
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=[PACKAGE, "sim_bridge"],
+    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*", "sim_bridge", "sim_bridge.*"]),
     package_data={"sim_bridge": ["models/*.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
@@ -40,9 +40,9 @@ setup(
         "console_scripts": [
             "srb-jump = srb_jump_planner.cli:main",
             # Through node_main: SIGINT/SIGTERM are a clean stop from the first import on.
-            "planner_node = srb_jump_planner.node_main:planner_node",
-            "sim_node = srb_jump_planner.node_main:sim_node",
-            "keyboard_teleop = srb_jump_planner.node_main:keyboard_teleop",
+            "planner_node = srb_jump_planner.ros.node_main:planner_node",
+            "sim_node = srb_jump_planner.ros.node_main:sim_node",
+            "keyboard_teleop = srb_jump_planner.ros.node_main:keyboard_teleop",
         ],
     },
 )

@@ -1,6 +1,13 @@
-"""Controller and simulation parameters (config/sim.yaml), with defaults for every key."""
+"""Controller and simulation parameters (config/sim.yaml), with defaults for every key.
+
+The YAML is merged over `DEFAULTS` (unknown keys are an error), then a robot's own tuning
+(`config/robots/<name>/sim.yaml`, if there is one), then explicit overrides, and frozen into a
+typed `SimConfig`: one dataclass per section, so a controller reads `cfg.push.kp_pos`.
+"""
 
 import copy
+import dataclasses
+from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
@@ -26,6 +33,11 @@ DEFAULTS = {
                 "max_pitch_error": 0.15,
                 "leg_kp": 150.0,
                 "leg_kd": 5.0, "duration": 0.4, "pitch_recover_time": 0.4},
+    # Stance of robots on point feet: a contact-force QP distributes a PD wrench on the CoM
+    # and the base attitude over the feet in contact (wheel robots balance with `balance`).
+    "stance": {"kp_pos": [400.0, 400.0, 600.0], "kd_pos": [40.0, 40.0, 50.0],
+               "kp_att": [300.0, 300.0, 150.0], "kd_att": [30.0, 30.0, 20.0],
+               "joint_kd": 0.2, "swing_kp": 60.0, "swing_kd": 1.5},
     "fall": {"max_tilt": 0.7, "max_tilt_flight": 1.2},
     "settle": {"pitch": 0.035, "speed": 0.10, "rate": 0.2, "hold": 0.3, "window": 2.0},
     # sim_bridge.plan_gate: what a plan must satisfy to be armed (see config/sim.yaml).
@@ -44,6 +56,173 @@ DEFAULTS = {
 }
 
 
+
+
+@dataclass(frozen=True)
+class BalanceConfig:
+    """Wheel robots standing: LQR weights, leg PD, roll through leg length, height rate."""
+
+    q_x: float
+    q_pitch: float
+    q_yaw: float
+    q_vx: float
+    q_pitch_rate: float
+    q_yaw_rate: float
+    r_wheel: float
+    leg_kp: float
+    leg_kd: float
+    roll_kp: float
+    roll_kd: float
+    height_rate: float
+
+
+@dataclass(frozen=True)
+class PushConfig:
+    """Tracking the plan's stances with the force QP (push, and the landing's first part)."""
+
+    kp_pos: tuple
+    kd_pos: tuple
+    kp_att: tuple
+    kd_att: tuple
+    w_force: float
+    w_torque: float
+    w_plan: float
+    min_normal_force: float
+    foot_kp: float
+    foot_kd: float
+    foot_relative: bool
+    foot_pitch_kp: float
+    foot_pitch_kd: float
+    foot_pitch_max: float
+    hip_pitch_kp: float
+    hip_pitch_kd: float
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    """Legs to the landing posture; wheels spun up and used as reaction wheels."""
+
+    leg_kp: float
+    leg_kd: float
+    landing_extension: float
+    wheel_speed_kd: float
+    wheel_torque: float
+    max_pitch_comp: float
+    wheel_pitch_kp: float
+    wheel_pitch_kd: float
+
+
+@dataclass(frozen=True)
+class LandingConfig:
+    """Touchdown detection, landing tracking and the hand-over to the stance."""
+
+    touchdown_force: float
+    track_fraction: float
+    handover_time: float
+    max_pitch_error: float
+    leg_kp: float
+    leg_kd: float
+    duration: float
+    pitch_recover_time: float
+
+
+@dataclass(frozen=True)
+class StanceConfig:
+    """Point-foot stance: PD wrench through the force QP; joint damping; swing-leg PD."""
+
+    kp_pos: tuple
+    kd_pos: tuple
+    kp_att: tuple
+    kd_att: tuple
+    joint_kd: float
+    swing_kp: float
+    swing_kd: float
+
+
+@dataclass(frozen=True)
+class FallConfig:
+    """Tilt beyond which the robot has fallen [rad] (on the ground, in the air)."""
+
+    max_tilt: float
+    max_tilt_flight: float
+
+
+@dataclass(frozen=True)
+class SettleConfig:
+    """What 'balanced again' means after a landing."""
+
+    pitch: float
+    speed: float
+    rate: float
+    hold: float
+    window: float
+
+
+@dataclass(frozen=True)
+class ResultConfig:
+    """What `success` of a jump result needs besides no fall and settled."""
+
+    apex_tolerance: float
+    apex_tolerance_min: float
+    landing_tolerance: float
+
+
+_SECTIONS = {"balance": BalanceConfig, "push": PushConfig, "flight": FlightConfig,
+             "landing": LandingConfig, "stance": StanceConfig, "fall": FallConfig,
+             "settle": SettleConfig, "result": ResultConfig}
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """The whole simulator configuration, typed (see config/sim.yaml for every key)."""
+
+    control_dt: float
+    balance: BalanceConfig
+    push: PushConfig
+    flight: FlightConfig
+    landing: LandingConfig
+    stance: StanceConfig
+    fall: FallConfig
+    settle: SettleConfig
+    result: ResultConfig
+    plan_gate: dict            # sim_bridge.plan_gate reads it into its own limits
+
+    @classmethod
+    def from_dict(cls, data):
+        """Freeze a merged config mapping; ValueError names a value of the wrong type."""
+        kw = {"control_dt": _float(data["control_dt"], "control_dt"),
+              "plan_gate": copy.deepcopy(data["plan_gate"])}
+        for name, section in _SECTIONS.items():
+            values = {}
+            for f in dataclasses.fields(section):
+                default = DEFAULTS[name][f.name]
+                where = f"{name}.{f.name}"
+                raw = data[name][f.name]
+                if isinstance(default, bool):
+                    if not isinstance(raw, bool):
+                        raise ValueError(f"sim config: {where} must be true or false")
+                    values[f.name] = raw
+                elif isinstance(default, list):
+                    if not isinstance(raw, (list, tuple)) or len(raw) != len(default):
+                        raise ValueError(f"sim config: {where} must be a list of "
+                                         f"{len(default)} numbers")
+                    values[f.name] = tuple(_float(v, where) for v in raw)
+                else:
+                    values[f.name] = _float(raw, where)
+            kw[name] = section(**values)
+        return cls(**kw)
+
+    def as_dict(self):
+        """Plain nested dict (for result files and config dumps)."""
+        return dataclasses.asdict(self)
+
+
+def _float(value, where):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"sim config: {where}={value!r} is not a number")
+    return float(value)
+
+
 def _merge(base, over, where=""):
     for key, value in (over or {}).items():
         if key not in base:
@@ -58,18 +237,36 @@ def _merge(base, over, where=""):
     return base
 
 
-def load_sim_config(path=None, overrides=None):
-    """Return the config dict: defaults, then config/sim.yaml (or `path`), then `overrides`."""
+def _read(path):
+    with open(path, encoding="utf-8") as fh:
+        data = yaml.safe_load(fh) or {}
+    if not isinstance(data, dict):
+        raise ValueError(f"sim config: '{path}' is not a YAML mapping")
+    return data
+
+
+def load_sim_config(path=None, overrides=None, robot=None):
+    """The typed config: defaults, config/sim.yaml, the robot's sim.yaml, `path`, overrides.
+
+    robot: a RobotConfig (or None); its folder's `sim.yaml`, if present, holds the robot's
+    own controller tuning. path: a user's YAML over both (every key optional).
+    """
+    if isinstance(path, SimConfig):
+        return path
     cfg = copy.deepcopy(DEFAULTS)
-    if path is None:
-        try:
-            path = config_path("sim.yaml")
-        except FileNotFoundError:
-            path = None
-    if path is not None and Path(path).is_file():
-        with open(path, encoding="utf-8") as fh:
-            _merge(cfg, yaml.safe_load(fh) or {})
+    try:
+        _merge(cfg, _read(config_path("sim.yaml")))
+    except FileNotFoundError:
+        pass
+    if robot is not None and robot.source:
+        own = Path(robot.source).parent / "sim.yaml"
+        if own.is_file():
+            _merge(cfg, _read(own))
+    if path is not None:
+        if not Path(path).is_file():
+            raise ValueError(f"sim config: no such file '{path}'")
+        _merge(cfg, _read(path))
     _merge(cfg, overrides or {})
     if not 0.0005 <= float(cfg["control_dt"]) <= 0.002:
         raise ValueError(f"sim config: control_dt={cfg['control_dt']} outside 0.0005..0.002 s")
-    return cfg
+    return SimConfig.from_dict(cfg)

@@ -1,34 +1,19 @@
-"""The MuJoCo wheel-biped model: loading, perturbation, named indices and stand postures.
+"""A robot's MuJoCo model for the simulator: loading, perturbation, named indices, postures.
 
-Nothing here depends on ROS. `RobotModel` wraps an `MjModel`/`MjData` pair with the indices the
-controller needs (joint addresses, actuators, wheel bodies) and solves the stand posture for a
-given CoM height (CoM straight above the wheel contacts, base level).
+Nothing here depends on ROS, and nothing names a robot: `RobotModel` reads the robot
+description (`srb_jump_planner.robot`, a folder config/robots/<name>/ with its MJCF), compiles
+the model, applies a `Perturbation` and finds from the model what the controller needs: each
+contact's leg (joints, motors, the wheel's joint), the base, the floor and the contact geoms.
+Stand postures come from `srb_jump_planner.mjcf.Kinematics`.
 """
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import mujoco
 import numpy as np
-import yaml
 
-from srb_jump_planner.resources import robot_path
-
-MODEL_PATH = Path(__file__).resolve().parent / "models" / "wheel_biped.xml"
-
-SIDES = ("left", "right")
-LEG_JOINTS = ("left_hip", "left_knee", "right_hip", "right_knee")
-WHEEL_JOINTS = ("left_wheel", "right_wheel")
-JOINT_NAMES = ("left_hip", "left_knee", "left_wheel", "right_hip", "right_knee", "right_wheel")
-
-
-def load_robot_yaml(name="wheel_biped"):
-    """Read the planner's robot description (config/robots/NAME.yaml) as a plain dict."""
-    with open(robot_path(name), encoding="utf-8") as fh:
-        data = yaml.safe_load(fh)
-    if not isinstance(data, dict) or "name" not in data:
-        raise ValueError(f"robot: '{name}' is not a robot description (no 'name')")
-    return data
+from srb_jump_planner.mjcf import Kinematics, load_model
+from srb_jump_planner.robot import load_robot
 
 
 @dataclass(frozen=True)
@@ -85,38 +70,42 @@ class Perturbation:
 
 
 class RobotModel:
-    """MuJoCo model of the wheel biped with named indices and stand-posture solver."""
+    """MuJoCo model of a robot description, with named indices and stand postures."""
 
-    def __init__(self, perturb=None, robot="wheel_biped", model_path=MODEL_PATH):
-        self.robot_path = robot_path(robot)
-        self.robot = load_robot_yaml(robot)
+    def __init__(self, perturb=None, robot="wheel_biped"):
+        self.robot = load_robot(robot)
+        if not self.robot.model_path:
+            raise ValueError(f"robot '{self.robot.name}' has no MJCF model (a planning-only "
+                             f"description cannot be simulated)")
         self.perturb = perturb or Perturbation()
-        self.model = mujoco.MjModel.from_xml_path(str(model_path))
-        model_name = self.model.names[:self.model.names.index(b"\0")].decode()
-        if self.robot["name"] != model_name:
-            raise ValueError(f"robot '{self.robot['name']}' has no MuJoCo model here (the "
-                             f"model {Path(model_path).name} is '{model_name}')")
-        self._apply_perturbation()
-        self.data = mujoco.MjData(self.model)
+        self.model = load_model(self.robot.model_path)
         m = self.model
-        self.base_body = m.body("base").id
+        self.kin = Kinematics(m, self.robot.contacts)
+        self.legs = self.kin.legs
+        self._apply_perturbation()
+        self.data = mujoco.MjData(m)
+        self.base_body = self.kin.base_body
         self.floor_geom = m.geom("floor").id
         self.base_geom = m.geom("base").id
-        self.wheel_bodies = [m.body(f"{s}_wheel").id for s in SIDES]
-        self.wheel_geoms = [m.geom(f"{s}_wheel").id for s in SIDES]
-        self.wheel_radius = float(m.geom_size[self.wheel_geoms[0], 0])
-        self.joint_qpos = np.array([m.jnt_qposadr[m.joint(n).id] for n in JOINT_NAMES])
-        self.joint_dof = np.array([m.jnt_dofadr[m.joint(n).id] for n in JOINT_NAMES])
-        self.leg_qpos = np.array([m.jnt_qposadr[m.joint(n).id] for n in LEG_JOINTS])
-        self.leg_dof = np.array([m.jnt_dofadr[m.joint(n).id] for n in LEG_JOINTS])
-        self.wheel_dof = np.array([m.jnt_dofadr[m.joint(n).id] for n in WHEEL_JOINTS])
-        self.act = np.array([m.actuator(n).id for n in JOINT_NAMES])
-        self.leg_act = np.array([m.actuator(n).id for n in LEG_JOINTS])
-        self.wheel_act = np.array([m.actuator(n).id for n in WHEEL_JOINTS])
-        self.ctrl_limit = m.actuator_ctrlrange[:, 1].copy()
+        self.contact_geoms = [leg.geom for leg in self.legs]
+        self.contact_bodies = [leg.body for leg in self.legs]
+        self.radii = np.array([leg.radius for leg in self.legs])
+        # Actuated joints in actuator order: the order of every torque vector.
+        joints = [int(m.actuator_trnid[a, 0]) for a in range(m.nu)]
+        self.joint_names = [m.joint(j).name for j in joints]
+        self.joint_qpos = np.array([m.jnt_qposadr[j] for j in joints])
+        self.joint_dof = np.array([m.jnt_dofadr[j] for j in joints])
+        self.act = np.arange(m.nu)
+        self.leg_qpos = np.concatenate([leg.qpos for leg in self.legs])
+        self.leg_dof = np.concatenate([leg.dof for leg in self.legs])
+        self.leg_act = np.concatenate([leg.actuators for leg in self.legs])
+        wheels = [leg for leg in self.legs if leg.wheel_joint >= 0]
+        self.wheel_legs = wheels
+        self.wheel_qpos = np.array([leg.wheel_qpos for leg in wheels], dtype=int)
+        self.wheel_dof = np.array([leg.wheel_dof for leg in wheels], dtype=int)
+        self.wheel_act = np.array([leg.wheel_actuator for leg in wheels], dtype=int)
+        self.ctrl_limit = np.max(np.abs(m.actuator_ctrlrange), axis=1)
         self.total_mass = float(np.sum(m.body_mass))
-        self._stand_cache = {}
-        self._scratch = mujoco.MjData(self.model)
 
     def _apply_perturbation(self):
         m = self.model
@@ -125,102 +114,23 @@ class RobotModel:
             m.body_inertia[1:] *= self.perturb.mass
         mu = self.perturb.friction
         if mu is None:
-            mu = float(self.robot["friction"])
-        for name in ("floor", "left_wheel", "right_wheel"):
-            m.geom_friction[m.geom(name).id, 0] = mu
+            mu = self.robot.friction
+        for g in [m.geom("floor").id] + [leg.geom for leg in self.legs]:
+            m.geom_friction[g, 0] = mu
         self.friction = mu
 
-    # ----------------------------------------------------------------------------- kinematics
-    def _leg_geometry(self, hip, knee, pitch=0.0):
-        """CoM and wheel centre (world axes) relative to the base origin, base pitched."""
-        m, d = self.model, self._scratch
-        d.qpos[:] = m.qpos0
-        d.qpos[0:3] = 0.0
-        d.qpos[3:7] = [np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0]
-        for side in range(2):
-            d.qpos[self.leg_qpos[2 * side]] = hip
-            d.qpos[self.leg_qpos[2 * side + 1]] = knee
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        com = d.subtree_com[self.base_body].copy()
-        wheel = d.xpos[self.wheel_bodies[0]].copy()
-        return com, wheel
-
-    def stand_joints(self, height, pitch=0.0):
-        """Hip and knee angles [rad], base height [m] and CoM x offset for a CoM `height`.
-
-        The CoM sits straight above the wheel contacts with the base pitched by `pitch`
-        (0: level). Cached per mm of height and per 0.005 rad of pitch.
-        """
-        key = (round(float(height), 3), round(float(pitch) / 0.005) * 0.005)
-        if key in self._stand_cache:
-            return self._stand_cache[key]
-        height, pitch = key
-        r = self.wheel_radius
-        a = np.arccos(np.clip((height - r + 0.015) / 0.28, 0.05, 0.999))
-        q = np.array([-a - pitch, 2 * a])
-
-        def residual(q):
-            com, wheel = self._leg_geometry(q[0], q[1], pitch)
-            return np.array([com[0] - wheel[0], com[2] - (wheel[2] - r) - height]), com, wheel
-
-        for _ in range(30):
-            res, com, wheel = residual(q)
-            if np.max(np.abs(res)) < 1e-7:
-                break
-            jac = np.zeros((2, 2))
-            for i in range(2):
-                dq = np.zeros(2)
-                dq[i] = 1e-6
-                jac[:, i] = (residual(q + dq)[0] - res) / 1e-6
-            q = q - np.linalg.solve(jac, res)
-        res, com, wheel = residual(q)
-        if np.max(np.abs(res)) > 1e-5:
-            raise ValueError(f"stand height {height:.3f} m (pitch {pitch:.3f} rad) is not "
-                             f"reachable by the legs")
-        base_z = r - wheel[2]
-        out = (float(q[0]), float(q[1]), float(base_z), float(com[0]))
-        self._stand_cache[key] = out
-        return out
+    def stand(self, height, pitch=0.0):
+        """Leg joints (legs in contact order), base height and CoM offset of a stand."""
+        return self.kin.stand(height, pitch)
 
     def stand_qpos(self, height, x=0.0, y=0.0, yaw=0.0, pitch=0.0, balanced=False):
-        """Full qpos of the stand posture with the CoM at (x, y, height).
+        """Full qpos of the stand posture with the CoM at (x, y, height); see Kinematics."""
+        return self.kin.stand_qpos(height, x, y, yaw, pitch, balanced)
 
-        pitch: base pitch [rad]. balanced=False keeps the level-stand joint angles (a tilted
-        robot, CoM off the wheels); True re-solves the legs so the CoM stays over the wheels.
-        """
-        hip, knee, base_z, com_x = self.stand_joints(height, pitch if balanced else 0.0)
-        q = self.model.qpos0.copy()
-        # Base origin so that the CoM lands at (x, y); wheel contact below it.
-        cy, sy = np.cos(yaw), np.sin(yaw)
-        q[0] = x - cy * com_x
-        q[1] = y - sy * com_x
-        q[2] = base_z - 0.0005
-        quat = np.zeros(4)
-        # ZYX intrinsic: yaw about z then pitch about the new y.
-        qz = np.array([np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)])
-        qy = np.array([np.cos(pitch / 2), 0, np.sin(pitch / 2), 0])
-        mujoco.mju_mulQuat(quat, qz, qy)
-        q[3:7] = quat
-        for side in range(2):
-            q[self.leg_qpos[2 * side]] = hip
-            q[self.leg_qpos[2 * side + 1]] = knee
-        return q
+    def contact_points(self, data=None):
+        """World contact points (C x 3) of the current state."""
+        return self.kin.contact_points(self.data if data is None else data)
 
     def composite_inertia(self, data=None):
         """Total mass and composite inertia about the CoM (world frame) of the current state."""
-        m = self.model
-        d = data if data is not None else self.data
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        com = d.subtree_com[self.base_body]
-        inertia = np.zeros((3, 3))
-        mass = 0.0
-        for b in range(1, m.nbody):
-            mb = m.body_mass[b]
-            rot = d.ximat[b].reshape(3, 3)
-            ib = rot @ np.diag(m.body_inertia[b]) @ rot.T
-            r = d.xipos[b] - com
-            inertia += ib + mb * (np.dot(r, r) * np.eye(3) - np.outer(r, r))
-            mass += mb
-        return mass, inertia
+        return self.kin.composite_inertia(self.data if data is None else data)

@@ -2,8 +2,8 @@
 
 A plan that reaches the controller is tracked with the robot's full force; one that asks for
 forces beyond its motors, a CoM 50 m away, gravity pointing up or motion its own forces do not
-produce is tracked into a fall. `PlanGate.check` reads a plan (`plan_io.load_plan`: form,
-types, shapes, size) and then runs every check below against the robot the simulation drives;
+produce is tracked into a fall. `PlanGate.check` reads a plan (`srb_jump_planner.plan.load_plan`:
+form, types, shapes, size) and then runs every check below against the robot the simulation drives;
 the first that fails raises `PlanRejected` (a ValueError) whose message names the field, the
 knot and the bound. Each check is one small function `check_*(plan, gate)`; the allowances are
 in the `plan_gate` section of config/sim.yaml, the robot's limits in its robot YAML.
@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim_bridge.config import DEFAULTS
-from sim_bridge.plan_io import PHASE_NAMES, PlanData, load_plan
+from srb_jump_planner.plan import PHASE_NAMES, JumpPlan, load_plan
+from srb_jump_planner.rotation import euler_rates, rotation_zyx
 
 PUSH, FLIGHT, LANDING = 0, 1, 2
 EQUATIONS = ("eq1", "eq2", "eq3", "eq4", "eq5_7", "eq6")
@@ -130,7 +131,7 @@ class PlanGate:
                                        f"(plan_gate.max_message_bytes)")
 
     def check(self, plan):
-        """The plan as `PlanData` if it passes every check; `PlanRejected` names the first."""
+        """The plan as a `JumpPlan` if it passes every check; `PlanRejected` names the first."""
         plan_id = _plan_id(plan)
         try:
             data = load_plan(plan, max_points=self.limits.max_points,
@@ -147,7 +148,7 @@ class PlanGate:
 
 
 def _plan_id(plan):
-    if isinstance(plan, PlanData):
+    if isinstance(plan, JumpPlan):
         return plan.plan_id
     if isinstance(plan, dict):
         return str(plan.get("plan_id", "unnamed"))
@@ -451,46 +452,15 @@ CHECKS = (check_size, check_robot, check_finite, check_model, check_time, check_
 
 # ---- the seed's equations in numpy ---------------------------------------------------------
 
-def rotation_zyx(euler):
-    """R = Rz(psi) Ry(theta) Rx(phi) for each row [phi, theta, psi] of `euler` (..., 3, 3)."""
-    euler = np.asarray(euler, dtype=float)
-    cf, ct, cp = np.cos(euler[..., 0]), np.cos(euler[..., 1]), np.cos(euler[..., 2])
-    sf, st, sp = np.sin(euler[..., 0]), np.sin(euler[..., 1]), np.sin(euler[..., 2])
-    rot = np.empty(euler.shape[:-1] + (3, 3))
-    rot[..., 0, 0] = cp * ct
-    rot[..., 0, 1] = cp * st * sf - sp * cf
-    rot[..., 0, 2] = cp * st * cf + sp * sf
-    rot[..., 1, 0] = sp * ct
-    rot[..., 1, 1] = sp * st * sf + cp * cf
-    rot[..., 1, 2] = sp * st * cf - cp * sf
-    rot[..., 2, 0] = -st
-    rot[..., 2, 1] = ct * sf
-    rot[..., 2, 2] = ct * cf
-    return rot
-
-
-def euler_rates(euler, omega):
-    """α̇ = E(α) ω of Eq 5 for rows of ZYX angles and world-frame angular velocities."""
-    theta, psi = euler[..., 1], euler[..., 2]
-    cp, sp = np.cos(psi), np.sin(psi)
-    a = cp * omega[..., 0] + sp * omega[..., 1]
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        return np.stack([a / np.cos(theta), -sp * omega[..., 0] + cp * omega[..., 1],
-                         np.tan(theta) * a + omega[..., 2]], axis=-1)
-
-
 def seed_residuals(plan, mass=None, inertia=None, gravity=None):
     """Residuals of the seed's Eqs 1-7 at every knot k = 1..N of `plan` (name -> (N, 3)).
 
-    `plan` has the plan's arrays (a PlanData or a JumpPlan); mass, inertia (body frame) and
+    `plan` has the plan's arrays (a JumpPlan); mass, inertia (body frame) and
     gravity default to the plan's own. Each knot uses its own step dt(k) = t[k] - t[k-1]; the
     contact points are the plan's per-knot `foot_positions`; I_w = R(α(k-1)) I R(α(k-1))ᵀ.
     """
-    robot = getattr(plan, "robot", None)
-    if mass is None:
-        mass = plan.mass if isinstance(plan, PlanData) else robot["mass"]
-    if inertia is None:
-        inertia = plan.inertia if isinstance(plan, PlanData) else robot["inertia"]
+    mass = plan.mass if mass is None else mass
+    inertia = plan.inertia if inertia is None else inertia
     inertia = np.asarray(inertia, dtype=float)
     g = np.asarray(plan.gravity if gravity is None else gravity, dtype=float)
     pos, eul = np.asarray(plan.position), np.asarray(plan.euler)

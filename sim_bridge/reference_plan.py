@@ -9,7 +9,7 @@ import warnings
 
 import numpy as np
 
-from sim_bridge.model import load_robot_yaml
+from srb_jump_planner.robot import load_robot
 
 
 def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.005,
@@ -20,10 +20,10 @@ def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.00
     rest of the way to the apex; touchdown at the take-off height; landing decelerates over the
     same stroke. The yaw turn is spun up during the push and kept in flight.
     """
-    rob = load_robot_yaml(robot)
-    m = float(rob["mass"])
-    g = 9.81
-    inertia = np.asarray(rob["inertia"], dtype=float)
+    rob = load_robot(robot)
+    m = rob.mass
+    g = rob.g
+    inertia = rob.inertia_matrix
     if not 0.0 < stroke < height:
         raise ValueError(f"reference_plan: stroke {stroke} m must lie in (0, height={height})")
     vz = np.sqrt(2 * g * (height - stroke))

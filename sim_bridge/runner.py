@@ -12,13 +12,15 @@ import numpy as np
 
 from sim_bridge.media import VideoWriter  # noqa: F401 - re-exported for the CLI
 from sim_bridge.model import Perturbation
-from sim_bridge.plan_io import load_plan
 from sim_bridge.simulation import Mode, Simulation
+from srb_jump_planner.plan import load_plan
 
 
 def run_jump(plan, perturb=None, stand_time=1.0, settle_time=2.0, config=None,
-             frame_callback=None, frame_rate=30.0, keep_log=True):
+             frame_callback=None, frame_rate=30.0, keep_log=True, robot=None):
     """Simulate one jump of `plan` and return the result dict.
+
+    robot: the robot to run it on (name, folder or RobotConfig); default: the plan's robot.
 
     stand_time: balancing time before the trigger [s] (the perturbation's tilt is applied at
     the start). settle_time: time after the landing phase that is still simulated [s].
@@ -28,7 +30,8 @@ def run_jump(plan, perturb=None, stand_time=1.0, settle_time=2.0, config=None,
         perturb = Perturbation.parse(perturb or "")
     wall0 = time.perf_counter()
     plan_data = load_plan(plan)
-    sim = Simulation(stand_height=plan_data.stand_height, perturb=perturb, config=config)
+    sim = Simulation(stand_height=plan_data.stand_height, perturb=perturb, config=config,
+                     robot=robot or plan_data.robot_name)
     sim.log_enabled = keep_log
     plan_data = sim.arm(plan_data)
     frame_dt = 1.0 / frame_rate
@@ -52,7 +55,7 @@ def run_jump(plan, perturb=None, stand_time=1.0, settle_time=2.0, config=None,
     if not pre_fall:
         sim.trigger()
         # The jump ends (result emitted) after landing + settling or a fall.
-        limit = plan_data.duration + sim.cfg["settle"]["window"] + 1.0
+        limit = plan_data.duration + sim.cfg.settle.window + 1.0
         t_end = sim.time + limit
         while not sim.results and sim.time < t_end:
             advance(0.05)
@@ -132,9 +135,8 @@ def write_plot(result, path):
     axes[2].plot(t, np.degrees(arr[:, idx["ref_yaw"]]), ":", label="planned yaw")
     axes[2].plot(t, np.degrees(arr[:, idx["yaw"]]), label="yaw")
     axes[2].set_ylabel("angle [deg]")
-    axes[3].plot(t, arr[:, idx["ref_fz_left"]] + arr[:, idx["ref_fz_right"]], "--",
-                 label="planned Fz")
-    axes[3].plot(t, arr[:, idx["fz_left"]] + arr[:, idx["fz_right"]], label="Fz")
+    axes[3].plot(t, arr[:, idx["ref_fz_total"]], "--", label="planned Fz")
+    axes[3].plot(t, arr[:, idx["fz_total"]], label="Fz")
     axes[3].plot(t, arr[:, idx["ref_fx_total"]], ":", label="planned Fx")
     axes[3].plot(t, arr[:, idx["fx_total"]], label="Fx")
     axes[3].set_ylabel("total force [N]")

@@ -20,14 +20,17 @@ def add_arguments(parser, name="sim"):
                         help="balancing time before the trigger [s] (default 1.0)")
     parser.add_argument("--settle-time", type=float, default=2.0,
                         help="extra simulated time after the jump [s] (default 2.0)")
-    parser.add_argument("--config", help="sim config YAML (default config/sim.yaml)")
+    parser.add_argument("--config", help="sim config YAML over config/sim.yaml and the robot's "
+                             "own sim.yaml (every key optional)")
+    parser.add_argument("--robot", help="robot to run the plan on: a name, robot folder or "
+                             "robot.yaml (default: the plan's robot)")
 
 
 def run(args):
     """Execute the sub-command."""
-    from sim_bridge.config import load_sim_config
     from sim_bridge.model import Perturbation
     from sim_bridge.simulation import Simulation
+    from srb_jump_planner.plan import load_plan
 
     try:
         perturb = Perturbation.parse(args.perturb)
@@ -38,17 +41,18 @@ def run(args):
     if not 0.0 <= args.settle_time <= 60.0:
         raise CliError(f"--settle-time {args.settle_time} outside 0..60 s")
     try:
-        config = load_sim_config(args.config)
+        config = args.config
+        robot = args.robot or load_plan(args.plan).robot_name
         # The plan gate of the robot that will run it, before anything is simulated or
         # written: the file's size limit, then every field against the robot's limits.
-        probe = Simulation(perturb=perturb, config=config)
+        probe = Simulation(perturb=perturb, config=config, robot=robot)
         plan = probe.gate.check(args.plan)
     except ValueError as exc:
         raise CliError(str(exc)) from None
     if args.viewer:
         from sim_bridge.viewer import run_viewer
 
-        return run_viewer(plan, perturb, config=config)
+        return run_viewer(plan, perturb, config=config, robot=robot)
     from sim_bridge import runner
 
     video = None
@@ -60,7 +64,7 @@ def run(args):
                 raise CliError(str(exc)) from None
         result = runner.run_jump(plan, perturb=perturb, stand_time=args.stand_time,
                                  settle_time=args.settle_time, config=config,
-                                 frame_callback=video)
+                                 frame_callback=video, robot=robot)
     except ValueError as exc:
         raise CliError(str(exc)) from None
     finally:

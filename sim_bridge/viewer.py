@@ -3,13 +3,14 @@
 import time
 
 
-def run_viewer(plan, perturb=None, config=None):
+def run_viewer(plan, perturb=None, config=None, robot=None):
     """Open the viewer on a balancing robot with `plan` armed; returns an exit code."""
     import mujoco.viewer
 
     from sim_bridge.simulation import Mode, Simulation
 
-    sim = Simulation(stand_height=plan.stand_height, perturb=perturb, config=config)
+    sim = Simulation(stand_height=plan.stand_height, perturb=perturb, config=config,
+                     robot=robot or plan.robot_name)
     sim.arm(plan)
     keys = []
 

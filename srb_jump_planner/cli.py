@@ -12,10 +12,12 @@ import sys
 SUBCOMMANDS = {
     "plan": ("srb_jump_planner.plan_cli", "solve a jump NLP offline and write the plan"),
     "sim": ("sim_bridge.sim_cli", "run a plan in the headless MuJoCo simulation"),
-    "call": ("srb_jump_planner.ros_cli", "call the /plan_jump service"),
-    "trigger": ("srb_jump_planner.ros_cli", "publish one /jump_trigger"),
-    "record": ("srb_jump_planner.bag_cli", "record topics to a rosbag2 MCAP bag"),
-    "analyze": ("srb_jump_planner.bag_cli", "plot planned vs achieved from a recorded bag"),
+    "call": ("srb_jump_planner.ros.ros_cli", "call the /plan_jump service"),
+    "trigger": ("srb_jump_planner.ros.ros_cli", "publish one /jump_trigger"),
+    "record": ("srb_jump_planner.bag.cli", "record topics to a rosbag2 MCAP bag"),
+    "analyze": ("srb_jump_planner.bag.cli", "plot planned vs achieved from a recorded bag"),
+    "sweep": ("sim_bridge.sweep.cli", "plan and simulate many jumps (grid, Monte Carlo)"),
+    "library": ("srb_jump_planner.library", "plan a grid of jumps into a jump library"),
 }
 
 
@@ -39,7 +41,7 @@ def _parser(argv):
 
 def main(argv=None):
     """Entry point of the `srb-jump` console script."""
-    from srb_jump_planner.node_main import stop_on_signals
+    from srb_jump_planner.ros.node_main import stop_on_signals
 
     argv = list(sys.argv[1:] if argv is None else argv)
     # SIGINT and SIGTERM end every sub-command with status 0 and no traceback.

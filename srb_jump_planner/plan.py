@@ -61,23 +61,25 @@ JSON keys (arrays are nested lists; N = number of knots, C = number of contacts)
     request         the JumpSpec as a dict
 
 Writers also offer CSV (one row per knot) and a C header; see srb_jump_planner.export.
+
+`JumpPlan` is the one plan type of the package: the planner returns it, the simulator executes
+it, message conversion and bag analysis read and write it. `load_plan` reads one from a file, a
+dict or a plan object and checks its *form* (every field there with the right type and shape,
+within size limits) and says which field is not; whether the numbers are safe to execute on a
+robot is `sim_bridge.plan_gate`'s job.
 """
 
 import json
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 FORMAT = "srb_jump_plan/1"
 PHASE_NAMES = ("push", "flight", "landing")
-
-_ARRAY_KEYS = {
-    # key: (dtype, trailing shape as a function of C) used when reading a file back
-    "t": (float, ()), "position": (float, (3,)), "euler": (float, (3,)),
-    "velocity": (float, (3,)), "omega": (float, (3,)), "acceleration": (float, (3,)),
-    "omega_dot": (float, (3,)), "forces": (float, ("C", 3)), "in_contact": (bool, ("C",)),
-    "foot_positions": (float, ("C", 3)), "phase_index": (int, ()), "gravity": (float, (3,)),
-}
+# Size limits of plans read by `load_plan` (the simulator passes its plan_gate values).
+MAX_POINTS = 2000             # knot times N + 1
+MAX_FILE_BYTES = 20_000_000   # plan file size [bytes]
 
 
 @dataclass
@@ -122,6 +124,55 @@ class JumpPlan:
         """Contact names in array order."""
         return list(self.robot.get("contact_names", []))
 
+    @property
+    def robot_name(self):
+        """Name of the robot the plan was made for."""
+        return str(self.robot.get("name", ""))
+
+    @property
+    def mass(self):
+        """The plan's robot mass [kg]."""
+        return float(self.robot["mass"])
+
+    @property
+    def inertia(self):
+        """The plan's body-frame inertia about the CoM (3 x 3) [kg m^2]."""
+        return np.asarray(self.robot["inertia"], dtype=float)
+
+    @property
+    def friction(self):
+        """The friction coefficient the plan assumed [-]."""
+        return float(self.robot["friction"])
+
+    @property
+    def duration(self):
+        """Time of the last knot [s]."""
+        return float(self.t[-1])
+
+    def phase_time(self, name, key):
+        """`t_start`/`t_end` of the phase called `name` (push, flight, landing) [s]."""
+        for phase in self.phases:
+            if phase.get("name") == name:
+                return float(phase[key])
+        idx = PHASE_NAMES.index(name)
+        knots = np.nonzero(self.phase_index == idx)[0]
+        if len(knots) == 0:
+            raise ValueError(f"plan: no '{name}' phase")
+        return float(self.t[knots[0]] if key == "t_start" else self.t[knots[-1] + 1])
+
+    def knot_state(self, t):
+        """Interpolated position, euler, velocity, omega at time t (clamped to the plan)."""
+        tt = min(max(float(t), self.t[0]), self.t[-1])
+        k = min(max(int(np.searchsorted(self.t, tt, side="right")) - 1, 0), len(self.t) - 2)
+        a = (tt - self.t[k]) / (self.t[k + 1] - self.t[k])
+        lerp = lambda arr: (1 - a) * arr[k] + a * arr[k + 1]  # noqa: E731
+        return lerp(self.position), lerp(self.euler), lerp(self.velocity), lerp(self.omega)
+
+    def knot_index(self, t):
+        """Index into the N per-interval arrays for time t (zero-order hold on (t[k], t[k+1]])."""
+        k = int(np.searchsorted(self.t, t, side="left") - 1)
+        return min(max(k, 0), len(self.t) - 2)
+
     def to_dict(self):
         """Plain JSON-ready dict (format srb_jump_plan/1)."""
         out = {"format": self.format, "plan_id": self.plan_id, "robot": _plain(self.robot),
@@ -139,27 +190,8 @@ class JumpPlan:
 
     @classmethod
     def from_dict(cls, data):
-        """Rebuild a plan from `to_dict()` output; checks the format tag and array shapes."""
-        if data.get("format") != FORMAT:
-            raise ValueError(f"format: expected '{FORMAT}', got {data.get('format')!r}")
-        n = len(data["t"]) - 1
-        c = len(data["robot"]["contact_names"])
-        kw = {}
-        for key, (dtype, tail) in _ARRAY_KEYS.items():
-            arr = np.asarray(data[key], dtype=dtype)
-            lead = () if key == "gravity" else ((n + 1,) if key in (
-                "t", "position", "euler", "velocity", "omega") else (n,))
-            shape = lead + tuple(c if s == "C" else s for s in tail)
-            if arr.size == 0:
-                arr = arr.reshape(shape)
-            if arr.shape != shape:
-                raise ValueError(f"{key}: expected shape {shape}, got {arr.shape}")
-            kw[key] = arr
-        return cls(plan_id=str(data["plan_id"]), robot=dict(data["robot"]),
-                   dt=float(data["dt"]), stand_height=float(data["stand_height"]),
-                   phases=list(data["phases"]), takeoff=dict(data.get("takeoff", {})),
-                   metrics=dict(data.get("metrics", {})), solver=dict(data.get("solver", {})),
-                   request=dict(data.get("request", {})), **kw)
+        """Rebuild a plan from `to_dict()` output; ValueError names a bad field."""
+        return load_plan(data)
 
     def save_json(self, path):
         """Write the plan as JSON (format srb_jump_plan/1)."""
@@ -170,8 +202,7 @@ class JumpPlan:
     @classmethod
     def load_json(cls, path):
         """Read a plan written by `save_json`."""
-        with open(path, encoding="utf-8") as fh:
-            return cls.from_dict(json.load(fh))
+        return load_plan(Path(path))
 
     def summary(self):
         """One-line human summary: rise, flight, peak force, solve time, iterations.
@@ -202,3 +233,172 @@ def _plain(obj):
     if isinstance(obj, np.generic):
         return obj.item()
     return obj
+
+
+def read_plan_file(path, max_bytes=None):
+    """The JSON object of a plan file; refuses files above `max_bytes` before reading them."""
+    limit = int(MAX_FILE_BYTES if max_bytes is None else max_bytes)
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"plan: no such file '{path}'")
+    size = path.stat().st_size
+    if size > limit:
+        raise ValueError(f"plan: '{path}' is {size / 1e6:.1f} MB, above the limit of "
+                         f"{limit / 1e6:g} MB (plan_gate.max_file_bytes)")
+    try:
+        with open(path, "rb") as fh:
+            return json.loads(fh.read(limit + 1))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"plan: '{path}' is not valid JSON ({exc})") from None
+    except RecursionError:
+        raise ValueError(f"plan: '{path}' nests JSON too deeply") from None
+    except OSError as exc:
+        raise ValueError(f"plan: cannot read '{path}' ({exc.strerror})") from None
+
+
+def _as_dict(plan, max_file_bytes):
+    if isinstance(plan, (str, Path)):
+        return read_plan_file(plan, max_file_bytes)
+    if isinstance(plan, dict):
+        return plan
+    for attr in ("to_dict", "as_dict", "to_json_dict"):
+        if hasattr(plan, attr):
+            return getattr(plan, attr)()
+    raise ValueError(f"plan: cannot read a plan from {type(plan).__name__}")
+
+
+def _text(obj, key, where):
+    value = obj.get(key)
+    if not isinstance(value, str):
+        kind = "missing" if value is None else f"a {type(value).__name__}, not a string"
+        raise ValueError(f"plan: {where} is {kind}")
+    return value
+
+
+def _number(obj, key, where, default=None):
+    value = obj.get(key, default)
+    if value is None:
+        raise ValueError(f"plan: {where} is missing")
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"plan: {where} is a {type(value).__name__}, not a number")
+    try:
+        return float(value)
+    except OverflowError:
+        raise ValueError(f"plan: {where} is too large for a float") from None
+
+
+def _length(obj, key, where, n, max_points):
+    """len() of a list field, checked against the expected length before any conversion."""
+    value = obj.get(key)
+    if value is None:
+        raise ValueError(f"plan: missing field '{where}'")
+    if not isinstance(value, (list, tuple, np.ndarray)):
+        raise ValueError(f"plan: field '{where}' is a {type(value).__name__}, not an array")
+    size = len(value)
+    if n is None and size > max_points:
+        raise ValueError(f"plan: field '{where}' has {size} entries, above the limit of "
+                         f"{max_points} (plan_gate.max_points)")
+    if n is not None and size != n:
+        raise ValueError(f"plan: field '{where}' has {size} entries, expected {n}")
+    return size
+
+
+_KINDS = {float: "iuf", bool: "b", int: "iu"}
+_KIND_NAMES = {float: "numbers", bool: "booleans", int: "integers"}
+
+
+def _array(obj, key, shape, dtype=float, where=None, max_points=None):
+    """Field `key` as an array of `shape`; ValueError names the field, its shape or type."""
+    where = where or key
+    _length(obj, key, where, shape[0], max_points)
+    try:
+        arr = np.asarray(obj[key])
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"plan: field '{where}' is not a regular array of "
+                         f"{_KIND_NAMES[dtype]}") from None
+    if arr.shape != shape:
+        raise ValueError(f"plan: field '{where}' has shape {arr.shape}, expected {shape}")
+    if arr.dtype.kind not in _KINDS[dtype]:
+        raise ValueError(f"plan: field '{where}' holds {arr.dtype.name} values, expected "
+                         f"{_KIND_NAMES[dtype]}")
+    return arr.astype(dtype)
+
+
+def _phases(d):
+    phases = d.get("phases", [])
+    if not isinstance(phases, list) or len(phases) > len(PHASE_NAMES):
+        raise ValueError(f"plan: field 'phases' must be a list of at most {len(PHASE_NAMES)} "
+                         f"phases")
+    out = []
+    for i, phase in enumerate(phases):
+        if not isinstance(phase, dict):
+            raise ValueError(f"plan: phases[{i}] is a {type(phase).__name__}, not an object")
+        name = _text(phase, "name", f"phases[{i}].name")
+        if name not in PHASE_NAMES:
+            raise ValueError(f"plan: phases[{i}].name '{name[:40]}' is not one of "
+                             f"{', '.join(PHASE_NAMES)}")
+        for key in ("t_start", "t_end"):
+            _number(phase, key, f"phases[{i}].{key}")
+        out.append(phase)
+    return out
+
+
+def load_plan(plan, max_points=None, max_file_bytes=None):
+    """Read `plan` into a `JumpPlan`, checking its form; ValueError names the bad field.
+
+    max_points: largest number of knot times (N + 1), checked before any array is converted;
+    max_file_bytes: largest plan file read.
+    """
+    if isinstance(plan, JumpPlan):
+        return plan
+    max_points = int(MAX_POINTS if max_points is None else max_points)
+    d = _as_dict(plan, max_file_bytes)
+    if not isinstance(d, dict):
+        raise ValueError(f"plan: top level is a {type(d).__name__}, not a JSON object")
+    fmt = d.get("format")
+    if fmt != FORMAT:
+        raise ValueError(f"plan: format is {str(fmt)[:40]!r}, expected '{FORMAT}'")
+    rob = d.get("robot")
+    if not isinstance(rob, dict):
+        raise ValueError("plan: missing 'robot' object")
+    name = _text(rob, "name", "robot.name")
+    names = rob.get("contact_names")
+    if not isinstance(names, list) or not names or len(names) > 64 \
+            or not all(isinstance(c, str) for c in names):
+        raise ValueError(f"plan: robot.contact_names must be a list of 1..64 strings, got "
+                         f"{type(names).__name__} {str(names)[:60]}")
+    c = len(names)
+    n = _length(d, "t", "t", None, max_points) - 1
+    if n < 2:
+        raise ValueError(f"plan: field 't' needs at least 3 knot times, got {n + 1}")
+    t = _array(d, "t", (n + 1,))
+    plan_id = d.get("plan_id", "unnamed")
+    if not isinstance(plan_id, str):
+        raise ValueError(f"plan: plan_id is a {type(plan_id).__name__}, not a string")
+    mass = _number(rob, "mass", "robot.mass")
+    inertia = _array(rob, "inertia", (3, 3), where="robot.inertia")
+    friction = _number(rob, "friction", "robot.friction")
+    robot = dict(rob, name=name, mass=mass, inertia=inertia.tolist(), friction=friction,
+                 contact_names=list(names))
+    extras = {key: d.get(key) if isinstance(d.get(key), dict) else {}
+              for key in ("takeoff", "metrics", "solver", "request")}
+    return JumpPlan(
+        plan_id=plan_id,
+        robot=robot,
+        gravity=_array(d, "gravity", (3,)),
+        dt=_number(d, "dt", "dt"),
+        stand_height=_number(d, "stand_height", "stand_height"),
+        t=t,
+        position=_array(d, "position", (n + 1, 3)),
+        euler=_array(d, "euler", (n + 1, 3)),
+        velocity=_array(d, "velocity", (n + 1, 3)),
+        omega=_array(d, "omega", (n + 1, 3)),
+        acceleration=_array(d, "acceleration", (n, 3)),
+        omega_dot=_array(d, "omega_dot", (n, 3)),
+        forces=_array(d, "forces", (n, c, 3)),
+        in_contact=_array(d, "in_contact", (n, c), dtype=bool),
+        foot_positions=_array(d, "foot_positions", (n, c, 3)),
+        phase_index=_array(d, "phase_index", (n,), dtype=int),
+        phases=_phases(d),
+        **extras,
+    )

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .rotation import rot_z
+
 PUSH, FLIGHT, LANDING = 0, 1, 2
 
 
@@ -49,7 +51,7 @@ def push_phase(robot, spec):
 def landing_phase(robot, spec):
     """Stance on the goal feet: the nominal stance moved by (forward, lateral), turned by yaw."""
     nominal = np.array([[c.nominal[0], c.nominal[1], 0.0] for c in robot.contacts])
-    feet = nominal @ _rot_z(spec.yaw).T + np.array([spec.forward, spec.lateral, 0.0])
+    feet = nominal @ rot_z(spec.yaw).T + np.array([spec.forward, spec.lateral, 0.0])
     return Phase("landing", LANDING, spec.n_landing, (True,) * robot.n_contacts, feet,
                  (float(np.cos(spec.yaw)), float(np.sin(spec.yaw))), spec.dt_landing)
 
@@ -96,11 +98,6 @@ def _hermite(t, t1, y0, v0, y1, v1):
     h01 = -2 * s**3 + 3 * s**2
     h11 = s**3 - s**2
     return h00 * y0 + h10 * t1 * v0 + h01 * y1 + h11 * t1 * v1
-
-
-def _rot_z(yaw):
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def goal_pose(spec):

@@ -37,16 +37,28 @@ def config_path(*parts):
     return data_dir("config").joinpath(*parts)
 
 
+ROBOT_FILE = "robot.yaml"
+
+
+def known_robots():
+    """Names of the robots shipped under config/robots/ (folders with a robot.yaml)."""
+    return sorted(p.parent.name for p in config_path("robots").glob(f"*/{ROBOT_FILE}"))
+
+
 def robot_path(name_or_path):
-    """Resolve a robot given by name (config/robots/NAME.yaml) or by a path to a YAML file."""
+    """The robot.yaml of a robot given by name (config/robots/NAME/), folder or YAML path."""
     candidate = Path(name_or_path)
-    if candidate.suffix in (".yaml", ".yml") or candidate.exists():
+    if candidate.suffix in (".yaml", ".yml"):
         if not candidate.is_file():
             raise FileNotFoundError(f"robot: no such file '{name_or_path}'")
         return candidate
-    path = config_path("robots", f"{name_or_path}.yaml")
-    if not path.is_file():
-        known = sorted(p.stem for p in config_path("robots").glob("*.yaml"))
+    if candidate.is_dir():
+        if not (candidate / ROBOT_FILE).is_file():
+            raise FileNotFoundError(f"robot: folder '{name_or_path}' has no {ROBOT_FILE}")
+        return candidate / ROBOT_FILE
+    path = config_path("robots", str(name_or_path), ROBOT_FILE)
+    if "/" in str(name_or_path) or not path.is_file():
         raise FileNotFoundError(
-            f"robot: unknown robot '{name_or_path}' (known: {', '.join(known)})")
+            f"robot: unknown robot '{name_or_path}' (known: {', '.join(known_robots())}; or "
+            f"give a robot folder or a robot.yaml path)")
     return path

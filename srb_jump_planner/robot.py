@@ -1,4 +1,11 @@
-"""Robot description: the frozen, validated view of config/robots/<name>.yaml.
+"""Robot description: the frozen, validated view of a robot folder config/robots/<name>/.
+
+A robot is its MJCF model (`model.xml`) and `robot.yaml`, which names the model's contact
+bodies and holds what a model does not: contact kinds, nominal stance, reach boxes, force
+limits, friction and the stand-height range. Mass, the composite inertia at the default stand
+posture, gravity, wheel radii and wheel torque limits are computed from the model
+(`srb_jump_planner.mjcf`), never typed twice. A YAML without `model` is a planning-only
+single-rigid-body description and gives mass, inertia, gravity and wheel data itself.
 
 Units are SI: kg, m, kg m^2, N, N m, rad. Contact order in `contacts` is the order of every
 per-contact array in the planner and in plan files.
@@ -34,6 +41,7 @@ class ContactConfig:
     nominal: tuple
     reach: tuple
     kind: str = "point"
+    body: str = ""              # MJCF body whose collision sphere touches the ground
 
     @property
     def rolls(self):
@@ -77,6 +85,7 @@ class RobotConfig:
     stand_height: StandHeight
     max_yaw: float              # largest yaw change per jump [rad]
     source: str = ""            # file the config was read from (informational)
+    model_path: str = ""        # the MJCF model ("" for a planning-only description)
 
     @property
     def n_contacts(self):
@@ -173,28 +182,65 @@ def _contact(data, i):
     kind = data.get("kind", "point")
     if kind not in CONTACT_KINDS:
         raise ConfigError(prefix + "kind", f"{kind!r} is not one of {', '.join(CONTACT_KINDS)}")
-    return ContactConfig(name=name, nominal=nominal, reach=tuple(reach), kind=kind)
+    body = data.get("body", name)
+    if not isinstance(body, str) or not body:
+        raise ConfigError(prefix + "body", "expected the name of an MJCF body")
+    return ContactConfig(name=name, nominal=nominal, reach=tuple(reach), kind=kind, body=body)
 
 
-def robot_from_dict(data, source=""):
-    """Validate a parsed robot YAML mapping and return a RobotConfig."""
-    if not isinstance(data, dict):
-        raise ConfigError("robot", "expected a YAML mapping")
-    name = str(require(data, "name"))
+MODEL_KEYS = ("mass", "inertia", "gravity", "wheel_torque_limit", "wheel_radius")
+
+
+def _srb_from_yaml(data):
+    """Mass, inertia, gravity, wheel torque and radius of a planning-only description."""
     mass = number(require(data, "mass"), "mass", 0.0, 1e4, lo_open=True)
     inertia_raw = require(data, "inertia")
     if not isinstance(inertia_raw, (list, tuple)) or len(inertia_raw) != 3:
         raise ConfigError("inertia", "expected a 3x3 matrix (list of 3 rows)")
     inertia = tuple(vector(row, f"inertia[{i}]", 3) for i, row in enumerate(inertia_raw))
-    inertia_np = np.array(inertia)
-    if not np.allclose(inertia_np, inertia_np.T, atol=1e-12):
-        raise ConfigError("inertia", "must be symmetric")
-    if np.linalg.eigvalsh(inertia_np).min() <= 0.0:
-        raise ConfigError("inertia", "must be positive definite")
     gravity = vector(require(data, "gravity"), "gravity", 3, -100.0, 100.0)
-    if not (gravity[0] == 0.0 and gravity[1] == 0.0 and gravity[2] < 0.0):
-        raise ConfigError("gravity", "expected [0, 0, -g] with g > 0 (world z up)")
-    friction = number(require(data, "friction"), "friction", 0.0, 5.0, lo_open=True)
+    torque = number(require(data, "wheel_torque_limit"), "wheel_torque_limit", 0.0, 1e5,
+                    lo_open=True)
+    radius = number(require(data, "wheel_radius"), "wheel_radius", 0.0, 2.0, lo_open=True)
+    return mass, inertia, gravity, torque, radius
+
+
+def _srb_from_model(data, contacts, folder):
+    """The same, computed from the MJCF model at the default stand posture."""
+    from . import mjcf
+
+    typed = [k for k in MODEL_KEYS if k in data]
+    if typed:
+        raise ConfigError(typed[0], "is computed from the MJCF model; remove it from the YAML")
+    raw = require(data, "model")
+    if not isinstance(raw, str) or not raw:
+        raise ConfigError("model", "expected the MJCF file name (relative to the robot folder)")
+    path = (Path(folder) / raw).resolve()
+    model = mjcf.load_model(path)
+    if mjcf.model_name(model) != data.get("name"):
+        raise ConfigError("model", f"'{raw}' is the model '{mjcf.model_name(model)}', not "
+                          f"'{data.get('name')}'")
+    kin = mjcf.Kinematics(model, contacts)
+    sh = require(data, "stand_height")
+    default = number(require(sh, "default", "stand_height."), "stand_height.default", 0.0, 5.0)
+    mass, inertia = kin.stand_inertia(default)
+    wheels = [leg for leg, c in zip(kin.legs, contacts) if c.rolls]
+    torque = min((leg.wheel_torque for leg in wheels), default=0.0)
+    radius = min((leg.radius for leg in wheels), default=1.0)
+    gravity = tuple(float(v) for v in model.opt.gravity)
+    return (mass, tuple(tuple(float(v) for v in row) for row in inertia), gravity, torque,
+            radius, str(path))
+
+
+def robot_from_dict(data, source="", folder=None):
+    """Validate a parsed robot YAML mapping and return a RobotConfig.
+
+    With a `model` key (an MJCF file relative to `folder`, default the source's folder) mass,
+    inertia, gravity and wheel data are computed from the model.
+    """
+    if not isinstance(data, dict):
+        raise ConfigError("robot", "expected a YAML mapping")
+    name = str(require(data, "name"))
     contacts_raw = require(data, "contacts")
     if not isinstance(contacts_raw, list) or not contacts_raw:
         raise ConfigError("contacts", "expected a non-empty list")
@@ -202,10 +248,22 @@ def robot_from_dict(data, source=""):
     names = [c.name for c in contacts]
     if len(set(names)) != len(names):
         raise ConfigError("contacts", f"duplicate contact names in {names}")
+    model_path = ""
+    if "model" in data:
+        folder = Path(source).parent if folder is None else Path(folder)
+        mass, inertia, gravity, torque, radius, model_path = _srb_from_model(data, contacts,
+                                                                             folder)
+    else:
+        mass, inertia, gravity, torque, radius = _srb_from_yaml(data)
+    inertia_np = np.array(inertia)
+    if not np.allclose(inertia_np, inertia_np.T, atol=1e-12):
+        raise ConfigError("inertia", "must be symmetric")
+    if np.linalg.eigvalsh(inertia_np).min() <= 0.0:
+        raise ConfigError("inertia", "must be positive definite")
+    if not (gravity[0] == 0.0 and gravity[1] == 0.0 and gravity[2] < 0.0):
+        raise ConfigError("gravity", "expected [0, 0, -g] with g > 0 (world z up)")
+    friction = number(require(data, "friction"), "friction", 0.0, 5.0, lo_open=True)
     fmax = number(require(data, "max_normal_force"), "max_normal_force", 0.0, 1e6, lo_open=True)
-    torque = number(require(data, "wheel_torque_limit"), "wheel_torque_limit", 0.0, 1e5,
-                    lo_open=True)
-    radius = number(require(data, "wheel_radius"), "wheel_radius", 0.0, 2.0, lo_open=True)
     spin = number(data.get("wheel_speed_limit", 30.0), "wheel_speed_limit", 0.0, 1e4,
                   lo_open=True)
     sh = require(data, "stand_height")
@@ -220,7 +278,7 @@ def robot_from_dict(data, source=""):
                         friction=friction, contacts=contacts, max_normal_force=fmax,
                         wheel_torque_limit=torque, wheel_radius=radius,
                         wheel_speed_limit=spin, stand_height=stand,
-                        max_yaw=max_yaw, source=str(source))
+                        max_yaw=max_yaw, source=str(source), model_path=model_path)
     if stand.min < robot.leg_crouch or stand.max > robot.leg_extension:
         raise ConfigError("stand_height", f"range [{stand.min}, {stand.max}] must lie inside "
                           f"the legs' reach [{robot.leg_crouch}, {robot.leg_extension}] m")
@@ -231,7 +289,7 @@ def robot_from_dict(data, source=""):
 
 
 def load_robot(name_or_path="wheel_biped"):
-    """Load a robot by name (config/robots/NAME.yaml) or from a YAML path; validated, frozen."""
+    """Load a robot by name (config/robots/NAME/), a robot folder or a YAML path; validated."""
     if isinstance(name_or_path, RobotConfig):
         return name_or_path
     try:

@@ -17,9 +17,9 @@ RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 
 @pytest.fixture
 def system(ros_env, ros_domain, tmp_path):
-    with ros_process(["-m", "srb_jump_planner.planner_node"], ros_env,
+    with ros_process(["-m", "srb_jump_planner.ros.planner_node"], ros_env,
                      tmp_path / "planner.log") as planner, \
-            ros_process(["-m", "sim_bridge.sim_node"], ros_env, tmp_path / "sim.log") as sim, \
+            ros_process(["-m", "sim_bridge.ros.sim_node"], ros_env, tmp_path / "sim.log") as sim, \
             ros_node("e2e_client", ros_domain) as (node, executor):
         status, results = [], []
         node.create_subscription(SimStatus, "/sim/status", status.append, 50)
@@ -88,8 +88,8 @@ def test_stand_height_and_reset(system):
 def test_plans_for_another_robot_or_with_bad_content_are_rejected(system):
     from srb_jump_msgs.msg import JumpTrajectory
 
-    from srb_jump_planner.msg_convert import plan_to_msg
     from srb_jump_planner.plan import JumpPlan
+    from srb_jump_planner.ros.msg_convert import plan_to_msg
 
     node, ex, status = system["node"], system["executor"], system["status"]
     golden = JumpPlan.load_json(str(system["golden"]))

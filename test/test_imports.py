@@ -8,17 +8,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# Modules that talk to ROS on purpose; they stay thin around the core.
-ROS_MODULES = {
-    "srb_jump_planner.planner_node",
-    "srb_jump_planner.node_main",
-    "srb_jump_planner.node_params",
-    "srb_jump_planner.keyboard_teleop",
-    "srb_jump_planner.ros_cli",
-    "srb_jump_planner.msg_convert",
-    "sim_bridge.sim_node",
-    "sim_bridge.sim_msgs",
-}
+# Subpackages that talk to ROS on purpose; they stay thin around the core.
+ROS_PACKAGES = ("srb_jump_planner.ros", "sim_bridge.ros")
 
 BLOCKER = """
 import importlib.abc, sys
@@ -37,9 +28,10 @@ importlib.import_module(sys.argv[1])
 def core_modules():
     names = []
     for package in ("srb_jump_planner", "sim_bridge"):
-        for path in sorted((ROOT / package).glob("*.py")):
-            name = package if path.stem == "__init__" else f"{package}.{path.stem}"
-            if name not in ROS_MODULES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+            if not name.startswith(ROS_PACKAGES):
                 names.append(name)
     return names
 

@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
-from srb_jump_planner.msg_convert import euler_to_quaternion, msg_to_plan, plan_markers, plan_to_msg
 from srb_jump_planner.planner import JumpPlanner
 from srb_jump_planner.planner_config import load_planner_config
 from srb_jump_planner.robot import load_robot
+from srb_jump_planner.ros.msg_convert import msg_to_plan, plan_markers, plan_to_msg
+from srb_jump_planner.rotation import quat_xyzw
 from srb_jump_planner.spec import JumpSpec
 
 ARRAYS = ("t", "position", "euler", "velocity", "omega", "acceleration", "omega_dot", "forces",
@@ -50,7 +51,7 @@ def test_quaternion_matches_the_zyx_angles(plan):
         ry = np.array([[c(theta), 0, s(theta)], [0, 1, 0], [-s(theta), 0, c(theta)]])
         rx = np.array([[1, 0, 0], [0, c(phi), -s(phi)], [0, s(phi), c(phi)]])
         assert np.allclose(rot, rz @ ry @ rx, atol=1e-12)
-    assert np.allclose(euler_to_quaternion(0, 0, np.pi), (0, 0, 1, 0), atol=1e-12)
+    assert np.allclose(quat_xyzw([0, 0, np.pi]), (0, 0, 1, 0), atol=1e-12)
 
 
 def test_short_or_inconsistent_messages_are_rejected(plan):

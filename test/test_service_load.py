@@ -21,7 +21,7 @@ from ros_helpers import ros_node, ros_process, spin_until
 from srb_jump_msgs.srv import PlanJump
 
 from srb_jump_planner.planner_config import load_planner_config
-from srb_jump_planner.ros_cli import plan_client_qos
+from srb_jump_planner.ros.ros_cli import plan_client_qos
 from srb_jump_planner.service import MAX_MESSAGE
 
 R = PlanJump.Response
@@ -113,7 +113,7 @@ def run_client(index, domain, requests, results, errors, pause):
 @pytest.fixture
 def planner_node(ros_env, tmp_path):
     log = tmp_path / "planner_node.log"
-    with ros_process(["-m", "srb_jump_planner.planner_node"], ros_env, log) as proc:
+    with ros_process(["-m", "srb_jump_planner.ros.planner_node"], ros_env, log) as proc:
         yield proc, log
 
 

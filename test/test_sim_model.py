@@ -1,74 +1,94 @@
-"""The MuJoCo wheel-biped model agrees with config/robots/wheel_biped.yaml."""
+"""Robot descriptions and their MuJoCo models: one description, quantities computed from MJCF."""
+
+import shutil
 
 import mujoco
 import numpy as np
 import pytest
+import yaml
 
-from sim_bridge.model import JOINT_NAMES, Perturbation, RobotModel
+from sim_bridge.model import Perturbation, RobotModel
+from srb_jump_planner.errors import ConfigError
+from srb_jump_planner.resources import config_path, known_robots
+from srb_jump_planner.robot import load_robot
+
+ROBOTS = ("wheel_biped", "quadruped")
 
 
-@pytest.fixture(scope="module")
-def rm():
-    return RobotModel()
+@pytest.fixture(scope="module", params=ROBOTS)
+def rm(request):
+    return RobotModel(robot=request.param)
 
 
-def test_mass_and_composite_inertia_match_the_planner_within_2_percent(rm):
+def test_both_robots_are_shipped():
+    assert set(ROBOTS) <= set(known_robots())
+
+
+def test_mass_and_inertia_come_from_the_model_not_the_yaml(rm):
     robot = rm.robot
-    rm.data.qpos[:] = rm.stand_qpos(robot["stand_height"]["default"])
+    raw = yaml.safe_load(open(robot.source, encoding="utf-8"))
+    assert not {"mass", "inertia", "gravity", "wheel_radius", "wheel_torque_limit"} & set(raw)
+    assert robot.mass == pytest.approx(float(np.sum(rm.model.body_mass)), rel=1e-12)
+    rm.data.qpos[:] = rm.stand_qpos(robot.stand_height.default)
     mass, inertia = rm.composite_inertia()
-    assert mass == pytest.approx(robot["mass"], rel=0.02)
-    assert float(np.sum(rm.model.body_mass)) == pytest.approx(robot["mass"], rel=0.02)
-    ref = np.asarray(robot["inertia"], dtype=float)
-    assert np.linalg.norm(inertia - ref) <= 0.02 * np.linalg.norm(ref)
-    for i in range(3):
-        assert inertia[i, i] == pytest.approx(ref[i, i], rel=0.02)
+    assert np.allclose(inertia, robot.inertia_matrix, atol=1e-9)
+    assert robot.gravity == tuple(rm.model.opt.gravity)
+    assert np.all(np.linalg.eigvalsh(robot.inertia_matrix) > 0)
 
 
-def test_contacts_friction_wheel_and_torque_limits_follow_the_yaml(rm):
+def test_wheel_biped_figures(rm):
+    if rm.robot.name != "wheel_biped":
+        pytest.skip("wheel biped only")
+    r = rm.robot
+    assert r.mass == pytest.approx(12.0)
+    assert np.allclose(np.diag(r.inertia_matrix), [0.12, 0.08, 0.11], rtol=0.02)
+    assert (r.wheel_radius, r.wheel_torque_limit) == (pytest.approx(0.06), pytest.approx(5.0))
+    assert r.max_rolling_force == pytest.approx(5.0 / 0.06)
+    assert rm.joint_names == ["left_hip", "left_knee", "left_wheel", "right_hip", "right_knee",
+                              "right_wheel"]
+    assert [[rm.model.joint(j).name for j in leg.joints] for leg in rm.legs] == [
+        ["left_hip", "left_knee"], ["right_hip", "right_knee"]]
+    # Straight legs: the CoM is about 0.30 m above the ground (the reach box's z_min), with
+    # a little margin so that the planner's deepest reach is not at the knee's stop.
+    d = mujoco.MjData(rm.model)
+    d.qpos[:] = rm.model.qpos0
+    mujoco.mj_kinematics(rm.model, d)
+    mujoco.mj_comPos(rm.model, d)
+    drop = d.subtree_com[rm.base_body][2] - rm.contact_points(d)[0, 2]
+    assert r.leg_extension + 0.01 <= drop <= r.leg_extension + 0.03
+
+
+def test_quadruped_figures(rm):
+    if rm.robot.name != "quadruped":
+        pytest.skip("quadruped only")
+    r = rm.robot
+    assert 8.0 <= r.mass <= 10.0
+    assert r.n_contacts == 4 and not r.rolling_contacts
+    assert all(len(leg.joints) == 3 for leg in rm.legs)
+    assert rm.model.nu == 12 and len(rm.wheel_act) == 0
+
+
+def test_stand_postures_over_the_range(rm):
     robot = rm.robot
-    m = rm.model
-    names = [c["name"] for c in robot["contacts"]]
-    assert names == ["left_wheel", "right_wheel"]
-    for name in names:
-        g = m.geom(name)
-        assert g.size[0] == pytest.approx(robot["wheel_radius"])
-        assert g.friction[0] == pytest.approx(robot["friction"])
-        assert m.actuator(name).ctrlrange[1] == pytest.approx(robot["wheel_torque_limit"])
-    for side in ("left", "right"):
-        for joint in ("hip", "knee"):
-            limit = m.actuator(f"{side}_{joint}").ctrlrange[1]
-            assert 10.0 <= limit <= 100.0  # tens of N m
-            assert m.jnt_limited[m.joint(f"{side}_{joint}").id]
-    assert m.opt.timestep == pytest.approx(0.001)
-    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    assert [m.actuator(i).name for i in rm.act] == list(JOINT_NAMES)
-
-
-def test_stand_range_and_full_extension_match_the_reach_box(rm):
-    robot = rm.robot
-    lo, hi = robot["stand_height"]["min"], robot["stand_height"]["max"]
+    lo, hi = robot.stand_height.min, robot.stand_height.max
+    d = mujoco.MjData(rm.model)
     for h in np.round(np.linspace(lo, hi, 5), 3):
-        hip, knee, base_z, _ = rm.stand_joints(h)
-        d = mujoco.MjData(rm.model)
-        d.qpos[:] = rm.stand_qpos(h)
+        d.qpos[:] = rm.stand_qpos(h, x=0.3, y=-0.2, yaw=0.7)
         mujoco.mj_kinematics(rm.model, d)
         mujoco.mj_comPos(rm.model, d)
         com = d.subtree_com[rm.base_body]
-        wheel = d.xpos[rm.wheel_bodies[0]]
-        assert com[2] == pytest.approx(h, abs=1e-3)
-        assert abs(com[0] - wheel[0]) < 1e-4
-        assert 0.0 < knee < 3.0
-    # Straight legs: the CoM is about 0.30 m above the ground (the reach box's z_min), with
-    # a little margin so that the planner's deepest reach is not at the knee's stop, where
-    # the leg is singular and cannot push.
-    d = mujoco.MjData(rm.model)
-    d.qpos[:] = rm.model.qpos0
-    d.qpos[3:7] = [1, 0, 0, 0]
-    mujoco.mj_kinematics(rm.model, d)
-    mujoco.mj_comPos(rm.model, d)
-    drop = d.subtree_com[rm.base_body][2] - (d.xpos[rm.wheel_bodies[0]][2] - rm.wheel_radius)
-    z_min = -robot["contacts"][0]["reach"][2][0]
-    assert z_min + 0.01 <= drop <= z_min + 0.03
+        points = rm.contact_points(d)
+        assert com[2] - points[:, 2].mean() == pytest.approx(h, abs=1e-4)
+        assert np.allclose(com[:2], [0.3, -0.2], atol=1e-6)
+        assert np.all(np.abs(points[:, 2] + 0.0005) < 1e-4)  # on the ground (0.5 mm above)
+        c, s = np.cos(0.7), np.sin(0.7)
+        for p, contact in zip(points, robot.contacts):
+            nx, ny = contact.nominal
+            expected = com[:2] + [c * nx - s * ny, s * nx + c * ny]
+            assert np.linalg.norm(p[:2] - expected) < 0.01, (h, contact.name)
+        lo_j, hi_j = rm.model.jnt_range[np.concatenate([leg.joints for leg in rm.legs])].T
+        q = d.qpos[rm.leg_qpos]
+        assert np.all((q >= lo_j - 1e-9) & (q <= hi_j + 1e-9))
 
 
 def test_mass_perturbation_scales_the_model():
@@ -91,9 +111,41 @@ def test_perturbation_parses_all_keys():
     assert (p.mass, p.friction, p.tilt, p.noise, p.seed) == (1.1, 0.7, 0.03, 1.0, 3)
 
 
-def test_a_robot_without_a_mujoco_model_is_refused(tmp_path):
-    text = (RobotModel().robot_path.read_text()).replace("name: wheel_biped", "name: other")
-    path = tmp_path / "other.yaml"
-    path.write_text(text)
-    with pytest.raises(ValueError, match="no MuJoCo model"):
+def test_a_planning_only_description_cannot_be_simulated(tmp_path):
+    data = load_robot("wheel_biped").to_dict()
+    raw = yaml.safe_load(open(config_path("robots", "wheel_biped", "robot.yaml")))
+    raw.pop("model")
+    raw.update(name="srb_only", mass=data["mass"], inertia=data["inertia"],
+               gravity=[0, 0, -9.81], wheel_radius=0.06, wheel_torque_limit=5.0)
+    path = tmp_path / "srb_only.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    assert load_robot(str(path)).mass == pytest.approx(12.0)
+    with pytest.raises(ValueError, match="no MJCF model"):
         RobotModel(robot=str(path))
+
+
+def _copy_biped(tmp_path, mutate):
+    folder = tmp_path / "robot"
+    shutil.copytree(config_path("robots", "wheel_biped"), folder)
+    raw = yaml.safe_load((folder / "robot.yaml").read_text())
+    mutate(raw, folder)
+    (folder / "robot.yaml").write_text(yaml.safe_dump(raw))
+    return folder
+
+
+@pytest.mark.parametrize("mutate, field, words", [
+    (lambda r, f: r.update(mass=12.0), "mass", "computed from the MJCF"),
+    (lambda r, f: r.update(model="missing.xml"), "model", "no such MJCF file"),
+    (lambda r, f: r["contacts"][0].update(body="nose"), "contacts[0].body", "not a body"),
+    (lambda r, f: r["contacts"][1].update(body="right_shin"), "contacts[1].body",
+     "no colliding sphere"),
+    (lambda r, f: r.update(name="other"), "model", "is the model 'wheel_biped'"),
+    (lambda r, f: (f / "model.xml").write_text("<mujoco><bad"), "model", "does not compile"),
+    (lambda r, f: r["stand_height"].update(default=0.05, min=0.05), "stand_height",
+     "not reachable"),
+])
+def test_bad_robot_folders_name_the_field(tmp_path, mutate, field, words):
+    folder = _copy_biped(tmp_path, mutate)
+    with pytest.raises(ConfigError, match=words) as info:
+        load_robot(str(folder))
+    assert info.value.field == field

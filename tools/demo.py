@@ -112,8 +112,8 @@ def main():
     from std_srvs.srv import Trigger
 
     procs = {
-        "planner_node": start("planner_node", ["-m", "srb_jump_planner.planner_node"], env, out),
-        "sim_node": start("sim_node", ["-m", "sim_bridge.sim_node", "--ros-args", "-p",
+        "planner_node": start("planner_node", ["-m", "srb_jump_planner.ros.planner_node"], env, out),
+        "sim_node": start("sim_node", ["-m", "sim_bridge.ros.sim_node", "--ros-args", "-p",
                                        f"video:={video}"], env, out),
     }
     rclpy.init()

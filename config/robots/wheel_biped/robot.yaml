@@ -1,21 +1,11 @@
 # Default robot: a wheel-legged biped (hip and knee per leg, a driven wheel at each foot),
 # leg masses lumped into the single rigid body. SI units throughout.
-# The MuJoCo model sim_bridge/models/wheel_biped.xml is built against these numbers
-# (test/test_sim_model.py checks mass and composite inertia at the stand posture).
+# Mass (12 kg), the composite inertia about the CoM at the default stand posture, gravity, the
+# wheel radius and the wheel torque limit are computed from the MJCF model next to this file.
 name: wheel_biped
 
-# Total mass [kg]. Heavier robots need proportionally larger force limits to jump as high.
-mass: 12.0
-
-# Composite body inertia about the CoM in the body frame at the nominal stand posture [kg m^2].
-# Row-major 3x3, symmetric positive definite.
-inertia:
-  - [0.120, 0.0, 0.0]
-  - [0.0, 0.080, 0.0]
-  - [0.0, 0.0, 0.110]
-
-# Gravity vector in the world frame [m/s^2].
-gravity: [0.0, 0.0, -9.81]
+# The MuJoCo model (relative to this folder); its <mujoco model="..."> is this robot's name.
+model: model.xml
 
 # Coulomb friction coefficient wheel/ground [-]. The planner uses an inner pyramid (mu/sqrt(2)
 # per axis would be conservative; here mu per axis, matching the seed).
@@ -27,6 +17,9 @@ friction: 0.8
 contacts:
   - name: left_wheel
     kind: wheel
+    # MJCF body whose collision sphere touches the ground (default: the contact's name); for
+    # a wheel its own hinge is the wheel joint.
+    body: left_wheel
     # Nominal contact position relative to the CoM in the body frame at stand [m]; z is set
     # by the stand height (contact on the ground, CoM at stand_height above it).
     nominal: [0.0, 0.15]
@@ -35,15 +28,15 @@ contacts:
     reach: [[-0.08, 0.08], [0.10, 0.20], [-0.30, -0.12]]
   - name: right_wheel
     kind: wheel
+    body: right_wheel
     nominal: [0.0, -0.15]
     reach: [[-0.08, 0.08], [-0.20, -0.10], [-0.30, -0.12]]
 
 # Per-contact force limits.
 # Normal force upper bound [N]: what the hip/knee motors can push at the stand posture.
 max_normal_force: 150.0
-# Horizontal force along the wheel's rolling direction is bounded by wheel torque / radius.
-wheel_torque_limit: 5.0   # [N m]
-wheel_radius: 0.06        # [m]
+# The force along a wheel's rolling direction is bounded by its motor's torque limit (the
+# MJCF ctrlrange, 5 N m) over its radius (the collision sphere, 0.06 m).
 # Largest wheel spin [rad/s]: with the radius it bounds how fast a rolling contact point moves
 # (30 rad/s = 1.8 m/s). Lower it to keep the planned wheel motion gentle.
 wheel_speed_limit: 30.0

@@ -30,21 +30,20 @@ from srb_jump_msgs.msg import ContactForces, JumpResult, JumpTrajectory, SimStat
 from std_msgs.msg import Empty, Float64
 from std_srvs.srv import Trigger
 
-from sim_bridge import sim_msgs
 from sim_bridge.pacing import MAX_FACTOR, SimClock, WallClockPacer
 from sim_bridge.plan_gate import shorten
+from sim_bridge.ros import sim_msgs
 from sim_bridge.simulation import Simulation
-from srb_jump_planner.msg_convert import msg_to_plan
-from srb_jump_planner.node_main import run_node
-from srb_jump_planner.node_params import Param, accept, declare, finalize, refuse
 from srb_jump_planner.resources import config_path
+from srb_jump_planner.ros.msg_convert import msg_to_plan
+from srb_jump_planner.ros.node_main import run_node
+from srb_jump_planner.ros.node_params import Param, accept, declare, finalize, refuse
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # The last results reach a subscriber that joins late (`ros2 topic echo /jump_result`).
 RESULTS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-BUSY = ("PUSH", "FLIGHT", "LANDING")
 PARAMS = (
     Param("headless", True, "run without the MuJoCo viewer; read at start-up", read_only=True),
     Param("real_time_factor", 1.0, "simulated seconds per wall second; 0 = as fast as "
@@ -107,8 +106,9 @@ class SimNode(Node):
         self.create_subscription(Float64, "stand_height", self.on_stand_height, 10)
         self.create_service(Trigger, "sim/reset", self.on_reset)
         self.last_mode = None
-        self.pending_plan = None
-        self.rearm = False
+        # Like the space bar of the workflow this replaces: after a landing the same jump
+        # is armed again (the simulator's queue policy).
+        self.sim.repeat = p["rearm"]
         self.rtf = 0.0
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.get_logger().info(
@@ -139,12 +139,9 @@ class SimNode(Node):
                 plan = msg_to_plan(msg)
             except ValueError as exc:
                 raise gate.reject(msg.plan_id, str(exc)) from None
-            if self.sim.mode.value in BUSY:
-                # Checked now, armed once the running jump has landed.
-                self.pending_plan = gate.check(plan)
+            # Checked now; mid-jump it is armed once the running jump has landed.
+            if self.sim.queue(plan) == "queued":
                 self.get_logger().info(f"plan {plan_id} queued until the jump has landed")
-                return
-            self.sim.arm(plan)
         except ValueError as exc:
             self.get_logger().error(f"plan {plan_id!r} rejected: {exc}")
             self.publish_status()
@@ -215,7 +212,6 @@ class SimNode(Node):
             msg = sim_msgs.jump_result(self.sim.results.popleft(),
                                        sim_msgs.stamp(self.sim_time()))
             self.pub_result.publish(msg)
-            self.rearm = self.params["rearm"] and not msg.fell
             if self.video is not None:
                 path = self.video.finish()
                 self.get_logger().info(f"video written to {path}")
@@ -261,17 +257,6 @@ class SimNode(Node):
                 self.publish_results()
                 if viewer is not None:
                     viewer.sync()
-            if self.rearm and self.pending_plan is None and self.sim.mode.value == "STANDING":
-                # Like the space bar of the workflow this replaces: the same jump again.
-                self.rearm = False
-                self.pending_plan = self.sim.last_plan
-            if self.pending_plan is not None and self.sim.mode.value not in BUSY:
-                plan, self.pending_plan = self.pending_plan, None
-                try:
-                    data = self.sim.arm(plan)
-                    self.get_logger().info(f"armed plan {data.plan_id} again / from the queue")
-                except ValueError as exc:
-                    self.get_logger().error(f"queued plan rejected: {exc}")
             if tick % self.status_every == 0 or self.sim.mode.value != self.last_mode:
                 self.publish_status(pacer.measure(self.sim_time()))
                 self.sync_stand_height()
@@ -305,8 +290,10 @@ class SimNode(Node):
         if "publish_rate" in new or "status_rate" in new:
             self.set_rates(new.get("publish_rate", self.params["publish_rate"]),
                            new.get("status_rate", self.params["status_rate"]))
-        if new.get("rearm") is False:
-            self.rearm = False
+        if "rearm" in new:
+            self.sim.repeat = bool(new["rearm"])
+            if not new["rearm"] and self.sim.queued_plan is self.sim.last_plan:
+                self.sim.queued_plan = None  # the repeat armed by a landing, not a new plan
         self.params.update({k: v for k, v in new.items() if k in self.params})
         return accept()
 

@@ -1,7 +1,7 @@
 <!--
   Wheel-legged biped for srb_jump_planner: a box base, per side a two-link leg in the sagittal
-  plane (hip pitch, knee pitch, 0.14 m links) and a driven wheel. Built against
-  config/robots/wheel_biped.yaml: total mass 12 kg (base 10.7 kg, per leg 0.25 + 0.15 kg links
+  plane (hip pitch, knee pitch, 0.14 m links) and a driven wheel. The planner reads its mass,
+  inertia, wheel radius and torque limits from here (robot.yaml beside it): total mass 12 kg (base 10.7 kg, per leg 0.25 + 0.15 kg links
   and a 0.25 kg wheel, light so that the single-rigid-body plan fits); base inertia chosen so
   that the composite inertia about the CoM at the default stand posture (CoM 0.18 m above
   ground) equals the yaml's; wheel radius 0.06 m; wheel torque limit 5 N m, hip/knee 40 N m;
@@ -84,6 +84,11 @@
       </body>
     </body>
   </worldbody>
+
+  <keyframe>
+    <!-- Stand posture near the default 0.18 m: the seed of the stand-posture solver. -->
+    <key name="stand" qpos="0 0 0.20 1 0 0 0  -1.07 2.14 0  -1.07 2.14 0"/>
+  </keyframe>
 
   <actuator>
     <motor name="left_hip" joint="left_hip" ctrlrange="-40 40"/>

@@ -63,7 +63,7 @@ def call(args):
     from srb_jump_msgs.srv import PlanJump
 
     from srb_jump_planner import export
-    from srb_jump_planner.msg_convert import msg_to_plan
+    from srb_jump_planner.ros.msg_convert import msg_to_plan
 
     # Checked before the call: a plan that is published must not be lost to a bad path.
     outputs = export.OutputSet()

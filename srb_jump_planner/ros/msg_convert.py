@@ -11,16 +11,9 @@ from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point, Vector3
 from srb_jump_msgs.msg import JumpTrajectory, JumpTrajectoryPoint
 
+from srb_jump_planner.rotation import quat_xyzw
+
 PHASE_NAMES = ("push", "flight", "landing")
-
-
-def euler_to_quaternion(phi, theta, psi):
-    """Quaternion (x, y, z, w) of ZYX angles: R = Rz(psi) Ry(theta) Rx(phi)."""
-    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
-    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
-    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
-    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
 
 
 def _duration(seconds):
@@ -73,7 +66,7 @@ def plan_to_msg(plan, stamp=None):
         point = JumpTrajectoryPoint(time_from_start=_duration(t[k]), euler=_vec(eul[k]),
                                     phase=int(phase[j]))
         point.pose.position = Point(x=float(pos[k, 0]), y=float(pos[k, 1]), z=float(pos[k, 2]))
-        qx, qy, qz, qw = euler_to_quaternion(*eul[k])
+        qx, qy, qz, qw = quat_xyzw(eul[k])
         point.pose.orientation.x, point.pose.orientation.y = qx, qy
         point.pose.orientation.z, point.pose.orientation.w = qz, qw
         point.twist.linear, point.twist.angular = _vec(vel[k]), _vec(omg[k])

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from srb_jump_planner.rotation import quat_to_euler
+
 PLAN_TOPIC = "/jump_trajectory"
 RESULT_TOPIC = "/jump_result"
 TRIGGER_TOPIC = "/jump_trigger"
@@ -59,7 +61,7 @@ def read_bag(bag_path, topics=TOPICS):
     """
     from rosbags.highlevel import AnyReader, AnyReaderError
 
-    from srb_jump_planner.bag_recorder import project_typestore
+    from srb_jump_planner.bag.recorder import project_typestore
 
     path = _open_path(bag_path)
     out = {t: [] for t in topics}
@@ -83,14 +85,6 @@ def _stamp(msg):
 
 def _vec(v):
     return [v.x, v.y, v.z]
-
-
-def quat_to_zyx(w, x, y, z):
-    """ZYX (roll, pitch, yaw) of unit quaternions (arrays), the convention of the messages."""
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return roll, pitch, yaw
 
 
 def _heading_frame(dxy, yaw0):
@@ -227,7 +221,7 @@ def analyze_jump(bag_path, plan_id=None):
                    m.pose.pose.orientation.y, m.pose.pose.orientation.z] for m in msgs])
     if np.all(q == 0):
         q[:, 0] = 1.0
-    _, opitch, oyaw = quat_to_zyx(*q.T)
+    _, opitch, oyaw = quat_to_euler(*q.T)
 
     # Plan.
     pt, ppos, peuler, pforce, pcontact = _plan_series(plan)

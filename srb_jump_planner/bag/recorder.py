@@ -85,7 +85,7 @@ def project_typestore():
             break
     else:
         # A source tree without the built package: the definitions sit in msg_defs/.
-        folder = Path(__file__).resolve().parents[1] / "msg_defs" / "msg"
+        folder = Path(__file__).resolve().parents[2] / "msg_defs" / "msg"
         for path in sorted(folder.glob("*.msg")):
             types.update(get_types_from_msg(path.read_text(), f"{MSG_PACKAGE}/msg/{path.stem}"))
     store.register(types)

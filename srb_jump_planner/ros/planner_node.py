@@ -21,13 +21,13 @@ from srb_jump_msgs.srv import PlanJump
 from visualization_msgs.msg import MarkerArray
 
 from srb_jump_planner.errors import ConfigError
-from srb_jump_planner.msg_convert import plan_markers, plan_to_msg
-from srb_jump_planner.node_main import run_node
-from srb_jump_planner.node_params import Param, accept, declare, finalize, refuse
 from srb_jump_planner.planner import JumpPlanner
 from srb_jump_planner.planner_config import FORMULATIONS, SOLVERS, load_planner_config
 from srb_jump_planner.resources import config_path
 from srb_jump_planner.robot import load_robot
+from srb_jump_planner.ros.msg_convert import plan_markers, plan_to_msg
+from srb_jump_planner.ros.node_main import run_node
+from srb_jump_planner.ros.node_params import Param, accept, declare, finalize, refuse
 from srb_jump_planner.service import PlanRequest, PlanService, shorten_message
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,

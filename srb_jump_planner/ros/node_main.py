@@ -158,14 +158,14 @@ def _entry(module):
 
 def planner_node():
     """`ros2 run srb_jump_planner planner_node`."""
-    return _entry("srb_jump_planner.planner_node")
+    return _entry("srb_jump_planner.ros.planner_node")
 
 
 def sim_node():
     """`ros2 run srb_jump_planner sim_node`."""
-    return _entry("sim_bridge.sim_node")
+    return _entry("sim_bridge.ros.sim_node")
 
 
 def keyboard_teleop():
     """`ros2 run srb_jump_planner keyboard_teleop` (its rclpy handlers end in these)."""
-    return _entry("srb_jump_planner.keyboard_teleop")
+    return _entry("srb_jump_planner.ros.keyboard_teleop")

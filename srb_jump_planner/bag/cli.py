@@ -1,6 +1,6 @@
 """`srb-jump record` and `srb-jump analyze`: rosbag2 MCAP bags without the ros2 CLI.
 
-Also runnable as `python -m srb_jump_planner.bag_cli record|analyze ...` (same options).
+Also runnable as `python -m srb_jump_planner.bag.cli record|analyze ...` (same options).
 Outputs appear only complete: `record` writes the bag into a hidden folder next to BAG and
 renames it to BAG when the recording has ended; `analyze` writes its plot and JSON to temp
 files and moves both into place once both are written.
@@ -45,7 +45,7 @@ def run(args):
 
 
 def _record(args):
-    from srb_jump_planner import bag_recorder
+    from srb_jump_planner.bag import recorder as bag_recorder
 
     if args.all and args.topics:
         raise CliError("give either --all or a list of topics, not both")
@@ -84,7 +84,8 @@ def _record(args):
 
 
 def _analyze(args):
-    from srb_jump_planner import bag_analysis, export
+    from srb_jump_planner import export
+    from srb_jump_planner.bag import analysis as bag_analysis
 
     outputs = export.OutputSet()
     jump = None

@@ -1,0 +1,21 @@
+"""Fall detection: excess tilt, or the base touching the ground."""
+
+
+class FallDetector:
+    """A fall is |roll| or |pitch| beyond the limit (a larger one in the air) or base contact."""
+
+    def __init__(self, config, base_geom):
+        self.cfg = config
+        self.base_geom = base_geom
+
+    def check(self, euler, data, in_flight):
+        """The reason of a fall, or "" when the robot has not fallen."""
+        # In the air a pitched base is no fall yet: only a larger tilt counts there.
+        tilt = self.cfg.max_tilt_flight if in_flight else self.cfg.max_tilt
+        if abs(euler[0]) > tilt or abs(euler[1]) > tilt:
+            return f"tilt roll={euler[0]:.2f} pitch={euler[1]:.2f} rad"
+        for i in range(data.ncon):
+            con = data.contact[i]
+            if self.base_geom in (con.geom1, con.geom2):
+                return "base touched the ground"
+        return ""

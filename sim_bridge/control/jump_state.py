@@ -1,0 +1,114 @@
+"""Modes of the simulated robot, the state of one jump and the plan reference at a time."""
+
+import enum
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from srb_jump_planner.rotation import rot_z
+
+
+class Mode(str, enum.Enum):
+    """Controller state machine."""
+
+    STANDING = "STANDING"
+    ARMED = "ARMED"
+    PUSH = "PUSH"
+    FLIGHT = "FLIGHT"
+    LANDING = "LANDING"
+    FALLEN = "FALLEN"
+
+
+JUMPING = (Mode.PUSH, Mode.FLIGHT, Mode.LANDING)
+
+
+@dataclass
+class PlanReference:
+    """The plan at one time, in the world frame of the trigger."""
+
+    p: np.ndarray           # CoM position [m]
+    v: np.ndarray           # CoM velocity [m/s]
+    w: np.ndarray           # angular velocity [rad/s]
+    euler: np.ndarray       # ZYX angles, yaw from the trigger's heading [rad]
+    a: np.ndarray           # CoM acceleration [m/s^2]
+    wd: np.ndarray          # angular acceleration [rad/s^2]
+    f: np.ndarray           # contact forces (C x 3) [N]
+    contact: np.ndarray     # contact flags (C,)
+    feet: np.ndarray        # contact points (C x 3) [m]
+    phase: int              # 0 push, 1 flight, 2 landing
+
+
+@dataclass
+class JumpState:
+    """Everything one jump keeps from its trigger to its result."""
+
+    plan: object                # the JumpPlan
+    mass: float                 # mass used for the force feed-forward [kg]
+    t0: float                   # trigger time [s]
+    yaw0: float                 # heading at the trigger [rad]
+    rz: np.ndarray              # its rotation
+    origin: np.ndarray          # world point of the plan's origin (ground below the start CoM)
+    t_push_end: float           # plan time the push is released [s]
+    t_td_plan: float            # plan time of touchdown [s]
+    start_com: np.ndarray       # true CoM at the trigger
+    h_land: float               # CoM height of the landing posture [m]
+    max_z: float                # highest true CoM so far [m]
+    wall0: float = field(default_factory=time.perf_counter)
+    log: list = field(default_factory=list)
+    err2: list = field(default_factory=list)
+    qp_us: list = field(default_factory=list)
+    max_pitch: float = 0.0
+    max_roll: float = 0.0
+    liftoff: float | None = None
+    liftoff_z: float = 0.0
+    touchdown: float | None = None
+    td_com: np.ndarray | None = None
+    td_yaw: float = 0.0
+    td_pitch: float = 0.0       # pitch the landing holds, then levels [rad]
+    handover: float | None = None         # time the landing tracking handed over
+    handover_pitch: float | None = None   # pitch that made it hand over early
+    tau_track: np.ndarray | None = None   # last tracking torques (faded out)
+    settle_time: float | None = None
+    settle_count: int = 0
+
+    @classmethod
+    def start(cls, plan, meas, truth, now, mass, landing_extension, min_height, max_height):
+        """The state of a jump triggered now from the measured stance.
+
+        The landing posture's CoM height is kept within [min_height, max_height] [m].
+        """
+        yaw0 = float(meas.euler[2])
+        t_push_end = plan.phase_time("push", "t_end")
+        # The plan's flight is the parabola through its knots (semi-implicit Euler), which
+        # leaves the last push knot slower by g dt/2 than the end-of-interval velocity that
+        # continuous physics reaches under the same force. Releasing the push early by tau,
+        # with (F_z/m) tau = g dt/2, lifts off onto that parabola.
+        k_last = plan.knot_index(t_push_end - 0.5 * plan.dt)
+        a_push = float(plan.forces[k_last, :, 2].sum()) / plan.mass
+        if a_push > 0:
+            g = float(np.linalg.norm(plan.gravity))
+            t_push_end -= min(0.5 * plan.dt, 0.5 * plan.dt * g / a_push)
+        t_td_plan = plan.phase_time("landing", "t_start")
+        # Landing posture: the plan's CoM height at touchdown (legs long, little motion in
+        # flight, so the base keeps its attitude), plus the configured extension.
+        z_td = plan.knot_state(t_td_plan)[0][2]
+        h_land = float(np.clip(z_td + landing_extension, min_height, max_height))
+        return cls(plan=plan, mass=mass, t0=now, yaw0=yaw0, rz=rot_z(yaw0),
+                   origin=np.array([meas.com[0], meas.com[1],
+                                    meas.com[2] - plan.position[0, 2]]),
+                   t_push_end=t_push_end, t_td_plan=t_td_plan, start_com=truth.com.copy(),
+                   h_land=h_land, max_z=float(truth.com[2]))
+
+    def reference(self, tp):
+        """Plan reference at plan time tp (since the trigger)."""
+        plan, rz = self.plan, self.rz
+        p, e, v, w = plan.knot_state(tp)
+        k = plan.knot_index(tp)
+        return PlanReference(
+            p=self.origin + rz @ p, v=rz @ v, w=rz @ w,
+            euler=np.array([e[0], e[1], e[2] + self.yaw0]),
+            a=rz @ plan.acceleration[k], wd=rz @ plan.omega_dot[k],
+            f=plan.forces[k] @ rz.T, contact=plan.in_contact[k],
+            feet=(plan.foot_positions[k] @ rz.T) + self.origin * [1, 1, 0],
+            phase=int(plan.phase_index[k]))

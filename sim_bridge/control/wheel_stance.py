@@ -1,0 +1,222 @@
+"""Stance control of wheel-legged robots: LQR on the wheels, rolling contacts, reaction wheels."""
+
+import mujoco
+import numpy as np
+import scipy.linalg
+
+from sim_bridge.control.stance import StanceController
+from srb_jump_planner.rotation import rot_z
+
+
+class WheelStance(StanceController):
+    """Balance on the wheels (pitch, heading position, yaw); legs hold height and roll.
+
+    Push and landing roll the wheels to the plan's contact points.
+    """
+
+    def __init__(self, sim):
+        super().__init__(sim)
+        self._gain_cache = {}
+        self._ref_cache = (None, None, None, None)
+        self._jacp = np.zeros((3, sim.model.nv))
+        self._jc = np.zeros((3, sim.model.nv))
+        self.g = float(np.linalg.norm(sim.model.opt.gravity))
+        # Roll is held by a longer leg on the low side: +1 for right legs, -1 for left.
+        self._roll_sign = np.concatenate([
+            np.full(len(leg.joints), -1.0 if c.nominal[1] > 0 else 1.0)
+            for leg, c in zip(self.rm.legs, sim.robot.contacts)])
+        self._max_height = sim.robot.leg_extension - 0.01
+
+    # ---- standing --------------------------------------------------------------------
+    def _leg_static_torque(self, qpos):
+        """Leg torques that hold the weight at posture `qpos` (gravity compensation)."""
+        m, rm = self.sim.model, self.rm
+        d = mujoco.MjData(m)
+        d.qpos[:] = qpos
+        mujoco.mj_forward(m, d)
+        tau = d.qfrc_bias[rm.leg_dof].copy()
+        jacp = np.zeros((3, m.nv))
+        weight = np.array([0, 0, self.sim.ctrl_mass * self.g / len(rm.legs)])
+        for point, leg in zip(rm.contact_points(d), rm.legs):
+            mujoco.mj_jac(m, d, jacp, None, point, leg.body)
+            tau -= (jacp.T @ weight)[rm.leg_dof]
+        return tau
+
+    def gains(self, h):
+        """LQR gain on the wheels (and the stand posture) for stand height h, cached per cm."""
+        sim, rm = self.sim, self.rm
+        key = round(h * 100) / 100
+        key = min(max(key, sim.height_range[0]), sim.height_range[1])
+        if key in self._gain_cache:
+            return self._gain_cache[key]
+        bc = self.cfg.balance
+        m = sim.model
+        d = mujoco.MjData(m)
+        q0 = rm.stand_qpos(key)
+        d.qpos[:] = q0
+        tau0 = self._leg_static_torque(q0)
+        d.ctrl[rm.leg_act] = tau0
+        mujoco.mj_forward(m, d)
+        nv = m.nv
+        a = np.zeros((2 * nv, 2 * nv))
+        b = np.zeros((2 * nv, m.nu))
+        mujoco.mjd_transitionFD(m, d, 1e-6, True, a, b, None, None)
+        # Fold the leg PD (u_leg = tau0 - kp dq - kd dv) into the dynamics.
+        kleg = np.zeros((len(rm.leg_dof), 2 * nv))
+        for i, dof in enumerate(rm.leg_dof):
+            kleg[i, dof] = bc.leg_kp
+            kleg[i, nv + dof] = bc.leg_kd
+        a_cl = a - b[:, rm.leg_act] @ kleg
+        bw = b[:, rm.wheel_act]
+        # Drop states that do not influence the rest: lateral position and wheel angles.
+        drop = {1} | set(int(x) for x in rm.wheel_dof)
+        keep = [i for i in range(2 * nv) if i not in drop]
+        qd = np.zeros(2 * nv)
+        qd[0] = bc.q_x
+        qd[4] = bc.q_pitch
+        qd[5] = bc.q_yaw
+        qd[nv + 0] = bc.q_vx
+        qd[nv + 4] = bc.q_pitch_rate
+        qd[nv + 5] = bc.q_yaw_rate
+        qd = qd + 1e-4
+        ar, br = a_cl[np.ix_(keep, keep)], bw[keep]
+        qm = np.diag(qd[keep])
+        r_w = np.eye(len(rm.wheel_act)) * bc.r_wheel
+        p = scipy.linalg.solve_discrete_are(ar, br, qm, r_w)
+        k = np.linalg.solve(r_w + br.T @ p @ br, br.T @ p @ ar)
+        kfull = np.zeros((len(rm.wheel_act), 2 * nv))
+        kfull[:, keep] = k
+        q_legs = rm.stand(key)[0]
+        # d q_leg / d h for the roll correction
+        h2 = min(key + 0.01, self._max_height)
+        dqdh = (rm.stand(h2)[0] - q_legs) / (h2 - key)
+        out = {"K": kfull, "tau0": tau0, "q0": q0, "dqdh": dqdh,
+               "eig": float(np.max(np.abs(np.linalg.eigvals(ar - br @ k))))}
+        self._gain_cache[key] = out
+        return out
+
+    def balance(self, leg_kp=None, leg_kd=None, height=None, pitch_ref=0.0):
+        """Wheel LQR for pitch, position, yaw; leg PD for height and roll."""
+        sim, rm = self.sim, self.rm
+        bc = self.cfg.balance
+        s = sim.meas
+        m = sim.model
+        nv = m.nv
+        h = sim.height_cmd if height is None else height
+        g = self.gains(h)
+        # Regulate the position along the heading only; the wheels cannot move sideways.
+        key = (h, pitch_ref, sim.yaw_ref)
+        if self._ref_cache[0] != key:
+            # reference posture at the origin, and the CoM's offset from the base origin
+            q0 = rm.stand_qpos(h, yaw=sim.yaw_ref, pitch=pitch_ref, balanced=True)
+            self._ref_cache = (key, q0, rot_z(sim.yaw_ref).T,
+                               np.array([np.cos(sim.yaw_ref), np.sin(sim.yaw_ref)]))
+        _, q0, rzt, heading = self._ref_cache
+        along = float(heading @ (sim.x_ref - s.com[:2]))
+        target_xy = s.com[:2] + along * heading
+        qref = q0.copy()
+        qref[0:2] += target_xy
+        # keep the wheel angles as measured (no cost on them)
+        qref[rm.wheel_qpos] = s.qpos[rm.wheel_qpos]
+        dq = np.zeros(nv)
+        mujoco.mj_differentiatePos(m, dq, 1.0, qref, s.qpos)
+        # Position error from the CoM (the reference places the CoM at x_ref).
+        dq[0:3] = rzt @ dq[0:3]
+        dv = s.qvel.copy()
+        dv[0:3] = rzt @ dv[0:3]
+        x = np.concatenate([dq, dv])
+        u_w = -g["K"] @ x
+        # legs
+        roll, roll_rate = s.euler[0], s.omega @ s.rot[:, 0]
+        dl = bc.roll_kp * roll + bc.roll_kd * roll_rate
+        dl = min(0.03, max(-0.03, float(dl)))
+        qleg = s.qpos[rm.leg_qpos]
+        vleg = s.qvel[rm.leg_dof]
+        target = rm.stand(h, pitch_ref)[0] + self._roll_sign * g["dqdh"] * dl
+        kp = bc.leg_kp if leg_kp is None else leg_kp
+        kd = bc.leg_kd if leg_kd is None else leg_kd
+        tau = np.zeros(m.nu)
+        tau[rm.leg_act] = g["tau0"] - kp * (qleg - target) - kd * vleg
+        tau[rm.wheel_act] = u_w
+        return tau
+
+    # ---- tracking a stance of the plan -------------------------------------------------
+    def contact_torques(self, forces, points, ref):
+        """Tau = -J^T f per leg, plus wheel rolling and hip pitch terms.
+
+        A null-space term rolls each wheel to the plan's feet; the hips act on the base-pitch
+        error.
+        """
+        sim, rm = self.sim, self.rm
+        m, d = sim.model, sim.data
+        pc = self.cfg.push
+        s = sim.meas
+        tau = np.zeros(m.nu)
+        jacp, jc = self._jacp, self._jc
+        heading = s.heading
+        # Wheel targets along the heading: the plan's feet midpoint. The wheels sit side by
+        # side on the body's axle line (they cannot slide sideways), so a turning base rolls
+        # them around the midpoint instead of holding them where the plan's point feet are.
+        mid = ref.feet.mean(axis=0)
+        if pc.foot_relative:
+            # keep the plan's foot offset from the CoM (its lever arm), not its world position
+            mid = s.com + (mid - ref.p)
+        # Pitch through the lever arm: a base pitched back beyond the plan (nose up) puts the
+        # wheels further behind the CoM, so that the normal force pitches it forward again.
+        ref_pitch_rate = ref.w @ s.rot[:, 1]
+        lean = pc.foot_pitch_kp * (s.euler[1] - ref.euler[1]) \
+            + pc.foot_pitch_kd * (s.pitch_rate - ref_pitch_rate)
+        lean = min(pc.foot_pitch_max, max(-pc.foot_pitch_max, float(lean)))
+        target = mid + lean * heading
+        for i, leg in enumerate(rm.legs):
+            mujoco.mj_jac(m, d, jacp, None, points[i], leg.body)
+            cols = np.append(leg.dof, leg.wheel_dof)
+            acts = np.append(leg.actuators, leg.wheel_actuator)
+            jl = jacp[:, cols]
+            tau[acts] = -(jl.T @ forces[i])
+            # Rolling null space of the leg's in-plane contact Jacobian.
+            jp = jl[[0, 2]] if abs(heading[0]) > 0.7 else jl[[1, 2]]
+            _, _, vt = np.linalg.svd(jp)
+            n = vt[-1]
+            # wheel-centre displacement per unit motion along n (relative to the base)
+            mujoco.mj_jac(m, d, jc, None, d.xpos[leg.body], leg.body)
+            dx_dn = heading @ (jc[:, cols] @ n)
+            if abs(dx_dn) < 1e-6:
+                continue
+            n = n / dx_dn  # unit forward wheel-centre displacement
+            err = heading @ (target - points[i])
+            vel = heading @ (jc[:, cols] @ d.qvel[cols])
+            tau[acts] += n * (pc.foot_kp * err - pc.foot_kd * vel) / (n @ n)
+        # Base pitch held by the hips as well: the legs' own motion rotates the base away from
+        # the rigid-body attitude the contact forces control.
+        hip = pc.hip_pitch_kp * (s.euler[1] - ref.euler[1]) \
+            + pc.hip_pitch_kd * (s.pitch_rate - ref_pitch_rate)
+        tau[[leg.actuators[0] for leg in rm.legs]] += hip
+        return tau
+
+    # ---- flight ---------------------------------------------------------------------------
+    def flight(self, jump, ref):
+        """Legs to the landing posture at the current base pitch, wheels spun up.
+
+        The wheels land under the CoM, spin at the forward speed and act as reaction wheels.
+        """
+        sim, rm = self.sim, self.rm
+        fc = self.cfg.flight
+        s = sim.meas
+        pitch = min(fc.max_pitch_comp, max(-fc.max_pitch_comp, float(s.euler[1])))
+        target = rm.stand(jump.h_land, pitch)[0]
+        tau = np.zeros(sim.model.nu)
+        tau[rm.leg_act] = -fc.leg_kp * (s.qpos[rm.leg_qpos] - target) \
+            - fc.leg_kd * s.qvel[rm.leg_dof]
+        pitch_rate = s.pitch_rate
+        # The wheels double as reaction wheels: their torque's reaction pitches the base
+        # towards the plan's attitude (the momentum they pick up is small at touchdown).
+        attitude = fc.wheel_pitch_kp * (s.euler[1] - ref.euler[1]) \
+            + fc.wheel_pitch_kd * (pitch_rate - ref.w @ s.rot[:, 1])
+        for leg in rm.wheel_legs:
+            # spin the wheels to the forward speed so that they roll on touchdown
+            w_target = s.heading @ s.vcom / leg.radius
+            spin = fc.wheel_speed_kd * (w_target - (s.qvel[leg.wheel_dof] + pitch_rate))
+            tau[leg.wheel_actuator] = min(fc.wheel_torque, max(-fc.wheel_torque,
+                                                               spin + attitude))
+        return tau

@@ -1,0 +1,1 @@
+"""ROS 2 side of the simulator: sim_node and its message helpers."""

@@ -1,0 +1,1 @@
+"""Rosbag2 tools: recording the product topics to MCAP and analysing a recorded jump."""
