@@ -132,6 +132,147 @@ def write_c_header(plan, path, prefix="SRB_JUMP_PLAN"):
         fh.write(c_header_text(plan, prefix))
 
 
+def c_library_header_text(plans, keys, steps, prefix="SRB_JUMP_LIBRARY"):
+    """Text of a C99 header holding several plans of one robot and a lookup by key.
+
+    plans: JumpPlans with the same knot and contact counts (one NLP serves them all); keys:
+    per plan its (height, forward, yaw) request; steps: the lookup scale of each key (its grid
+    spacing). The arrays of `c_header_text` gain a leading [<PREFIX>_N_ENTRIES] dimension;
+    `<prefix>_nearest(height, forward, yaw)` returns the entry with the smallest
+    sum(((query - key) / step)^2) (ties: the lower index) and `<prefix>_find(height, forward,
+    yaw, tol)` the first entry whose keys are all within tol of the query, or -1.
+    """
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", prefix):
+        raise ValueError(f"prefix: {prefix!r} is not a C identifier")
+    if not plans or len(plans) != len(keys):
+        raise ValueError(f"plans: need one key per plan and at least one plan, got "
+                         f"{len(plans)} plans and {len(keys)} keys")
+    first = plans[0]
+    for p in plans[1:]:
+        if (p.n_knots, p.n_contacts, len(p.phases)) != (first.n_knots, first.n_contacts,
+                                                        len(first.phases)) \
+                or p.contact_names != first.contact_names:
+            raise ValueError(f"plans: {p.plan_id} has {p.n_knots} knots, contacts "
+                             f"{p.contact_names}; {first.plan_id} has {first.n_knots}, "
+                             f"{first.contact_names}: one header needs equal shapes")
+    if len(steps) != 3 or not all(float(s) > 0 for s in steps):
+        raise ValueError(f"steps: need three positive lookup scales, got {list(steps)}")
+    up, low = prefix.upper(), prefix.lower()
+
+    def dbl(v):
+        return repr(float(v))  # repr round-trips doubles exactly
+
+    def stack(get):
+        return np.stack([np.asarray(get(p)) for p in plans])
+
+    guard = f"{up}_H_"
+    robot = first.robot.get("name", "")
+    lines = [
+        f"/* Jump library: {len(plans)} plans (format {first.format}) for robot {robot}. */",
+        "/* SI units, world frame z up, ZYX angles. Every array has the entry first: knot 0 of",
+        "   the (N+1) arrays is the initial state, the N arrays hold knots 1..N (see",
+        "   srb_jump_planner/plan.py). Look an entry up with "
+        f"{low}_nearest() or {low}_find(). */",
+        f"#ifndef {guard}", f"#define {guard}", "",
+        "#if defined(__GNUC__)", f"#define {up}_UNUSED __attribute__((unused))", "#else",
+        f"#define {up}_UNUSED", "#endif", "",
+        f"#define {up}_N_ENTRIES {len(plans)}", f"#define {up}_N_KNOTS {first.n_knots}",
+        f"#define {up}_N_CONTACTS {first.n_contacts}",
+        f"#define {up}_N_PHASES {len(first.phases)}",
+        f"#define {up}_MASS {dbl(first.robot.get('mass', 0.0))}",
+        f"/* keys of {low}_key: requested apex rise [m], forward displacement [m], yaw [rad] */",
+        f"#define {up}_KEY_HEIGHT 0", f"#define {up}_KEY_FORWARD 1", f"#define {up}_KEY_YAW 2",
+        ""]
+    for i, name in enumerate(first.contact_names):
+        cname = re.sub(r"[^A-Za-z0-9_]", "_", name).upper()
+        lines.append(f"#define {up}_CONTACT_{cname} {i}")
+    for i, name in enumerate(PHASE_NAMES):
+        lines.append(f"#define {up}_PHASE_{name.upper()} {i}")
+    lines.append("")
+    ne, n1, nn = f"[{up}_N_ENTRIES]", f"[({up}_N_KNOTS + 1)]", f"[{up}_N_KNOTS]"
+    cc, nph = f"[{up}_N_CONTACTS]", f"[{up}_N_PHASES]"
+    arrays = [
+        ("key", np.asarray(keys, dtype=float), "double", ne + "[3]"),
+        ("key_step", np.asarray(steps, dtype=float), "double", "[3]"),
+        ("stand_height", stack(lambda p: p.stand_height), "double", ne),
+        ("duration", stack(lambda p: p.t[-1]), "double", ne),
+        ("t", stack(lambda p: p.t), "double", ne + n1),
+        ("position", stack(lambda p: p.position), "double", ne + n1 + "[3]"),
+        ("euler", stack(lambda p: p.euler), "double", ne + n1 + "[3]"),
+        ("velocity", stack(lambda p: p.velocity), "double", ne + n1 + "[3]"),
+        ("omega", stack(lambda p: p.omega), "double", ne + n1 + "[3]"),
+        ("acceleration", stack(lambda p: p.acceleration), "double", ne + nn + "[3]"),
+        ("omega_dot", stack(lambda p: p.omega_dot), "double", ne + nn + "[3]"),
+        ("forces", stack(lambda p: p.forces), "double", ne + nn + cc + "[3]"),
+        ("foot_positions", stack(lambda p: p.foot_positions), "double", ne + nn + cc + "[3]"),
+        ("in_contact", stack(lambda p: p.in_contact.astype(int)), "unsigned char",
+         ne + nn + cc),
+        ("phase_index", stack(lambda p: p.phase_index.astype(int)), "unsigned char", ne + nn),
+        ("phase_t_start", stack(lambda p: [ph["t_start"] for ph in p.phases]), "double",
+         ne + nph),
+        ("phase_t_end", stack(lambda p: [ph["t_end"] for ph in p.phases]), "double", ne + nph),
+        ("phase_dt", stack(lambda p: [ph.get("dt", p.dt) for ph in p.phases]), "double",
+         ne + nph),
+    ]
+    for name, values, ctype, dims in arrays:
+        fmt = dbl if ctype == "double" else (lambda v: str(int(v)))
+        lines.append(f"static const {ctype} {low}_{name}{dims} {up}_UNUSED = "
+                     f"{_c_array(np.asarray(values), fmt)};")
+        lines.append("")
+    ids = ", ".join('"' + re.sub(r'[^A-Za-z0-9_.:-]', "_", p.plan_id) + '"' for p in plans)
+    lines += [f"static const char *const {low}_plan_id{ne} {up}_UNUSED = {{{ids}}};", ""]
+    lines += [
+        "/* The entry nearest to the query in grid steps (sum of ((query - key) / key_step)^2);",
+        "   a tie goes to the lower index. */",
+        f"static inline int {low}_nearest(double height, double forward, double yaw)",
+        "{",
+        "  const double q[3] = {height, forward, yaw};",
+        "  int best = 0, i, k;",
+        "  double best_d = -1.0;",
+        f"  for (i = 0; i < {up}_N_ENTRIES; ++i) {{",
+        "    double d = 0.0;",
+        "    for (k = 0; k < 3; ++k) {",
+        f"      const double e = (q[k] - {low}_key[i][k]) / {low}_key_step[k];",
+        "      d += e * e;",
+        "    }",
+        "    if (best_d < 0.0 || d < best_d) {",
+        "      best = i;",
+        "      best_d = d;",
+        "    }",
+        "  }",
+        "  return best;",
+        "}",
+        "",
+        "/* The first entry whose three keys are all within tol of the query, or -1. */",
+        f"static inline int {low}_find(double height, double forward, double yaw, double tol)",
+        "{",
+        "  const double q[3] = {height, forward, yaw};",
+        "  int i, k;",
+        f"  for (i = 0; i < {up}_N_ENTRIES; ++i) {{",
+        "    int match = 1;",
+        "    for (k = 0; k < 3; ++k) {",
+        f"      const double e = q[k] - {low}_key[i][k];",
+        "      if (e > tol || -e > tol) {",
+        "        match = 0;",
+        "      }",
+        "    }",
+        "    if (match) {",
+        "      return i;",
+        "    }",
+        "  }",
+        "  return -1;",
+        "}",
+        "",
+        f"#endif /* {guard} */"]
+    return "\n".join(lines) + "\n"
+
+
+def write_c_library_header(plans, keys, steps, path, prefix="SRB_JUMP_LIBRARY"):
+    """Write several plans and their lookup as one C99 header (see c_library_header_text)."""
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(c_library_header_text(plans, keys, steps, prefix))
+
+
 def write_plot(plan, path):
     """PNG figure: CoM height and horizontal motion, attitude, per-contact forces, phases."""
     import matplotlib

@@ -1,0 +1,219 @@
+"""One case of a sweep: plan the request, simulate the plan headless, return one flat row.
+
+This is the only module of the sweep that touches the planner and the simulator. A worker
+process (of the pool or of Ray) keeps one `JumpPlanner` per robot and planner config between
+cases, so the NLP is built once per worker, not once per case.
+
+Row fields (JSON types; None where a value does not exist, e.g. after a failed plan):
+
+    case_id, index, cell, sample   the case (see cases.Case)
+    robot, height, forward, lateral, yaw, stand_height    the request [m, rad]
+    perturb_mass, perturb_friction, perturb_tilt, perturb_noise, perturb_seed, perturb_text
+    run_stand_time_s, run_settle_time_s   the run's balancing time before the trigger and
+                                          simulated time after the jump [s]
+    plan_status      "ok" | "infeasible" | "invalid" | "solver_failed" | "timeout" | "error"
+    plan_error       the planner's message when the plan failed
+    plan_id, solver, fallback_from, solver_status, iterations, solve_time_s, setup_time_s
+    plan_rise, plan_flight_time, plan_peak_force, plan_max_abs_pitch, plan_max_abs_roll,
+    plan_max_force_step            from the plan's metrics [m, s, N, rad, rad, N]
+    sim_status       "ok" | "error" (the simulator raised, e.g. the plan gate refused the
+                     plan) | None (not simulated)
+    sim_error        the simulator's message
+    every public field of the srb_jump_result/1 dict (success, failed, fell, fall_reason,
+    planned_apex, achieved_apex, apex_error, apex_error_rel, landing_error, ..., perturb,
+    sim_time_s, wall_time_s, real_time_factor, ...), its `format` as result_format
+    success          the case succeeded: planned, simulated, and the result's success
+    failure          one line: why the case failed ("" when it succeeded)
+    reproduce        the command that reproduces the case (failed cases; "" otherwise)
+    worker_pid, worker_rss_mb, started_at, finished_at [s since the epoch], case_wall_s
+"""
+
+import json
+import os
+import time
+
+_PLANNERS = {}   # (robot, planner config) -> JumpPlanner, kept for the worker's life
+
+# The planner's refusals and failures, by error type name, as a row's plan_status.
+_PLAN_STATUS = {"InfeasibleError": "infeasible", "SpecError": "invalid", "SolverError":
+                "solver_failed", "ConfigError": "invalid"}
+
+
+def _planner(robot, planner_config):
+    """The worker's planner for this robot and config (built on first use)."""
+    key = (robot, planner_config)
+    if key not in _PLANNERS:
+        from srb_jump_planner.planner import JumpPlanner
+        from srb_jump_planner.planner_config import load_planner_config
+        from srb_jump_planner.robot import load_robot
+
+        config = load_planner_config(planner_config)
+        # As `srb-jump plan` builds it, so that the reproduction command plans the same NLP.
+        _PLANNERS[key] = JumpPlanner(load_robot(robot), config, build_default=False)
+    return _PLANNERS[key]
+
+
+def run_case(case):
+    """Plan and simulate one `cases.Case`; returns its row (see the module docstring).
+
+    A plan the planner refuses or fails and a run the simulator refuses are rows, not errors:
+    they are the case's outcome. Anything else (a broken install) raises.
+    """
+    from srb_jump_planner.errors import InfeasibleError, SolverError, SpecError
+
+    started = time.time()
+    t0 = time.perf_counter()
+    row = head(case)
+    planner = _planner(case.robot, case.planner_config)
+    plan = None
+    try:
+        spec = planner.create_spec(**case.request)
+        # Cold start: every case is planned as `srb-jump plan` plans it, whatever ran before.
+        plan = planner.solve(spec, warm_start=False)
+    except (InfeasibleError, SpecError, SolverError) as exc:
+        status = _PLAN_STATUS[type(exc).__name__]
+        if isinstance(exc, SolverError):
+            status = "timeout" if exc.timeout else status
+            row.update(solver_status=exc.status, iterations=exc.iterations)
+        row.update(plan_status=status, plan_error=str(exc))
+    if plan is not None:
+        s, m = plan.solver, plan.metrics
+        row.update(plan_status="ok", plan_id=plan.plan_id, solver=s.get("name"),
+                   fallback_from=s.get("fallback_from"), solver_status=str(s.get("status")),
+                   iterations=s.get("iterations"), solve_time_s=s.get("solve_time_s"),
+                   setup_time_s=s.get("setup_time_s"), plan_rise=m.get("rise"),
+                   plan_flight_time=m.get("flight_time"), plan_peak_force=m.get("peak_force"),
+                   plan_max_abs_pitch=m.get("max_abs_pitch"),
+                   plan_max_abs_roll=m.get("max_abs_roll"),
+                   plan_max_force_step=m.get("max_force_step"))
+        if case.plans_dir:
+            _save_plan(plan, os.path.join(case.plans_dir, f"{case.case_id}.json"))
+        row.update(simulate(case, plan.to_dict()))
+    row["success"] = bool(row["plan_status"] == "ok" and row.get("sim_status") == "ok"
+                          and row.get("success"))
+    row["failure"] = "" if row["success"] else failure_text(row)
+    row["reproduce"] = "" if row["success"] else case.reproduce()
+    row.update(worker_pid=os.getpid(), worker_rss_mb=rss_mb(), started_at=started,
+               finished_at=time.time(), case_wall_s=time.perf_counter() - t0)
+    return row
+
+
+def simulate(case, plan_dict):
+    """Run the plan headless with the case's perturbation; the result fields of the row."""
+    from sim_bridge.runner import public_result, run_jump
+
+    try:
+        result = public_result(run_jump(plan_dict, perturb=case.perturb_text,
+                                        stand_time=case.stand_time,
+                                        settle_time=case.settle_time,
+                                        config=case.sim_config, keep_log=False,
+                                        robot=case.robot))
+    except Exception as exc:  # noqa: BLE001 - the case's outcome (e.g. a refused plan)
+        return {"sim_status": "error", "sim_error": f"{type(exc).__name__}: {exc}",
+                "success": False}
+    result["result_format"] = result.pop("format", None)
+    result.pop("_plan", None)
+    return dict(result, sim_status="ok", sim_error=None)
+
+
+def head(case):
+    """The fields of a row that the case alone decides."""
+    q, p = case.request, case.perturb
+    return {"case_id": case.case_id, "index": case.index, "cell": case.cell,
+            "sample": case.sample, "robot": case.robot, "height": q["height"],
+            "forward": q["forward"], "lateral": q["lateral"], "yaw": q["yaw"],
+            "stand_height": q["stand_height"], "perturb_mass": p["mass"],
+            "perturb_friction": p["friction"], "perturb_tilt": p["tilt"],
+            "perturb_noise": p["noise"], "perturb_seed": p["seed"],
+            "perturb_text": case.perturb_text, "run_stand_time_s": case.stand_time,
+            "run_settle_time_s": case.settle_time, "plan_status": None, "plan_error": None,
+            "plan_id": None, "solver": None, "fallback_from": None, "solver_status": None,
+            "iterations": None, "solve_time_s": None, "setup_time_s": None,
+            "sim_status": None, "sim_error": None}
+
+
+def failure_text(row):
+    """Why a case failed, in one line."""
+    if row["plan_status"] != "ok":
+        return f"plan {row['plan_status']}: {row.get('plan_error') or ''}".strip()
+    if row.get("sim_status") != "ok":
+        return f"simulation error: {row.get('sim_error') or ''}".strip()
+    return "; ".join(row.get("failed") or []) or "the result reports no success"
+
+
+def check_requests(robot, planner_config, requests):
+    """Validate requests against the robot and config before a sweep starts.
+
+    Returns (robot name, the robot's default stand height [m]); raises ValueError that names
+    the request field for a request outside the allowed ranges (SpecError). A request beyond
+    the robot's capability (InfeasibleError) is not an input error: it becomes a failed row.
+    """
+    from srb_jump_planner.errors import InfeasibleError
+    from srb_jump_planner.planner_config import load_planner_config
+    from srb_jump_planner.robot import load_robot
+    from srb_jump_planner.spec import JumpSpec
+
+    config = load_planner_config(planner_config)
+    model = load_robot(robot)
+    for request in requests:
+        try:
+            JumpSpec.create(model, config, **request)
+        except InfeasibleError:
+            continue
+    return model.name, float(model.stand_height.default)
+
+
+def robot_defaults(robot, planner_config):
+    """(robot name or path as the planner YAML gives it, that robot's stand height default)."""
+    from srb_jump_planner.planner_config import load_planner_config
+    from srb_jump_planner.robot import load_robot
+
+    config = load_planner_config(planner_config)
+    name = config.robot if robot is None else robot
+    return name, float(load_robot(name).stand_height.default)
+
+
+def config_digests(robot, planner_config, sim_config):
+    """Digests of the loaded robot, planner and simulator configs (to refuse a mixed resume)."""
+    import hashlib
+
+    from sim_bridge.config import load_sim_config
+    from srb_jump_planner.planner_config import load_planner_config
+    from srb_jump_planner.robot import load_robot
+
+    def digest(obj):
+        return hashlib.sha256(repr(obj).encode()).hexdigest()[:16]
+
+    planner = load_planner_config(planner_config)
+    return {"robot": digest(load_robot(robot)),
+            "planner": digest(_without_source(planner)),
+            "sim": digest(load_sim_config(sim_config))}
+
+
+def _without_source(config):
+    """The planner config without its `source` path (the same file read from elsewhere)."""
+    try:
+        return config.with_(source="")
+    except (TypeError, ValueError):
+        return config
+
+
+def _save_plan(plan, path):
+    tmp = f"{path}.{os.getpid()}.tmp"
+    with open(tmp, "w", encoding="utf-8") as fh:
+        json.dump(plan.to_dict(), fh)
+    os.replace(tmp, path)
+
+
+def rss_mb():
+    """Resident memory of this process [MB] (from /proc; the peak where /proc is missing)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
