@@ -15,7 +15,7 @@ test: setup
 	$(PYTHON) -m pytest test -q -ra
 
 demo: setup
-	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(PYTHON) tools/demo.py
+	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(PYTHON) tools/demo.py $(if $(ROBOT),--robot $(ROBOT))
 
 bench: setup
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-43} $(PYTHON) bench/planner_bench.py

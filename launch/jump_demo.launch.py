@@ -45,6 +45,8 @@ def recorder(context):
 def generate_launch_description():
     """Nodes of the jump demo."""
     args = [
+        DeclareLaunchArgument("robot", default_value="wheel_biped",
+                              description="robot name (config/robots/NAME/) or robot folder"),
         DeclareLaunchArgument("headless", default_value="true",
                               description="run MuJoCo without the viewer"),
         DeclareLaunchArgument("record", default_value="false",
@@ -58,9 +60,11 @@ def generate_launch_description():
     ]
     planner = Node(package="srb_jump_planner", executable="planner_node", name="planner_node",
                    output="screen",
-                   parameters=[{"solver": LaunchConfiguration("solver"),
+                   parameters=[{"robot": LaunchConfiguration("robot"),
+                                "solver": LaunchConfiguration("solver"),
                                 "formulation": LaunchConfiguration("formulation")}])
     sim = Node(package="srb_jump_planner", executable="sim_node", name="sim_node",
-               output="screen", parameters=[{"headless": LaunchConfiguration("headless")}])
+               output="screen", parameters=[{"robot": LaunchConfiguration("robot"),
+                                             "headless": LaunchConfiguration("headless")}])
     record = OpaqueFunction(function=recorder, condition=IfCondition(LaunchConfiguration("record")))
     return LaunchDescription(args + [planner, sim, record])

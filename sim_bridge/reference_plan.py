@@ -10,6 +10,7 @@ import warnings
 import numpy as np
 
 from srb_jump_planner.robot import load_robot
+from srb_jump_planner.rotation import rot_z
 
 
 def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.005,
@@ -70,7 +71,7 @@ def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.00
     awz = yaw / unit[2][-1, 2] if yaw else 0.0
     pos, vel, eul, om, acc, omd = integrate(ax, awz)
     grav = np.array([0, 0, -g])
-    c = len(rob["contacts"])
+    c = rob.n_contacts
     forces = np.zeros((n, c, 3))
     feet = np.zeros((n, c, 3))
     contact = np.zeros((n, c), dtype=bool)
@@ -79,10 +80,10 @@ def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.00
         phase[k] = 0 if k < n_push else (1 if k < n_push + n_flight else 2)
         p = pos[k + 1]
         psi = eul[k + 1, 2]
-        rz = np.array([[np.cos(psi), -np.sin(psi), 0], [np.sin(psi), np.cos(psi), 0], [0, 0, 1]])
+        rz = rot_z(psi)
         if phase[k] == 1:
-            for i, cdef in enumerate(rob["contacts"]):
-                feet[k, i] = p + rz @ np.array([cdef["nominal"][0], cdef["nominal"][1], -p[2]])
+            for i, cdef in enumerate(rob.contacts):
+                feet[k, i] = p + rz @ np.array([cdef.nominal[0], cdef.nominal[1], -p[2]])
                 feet[k, i, 2] = 0.0
             continue
         contact[k] = True
@@ -91,9 +92,9 @@ def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.00
         lean = -p[2] * total[:2] / total[2]
         tau_z = inertia[2, 2] * omd[k, 2]
         half = 0.15
-        for i, cdef in enumerate(rob["contacts"]):
-            side = np.sign(cdef["nominal"][1])
-            feet[k, i, :2] = p[:2] + lean + rz[:2, :2] @ np.array([0.0, cdef["nominal"][1]])
+        for i, cdef in enumerate(rob.contacts):
+            side = np.sign(cdef.nominal[1])
+            feet[k, i, :2] = p[:2] + lean + rz[:2, :2] @ np.array([0.0, cdef.nominal[1]])
             # tau_z = sum (r x f)_z ; differential force along the heading.
             diff = -side * tau_z / (2 * half)
             forces[k, i] = total / 2 + diff * rz[:, 0]
@@ -101,9 +102,8 @@ def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.00
     return {
         "format": "srb_jump_plan/1",
         "plan_id": plan_id or f"ref_h{height:.3f}_x{forward:.3f}_y{yaw:.2f}",
-        "robot": {"name": rob["name"], "mass": m, "inertia": inertia.tolist(),
-                  "contact_names": [cd["name"] for cd in rob["contacts"]],
-                  "friction": rob["friction"]},
+        "robot": {"name": rob.name, "mass": m, "inertia": inertia.tolist(),
+                  "contact_names": list(rob.contact_names), "friction": rob.friction},
         "gravity": [0.0, 0.0, -g],
         "dt": dt,
         "stand_height": stand_height,
@@ -137,7 +137,6 @@ def planner_or_reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=No
     try:
         from srb_jump_planner.planner import JumpPlanner
         from srb_jump_planner.planner_config import load_planner_config
-        from srb_jump_planner.robot import load_robot
     except ImportError as exc:
         warnings.warn(f"planner not importable ({exc}); using the reference plan", stacklevel=2)
         return reference_plan(height=height, forward=forward, yaw=yaw,

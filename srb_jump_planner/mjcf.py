@@ -205,6 +205,36 @@ class Kinematics:
         self._cache[key] = out
         return out
 
+    def feet_ik(self, offsets, seed, iterations=30):
+        """Leg joints that put each contact at `offsets` (C x 3) from the CoM, body frame.
+
+        Least squares per leg within the joint ranges, from `seed` (legs in contact order);
+        a leg that cannot reach its offset ends as close as it gets.
+        """
+        lo, hi = self.leg_range[:, 0], self.leg_range[:, 1]
+        limited = self.model.jnt_limited[np.concatenate([leg.joints for leg in self.legs])] > 0
+        x = np.array(seed, dtype=float)
+        offsets = np.asarray(offsets, dtype=float)
+        spans = np.cumsum([0] + [len(leg.joints) for leg in self.legs])
+        for _ in range(iterations):
+            com, pts = self._pose(x, 0.0, 0.0)
+            res = pts - com - offsets
+            if np.max(np.abs(res)) < 1e-6:
+                break
+            step = np.zeros_like(x)
+            for i in range(len(self.legs)):
+                cols = range(spans[i], spans[i + 1])
+                jac = np.empty((3, len(cols)))
+                for n, c in enumerate(cols):
+                    dx = x.copy()
+                    dx[c] += 1e-6
+                    com_d, pts_d = self._pose(dx, 0.0, 0.0)
+                    jac[:, n] = ((pts_d[i] - com_d) - (pts[i] - com)) / 1e-6
+                step[spans[i]:spans[i + 1]] = np.linalg.lstsq(jac, -res[i], rcond=1e-6)[0]
+            x = x + np.clip(step, -0.3, 0.3)
+            x = np.where(limited, np.clip(x, lo, hi), x)
+        return x
+
     def stand_qpos(self, height, x=0.0, y=0.0, yaw=0.0, pitch=0.0, balanced=False):
         """Full qpos of the stand posture with the CoM at (x, y, height).
 

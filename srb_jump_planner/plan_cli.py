@@ -33,7 +33,8 @@ def add_arguments(parser, name="plan"):
     req.add_argument("--landing-duration", type=float, default=None, help="[s]")
     sol = parser.add_argument_group("planner")
     sol.add_argument("--robot", default=None,
-                     help="robot name or YAML path (default: `robot` of the planner YAML)")
+                     help="robot name (config/robots/NAME/), robot folder or robot.yaml "
+                          "(default: `robot` of the planner YAML)")
     sol.add_argument("--config", default=None, help="planner YAML (default config/planner.yaml)")
     sol.add_argument("--solver", choices=("ipopt", "fatrop"), default=None)
     sol.add_argument("--formulation", choices=("seed", "condensed"), default=None)

@@ -19,9 +19,9 @@ from test_planner_support import seed_residuals as reference_residuals
 
 from sim_bridge.config import load_sim_config
 from sim_bridge.plan_gate import PlanRejected, seed_residuals
-from sim_bridge.plan_io import load_plan
 from sim_bridge.reference_plan import reference_plan
 from sim_bridge.simulation import Mode, Simulation
+from srb_jump_planner.plan import load_plan
 
 # The envelope of the README and bench/envelope.py: forward x height at stand 0.18, turns,
 # lateral and backward jumps, other stand heights.

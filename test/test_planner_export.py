@@ -43,7 +43,7 @@ def test_from_dict_rejects_other_formats_and_shapes():
     d = plan(DEFAULT).to_dict()
     with pytest.raises(ValueError, match="format"):
         JumpPlan.from_dict(dict(d, format="other/1"))
-    with pytest.raises(ValueError, match="position: expected shape"):
+    with pytest.raises(ValueError, match="field 'position' has 50 entries, expected 51"):
         JumpPlan.from_dict(dict(d, position=d["position"][:-1]))
 
 

@@ -137,8 +137,12 @@ def test_any_number_of_contacts_quadruped(tmp_path):
     from srb_jump_planner.resources import robot_path
     from srb_jump_planner.robot import load_robot
 
+    # a planning-only description (no MJCF): mass and inertia typed in
     data = yaml.safe_load(robot_path("wheel_biped").read_text())
-    data["name"] = "point_quadruped"
+    data.pop("model")
+    data.update(name="point_quadruped", mass=12.0, gravity=[0.0, 0.0, -9.81],
+                inertia=[[0.12, 0, 0], [0, 0.08, 0], [0, 0, 0.11]], wheel_radius=0.06,
+                wheel_torque_limit=5.0)
     data["contacts"] = [
         {"name": name, "nominal": [x, y],
          "reach": [[x - 0.08, x + 0.08], [y - 0.05, y + 0.05], [-0.30, -0.12]]}

@@ -13,15 +13,21 @@ from srb_jump_planner.robot import load_robot, robot_from_dict
 
 @pytest.fixture(scope="module")
 def raw():
+    """The wheel biped as a planning-only description (mass and inertia typed, no model)."""
     with open(robot_path("wheel_biped"), encoding="utf-8") as fh:
-        return yaml.safe_load(fh)
+        data = yaml.safe_load(fh)
+    data.pop("model")
+    data.update(mass=12.0, inertia=[[0.12, 0, 0], [0, 0.08, 0], [0, 0, 0.11]],
+                gravity=[0.0, 0.0, -9.81], wheel_torque_limit=5.0, wheel_radius=0.06)
+    return data
 
 
 def test_default_robot_values():
     r = load_robot()
     assert r.name == "wheel_biped" and r.mass == 12.0
     assert r.contact_names == ("left_wheel", "right_wheel")
-    np.testing.assert_allclose(r.inertia_matrix, np.diag([0.12, 0.08, 0.11]))
+    # computed from the MJCF at the default stand (the model was built for these values)
+    np.testing.assert_allclose(r.inertia_matrix, np.diag([0.12, 0.08, 0.11]), atol=1e-5)
     assert r.g == pytest.approx(9.81)
     assert r.max_rolling_force == pytest.approx(5.0 / 0.06)
     assert r.leg_extension == pytest.approx(0.30) and r.leg_crouch == pytest.approx(0.12)

@@ -239,7 +239,8 @@ def test_the_venv_python_finds_the_package_in_the_ament_index(cli_env):
     ament_prefix, prefix, share = out.stdout.split()
     assert Path(ament_prefix) == Path(prefix) == Path(sys.prefix)
     for name in ("package.xml", "launch/jump_demo.launch.py", "config/planner.yaml",
-                 "config/sim.yaml", "config/robots/wheel_biped.yaml"):
+                 "config/sim.yaml", "config/robots/wheel_biped/robot.yaml",
+                 "config/robots/quadruped/model.xml"):
         assert Path(share, name).is_file(), name
     for node in NODES:
         assert os.access(Path(prefix, "lib", "srb_jump_planner", node), os.X_OK), node

@@ -72,7 +72,7 @@ def test_accessors_for_a_node():
 @pytest.mark.parametrize("height", [0.15, 0.18, 0.24])
 def test_lqr_from_the_linearised_model_is_stabilising(height):
     sim = Simulation(stand_height=height)
-    gains = sim._gains(height)
+    gains = sim.stance.gains(height)
     # discrete closed loop of the linearisation (leg PD folded in): spectral radius below 1
     assert gains["eig"] < 1.0
     k = gains["K"]
@@ -86,11 +86,11 @@ def test_lqr_from_the_linearised_model_is_stabilising(height):
 def test_sensor_noise_reaches_the_controller_not_the_evaluation():
     sim = Simulation(perturb="noise=1.0,seed=5")
     sim.step_for(0.2)
-    assert not np.allclose(sim.meas["qvel"], sim.data.qvel)
-    assert not np.allclose(sim.meas["euler"], sim.true_euler)
+    assert not np.allclose(sim.meas.qvel, sim.data.qvel)
+    assert not np.allclose(sim.meas.euler, sim.true_euler)
     # the evaluation uses the true state (taken at the start of the last tick)
-    assert np.allclose(sim.truth["com"], sim.data.subtree_com[sim.rm.base_body], atol=1e-4)
+    assert np.allclose(sim.truth.com, sim.data.subtree_com[sim.rm.base_body], atol=1e-4)
     quiet = Simulation()
     quiet.step_for(0.2)
-    assert np.array_equal(quiet.meas["euler"], quiet.true_euler)
-    assert np.array_equal(quiet.meas["com"], quiet.truth["com"])
+    assert np.array_equal(quiet.meas.euler, quiet.true_euler)
+    assert np.array_equal(quiet.meas.com, quiet.truth.com)

@@ -167,15 +167,15 @@ def test_wheels_roll_with_the_planned_contact_points_during_the_push(front_plan)
     sim.arm(front_plan)
     sim.step_for(0.5)
     assert sim.trigger()
-    start = np.array(sim._contact_points())[:, 0]
+    start = sim.contact_points()[:, 0]
     errors, travel = [], []
     while True:
         sim.step()
         if sim.mode != Mode.PUSH:
             break
-        ref = sim._plan_ref(sim.time - sim.jump["t0"])
-        wheels = np.array(sim._contact_points())
-        errors.append(np.abs(wheels[:, 0] - ref["feet"][:, 0]).max())
+        ref = sim.jump.reference(sim.time - sim.jump.t0)
+        wheels = sim.contact_points()
+        errors.append(np.abs(wheels[:, 0] - ref.feet[:, 0]).max())
         travel.append(np.abs(wheels[:, 0] - start).max())
         assert np.abs(wheels[:, 2]).max() < 0.005  # on the ground
     planned = np.asarray(front_plan["foot_positions"])[:18, :, 0]

@@ -15,6 +15,7 @@ plot of the bag's analysis (jump.png, jump_2.png).
     .venv/bin/python tools/demo.py                        # vertical, then front jump
     .venv/bin/python tools/demo.py --height 0.12          # only this one jump
     .venv/bin/python tools/demo.py --forward 0.15 --height 0.10 --yaw 0.5
+    .venv/bin/python tools/demo.py --robot quadruped      # the same session on another robot
 
 Giving any of --height, --forward or --yaw runs only that one jump (height default 0.10 m).
 Exit code 0 only when every jump succeeded (and the bag could be analysed).
@@ -90,6 +91,8 @@ def main():
     parser.add_argument("--height", type=float, help="apex rise [m] (one jump only)")
     parser.add_argument("--forward", type=float, help="forward displacement [m] (one jump only)")
     parser.add_argument("--yaw", type=float, help="turn [rad] (one jump only)")
+    parser.add_argument("--robot", default="wheel_biped",
+                        help="robot name or folder (config/robots/NAME/; default wheel_biped)")
     parser.add_argument("--out", type=Path, help="output folder (default out/demo-<time>)")
     args = parser.parse_args()
     jumps = jumps_from_args(args)
@@ -112,9 +115,12 @@ def main():
     from std_srvs.srv import Trigger
 
     procs = {
-        "planner_node": start("planner_node", ["-m", "srb_jump_planner.ros.planner_node"], env, out),
+        "planner_node": start("planner_node", ["-m", "srb_jump_planner.ros.planner_node",
+                                               "--ros-args", "-p", f"robot:={args.robot}"],
+                              env, out),
         "sim_node": start("sim_node", ["-m", "sim_bridge.ros.sim_node", "--ros-args", "-p",
-                                       f"video:={video}"], env, out),
+                                       f"video:={video}", "-p", f"robot:={args.robot}"],
+                          env, out),
     }
     rclpy.init()
     node = rclpy.create_node("srb_jump_demo")

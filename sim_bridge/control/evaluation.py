@@ -57,7 +57,7 @@ def evaluate(j, truth, final_com, fall_reason, cfg, control_rate_hz, perturb):
     if not landing_error <= rc.landing_tolerance:
         failed.append("no touchdown" if j.touchdown is None else
                       f"touchdown {landing_error:.3f} m from the plan's, above "
-                      f"{rc['landing_tolerance']:.3f} m (result.landing_tolerance)")
+                      f"{rc.landing_tolerance:.3f} m (result.landing_tolerance)")
     result = {
         "format": "srb_jump_result/1",
         "plan_id": plan.plan_id,

@@ -34,7 +34,6 @@ from sim_bridge.pacing import MAX_FACTOR, SimClock, WallClockPacer
 from sim_bridge.plan_gate import shorten
 from sim_bridge.ros import sim_msgs
 from sim_bridge.simulation import Simulation
-from srb_jump_planner.resources import config_path
 from srb_jump_planner.ros.msg_convert import msg_to_plan
 from srb_jump_planner.ros.node_main import run_node
 from srb_jump_planner.ros.node_params import Param, accept, declare, finalize, refuse
@@ -52,7 +51,8 @@ PARAMS = (
           "[Hz] (at most the control rate); applied at once", range=(0.1, 1000.0)),
     Param("status_rate", 10.0, "rate of /sim/status [Hz], also published on every mode "
           "change; applied at once", range=(0.1, 1000.0)),
-    Param("robot", "wheel_biped", "robot name (config/robots/NAME); read at start-up",
+    Param("robot", "wheel_biped", "robot name (config/robots/NAME/) or robot folder; read at "
+          "start-up",
           read_only=True),
     Param("stand_height", 0.0, "commanded CoM height while standing [m], within the robot's "
           "range (0 at start-up: the robot's default); applied at once, like /stand_height, "
@@ -60,7 +60,8 @@ PARAMS = (
     Param("perturb", "", "model perturbation, e.g. mass=1.1,friction=0.7,tilt=0.03,noise=1.0,"
           "seed=3; built into the MuJoCo model at start-up (restart the node to change it)",
           read_only=True),
-    Param("config", "", "controller YAML (empty: config/sim.yaml); read at start-up",
+    Param("config", "", "controller YAML over config/sim.yaml and the robot's sim.yaml (empty: "
+          "none); read at start-up",
           read_only=True),
     Param("video", "", "mp4 path: record each jump (empty: no video); read at start-up",
           read_only=True),
@@ -75,11 +76,11 @@ class SimNode(Node):
     def __init__(self):
         super().__init__("sim_node")
         p = declare(self, PARAMS)
-        p["config"] = p["config"] or str(config_path("sim.yaml"))
-        if not Path(p["config"]).is_file():
+        if p["config"] and not Path(p["config"]).is_file():
             raise ValueError(f"config: {p['config']!r} is not a file")
+        # config/sim.yaml, the robot's own sim.yaml, then the user's file over both
         self.sim = Simulation(stand_height=p["stand_height"] or None, perturb=p["perturb"],
-                              config=p["config"], robot=p["robot"])
+                              config=p["config"] or None, robot=p["robot"])
         p["stand_height"] = self.sim.stand_height
         finalize(self, PARAMS, p, ranges={"stand_height": self.sim.height_range})
         self.params = p

@@ -38,7 +38,7 @@ REQUEST_QUEUE = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL,
 PARAMS = (
     Param("config", str(config_path("planner.yaml")), "planner YAML (solver, knots, weights, "
           "time limit); read at start-up", read_only=True),
-    Param("robot", "", "robot name (config/robots/NAME.yaml) or robot YAML path; empty: the "
+    Param("robot", "", "robot name (config/robots/NAME/), robot folder or robot.yaml; empty: the "
           "config's robot. Read at start-up", read_only=True),
     Param("solver", "", f"NLP solver: {' | '.join(SOLVERS)} (fatrop needs formulation "
           "condensed); empty at start-up: the config's. A change rebuilds the NLP (about 1 s)"),
