@@ -2,13 +2,17 @@
 
 What it measures, per case (a jump request at a stand height):
 
-* planning with the core API (one JumpPlanner for every case, config/planner.yaml): the solver
-  that produced the plan (and the one it fell back from), iterations, solve time, the plan's
-  largest |pitch| and |roll|, the largest knot-to-knot change of any contact force component
-  within a stance phase ("force step", N), and the share of stance knots at which a normal
-  force sits on the robot's max_normal_force bound;
-* the headless simulation of that plan (sim_bridge.runner.run_jump): success, fall, apex error,
-  landing error, largest |pitch|, settle time.
+* planning (config/planner.yaml; each sweep worker keeps one JumpPlanner for its cases): the
+  solver that produced the plan (and the one it fell back from), iterations, solve time, the
+  plan's largest |pitch| and |roll|, the largest knot-to-knot change of any contact force
+  component within a stance phase ("force step", N), and the share of stance knots at which a
+  normal force sits on the robot's max_normal_force bound;
+* the headless simulation of that plan: success, fall, apex error, landing error, largest
+  |pitch|, settle time.
+
+Both run through `srb-jump sweep` (sim_bridge.sweep): the cases go to the command as a few
+grids (the forward values that share their heights and the other request fields make one
+grid), each with --save-plans so the force figures come from the plans themselves.
 
 A case passes when all of these hold:
 
@@ -26,8 +30,9 @@ backward 0.20 m, lateral 0.10 m, forward 0.20 m with a 90 deg turn (height 0.12 
 
 `--perturbed` adds a sweep: 20 forward jumps of 0.20 m at height 0.10 m and 20 at 0.08 m, each
 with mass x U(0.9, 1.1), friction U(0.6, 1.2), initial tilt U(-0.035, 0.035) rad, sensor noise
-1.0 (seeded numpy generator; the same 20 perturbations at both heights). It reports the
-simulation's successes per height; it does not change the exit code.
+1.0: one `srb-jump sweep` Monte Carlo run (seeded; the same mass, friction and tilt at both
+heights, each run with a sensor-noise seed of its own). It reports the simulation's successes
+per height; it does not change the exit code.
 
     .venv/bin/python bench/envelope.py                # grid, prints the Markdown table
     .venv/bin/python bench/envelope.py --quick        # 4 cases (and 2 perturbed per height)
@@ -39,21 +44,18 @@ Exit code 0 when every case passes, 1 otherwise.
 
 import argparse
 import json
-import multiprocessing
 import subprocess
 import sys
+import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 from machine import describe
 from planner_bench import write_section as results_section
 
-from sim_bridge.runner import public_result, run_jump
-from srb_jump_planner.errors import InfeasibleError, SolverError, SpecError
-from srb_jump_planner.planner import JumpPlanner
-from srb_jump_planner.planner_config import load_planner_config
+from sim_bridge.sweep.cli import run_command as run_sweep
+from srb_jump_planner.plan import JumpPlan
 from srb_jump_planner.robot import load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -114,32 +116,65 @@ def force_figures(plan, max_normal_force):
     return step, share
 
 
-def plan_case(planner, request):
-    """Plan one case: (row with the plan figures or the error, plan dict or None)."""
-    row = {"request": dict(request)}
-    try:
-        spec = planner.create_spec(**request)
-        plan = planner.solve(spec)
-    except (SpecError, InfeasibleError, SolverError) as exc:
-        row["plan_error"] = f"{type(exc).__name__}: {exc}"
-        return row, None
-    step, share = force_figures(plan, planner.robot.max_normal_force)
-    s = plan.solver
-    row.update(plan_id=plan.plan_id, solver=s.get("name"), fallback_from=s.get("fallback_from"),
-               iterations=s.get("iterations"), solve_ms=1e3 * s.get("solve_time_s", np.nan),
-               setup_s=s.get("setup_time_s"),
+# Planner errors as the rows of a sweep name them (plan_status) and as this report does.
+_PLAN_ERRORS = {"infeasible": "InfeasibleError", "invalid": "SpecError",
+                "solver_failed": "SolverError", "timeout": "SolverError"}
+
+
+def envelope_row(row, plans_dir, max_normal_force):
+    """A row of `srb-jump sweep` as this benchmark's case row (plan figures, `sim` result)."""
+    request = case(row["forward"], row["height"], row["lateral"], row["yaw"],
+                   row["stand_height"])
+    out = {"request": request}
+    if row["plan_status"] != "ok":
+        kind = _PLAN_ERRORS.get(row["plan_status"], row["plan_status"])
+        out["plan_error"] = f"{kind}: {row['plan_error']}"
+        return out
+    plan = JumpPlan.load_json(Path(plans_dir) / f"{row['case_id']}.json")
+    step, share = force_figures(plan, max_normal_force)
+    out.update(plan_id=row["plan_id"], solver=row["solver"],
+               fallback_from=row["fallback_from"], iterations=row["iterations"],
+               solve_ms=1e3 * row["solve_time_s"], setup_s=row["setup_time_s"],
                plan_pitch_deg=float(np.degrees(np.abs(plan.euler[:, 1]).max())),
                plan_roll_deg=float(np.degrees(np.abs(plan.euler[:, 0]).max())),
                force_step_n=step, at_bound_share=share)
-    return row, plan.to_dict()
+    out["sim"] = sim_result(row)
+    return out
 
 
-def simulate(plan_dict, perturb=None):
-    """Run one jump headless (in a worker process); a crash of the run is a failed result."""
-    try:
-        return public_result(run_jump(plan_dict, perturb=perturb, keep_log=False))
-    except Exception as exc:  # noqa: BLE001 - reported as the case's failure, not swallowed
-        return {"success": False, "error": f"{type(exc).__name__}: {exc}"}
+def sim_result(row):
+    """The simulated result of a sweep row (a crash of the run is a failed result)."""
+    if row.get("sim_status") != "ok":
+        return {"success": False, "error": row.get("sim_error") or "not simulated"}
+    return {k: row.get(k) for k in ("success", "failed", "fell", "fall_reason", "planned_apex",
+                                    "achieved_apex", "apex_error", "apex_error_rel",
+                                    "landing_error", "max_abs_pitch", "max_abs_roll",
+                                    "settled", "settle_time_s", "yaw_error",
+                                    "real_time_factor")}
+
+
+def sweep_blocks(cases):
+    """The cases as grids for `srb-jump sweep`: [(heights, forwards, lateral, yaw, stand)].
+
+    Cases that agree in lateral, yaw and stand height, and whose forward values have the same
+    set of heights, are one grid; every case is in exactly one.
+    """
+    groups = {}
+    for c in cases:
+        key = (c["lateral"], c["yaw"], c["stand_height"])
+        groups.setdefault(key, {}).setdefault(c["forward"], []).append(c["height"])
+    blocks = []
+    for (lateral, yaw, stand), by_forward in groups.items():
+        by_heights = {}
+        for forward, heights in by_forward.items():
+            by_heights.setdefault(tuple(heights), []).append(forward)
+        for heights, forwards in by_heights.items():
+            blocks.append((heights, tuple(forwards), lateral, yaw, stand))
+    return blocks
+
+
+def _values(values):
+    return ",".join(repr(float(v)) for v in values)
 
 
 def _sim_reasons(sim):
@@ -191,45 +226,51 @@ def perturbations(n, seed=0):
 
 
 def run(cases, perturbed_n=0, seed=0, workers=2, log=print):
-    """Plan every case, then simulate the plans in a pool; returns (rows, perturbed groups)."""
-    robot, config = load_robot(), load_planner_config()
-    planner = JumpPlanner(robot, config)
-    # Plan everything before simulating: the recorded solve times then do not include
-    # competition for the two cores with the simulation workers.
-    rows, plans = [], []
-    for request in cases:
-        row, plan = plan_case(planner, request)
-        rows.append(row)
-        plans.append(plan)
-        log(f"[plan] {_label(request)}: " + (row["plan_error"] if plan is None else
-            f"{row['solver']}/{row['iterations']} it, {row['solve_ms']:.0f} ms, "
-            f"pitch {row['plan_pitch_deg']:.1f} deg"))
-    groups = []
-    for height in PERTURBED_HEIGHTS if perturbed_n else ():
-        request = case(PERTURBED_FORWARD, height)
-        row, plan = plan_case(planner, request)
-        groups.append({"request": request, "plan": row, "plan_dict": plan,
-                       "perturb": perturbations(perturbed_n, seed), "runs": []})
-    # spawn, not fork: the parent holds CasADi solvers and their threads.
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        sims = [pool.submit(simulate, p) if p is not None else None for p in plans]
-        pert = [[pool.submit(simulate, g["plan_dict"], s) for s in g["perturb"]]
-                if g["plan_dict"] is not None else [] for g in groups]
-        for row, fut in zip(rows, sims):
-            if fut is not None:
-                row["sim"] = fut.result()
-            evaluate(row)
-            log(f"[sim]  {_label(row['request'])}: " + ("pass" if row["passed"] else
-                "FAIL: " + "; ".join(text for _, text in row["reasons"])))
-        for group, futs in zip(groups, pert):
-            group["runs"] = [dict(f.result(), perturb_text=s)
-                             for f, s in zip(futs, group["perturb"])]
-            ok = sum(1 for r in group["runs"] if r.get("success"))
-            log(f"[perturbed] height {group['request']['height']:.2f}: "
-                f"{ok}/{len(group['perturb'])} succeeded")
-    for group in groups:
-        group.pop("plan_dict")
+    """Plan and simulate every case with `srb-jump sweep`; returns (rows, perturbed groups)."""
+    max_force = load_robot().max_normal_force
+    by_key = {}
+    with tempfile.TemporaryDirectory(prefix="envelope_") as tmp:
+        for i, (heights, forwards, lateral, yaw, stand) in enumerate(sweep_blocks(cases)):
+            out = Path(tmp) / f"grid{i}"
+            options = ["--height", _values(heights), f"--forward={_values(forwards)}",
+                       f"--lateral={lateral!r}", f"--yaw={yaw!r}", "--stand-height",
+                       repr(stand), "--workers", str(workers), "--save-plans", "--quiet"]
+            for row in run_sweep(options, out):
+                r = envelope_row(row, out / "plans", max_force)
+                by_key[tuple(r["request"][k] for k in ("forward", "lateral", "yaw", "height",
+                                                       "stand_height"))] = r
+        rows = []
+        for request in cases:
+            row = evaluate(by_key[tuple(request[k] for k in ("forward", "lateral", "yaw",
+                                                            "height", "stand_height"))])
+            rows.append(row)
+            head = f"{_label(request)}: "
+            if "plan_error" in row:
+                log("[plan] " + head + row["plan_error"])
+                continue
+            log(f"[plan] {head}{row['solver']}/{row['iterations']} it, {row['solve_ms']:.0f} "
+                f"ms, pitch {row['plan_pitch_deg']:.1f} deg")
+            log("[sim]  " + head + ("pass" if row["passed"] else
+                                    "FAIL: " + "; ".join(text for _, text in row["reasons"])))
+        groups = []
+        if perturbed_n:
+            out = Path(tmp) / "perturbed"
+            options = ["--height", _values(PERTURBED_HEIGHTS), "--forward",
+                       repr(PERTURBED_FORWARD), "--perturb-samples", str(perturbed_n),
+                       "--mass", "0.9:1.1", "--friction", "0.6:1.2", "--tilt=-0.035:0.035",
+                       "--noise", "1.0", "--seed", str(seed), "--workers", str(workers),
+                       "--save-plans", "--quiet"]
+            runs = run_sweep(options, out)
+            for height in PERTURBED_HEIGHTS:
+                mine = [r for r in runs if r["height"] == height]
+                plan = envelope_row(mine[0], out / "plans", max_force)
+                plan.pop("sim", None)
+                groups.append({"request": case(PERTURBED_FORWARD, height), "plan": plan,
+                               "perturb": [r["perturb_text"] for r in mine],
+                               "runs": [dict(sim_result(r), perturb_text=r["perturb_text"])
+                                        for r in mine if r["plan_status"] == "ok"]})
+                ok = sum(1 for r in groups[-1]["runs"] if r.get("success"))
+                log(f"[perturbed] height {height:.2f}: {ok}/{len(mine)} succeeded")
     return rows, groups
 
 
@@ -350,8 +391,9 @@ def report(rows, groups, figure=None, elapsed_s=None):
     if groups:
         out += ["### Perturbed forward jumps", "",
                 f"{len(groups[0]['perturb'])} runs per height: mass x U(0.9, 1.1), friction "
-                "U(0.6, 1.2), initial tilt U(-0.035, 0.035) rad, sensor noise 1.0 (seeded; the "
-                "same perturbations at each height).", ""]
+                "U(0.6, 1.2), initial tilt U(-0.035, 0.035) rad, sensor noise 1.0 (one seeded "
+                "`srb-jump sweep`: the same mass, friction and tilt at each height, a noise "
+                "seed per run).", ""]
         out += perturbed_summary(groups) + [""]
     return "\n".join(out)
 

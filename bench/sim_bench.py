@@ -15,6 +15,7 @@ import os
 import re
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -24,6 +25,7 @@ from machine import cpu_model
 from sim_bridge.reference_plan import planner_or_reference_plan
 from sim_bridge.runner import public_result, run_jump
 from sim_bridge.simulation import Mode, Simulation
+from sim_bridge.sweep.cli import run_command as run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -81,18 +83,19 @@ def bench_jumps():
 
 
 def bench_sweep(n=20, seed=0, forward=0.0):
-    """N jumps with mass +-10 %, friction 0.6-1.2, initial pitch +-2 deg, sensor noise."""
-    plan, source = make_plan(height=0.10, forward=forward)
-    rng = np.random.default_rng(seed)
-    rows = []
-    for i in range(n):
-        pert = (f"mass={rng.uniform(0.9, 1.1):.3f},friction={rng.uniform(0.6, 1.2):.3f},"
-                f"tilt={rng.uniform(-0.035, 0.035):.4f},noise=1.0,seed={i}")
-        # Triggered 0.3 s after the tilted start, while the balance is still recovering.
-        res = public_result(run_jump(plan, perturb=pert, stand_time=0.3, keep_log=False))
-        res["perturb_text"] = pert
-        res["plan_source"] = source
-        rows.append(res)
+    """N jumps with mass +-10 %, friction 0.6-1.2, initial pitch +-2 deg, sensor noise.
+
+    One `srb-jump sweep` Monte Carlo run on all cores; its rows carry every result field and
+    the perturbation text (`perturb_text`).
+    """
+    # Triggered 0.3 s after the tilted start, while the balance is still recovering.
+    options = ["--height", "0.10", f"--forward={forward!r}", "--perturb-samples", str(n),
+               "--mass", "0.9:1.1", "--friction", "0.6:1.2", "--tilt=-0.035:0.035",
+               "--noise", "1.0", "--seed", str(seed), "--stand-time", "0.3", "--quiet"]
+    with tempfile.TemporaryDirectory(prefix="sim_bench_") as tmp:
+        rows = run_sweep(options, Path(tmp) / "sweep")
+    for row in rows:
+        row["plan_source"] = f"planner:{row['solver']}" if row["solver"] else "not planned"
     return rows
 
 
@@ -206,7 +209,7 @@ def report(stand, jumps, sweep, sweep_fwd=()):
         ok = sum(1 for r in sweep if r["success"])
         errs = [abs(r["apex_error_rel"]) for r in sweep if r.get("apex_error_rel") is not None]
         within = sum(1 for r in sweep
-                     if r["success"] and abs(r.get("apex_error_rel", 1)) <= 0.15)
+                     if r["success"] and abs(r.get("apex_error_rel") or 1) <= 0.15)
         out += [f"### Robustness sweep: {len(sweep)} vertical jumps", "",
                 "mass x U(0.9, 1.1) against the planner's model, friction U(0.6, 1.2), "
                 "initial pitch U(-2, 2) deg, sensor noise 1.0 (seeded); the jump is triggered "
@@ -214,14 +217,18 @@ def report(stand, jumps, sweep, sweep_fwd=()):
                 f"**{ok}/{len(sweep)} succeeded** (no fall, landed, settled within 2 s); "
                 f"{within}/{len(sweep)} also within +-15 % apex; median |apex error| "
                 f"{np.median(errs):.3f}, worst {np.max(errs):.3f}; max abs pitch "
-                f"{np.degrees(max(r.get('max_abs_pitch', 0) for r in sweep)):.1f} deg.", "",
+                f"{np.degrees(max(r.get('max_abs_pitch') or 0 for r in sweep)):.1f} deg.", "",
                 "| perturbation | success | apex error (rel.) | landing error [m] | "
                 "max pitch [deg] |",
                 "|---|---|---|---|---|"]
         for r in sweep:
-            out.append(f"| {r['perturb_text']} | {_fmt(r['success'])} | "
+            # Rounded for the table; the row's perturb_text has the exact values.
+            text = (f"mass={r['perturb_mass']:.3f},friction={r['perturb_friction']:.3f},"
+                    f"tilt={r['perturb_tilt']:.4f},noise={r['perturb_noise']:g},"
+                    f"seed={r['perturb_seed']}")
+            out.append(f"| {text} | {_fmt(r['success'])} | "
                        f"{_fmt(r.get('apex_error_rel'))} | {_fmt(r.get('landing_error'))} | "
-                       f"{_fmt(np.degrees(r.get('max_abs_pitch', 0)), 1)} |")
+                       f"{_fmt(np.degrees(r.get('max_abs_pitch') or 0), 1)} |")
         out.append("")
     if sweep_fwd:
         ok = sum(1 for r in sweep_fwd if r["success"])
@@ -234,7 +241,7 @@ def report(stand, jumps, sweep, sweep_fwd=()):
                 f"**{ok}/{len(sweep_fwd)} succeeded**; {within}/{len(sweep_fwd)} also landed "
                 f"within 5 cm; landing error median {np.median(land):.3f} m, worst "
                 f"{np.max(land):.3f} m; max abs pitch "
-                f"{np.degrees(max(r.get('max_abs_pitch', 0) for r in sweep_fwd)):.1f} deg.", ""]
+                f"{np.degrees(max(r.get('max_abs_pitch') or 0 for r in sweep_fwd)):.1f} deg.", ""]
     return "\n".join(out) + "\n"
 
 

@@ -1,0 +1,330 @@
+"""Sweep benchmark: `srb-jump sweep` at scale, its scaling, Ray against the pool, stop/resume.
+
+    .venv/bin/python bench/sweep_bench.py            # everything (~15 min on 2 cores)
+    .venv/bin/python bench/sweep_bench.py --quick    # small sizes, to check the script
+    .venv/bin/python bench/sweep_bench.py --write    # also the '## Sweeps' section of
+                                                     # bench/RESULTS.md and bench/sweep_memory.png
+
+Every sweep is the command itself (`python -m srb_jump_planner.cli sweep ...`, a process of
+its own), on Monte Carlo cases of a vertical and a 0.20 m forward jump (height 0.10 m, stand
+0.18 m): mass x U(0.9, 1.1), friction U(0.6, 1.2), initial pitch U(-0.035, 0.035) rad, sensor
+noise 1.0; triggered 0.3 s after the tilted start, 2 s simulated after the jump.
+
+1. Scaling: the same 60 cases with 1 and then 2 pool workers. Throughput = cases over the time
+   from the first dispatch to the last row (worker start-up, imports and the NLP build
+   included; the parent's own start-up not); the command's whole run time is shown too.
+2. Ray: the same 60 cases on a local Ray with 2 CPUs; Ray's own start-up is reported apart.
+3. 1000 cases on 2 workers, SIGINT after about half of them, then --resume: every case id
+   exactly once, the rows of the first run untouched and none computed again (the resumed
+   run's rows start after the stop, in other processes). Memory: each worker's resident set
+   after every case (rows' worker_rss_mb), plotted over the cases it ran.
+"""
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from planner_bench import OtherLoad, loadavg, machine_line  # noqa: E402
+from planner_bench import write_section as results_section  # noqa: E402
+
+from sim_bridge.sweep import cases as sweep_cases  # noqa: E402
+
+RESULTS = ROOT / "bench" / "RESULTS.md"
+FIGURE = ROOT / "bench" / "sweep_memory.png"
+SECTION = "## Sweeps"
+COMMAND = ".venv/bin/python bench/sweep_bench.py --write"
+MC = ["--height", "0.10", "--forward", "0,0.20", "--mass", "0.9:1.1", "--friction", "0.6:1.2",
+      "--tilt=-0.035:0.035", "--noise", "1.0", "--stand-time", "0.3", "--settle-time", "2.0"]
+SPEEDUP_FLOOR = 1.8
+RAY_TOLERANCE = 0.15
+MEMORY_WARMUP = 20          # cases a worker runs before its resident set is the baseline
+MEMORY_GROWTH_FLOOR = 0.10  # largest growth after that, share of the baseline
+
+
+def env():
+    """Environment of the sweep processes: loopback DDS, no Ray usage reporting."""
+    e = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1",
+             RAY_USAGE_STATS_ENABLED="0")
+    return e
+
+
+def sweep_cmd(options, out):
+    return [sys.executable, "-m", "srb_jump_planner.cli", "sweep", *options, "--out", str(out),
+            "--quiet"]
+
+
+def read_rows(out):
+    rows = []
+    for line in (Path(out) / "rows.jsonl").read_text().splitlines():
+        rows.append(json.loads(line))
+    return rows
+
+
+def run_sweep(options, out, log):
+    """Run one sweep to its end; (rows, summary, whole run time [s])."""
+    t0 = time.perf_counter()
+    proc = subprocess.run(sweep_cmd(options, out), capture_output=True, text=True, env=env(),
+                          cwd=ROOT)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"sweep failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
+    summary = json.loads((Path(out) / "summary.json").read_text())
+    log(f"  {out.name}: {summary['overall']['n']} cases in {wall:.1f} s, "
+        f"{summary['timing']['cases_per_s']:.3f} cases/s after start-up "
+        f"{summary['timing']['startup_s']:.1f} s")
+    return read_rows(out), summary, wall
+
+
+def scaling(work, samples, log):
+    """The same cases with 1 and 2 pool workers, and on a local Ray with 2 CPUs."""
+    options = [*MC, "--perturb-samples", str(samples), "--seed", "1"]
+    out = {}
+    for name, extra in (("pool-1", ["--workers", "1"]), ("pool-2", ["--workers", "2"]),
+                        ("ray-2", ["--ray", "local", "--workers", "2"])):
+        load = OtherLoad()
+        start_load = loadavg()
+        rows, summary, wall = run_sweep(options + extra, work / name, log)
+        out[name] = {"rows": rows, "summary": summary, "wall_s": wall,
+                     "throughput": summary["timing"]["cases_per_s"],
+                     "startup_s": summary["timing"]["startup_s"],
+                     "load_start": start_load, "other_cores": load.cores(),
+                     "successes": summary["overall"]["successes"], "n": summary["overall"]["n"]}
+    return out
+
+
+def stop_and_resume(work, samples, stop_after, log):
+    """The big sweep: SIGINT after `stop_after` rows, then --resume; checks and numbers."""
+    out = work / "big"
+    options = [*MC, "--perturb-samples", str(samples), "--seed", "11", "--workers", "2"]
+    load = OtherLoad()
+    start_load = loadavg()
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(sweep_cmd(options, out), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env(), cwd=ROOT)
+    rows_file = out / "rows.jsonl"
+    while proc.poll() is None:
+        if rows_file.exists() and rows_file.read_bytes().count(b"\n") >= stop_after:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    stopped_at = time.time()
+    _, err = proc.communicate(timeout=120)
+    first_wall = time.perf_counter() - t0
+    first_code = proc.returncode
+    first_bytes = rows_file.read_bytes()
+    first = read_rows(out)
+    log(f"  stopped after {len(first)} rows (exit {first_code}, {first_wall:.0f} s)")
+    t1 = time.perf_counter()
+    done = subprocess.run(sweep_cmd(options + ["--resume"], out), capture_output=True,
+                          text=True, env=env(), cwd=ROOT)
+    second_wall = time.perf_counter() - t1
+    if done.returncode != 0:
+        raise RuntimeError(f"resume failed ({done.returncode}):\n{done.stderr[-3000:]}")
+    rows = read_rows(out)
+    summary = json.loads((out / "summary.json").read_text())
+    definition = sweep_cases.SweepDefinition(
+        robot="wheel_biped", planner_config=None, sim_config=None, stand_time=0.3,
+        settle_time=2.0, axes={"height": (0.1,), "forward": (0.0, 0.2), "lateral": (0.0,),
+                               "yaw": (0.0,), "stand_height": (0.18,)},
+        samples=samples, ranges={"mass": (0.9, 1.1), "friction": (0.6, 1.2),
+                                 "tilt": (-0.035, 0.035), "noise": (1.0, 1.0)}, seed=11)
+    expected = {c.case_id for c in sweep_cases.build_cases(definition)}
+    ids = [r["case_id"] for r in rows]
+    first_pids = {r["worker_pid"] for r in first}
+    later = rows[len(first):]
+    checks = {
+        "exit_after_sigint": first_code,
+        "traceback_after_sigint": "Traceback" in err,
+        "cases": len(expected), "rows": len(rows), "unique_ids": len(set(ids)),
+        "ids_match": set(ids) == expected,
+        "first_rows_untouched": rows_file.read_bytes().startswith(first_bytes),
+        "resumed_rows": len(later),
+        "resumed_all_after_stop": all(r["started_at"] > stopped_at for r in later),
+        "resumed_in_new_processes": not ({r["worker_pid"] for r in later} & first_pids),
+        "resume_ran": summary["timing"]["cases_this_run"],
+    }
+    log(f"  resumed {len(later)} rows in {second_wall:.0f} s; checks {checks}")
+    return {"rows": rows, "first": len(first), "summary": summary, "checks": checks,
+            "first_wall_s": first_wall, "second_wall_s": second_wall,
+            "load_start": start_load, "load_end": loadavg(), "other_cores": load.cores(),
+            "memory": memory(rows, first_pids)}
+
+
+def memory(rows, first_pids=()):
+    """Per worker: resident set [MB] after its first, MEMORY_WARMUP-th and last case."""
+    by_pid = {}
+    for r in sorted(rows, key=lambda r: r["finished_at"]):
+        by_pid.setdefault(r["worker_pid"], []).append(r["worker_rss_mb"])
+    out = []
+    for pid, rss in by_pid.items():
+        base = rss[min(MEMORY_WARMUP, len(rss)) - 1]
+        after = rss[min(MEMORY_WARMUP, len(rss)) - 1:]
+        slope = (np.polyfit(np.arange(len(after)), after, 1)[0] * 100
+                 if len(after) > 2 else 0.0)
+        out.append({"pid": pid, "run": "first run" if pid in first_pids else "resumed run",
+                    "cases": len(rss), "first_mb": rss[0], "base_mb": base,
+                    "max_mb": max(rss), "last_mb": rss[-1],
+                    "growth": (max(after) - base) / base if base else 0.0,
+                    "slope_mb_per_100": float(slope), "series": rss})
+    return out
+
+
+def write_memory_figure(big, path=FIGURE):
+    """Resident set of each worker over the cases it ran (both runs of the big sweep)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for i, w in enumerate(big["memory"]):
+        ax.plot(np.arange(1, w["cases"] + 1), w["series"],
+                label=f"worker {i + 1} ({w['run']}, pid {w['pid']})")
+    ax.set_xlabel("cases run by the worker")
+    ax.set_ylabel("resident set [MB]")
+    ax.set_ylim(bottom=0)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"Memory per worker over {len(big['rows'])} cases (stopped at "
+                 f"{big['first']}, resumed)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _rate(summary):
+    o = summary["overall"]
+    lo, hi = o["ci95"]
+    return (f"{o['successes']}/{o['n']} ({100 * o['rate']:.1f} %, 95 % CI {100 * lo:.1f}-"
+            f"{100 * hi:.1f} %)")
+
+
+def report(scale, big, figure, command, elapsed_s):
+    """The '## Sweeps' section."""
+    p1, p2, r2 = scale["pool-1"], scale["pool-2"], scale["ray-2"]
+    speedup = p2["throughput"] / p1["throughput"]
+    whole = p1["wall_s"] / p2["wall_s"]
+    ray_ratio = r2["throughput"] / p2["throughput"]
+    c = big["checks"]
+    resume_ok = (c["ids_match"] and c["rows"] == c["cases"] == c["unique_ids"]
+                 and c["first_rows_untouched"] and c["resumed_all_after_stop"]
+                 and c["resumed_in_new_processes"] and c["resume_ran"] == c["resumed_rows"]
+                 and c["exit_after_sigint"] in (0, 130) and not c["traceback_after_sigint"])
+    mem = big["memory"]
+    worst_growth = max(w["growth"] for w in mem)
+    s = big["summary"]
+    floors = [
+        (f"A {c['cases']}-case Monte Carlo sweep completes on this machine",
+         f"{c['rows']} rows, {_rate(s)} succeeded", c["rows"] == c["cases"]),
+        (f"2 workers >= {SPEEDUP_FLOOR}x the throughput of 1 (same {p1['n']} cases, one run)",
+         f"{p1['throughput']:.3f} -> {p2['throughput']:.3f} cases/s = {speedup:.2f}x "
+         f"(whole command {p1['wall_s']:.0f} s -> {p2['wall_s']:.0f} s = {whole:.2f}x)",
+         speedup >= SPEEDUP_FLOOR),
+        (f"Ray local within {100 * RAY_TOLERANCE:.0f} % of the process pool",
+         f"{r2['throughput']:.3f} vs {p2['throughput']:.3f} cases/s = {100 * ray_ratio:.0f} % "
+         f"(Ray start-up {r2['startup_s']:.1f} s apart)", ray_ratio >= 1 - RAY_TOLERANCE),
+        ("SIGINT in the middle, then --resume: every case once, none recomputed",
+         f"stopped at {big['first']} rows (exit {c['exit_after_sigint']}), resumed "
+         f"{c['resumed_rows']}; {c['unique_ids']} unique ids of {c['cases']}, first rows "
+         f"byte-identical, resumed rows all started after the stop in new workers",
+         resume_ok),
+        (f"Memory per worker bounded (growth after its {MEMORY_WARMUP}th case <= "
+         f"{100 * MEMORY_GROWTH_FLOOR:.0f} %)",
+         ", ".join(f"{w['base_mb']:.0f} -> max {w['max_mb']:.0f} MB over {w['cases']} cases"
+                   for w in mem) + f"; worst growth {100 * worst_growth:.1f} %",
+         worst_growth <= MEMORY_GROWTH_FLOOR),
+    ]
+    loads = (f"Load average (1 min) at the start of each part: 1 worker "
+             f"{p1['load_start'][0]:.2f}, 2 workers {p2['load_start'][0]:.2f}, Ray "
+             f"{r2['load_start'][0]:.2f}, {c['cases']} cases {big['load_start'][0]:.2f}; "
+             f"other processes kept {p1['other_cores']:.2f} / {p2['other_cores']:.2f} / "
+             f"{r2['other_cores']:.2f} / {big['other_cores']:.2f} cores busy meanwhile.")
+    e = s["errors"]
+    out = [SECTION, "", machine_line(command) + f" Run time {elapsed_s / 60:.1f} min.", "",
+           "Every sweep is `srb-jump sweep` run as its own process on Monte Carlo cases of a "
+           "vertical and a 0.20 m forward jump (height 0.10 m, stand 0.18 m): mass x U(0.9, "
+           "1.1), friction U(0.6, 1.2), initial pitch U(-0.035, 0.035) rad, sensor noise 1.0, "
+           "triggered 0.3 s after the tilted start, 2 s simulated after the jump. Throughput "
+           "= cases over the time from the first dispatch to the last row (worker start-up, "
+           "imports and each worker's NLP build included).", "", loads, "",
+           "| floor | measured | met |", "|---|---|---|"]
+    out += [f"| {a} | {b} | {'yes' if ok else 'NO'} |" for a, b, ok in floors]
+    out += ["", f"### {c['cases']} perturbed jumps", "",
+            f"**{_rate(s)} succeeded** (no fall, settled, apex within 15 %, touchdown within "
+            f"5 cm). |apex error| median {100 * e['apex_error_rel_abs']['median']:.1f} %, "
+            f"p95 {100 * e['apex_error_rel_abs']['p95']:.1f} %; landing error median "
+            f"{100 * e['landing_error']['median']:.1f} cm, p95 "
+            f"{100 * e['landing_error']['p95']:.1f} cm; max |pitch| median "
+            f"{np.degrees(e['max_abs_pitch']['median']):.1f} deg, worst "
+            f"{np.degrees(e['max_abs_pitch']['max']):.1f} deg. Failed criteria: "
+            + (", ".join(f"{k} {v}" for k, v in s["reasons"].items()) or "none") + ".", "",
+            "| jump | cases | succeeded | 95 % CI | median landing error [cm] | max pitch "
+            "[deg] |", "|---|---|---|---|---|---|"]
+    for cell in s["cells"]:
+        lo, hi = cell["ci95"]
+        out.append(f"| forward {cell['forward']:.2f} m | {cell['n']} | {cell['successes']} | "
+                   f"{100 * lo:.1f}-{100 * hi:.1f} % | "
+                   f"{100 * (cell['landing_error_median'] or 0):.2f} | "
+                   f"{np.degrees(cell['max_abs_pitch_max'] or 0):.1f} |")
+    out += ["", f"First run {big['first_wall_s']:.0f} s until the stop, resumed run "
+            f"{big['second_wall_s']:.0f} s.", ""]
+    if figure is not None:
+        out += [f"![memory per worker]({figure.name})", ""]
+    return "\n".join(out)
+
+
+def main(argv=None):
+    """Run the benchmark; print the section (and write it with --write)."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small sizes, to check the script")
+    parser.add_argument("--write", action="store_true",
+                        help=f"replace the '{SECTION}' section of bench/RESULTS.md")
+    parser.add_argument("--work", type=Path, default=None,
+                        help="folder for the sweeps' outputs (default: a new temp folder)")
+    parser.add_argument("--json", type=Path, help="also dump the raw numbers here")
+    args = parser.parse_args(argv)
+    if args.write and args.quick:
+        parser.error("--write records the full run; run it without --quick")
+    import tempfile
+
+    work = args.work or Path(tempfile.mkdtemp(prefix="sweep_bench_"))
+    work.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    log = print
+    log(f"[sweep_bench] load average {loadavg()}, outputs in {work}")
+    scale_samples = 4 if args.quick else 30
+    big_samples, stop_after = (10, 8) if args.quick else (500, 500)
+    log(f"[sweep_bench] scaling on {2 * scale_samples} cases")
+    scale = scaling(work, scale_samples, log)
+    log(f"[sweep_bench] {2 * big_samples} cases, SIGINT after {stop_after}, --resume")
+    big = stop_and_resume(work, big_samples, stop_after, log)
+    figure = write_memory_figure(big, FIGURE if args.write else work / "sweep_memory.png")
+    command = COMMAND if args.write else "python bench/sweep_bench.py " + " ".join(
+        argv if argv is not None else sys.argv[1:])
+    text = report(scale, big, figure if args.write else None, command.strip(),
+                  time.monotonic() - t0)
+    print(text)
+    if args.json:
+        raw = {"scaling": {k: {kk: vv for kk, vv in v.items() if kk != "rows"}
+                           for k, v in scale.items()},
+               "big": {k: v for k, v in big.items() if k != "rows"}}
+        args.json.write_text(json.dumps(raw, indent=1, default=float))
+    if args.write:
+        results_section(text, SECTION, RESULTS)
+        log(f"[sweep_bench] wrote {RESULTS.relative_to(ROOT)} and {FIGURE.relative_to(ROOT)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
