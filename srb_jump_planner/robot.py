@@ -70,7 +70,7 @@ class StandHeight:
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """Single-rigid-body robot parameters (see config/robots/wheel_biped.yaml for meanings)."""
+    """Single-rigid-body robot parameters (see config/robots/*/robot.yaml for meanings)."""
 
     name: str
     mass: float                 # [kg]
