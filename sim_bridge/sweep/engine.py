@@ -65,15 +65,15 @@ class ProcessEngine:
 
     name = "process pool"
 
-    def describe(self):
-        """Where the cases run, for messages."""
-        return f"the process pool ({self.workers} workers)"
-
     def __init__(self, workers):
         """Run up to `workers` cases at a time."""
         self.workers = int(workers)
         self.startup_s = 0.0
         self._pool = None
+
+    def describe(self):
+        """Where the cases run, for messages."""
+        return f"the process pool ({self.workers} workers)"
 
     def __enter__(self):
         """Start the pool (its processes start with the first cases)."""
@@ -152,11 +152,6 @@ class RayEngine:
 
     name = "ray"
 
-    def describe(self):
-        """Where the cases run, for messages."""
-        where = "a local Ray" if self.address == "local" else f"the Ray cluster {self.address}"
-        return where + (f" ({self.workers} CPUs)" if self.workers else "")
-
     def __init__(self, address, workers=None):
         """Join `address` (or start a local Ray with `workers` CPUs)."""
         self.address = address
@@ -164,6 +159,11 @@ class RayEngine:
         self.startup_s = 0.0
         self._started = False
         self._ray = None
+
+    def describe(self):
+        """Where the cases run, for messages."""
+        where = "a local Ray" if self.address == "local" else f"the Ray cluster {self.address}"
+        return where + (f" ({self.workers} CPUs)" if self.workers else "")
 
     def __enter__(self):
         """Connect to (or start) Ray; measured as start-up time."""
@@ -175,13 +175,18 @@ class RayEngine:
         self._env = worker_environment()
         env = self._env.__enter__()
         env_vars = {k: env[k] for k in WORKER_ENV}
-        if self.address == "local":
-            ray.init(num_cpus=int(self.workers or os.cpu_count() or 1), include_dashboard=False,
-                     runtime_env={"env_vars": env_vars}, log_to_driver=True,
-                     configure_logging=False)
-        else:
-            ray.init(address=self.address, runtime_env={"env_vars": env_vars},
-                     configure_logging=False)
+        try:
+            if self.address == "local":
+                ray.init(num_cpus=int(self.workers or os.cpu_count() or 1),
+                         include_dashboard=False, runtime_env={"env_vars": env_vars},
+                         log_to_driver=True, configure_logging=False)
+            else:
+                ray.init(address=self.address, runtime_env={"env_vars": env_vars},
+                         configure_logging=False)
+        except Exception as exc:
+            self._env.__exit__(None, None, None)
+            raise SweepError(f"--ray {self.address}: Ray did not start or connect: "
+                             f"{type(exc).__name__}: {exc}") from None
         self._started = True
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.workers = int(self.workers) if self.workers else cpus
