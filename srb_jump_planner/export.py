@@ -7,7 +7,9 @@ phase) are empty.
 
 C header: sizes as macros (<PREFIX>_N_KNOTS, <PREFIX>_N_CONTACTS, <PREFIX>_DT, ...) and
 `static const` arrays with the same names and shapes as the JSON keys, so simulator or
-firmware code can include the plan instead of copying numbers by hand.
+firmware code can include the plan instead of copying numbers by hand. A library header
+(`c_library_header_text`, written by `srb-jump library`) holds several plans of one robot with
+the entry as the arrays' first index, and lookups by (height, forward, yaw).
 
 OutputSet: the outputs of one command written all or nothing. Each file is written to a temp
 file in its target folder; only when every writer has succeeded are they moved into place
