@@ -148,3 +148,41 @@ def test_command_line_call_and_trigger(system, ros_env, tmp_path):
     assert trig.returncode == 0, trig.stderr
     assert spin_until(ex, lambda: results, 60, system["sim"])
     assert results[0].plan_id == plan["plan_id"] and results[0].success
+
+
+@pytest.fixture
+def quadruped_system(ros_env, ros_domain, tmp_path):
+    robot = ["--ros-args", "-p", "robot:=quadruped"]
+    with ros_process(["-m", "srb_jump_planner.ros.planner_node", *robot], ros_env,
+                     tmp_path / "planner.log") as planner, \
+            ros_process(["-m", "sim_bridge.ros.sim_node", *robot], ros_env,
+                        tmp_path / "sim.log") as sim, \
+            ros_node("e2e_quadruped", ros_domain) as (node, executor):
+        status, results = [], []
+        node.create_subscription(SimStatus, "/sim/status", status.append, 50)
+        node.create_subscription(JumpResult, "/jump_result", results.append, RELIABLE)
+        trigger = node.create_publisher(Empty, "/jump_trigger", RELIABLE)
+        assert spin_until(executor, lambda: status and trigger.get_subscription_count() > 0,
+                          60, sim), (tmp_path / "sim.log").read_text()
+        yield dict(node=node, executor=executor, status=status, results=results,
+                   trigger=trigger, planner=planner, sim=sim, logs=tmp_path)
+
+
+def test_the_quadruped_through_both_nodes(quadruped_system):
+    s = quadruped_system
+    node, ex, status, results = s["node"], s["executor"], s["status"], s["results"]
+    assert status[-1].stand_height == pytest.approx(0.27)  # the quadruped's default stand
+    client = node.create_client(PlanJump, "/plan_jump")
+    response = call_service(ex, client, PlanJump.Request(height=0.10, forward=0.20), 60,
+                            s["planner"])
+    assert response.success, response.message
+    traj = response.trajectory
+    assert traj.robot == "quadruped" and len(traj.contact_names) == 4
+    assert spin_until(ex, lambda: status[-1].armed_plan_id == traj.plan_id, 30, s["sim"]), \
+        (s["logs"] / "sim.log").read_text()
+    s["trigger"].publish(Empty())
+    assert spin_until(ex, lambda: results, 60, s["sim"]), (s["logs"] / "sim.log").read_text()
+    r = results[0]
+    assert r.plan_id == traj.plan_id and r.success and not r.fell
+    assert r.landing_error < 0.03
+    assert max(r.max_abs_pitch, r.max_abs_roll) < 0.175

@@ -216,7 +216,7 @@ def test_sim_reports_and_describes_its_parameters(sim):
     stand, config, rtf, perturb = sim.get("stand_height", "config", "real_time_factor",
                                           "perturb")
     assert stand == pytest.approx(0.18) and sim.status[-1].stand_height == pytest.approx(stand)
-    assert Path(config).resolve() == ROOT / "config" / "sim.yaml"
+    assert config == ""  # none over config/sim.yaml and the robot's own sim.yaml
     assert (rtf, perturb) == (1.0, "")
     rng = sim.describe("stand_height").floating_point_range[0]
     assert (rng.from_value, rng.to_value) == pytest.approx((0.15, 0.24))

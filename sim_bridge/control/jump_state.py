@@ -71,6 +71,7 @@ class JumpState:
     tau_track: np.ndarray | None = None   # last tracking torques (faded out)
     settle_time: float | None = None
     settle_count: int = 0
+    stance_data: object = None  # the stance controller's own data of this jump (or None)
 
     @classmethod
     def start(cls, plan, meas, truth, now, mass, landing_extension, min_height, max_height):

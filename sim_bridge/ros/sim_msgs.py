@@ -40,7 +40,7 @@ def odometry(sim, when):
 
 
 def joint_state(sim, when):
-    """Hip, knee and wheel joints: position, velocity, applied torque."""
+    """The actuated joints (the model's motors): position, velocity, applied torque."""
     joints = JointState(name=list(sim.joint_names))
     joints.header.stamp = when
     joints.position = [float(x) for x in sim.joint_positions()]
@@ -50,7 +50,7 @@ def joint_state(sim, when):
 
 
 def contact_forces(sim, when):
-    """Measured ground reaction force on each wheel, world frame."""
+    """Measured ground reaction force on each contact (wheel or foot), world frame."""
     forces = sim.contact_forces()
     msg = ContactForces(contact_names=list(forces))
     msg.header.stamp, msg.header.frame_id = when, "odom"
