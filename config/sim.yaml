@@ -81,6 +81,28 @@ landing:
   duration: 0.4                   # [s] of impedance before the normal stance gains return
   pitch_recover_time: 0.4         # [s] to bring the touchdown pitch back to level
 
+stance:
+  # Robots on point feet (wheel robots use `balance`). Standing, a PD wrench on the CoM and the
+  # base attitude is spread over the feet on the ground by the force QP (push, flight, landing
+  # use the sections above). Every leg on the ground applies its foot's force plus its own
+  # inverse dynamics (mass matrix x accelerations + gravity/Coriolis of the controller's model).
+  # Stiffer gains pass more sensor noise into the torques (at 1000/60 the tick-to-tick torque
+  # steps double) for no measurable gain in the jumps.
+  kp_pos: [150.0, 150.0, 150.0]   # CoM position [1/s^2] x, y, z
+  kd_pos: [25.0, 25.0, 25.0]      # CoM velocity [1/s]
+  kp_att: [250.0, 250.0, 250.0]   # attitude [1/s^2] roll, pitch, yaw (times the inertia)
+  kd_att: [30.0, 30.0, 30.0]      # angular rate [1/s] (times the inertia)
+  joint_kd: 0.3                   # leg joint damping while standing [N m s/rad] (not in the
+                                  # push: it brakes the extending legs)
+  # Acceleration estimate of the legs' inertia torques: share of a new finite difference of the
+  # measured velocities per tick [-] (1 = unfiltered; lower smooths sensor noise, lags more;
+  # 0 drops the inertia torques and the push falls short).
+  accel_filter: 0.3
+  # Flight: the legs swing from their take-off posture to the plan's touchdown posture over
+  # this share of the planned flight [-] (near 0 snaps them and pitches the body over) ...
+  swing_fraction: 0.6
+  swing_lift: 0.04                # ... with the feet raised this much halfway [m]
+
 fall:
   max_tilt: 0.7                   # |roll| or |pitch| beyond this is a fall [rad]
   max_tilt_flight: 1.2            # the same in the air [rad]

@@ -33,11 +33,13 @@ DEFAULTS = {
                 "max_pitch_error": 0.15,
                 "leg_kp": 150.0,
                 "leg_kd": 5.0, "duration": 0.4, "pitch_recover_time": 0.4},
-    # Stance of robots on point feet: a contact-force QP distributes a PD wrench on the CoM
-    # and the base attitude over the feet in contact (wheel robots balance with `balance`).
-    "stance": {"kp_pos": [400.0, 400.0, 600.0], "kd_pos": [40.0, 40.0, 50.0],
-               "kp_att": [300.0, 300.0, 150.0], "kd_att": [30.0, 30.0, 20.0],
-               "joint_kd": 0.2, "swing_kp": 60.0, "swing_kd": 1.5},
+    # Robots on point feet (see config/sim.yaml): the standing PD wrench that a contact-force
+    # QP distributes over the feet, the legs' torques, the flight swing (wheel robots balance
+    # with `balance`).
+    "stance": {"kp_pos": [150.0, 150.0, 150.0], "kd_pos": [25.0, 25.0, 25.0],
+               "kp_att": [250.0, 250.0, 250.0], "kd_att": [30.0, 30.0, 30.0],
+               "joint_kd": 0.3, "accel_filter": 0.3, "swing_fraction": 0.6,
+               "swing_lift": 0.04},
     "fall": {"max_tilt": 0.7, "max_tilt_flight": 1.2},
     "settle": {"pitch": 0.035, "speed": 0.10, "rate": 0.2, "hold": 0.3, "window": 2.0},
     # sim_bridge.plan_gate: what a plan must satisfy to be armed (see config/sim.yaml).
@@ -128,15 +130,16 @@ class LandingConfig:
 
 @dataclass(frozen=True)
 class StanceConfig:
-    """Point-foot stance: PD wrench through the force QP; joint damping; swing-leg PD."""
+    """Point-foot robots: standing PD wrench, legs' torques, flight swing (see sim.yaml)."""
 
-    kp_pos: tuple
-    kd_pos: tuple
-    kp_att: tuple
-    kd_att: tuple
-    joint_kd: float
-    swing_kp: float
-    swing_kd: float
+    kp_pos: tuple               # CoM position [1/s^2]
+    kd_pos: tuple               # CoM velocity [1/s]
+    kp_att: tuple               # attitude, times the inertia [1/s^2]
+    kd_att: tuple               # angular rate, times the inertia [1/s]
+    joint_kd: float             # leg joint damping in stance [N m s/rad]
+    accel_filter: float         # low-pass share per tick of the acceleration estimate [-]
+    swing_fraction: float       # share of the planned flight the legs swing over [-]
+    swing_lift: float           # feet raised in the middle of the swing [m]
 
 
 @dataclass(frozen=True)
