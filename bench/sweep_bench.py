@@ -10,7 +10,8 @@ its own), on Monte Carlo cases of a vertical and a 0.20 m forward jump (height 0
 0.18 m): mass x U(0.9, 1.1), friction U(0.6, 1.2), initial pitch U(-0.035, 0.035) rad, sensor
 noise 1.0; triggered 0.3 s after the tilted start, 2 s simulated after the jump.
 
-1. Scaling: the same 60 cases with 1 and then 2 pool workers. Throughput = cases over the time
+1. Scaling: the same 60 cases with 1 and then 2 pool workers (alternating runs, the best of
+   each kept: `--repeats`, default 2). Throughput = cases over the time
    from the first dispatch to the last row (worker start-up, imports and the NLP build
    included; the parent's own start-up not); the command's whole run time is shown too.
 2. Ray: the same 60 cases on a local Ray with 2 CPUs; Ray's own start-up is reported apart.
@@ -85,20 +86,32 @@ def run_sweep(options, out, log):
     return read_rows(out), summary, wall
 
 
-def scaling(work, samples, log):
-    """The same cases with 1 and 2 pool workers, and on a local Ray with 2 CPUs."""
+def scaling(work, samples, log, repeats=1):
+    """The same cases with 1 and 2 pool workers and on a local Ray with 2 CPUs.
+
+    With repeats > 1 the three alternate and each keeps its best run (other processes on a
+    2-core machine slow a run down; they never speed one up).
+    """
     options = [*MC, "--perturb-samples", str(samples), "--seed", "1"]
+    runs = {}
+    for k in range(repeats):
+        for name, extra in (("pool-1", ["--workers", "1"]), ("pool-2", ["--workers", "2"]),
+                            ("ray-2", ["--ray", "local", "--workers", "2"])):
+            load = OtherLoad()
+            start_load = loadavg()
+            rows, summary, wall = run_sweep(options + extra, work / f"{name}-{k}", log)
+            runs.setdefault(name, []).append({
+                "rows": rows, "summary": summary, "wall_s": wall,
+                "throughput": summary["timing"]["cases_per_s"],
+                "startup_s": summary["timing"]["startup_s"], "load_start": start_load,
+                "other_cores": load.cores(), "successes": summary["overall"]["successes"],
+                "n": summary["overall"]["n"]})
     out = {}
-    for name, extra in (("pool-1", ["--workers", "1"]), ("pool-2", ["--workers", "2"]),
-                        ("ray-2", ["--ray", "local", "--workers", "2"])):
-        load = OtherLoad()
-        start_load = loadavg()
-        rows, summary, wall = run_sweep(options + extra, work / name, log)
-        out[name] = {"rows": rows, "summary": summary, "wall_s": wall,
-                     "throughput": summary["timing"]["cases_per_s"],
-                     "startup_s": summary["timing"]["startup_s"],
-                     "load_start": start_load, "other_cores": load.cores(),
-                     "successes": summary["overall"]["successes"], "n": summary["overall"]["n"]}
+    for name, tries in runs.items():
+        best = dict(max(tries, key=lambda t: t["throughput"]))
+        best["all_throughputs"] = [t["throughput"] for t in tries]
+        best["all_other_cores"] = [t["other_cores"] for t in tries]
+        out[name] = best
     return out
 
 
@@ -203,6 +216,10 @@ def write_memory_figure(big, path=FIGURE):
     return path
 
 
+def _list(values):
+    return "/".join(f"{v:.3f}" for v in values)
+
+
 def _rate(summary):
     o = summary["overall"]
     lo, hi = o["ci95"]
@@ -245,7 +262,11 @@ def report(scale, big, figure, command, elapsed_s):
                    for w in mem) + f"; worst growth {100 * worst_growth:.1f} %",
          worst_growth <= MEMORY_GROWTH_FLOOR),
     ]
-    loads = (f"Load average (1 min) at the start of each part: 1 worker "
+    tries = len(p1["all_throughputs"])
+    best = (f"Scaling runs: best of {tries} alternating runs each (cases/s: 1 worker "
+            f"{_list(p1['all_throughputs'])}, 2 workers {_list(p2['all_throughputs'])}, Ray "
+            f"{_list(r2['all_throughputs'])}). " if tries > 1 else "")
+    loads = best + (f"Load average (1 min) at the start of each part: 1 worker "
              f"{p1['load_start'][0]:.2f}, 2 workers {p2['load_start'][0]:.2f}, Ray "
              f"{r2['load_start'][0]:.2f}, {c['cases']} cases {big['load_start'][0]:.2f}; "
              f"other processes kept {p1['other_cores']:.2f} / {p2['other_cores']:.2f} / "
@@ -293,6 +314,8 @@ def main(argv=None):
     parser.add_argument("--work", type=Path, default=None,
                         help="folder for the sweeps' outputs (default: a new temp folder)")
     parser.add_argument("--json", type=Path, help="also dump the raw numbers here")
+    parser.add_argument("--repeats", type=int, default=2,
+                        help="alternating runs of each scaling case, the best kept (default 2)")
     args = parser.parse_args(argv)
     if args.write and args.quick:
         parser.error("--write records the full run; run it without --quick")
@@ -306,7 +329,7 @@ def main(argv=None):
     scale_samples = 4 if args.quick else 30
     big_samples, stop_after = (10, 8) if args.quick else (500, 500)
     log(f"[sweep_bench] scaling on {2 * scale_samples} cases")
-    scale = scaling(work, scale_samples, log)
+    scale = scaling(work, scale_samples, log, 1 if args.quick else args.repeats)
     log(f"[sweep_bench] {2 * big_samples} cases, SIGINT after {stop_after}, --resume")
     big = stop_and_resume(work, big_samples, stop_after, log)
     figure = write_memory_figure(big, FIGURE if args.write else work / "sweep_memory.png")
