@@ -2,8 +2,8 @@
 
 Standing, pushing and landing, the force QP turns a desired wrench on the CoM and the base into
 foot forces (standing: a PD on the CoM and the attitude with the `stance` gains; push and
-landing: the plan's forces plus the `push` feedback, `phases.track_plan`). Each leg whose foot
-is on the ground applies its foot's force and carries itself:
+landing: the plan's forces plus the `push` feedback, `phases.track_plan`). Each leg applies
+its foot's force and carries itself:
 
     tau_leg = -J_foot^T f + (M(q) qdd + c(q, qd) - passive(qd))_leg - joint_kd qd_leg
 
@@ -15,9 +15,9 @@ body: without them the quadruped's 0.15 m jump rose 6 % short, with plain -J^T f
 damping (`stance.joint_kd`) acts while standing only: in the push it brakes the extending legs
 (0.3 N m s/rad is a third of the knee torque near take-off; the jump rose 22 % short).
 
-A leg whose foot is in the air (not touched down yet in the landing, lifted while standing) is
-held by the `flight` joint PD at the touchdown posture (landing) or the stand posture; its
-force from the QP is not applied (-J^T f on a free leg only accelerates the leg).
+A leg whose foot is in the air (not touched down yet in the landing, or lifted) leaves out the
+inertia term: M qdd of a free leg feeds its own acceleration back (the torques ran into their
+limits on a diagonal jump's landing); its -J^T f then drives the foot to the ground.
 
 In flight the legs swing from the posture they took off with to the plan's touchdown posture
 (the feet where the plan puts them relative to its CoM, in its touchdown attitude) along a
@@ -126,28 +126,21 @@ class PointStance(StanceController):
         self._qvel_prev[:] = s.qvel
         self._t_prev = now
 
-    def _leg_torques(self, forces, air_posture, damping=0.0):
-        """Joint torques: feet on the ground apply `forces` (C x 3), the rest are held.
+    def _leg_torques(self, forces, damping=0.0):
+        """Joint torques that apply `forces` (C x 3) at the feet, the legs carrying themselves.
 
-        Legs in the air go to `air_posture()` (leg joints in contact order).
+        A leg whose foot is in the air gets no inertia torques (M qdd would feed its own
+        acceleration back into it): its force then drives the foot to the ground.
         """
-        sim, rm, d = self.sim, self.rm, self.data
+        sim, d = self.sim, self.data
         tau = np.zeros(sim.model.nu)
-        hold = None
-        start = 0
-        for f, leg, down in zip(forces, rm.legs, self.down):
-            n = len(leg.joints)
+        for f, leg, down in zip(forces, self.rm.legs, self.down):
+            point = d.xpos[leg.body] - [0.0, 0.0, leg.radius]
+            mujoco.mj_jac(self.model, d, self._jacp, None, point, leg.body)
+            tau[leg.actuators] = -(self._jacp[:, leg.dof].T @ f) + self._bias[leg.dof] \
+                - damping * sim.meas.qvel[leg.dof]
             if down:
-                point = d.xpos[leg.body] - [0.0, 0.0, leg.radius]
-                mujoco.mj_jac(self.model, d, self._jacp, None, point, leg.body)
-                tau[leg.actuators] = -(self._jacp[:, leg.dof].T @ f) \
-                    + self._mass_matrix[leg.dof] @ self._qacc + self._bias[leg.dof] \
-                    - damping * sim.meas.qvel[leg.dof]
-            else:
-                if hold is None:
-                    hold = self._joint_pd(air_posture())
-                tau[leg.actuators] = hold[start:start + n]
-            start += n
+                tau[leg.actuators] += self._mass_matrix[leg.dof] @ self._qacc
         return tau
 
     def _joint_pd(self, q_des):
@@ -175,18 +168,15 @@ class PointStance(StanceController):
         b = np.concatenate([sim.ctrl_mass * (a_des - self.gravity), iw @ wd_des])
         n = len(points)
         share = np.tile(-self.gravity * sim.ctrl_mass / n, (n, 1))
-        forces = sim.qp.solve([p - self.com for p in points], b, share, self.down,
+        forces = sim.qp.solve([p - self.com for p in points], b, share, np.ones(n, bool),
                               s.euler[2], self.cfg.push.min_normal_force)
         sim.last_forces = forces
-        return self._leg_torques(forces, lambda: self.rm.stand(h)[0], sc.joint_kd)
+        return self._leg_torques(forces, sc.joint_kd)
 
     def contact_torques(self, forces, points, ref):
         """The legs' torques that apply `forces` in the push and the landing's tracking."""
         self._observe()
-        jump = self.sim.jump
-        if ref.phase == 2 and jump is not None and jump.stance_data is not None:
-            return self._leg_torques(forces, lambda: jump.stance_data.q_touchdown)
-        return self._leg_torques(forces, lambda: self.rm.stand(self.sim.height_cmd)[0])
+        return self._leg_torques(forces)
 
     def flight(self, jump, ref):
         """Legs along the swing from the take-off posture to the plan's touchdown posture."""
