@@ -112,6 +112,9 @@ class RobotModel:
         if self.perturb.mass != 1.0:
             m.body_mass[1:] *= self.perturb.mass
             m.body_inertia[1:] *= self.perturb.mass
+            # The compiled model caches subtree masses (CoM of subtrees) and inertia-derived
+            # constants; recompute them for the scaled masses.
+            mujoco.mj_setConst(m, mujoco.MjData(m))
         mu = self.perturb.friction
         if mu is None:
             mu = self.robot.friction

@@ -94,6 +94,14 @@ def test_stand_postures_over_the_range(rm):
 def test_mass_perturbation_scales_the_model():
     heavy = RobotModel(Perturbation(mass=1.1))
     assert heavy.total_mass == pytest.approx(1.1 * 12.0, rel=1e-6)
+    # a uniform scale moves no CoM: the model's cached subtree masses follow the scale
+    nominal = RobotModel()
+    for rm in (nominal, heavy):
+        rm.data.qpos[:] = rm.stand_qpos(0.18, x=1.5, y=-0.5)
+        mujoco.mj_forward(rm.model, rm.data)
+    assert heavy.model.body_subtreemass[heavy.base_body] == pytest.approx(13.2)
+    assert np.allclose(heavy.data.subtree_com[heavy.base_body],
+                       nominal.data.subtree_com[nominal.base_body], atol=1e-9)
     slippery = RobotModel(Perturbation(friction=0.6))
     assert slippery.model.geom("left_wheel").friction[0] == pytest.approx(0.6)
 
