@@ -138,7 +138,8 @@ plan_gate:
   ground_tolerance: 0.01       # |height| of a stance contact point over the ground [m]
   wheel_slip: 0.002            # sideways move of a wheel per knot (wheels roll along the heading) [m]
   max_tilt: 0.35               # planned |roll| and |pitch| [rad] (the planner keeps 10 deg; a fall is 0.7)
-  yaw_margin: 0.05             # planned |yaw| beyond the robot's max_yaw [rad]
+  yaw_margin: 0.1              # planned |yaw| beyond the robot's max_yaw [rad]: a half turn
+                               # may overshoot its goal by a few degrees in the landing
   max_com_distance: 2.0        # horizontal distance of CoM and contact points from the start [m]
   com_height: [0.05, 1.0]      # planned CoM height over the ground, min and max [m]
   start_tolerance: 0.002       # the plan starts at (0, 0, stand_height) at rest: [m], [m/s]

@@ -49,7 +49,7 @@ DEFAULTS = {
                   "gravity_tolerance": 0.05, "friction_tolerance": 0.02,
                   "force_margin": 0.05, "force_tolerance": 0.5, "reach_margin": 0.02,
                   "ground_tolerance": 0.01, "wheel_slip": 0.002, "max_tilt": 0.35,
-                  "yaw_margin": 0.05, "max_com_distance": 2.0, "com_height": [0.05, 1.0],
+                  "yaw_margin": 0.1, "max_com_distance": 2.0, "com_height": [0.05, 1.0],
                   "start_tolerance": 0.002, "final_speed": 0.05, "final_rate": 0.1,
                   "dynamics": {"eq1": 1.0e-3, "eq2": 1.0e-3, "eq3": 1.0e-4, "eq4": 1.0e-3,
                                "eq5_7": 1.0e-4, "eq6": 1.0e-5}},
