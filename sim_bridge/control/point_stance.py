@@ -25,10 +25,8 @@ smooth step over the first `stance.swing_fraction` of the planned flight, the fe
 `stance.swing_lift` in the middle, with the `flight` joint PD. Snapping the legs to the
 touchdown posture at take-off pitches the body over (their reaction torque).
 
-The CoM the standing balance regulates is the controller's model's at the measured state
-(MuJoCo's subtree CoM of a model whose masses were scaled after compiling, as a perturbed run's
-are, scales with them: 2.4 cm off at 0.30 m from the origin for 8 % more mass, which the
-balance held as a 2.5 deg pitch).
+The CoM the standing balance regulates is the controller's model's at the measured state, not
+the simulator's (a perturbed run's masses are not known to the controller).
 """
 
 from dataclasses import dataclass
