@@ -3,13 +3,14 @@ r"""`srb-jump sweep`: plan and simulate a grid of jumps, optionally perturbed, o
 Examples:
   srb-jump sweep --height 0.08:0.20:4 --forward 0:0.3:4 --out envelope/
   srb-jump sweep --height 0.10 --forward 0,0.2 --perturb-samples 200 --mass 0.9:1.1 \\
-      --friction 0.6:1.2 --tilt -0.035:0.035 --noise 1.0 --seed 1 --out robust/
+      --friction 0.6:1.2 --tilt=-0.035:0.035 --noise 1.0 --seed 1 --out robust/
   srb-jump sweep ... --out robust/ --resume          # finish an interrupted sweep
   srb-jump sweep ... --ray local                     # the same on a local Ray
   srb-jump sweep ... --ray ray://head:10001          # or on a Ray cluster
 
 Grid values are A:B:N (N values from A to B), a list V1,V2,... or one number. Perturbation
-ranges are A:B (uniform) or one number (fixed); they need --perturb-samples. Each case is
+ranges are A:B (uniform) or one number (fixed); they need --perturb-samples. A value that
+starts with '-' goes after '=' (--tilt=-0.035:0.035, --forward=-0.2:0.2:3). Each case is
 planned and then simulated headless; its row is written to OUT/rows.jsonl as soon as it
 finishes. At the end OUT holds results.parquet (or .csv), summary.json, envelope.png and
 robustness.png. Every failed case prints the command that reproduces it. Ctrl-C stops
@@ -34,7 +35,8 @@ MAX_CASES = 1_000_000
 def add_arguments(parser, name="sweep"):
     """Options of `srb-jump sweep`."""
     parser.description = __doc__.splitlines()[0]
-    grid = parser.add_argument_group("grid (A:B:N, V1,V2,... or one value)")
+    grid = parser.add_argument_group("grid (A:B:N, V1,V2,... or one value; --yaw=-1:1:3 for a "
+                                     "value that starts with '-')")
     grid.add_argument("--height", default="0.10", help="apex rise over the stand height [m] "
                       "(default 0.10)")
     grid.add_argument("--forward", default="0", help="forward displacement [m] (default 0)")
@@ -42,7 +44,8 @@ def add_arguments(parser, name="sweep"):
     grid.add_argument("--yaw", default="0", help="heading change [rad] (default 0)")
     grid.add_argument("--stand-height", default=None,
                       help="CoM height at rest [m] (default: the robot's)")
-    mc = parser.add_argument_group("Monte Carlo (A:B uniform, or one value)")
+    mc = parser.add_argument_group("Monte Carlo (A:B uniform, or one value; --tilt=-0.03:0.03 "
+                                   "for a value that starts with '-')")
     mc.add_argument("--perturb-samples", type=int, default=0, metavar="N",
                     help="perturbed runs per grid cell (default 0: one nominal run)")
     mc.add_argument("--mass", help="mass and inertia scale [-], within 0.5..1.5")
