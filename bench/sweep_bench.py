@@ -11,9 +11,10 @@ its own), on Monte Carlo cases of a vertical and a 0.20 m forward jump (height 0
 noise 1.0; triggered 0.3 s after the tilted start, 2 s simulated after the jump.
 
 1. Scaling: the same 60 cases with 1 and then 2 pool workers (alternating runs, the best of
-   each kept: `--repeats`, default 2). Throughput = cases over the time
-   from the first dispatch to the last row (worker start-up, imports and the NLP build
-   included; the parent's own start-up not); the command's whole run time is shown too.
+   each kept: `--repeats`, default 2). Throughput = cases over the time from the first case's
+   start to the last case's end, read from the rows (each worker's imports and NLP build are
+   inside: a case's clock starts before them); the rate from the first dispatch and the
+   command's whole run time are shown too.
 2. Ray: the same 60 cases on a local Ray with 2 CPUs; Ray's own start-up is reported apart.
 3. 1000 cases on 2 workers, SIGINT after about half of them, then --resume: every case id
    exactly once, the rows of the first run untouched and none computed again (the resumed
@@ -81,7 +82,8 @@ def run_sweep(options, out, log):
         raise RuntimeError(f"sweep failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
     summary = json.loads((Path(out) / "summary.json").read_text())
     log(f"  {out.name}: {summary['overall']['n']} cases in {wall:.1f} s, "
-        f"{summary['timing']['cases_per_s']:.3f} cases/s after start-up "
+        f"{running_throughput(read_rows(out)):.3f} cases/s running, "
+        f"{summary['timing']['cases_per_s']:.3f} from the first dispatch, engine start-up "
         f"{summary['timing']['startup_s']:.1f} s")
     return read_rows(out), summary, wall
 
@@ -102,7 +104,8 @@ def scaling(work, samples, log, repeats=1):
             rows, summary, wall = run_sweep(options + extra, work / f"{name}-{k}", log)
             runs.setdefault(name, []).append({
                 "rows": rows, "summary": summary, "wall_s": wall,
-                "throughput": summary["timing"]["cases_per_s"],
+                "throughput": running_throughput(rows),
+                "dispatch_throughput": summary["timing"]["cases_per_s"],
                 "startup_s": summary["timing"]["startup_s"], "load_start": start_load,
                 "other_cores": load.cores(), "successes": summary["overall"]["successes"],
                 "n": summary["overall"]["n"]})
@@ -113,6 +116,16 @@ def scaling(work, samples, log, repeats=1):
         best["all_other_cores"] = [t["other_cores"] for t in tries]
         out[name] = best
     return out
+
+
+def running_throughput(rows):
+    """Cases per second from the first case's start to the last case's end (from the rows).
+
+    The same measure for every engine: the workers' imports and NLP builds are inside it (a
+    case's clock starts before them), the engine's dispatch start-up is not.
+    """
+    span = max(r["finished_at"] for r in rows) - min(r["started_at"] for r in rows)
+    return len(rows) / span if span > 0 else float("nan")
 
 
 def stop_and_resume(work, samples, stop_after, log):
@@ -246,11 +259,15 @@ def report(scale, big, figure, command, elapsed_s):
          f"{c['rows']} rows, {_rate(s)} succeeded", c["rows"] == c["cases"]),
         (f"2 workers >= {SPEEDUP_FLOOR}x the throughput of 1 (same {p1['n']} cases, one run)",
          f"{p1['throughput']:.3f} -> {p2['throughput']:.3f} cases/s = {speedup:.2f}x "
-         f"(whole command {p1['wall_s']:.0f} s -> {p2['wall_s']:.0f} s = {whole:.2f}x)",
+         f"(from the first dispatch {p2['dispatch_throughput'] / p1['dispatch_throughput']:.2f}x"
+         f", whole command {p1['wall_s']:.0f} s -> {p2['wall_s']:.0f} s = {whole:.2f}x)",
          speedup >= SPEEDUP_FLOOR),
         (f"Ray local within {100 * RAY_TOLERANCE:.0f} % of the process pool",
          f"{r2['throughput']:.3f} vs {p2['throughput']:.3f} cases/s = {100 * ray_ratio:.0f} % "
-         f"(Ray start-up {r2['startup_s']:.1f} s apart)", ray_ratio >= 1 - RAY_TOLERANCE),
+         f"(from the first dispatch: {r2['dispatch_throughput']:.3f} vs "
+         f"{p2['dispatch_throughput']:.3f} = "
+         f"{100 * r2['dispatch_throughput'] / p2['dispatch_throughput']:.0f} %; Ray's start-up "
+         f"{r2['startup_s']:.1f} s apart)", ray_ratio >= 1 - RAY_TOLERANCE),
         ("SIGINT in the middle, then --resume: every case once, none recomputed",
          f"stopped at {big['first']} rows (exit {c['exit_after_sigint']}), resumed "
          f"{c['resumed_rows']}; {c['unique_ids']} unique ids of {c['cases']}, first rows "
@@ -277,8 +294,9 @@ def report(scale, big, figure, command, elapsed_s):
            "vertical and a 0.20 m forward jump (height 0.10 m, stand 0.18 m): mass x U(0.9, "
            "1.1), friction U(0.6, 1.2), initial pitch U(-0.035, 0.035) rad, sensor noise 1.0, "
            "triggered 0.3 s after the tilted start, 2 s simulated after the jump. Throughput "
-           "= cases over the time from the first dispatch to the last row (worker start-up, "
-           "imports and each worker's NLP build included).", "", loads, "",
+           "= cases over the time from the first case's start to the last case's end, from the "
+           "rows' clocks (each worker's imports and NLP build included, the engine's own "
+           "start-up not); the rate from the first dispatch is given too.", "", loads, "",
            "| floor | measured | met |", "|---|---|---|"]
     out += [f"| {a} | {b} | {'yes' if ok else 'NO'} |" for a, b, ok in floors]
     out += ["", f"### {c['cases']} perturbed jumps", "",

@@ -147,6 +147,11 @@ def _terminate(pool):
             proc.join(timeout=5.0)
 
 
+def _ready():
+    """An empty task: its return means a Ray worker process is up."""
+    return os.getpid()
+
+
 class RayEngine:
     """Ray tasks, one per case, on a cluster (`address`) or a local Ray (`address="local"`)."""
 
@@ -190,6 +195,10 @@ class RayEngine:
         self._started = True
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.workers = int(self.workers) if self.workers else cpus
+        # Ray starts its worker processes after init returns; wait for them here (one empty
+        # task per CPU) so that Ray's own start-up is not counted as the first cases' time.
+        ready = ray.remote(num_cpus=1)(_ready)
+        ray.get([ready.remote() for _ in range(min(self.workers, cpus))])
         self.startup_s = time.perf_counter() - t0
         return self
 

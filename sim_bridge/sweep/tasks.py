@@ -28,11 +28,17 @@ Row fields (JSON types; None where a value does not exist, e.g. after a failed p
     worker_pid, worker_rss_mb, started_at, finished_at [s since the epoch], case_wall_s
 """
 
+import gc
 import json
 import os
 import time
 
 _PLANNERS = {}   # (robot, planner config) -> JumpPlanner, kept for the worker's life
+# A simulation leaves reference cycles (tens of kB of model buffers each) that only a full
+# collection frees, and full collections are rare: a worker grew by ~0.15 MB per case. One
+# every GC_EVERY cases costs ~20 ms / GC_EVERY per case and keeps the worker's memory flat.
+GC_EVERY = 10
+_cases_run = [0]
 
 # The planner's refusals and failures, by error type name, as a row's plan_status.
 _PLAN_STATUS = {"InfeasibleError": "infeasible", "SpecError": "invalid", "SolverError":
@@ -93,6 +99,9 @@ def run_case(case):
                           and row.get("success"))
     row["failure"] = "" if row["success"] else failure_text(row)
     row["reproduce"] = "" if row["success"] else case.reproduce()
+    _cases_run[0] += 1
+    if _cases_run[0] % GC_EVERY == 0:
+        gc.collect()
     row.update(worker_pid=os.getpid(), worker_rss_mb=rss_mb(), started_at=started,
                finished_at=time.time(), case_wall_s=time.perf_counter() - t0)
     return row
