@@ -49,8 +49,9 @@ MC = ["--height", "0.10", "--forward", "0,0.20", "--mass", "0.9:1.1", "--frictio
       "--tilt=-0.035:0.035", "--noise", "1.0", "--stand-time", "0.3", "--settle-time", "2.0"]
 SPEEDUP_FLOOR = 1.8
 RAY_TOLERANCE = 0.15
-MEMORY_WARMUP = 20          # cases a worker runs before its resident set is the baseline
-MEMORY_GROWTH_FLOOR = 0.10  # largest growth after that, share of the baseline
+# Bounded memory: the largest resident set over the second half of a worker's cases is at
+# most this share above the largest over its first half (a leak shows as steady growth).
+MEMORY_GROWTH_FLOOR = 0.05
 
 
 def env():
@@ -187,20 +188,20 @@ def stop_and_resume(work, samples, stop_after, log):
 
 
 def memory(rows, first_pids=()):
-    """Per worker: resident set [MB] after its first, MEMORY_WARMUP-th and last case."""
+    """Per worker: resident set [MB] after its first case, largest over each half, last."""
     by_pid = {}
     for r in sorted(rows, key=lambda r: r["finished_at"]):
         by_pid.setdefault(r["worker_pid"], []).append(r["worker_rss_mb"])
     out = []
     for pid, rss in by_pid.items():
-        base = rss[min(MEMORY_WARMUP, len(rss)) - 1]
-        after = rss[min(MEMORY_WARMUP, len(rss)) - 1:]
-        slope = (np.polyfit(np.arange(len(after)), after, 1)[0] * 100
-                 if len(after) > 2 else 0.0)
+        half = max(1, len(rss) // 2)
+        first, second = max(rss[:half]), max(rss[half:] or rss[-1:])
+        tail = rss[half:]
+        slope = (np.polyfit(np.arange(len(tail)), tail, 1)[0] * 100 if len(tail) > 2 else 0.0)
         out.append({"pid": pid, "run": "first run" if pid in first_pids else "resumed run",
-                    "cases": len(rss), "first_mb": rss[0], "base_mb": base,
-                    "max_mb": max(rss), "last_mb": rss[-1],
-                    "growth": (max(after) - base) / base if base else 0.0,
+                    "cases": len(rss), "first_mb": rss[0], "max_first_half_mb": first,
+                    "max_second_half_mb": second, "last_mb": rss[-1],
+                    "growth": (second - first) / first if first else 0.0,
                     "slope_mb_per_100": float(slope), "series": rss})
     return out
 
@@ -273,10 +274,12 @@ def report(scale, big, figure, command, elapsed_s):
          f"{c['resumed_rows']}; {c['unique_ids']} unique ids of {c['cases']}, first rows "
          f"byte-identical, resumed rows all started after the stop in new workers",
          resume_ok),
-        (f"Memory per worker bounded (growth after its {MEMORY_WARMUP}th case <= "
-         f"{100 * MEMORY_GROWTH_FLOOR:.0f} %)",
-         ", ".join(f"{w['base_mb']:.0f} -> max {w['max_mb']:.0f} MB over {w['cases']} cases"
-                   for w in mem) + f"; worst growth {100 * worst_growth:.1f} %",
+        ("Memory per worker bounded (largest resident set over the second half of its cases "
+         f"<= {100 * MEMORY_GROWTH_FLOOR:.0f} % above the first half's)",
+         "; ".join(f"{w['cases']} cases: {w['first_mb']:.0f} MB after the first, largest "
+                   f"{w['max_first_half_mb']:.0f} / {w['max_second_half_mb']:.0f} MB over the "
+                   f"halves, trend {w['slope_mb_per_100']:+.1f} MB per 100 over the second"
+                   for w in mem) + f"; worst {100 * worst_growth:+.1f} %",
          worst_growth <= MEMORY_GROWTH_FLOOR),
     ]
     tries = len(p1["all_throughputs"])

@@ -35,6 +35,10 @@ from sim_bridge.sweep.tasks import run_case
 WORKER_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "OMP_NUM_THREADS": "1",
               "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 IN_FLIGHT_PER_WORKER = 2
+# A local Ray has no dashboard to show task events and metrics: collecting them only takes
+# CPU from the cases on a small machine.
+LOCAL_RAY_CONFIG = {"task_events_report_interval_ms": 0,
+                    "metrics_report_interval_ms": 3_600_000}
 POLL_S = 0.25  # longest a stop waits to be noticed while no case finishes
 
 
@@ -184,7 +188,8 @@ class RayEngine:
             if self.address == "local":
                 ray.init(num_cpus=int(self.workers or os.cpu_count() or 1),
                          include_dashboard=False, runtime_env={"env_vars": env_vars},
-                         log_to_driver=True, configure_logging=False)
+                         log_to_driver=True, configure_logging=False,
+                         _system_config=LOCAL_RAY_CONFIG)
             else:
                 ray.init(address=self.address, runtime_env={"env_vars": env_vars},
                          configure_logging=False)
