@@ -11,7 +11,7 @@ its own), on Monte Carlo cases of a vertical and a 0.20 m forward jump (height 0
 noise 1.0; triggered 0.3 s after the tilted start, 2 s simulated after the jump.
 
 1. Scaling: the same 60 cases with 1 and then 2 pool workers (alternating runs, the best of
-   each kept: `--repeats`, default 2). Throughput = cases over the time from the first case's
+   each kept: `--repeats`, default 3). Throughput = cases over the time from the first case's
    start to the last case's end, read from the rows (each worker's imports and NLP build are
    inside: a case's clock starts before them); the rate from the first dispatch and the
    command's whole run time are shown too.
@@ -335,8 +335,8 @@ def main(argv=None):
     parser.add_argument("--work", type=Path, default=None,
                         help="folder for the sweeps' outputs (default: a new temp folder)")
     parser.add_argument("--json", type=Path, help="also dump the raw numbers here")
-    parser.add_argument("--repeats", type=int, default=2,
-                        help="alternating runs of each scaling case, the best kept (default 2)")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="alternating runs of each scaling case, the best kept (default 3)")
     args = parser.parse_args(argv)
     if args.write and args.quick:
         parser.error("--write records the full run; run it without --quick")

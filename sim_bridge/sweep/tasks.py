@@ -36,9 +36,12 @@ import time
 _PLANNERS = {}   # (robot, planner config) -> JumpPlanner, kept for the worker's life
 # A simulation leaves reference cycles (tens of kB of model buffers each) that only a full
 # collection frees, and full collections are rare: a worker grew by ~0.15 MB per case. One
-# every GC_EVERY cases costs ~20 ms / GC_EVERY per case and keeps the worker's memory flat.
+# every GC_EVERY cases costs ~20 ms / GC_EVERY per case and keeps the worker's memory flat;
+# glibc's malloc_trim then hands the freed heap back, so that the resident set a row reports
+# is what the worker holds (without it, pool workers wandered 20-30 MB above that).
 GC_EVERY = 10
 _cases_run = [0]
+_LIBC = None   # the C library for malloc_trim, loaded on first use (False: there is none)
 
 # The planner's refusals and failures, by error type name, as a row's plan_status.
 _PLAN_STATUS = {"InfeasibleError": "infeasible", "SpecError": "invalid", "SolverError":
@@ -102,6 +105,7 @@ def run_case(case):
     _cases_run[0] += 1
     if _cases_run[0] % GC_EVERY == 0:
         gc.collect()
+        _trim_heap()
     row.update(worker_pid=os.getpid(), worker_rss_mb=rss_mb(), started_at=started,
                finished_at=time.time(), case_wall_s=time.perf_counter() - t0)
     return row
@@ -212,6 +216,22 @@ def _save_plan(plan, path):
     with open(tmp, "w", encoding="utf-8") as fh:
         json.dump(plan.to_dict(), fh)
     os.replace(tmp, path)
+
+
+def _trim_heap():
+    """Return freed heap pages to the OS (glibc; elsewhere nothing to do)."""
+    global _LIBC
+    if _LIBC is None:
+        import ctypes
+        import ctypes.util
+
+        try:
+            _LIBC = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+            _LIBC.malloc_trim.argtypes = [ctypes.c_size_t]
+        except (OSError, AttributeError):
+            _LIBC = False
+    if _LIBC:
+        _LIBC.malloc_trim(0)
 
 
 def rss_mb():
