@@ -36,9 +36,8 @@ def test_mass_and_inertia_come_from_the_model_not_the_yaml(rm):
     assert np.all(np.linalg.eigvalsh(robot.inertia_matrix) > 0)
 
 
-def test_wheel_biped_figures(rm):
-    if rm.robot.name != "wheel_biped":
-        pytest.skip("wheel biped only")
+def test_wheel_biped_figures():
+    rm = RobotModel(robot="wheel_biped")
     r = rm.robot
     assert r.mass == pytest.approx(12.0)
     assert np.allclose(np.diag(r.inertia_matrix), [0.12, 0.08, 0.11], rtol=0.02)
@@ -58,9 +57,8 @@ def test_wheel_biped_figures(rm):
     assert r.leg_extension + 0.01 <= drop <= r.leg_extension + 0.03
 
 
-def test_quadruped_figures(rm):
-    if rm.robot.name != "quadruped":
-        pytest.skip("quadruped only")
+def test_quadruped_figures():
+    rm = RobotModel(robot="quadruped")
     r = rm.robot
     assert 8.0 <= r.mass <= 10.0
     assert r.n_contacts == 4 and not r.rolling_contacts
