@@ -21,6 +21,9 @@ bench: setup
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-43} $(PYTHON) bench/planner_bench.py
 	$(PYTHON) bench/sim_bench.py
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-44} $(PYTHON) bench/ros_bench.py
+	$(PYTHON) bench/envelope.py --perturbed
+	$(PYTHON) bench/quadruped_bench.py
+	$(PYTHON) bench/sweep_bench.py
 
 lint: setup
 	$(VENV)/bin/ruff check .
