@@ -1,5 +1,6 @@
 """planner_node + sim_node + this test as a client: plan, arm, trigger, jump, result."""
 
+import contextlib
 import time
 from pathlib import Path
 
@@ -15,11 +16,13 @@ RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
 
 
-@pytest.fixture
-def system(ros_env, ros_domain, tmp_path):
-    with ros_process(["-m", "srb_jump_planner.ros.planner_node"], ros_env,
+@contextlib.contextmanager
+def running_system(ros_env, ros_domain, tmp_path, node_args=()):
+    """planner_node and sim_node (with `node_args`) and a client node, ready for a plan."""
+    with ros_process(["-m", "srb_jump_planner.ros.planner_node", *node_args], ros_env,
                      tmp_path / "planner.log") as planner, \
-            ros_process(["-m", "sim_bridge.ros.sim_node"], ros_env, tmp_path / "sim.log") as sim, \
+            ros_process(["-m", "sim_bridge.ros.sim_node", *node_args], ros_env,
+                        tmp_path / "sim.log") as sim, \
             ros_node("e2e_client", ros_domain) as (node, executor):
         status, results = [], []
         node.create_subscription(SimStatus, "/sim/status", status.append, 50)
@@ -30,6 +33,12 @@ def system(ros_env, ros_domain, tmp_path):
         yield dict(node=node, executor=executor, status=status, results=results,
                    trigger=trigger, planner=planner, sim=sim, logs=tmp_path,
                    golden=Path(__file__).with_name("golden") / "default_vertical_plan.json")
+
+
+@pytest.fixture
+def system(ros_env, ros_domain, tmp_path):
+    with running_system(ros_env, ros_domain, tmp_path) as running:
+        yield running
 
 
 def test_trigger_without_a_plan_does_nothing_harmful(system):
@@ -152,20 +161,9 @@ def test_command_line_call_and_trigger(system, ros_env, tmp_path):
 
 @pytest.fixture
 def quadruped_system(ros_env, ros_domain, tmp_path):
-    robot = ["--ros-args", "-p", "robot:=quadruped"]
-    with ros_process(["-m", "srb_jump_planner.ros.planner_node", *robot], ros_env,
-                     tmp_path / "planner.log") as planner, \
-            ros_process(["-m", "sim_bridge.ros.sim_node", *robot], ros_env,
-                        tmp_path / "sim.log") as sim, \
-            ros_node("e2e_quadruped", ros_domain) as (node, executor):
-        status, results = [], []
-        node.create_subscription(SimStatus, "/sim/status", status.append, 50)
-        node.create_subscription(JumpResult, "/jump_result", results.append, RELIABLE)
-        trigger = node.create_publisher(Empty, "/jump_trigger", RELIABLE)
-        assert spin_until(executor, lambda: status and trigger.get_subscription_count() > 0,
-                          60, sim), (tmp_path / "sim.log").read_text()
-        yield dict(node=node, executor=executor, status=status, results=results,
-                   trigger=trigger, planner=planner, sim=sim, logs=tmp_path)
+    with running_system(ros_env, ros_domain, tmp_path,
+                        ["--ros-args", "-p", "robot:=quadruped"]) as running:
+        yield running
 
 
 def test_the_quadruped_through_both_nodes(quadruped_system):

@@ -9,8 +9,10 @@ torques while a plan's stance is tracked, and places the legs in flight:
   distributed over the feet by the force QP, legs to the landing posture in flight.
 """
 
+import abc
 
-class StanceController:
+
+class StanceController(abc.ABC):
     """Interface; `sim` is the `Simulation` (model, config, measured state, references)."""
 
     def __init__(self, sim):
@@ -18,21 +20,21 @@ class StanceController:
         self.rm = sim.rm
         self.cfg = sim.cfg
 
+    @abc.abstractmethod
     def balance(self, leg_kp=None, leg_kd=None, height=None, pitch_ref=0.0):
         """Joint torques (actuator order) that hold the stance at the commanded height.
 
         leg_kp, leg_kd: leg stiffness override (soft legs after a touchdown); pitch_ref: base
         pitch to hold [rad] (a pitched landing is brought back to level gradually).
         """
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def contact_torques(self, forces, points, ref):
         """Joint torques that apply `forces` (C x 3) at `points` while tracking `ref`."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def flight(self, jump, ref):
         """Joint torques in the air: legs to the landing posture of `jump`."""
-        raise NotImplementedError
 
 
 def stance_for(sim):

@@ -22,6 +22,7 @@ so they keep their planners too.
 """
 
 import contextlib
+import functools
 import multiprocessing
 import os
 import signal
@@ -41,6 +42,15 @@ LOCAL_RAY_CONFIG = {"task_events_report_interval_ms": 0,
                     "metrics_report_interval_ms": 3_600_000}
 POLL_S = 0.25  # longest a stop waits to be noticed while no case finishes
 
+
+
+def _fill(pending, todo, limit, submit):
+    """Submit cases from `todo` until `limit` are in flight; pending maps handle -> case."""
+    while len(pending) < limit:
+        case = next(todo, None)
+        if case is None:
+            return
+        pending[submit(case)] = case
 
 class SweepError(RuntimeError):
     """A sweep could not go on (a worker died or raised); finished rows are kept."""
@@ -105,15 +115,8 @@ class ProcessEngine:
     def run(self, cases, on_row):
         """Run every case of the iterable; on_row(row) for each as it finishes."""
         pending = {}
-        todo = iter(cases)
-        limit = IN_FLIGHT_PER_WORKER * self.workers
-
-        def fill():
-            while len(pending) < limit:
-                case = next(todo, None)
-                if case is None:
-                    return
-                pending[self._pool.submit(run_case, case)] = case
+        fill = functools.partial(_fill, pending, iter(cases), IN_FLIGHT_PER_WORKER * self.workers,
+                                 lambda case: self._pool.submit(run_case, case))
 
         fill()
         while pending:
@@ -221,15 +224,8 @@ class RayEngine:
         ray = self._ray
         remote = ray.remote(num_cpus=1, max_retries=0)(run_case)
         pending = {}
-        todo = iter(cases)
-        limit = IN_FLIGHT_PER_WORKER * self.workers
-
-        def fill():
-            while len(pending) < limit:
-                case = next(todo, None)
-                if case is None:
-                    return
-                pending[remote.remote(case)] = case
+        fill = functools.partial(_fill, pending, iter(cases), IN_FLIGHT_PER_WORKER * self.workers,
+                                 remote.remote)
 
         try:
             fill()
