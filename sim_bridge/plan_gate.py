@@ -387,7 +387,11 @@ def check_forces(plan, gate):
 
 
 def check_contact_points(plan, gate):
-    """Contact points on the ground, in stance inside the reach box; wheels roll, feet stay."""
+    """Contact points on the ground and within reach; wheels roll, feet stay, flight waits.
+
+    In stance inside the reach box; wheels roll along the heading, point feet stay; in flight
+    each stays at its touchdown point.
+    """
     lim, robot = gate.limits, gate.robot
     feet, on, ph = plan.foot_positions, plan.in_contact, plan.phase_index
     # On the ground: in stance where they push, in flight where they will touch down.
@@ -406,6 +410,15 @@ def check_contact_points(plan, gate):
         _fail(f"foot_positions{_index(k[:2])} ({robot.contact_names[k[1]]}) is "
               f"{_g(rel[k])} m from the CoM along body {'xyz'[k[2]]}, outside its reach "
               f"{lo}..{hi} m +- {_g(m)} m (plan_gate.reach_margin)")
+    # Flight: a contact point is where its leg touches down (the simulator swings the leg to
+    # it), so it stays at the first landing knot's point, which is within reach.
+    flying = ph == FLIGHT
+    moved = np.linalg.norm(feet[1:] - feet[:-1], axis=-1)
+    k = _worst(np.where(flying[:-1, None], moved - lim.wheel_slip, -1.0))
+    if k is not None:
+        _fail(f"foot_positions[{k[0] + 1}][{k[1]}] ({robot.contact_names[k[1]]}) moves "
+              f"{_g(moved[k])} m in flight, above {_g(lim.wheel_slip)} m (plan_gate.wheel_slip;"
+              f" a contact point in flight is its touchdown point)")
     # Consecutive knots of one stance: wheels move along the heading only, feet not at all.
     same = (ph[1:] == ph[:-1]) & (ph[1:] != FLIGHT)
     step = feet[1:] - feet[:-1]

@@ -98,6 +98,8 @@ def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.00
             # tau_z = sum (r x f)_z ; differential force along the heading.
             diff = -side * tau_z / (2 * half)
             forces[k, i] = total / 2 + diff * rz[:, 0]
+    # In flight a contact point is where the leg touches down.
+    feet[n_push:n_push + n_flight] = feet[n_push + n_flight]
     t_td = (n_push + n_flight) * dt
     return {
         "format": "srb_jump_plan/1",

@@ -135,6 +135,11 @@ CASES = {
                           "reach -0.08..0.08 m"),
     "foot in the air": (lambda d: d["foot_positions"][2][1].__setitem__(2, 0.1),
                         "on the ground"),
+    "feet moved in flight": (lambda d: [d["foot_positions"][k][0].__setitem__(0, 1.5)
+                                        for k in _flight(d)[:-1]], r"moves 1\.\d+ m in flight"),
+    "flight feet off the touchdown": (lambda d: [d["foot_positions"][k][1].__setitem__(0, 0.6)
+                                                 for k in _flight(d)],
+                                      r"foot_positions\[\d+\]\[1\].* in flight"),
     "wheel slides sideways": (lambda d: d["foot_positions"][4][1].__setitem__(1, -0.16),
                               "sideways"),
     "nan mass": (lambda d: d["robot"].update(mass=float("nan")), "robot.mass is nan"),

@@ -29,6 +29,56 @@ def plan_client_qos():
                       durability=DurabilityPolicy.VOLATILE)
 
 
+def _server_endpoints(node, client):
+    """GIDs of the DDS readers that take this service's requests (one per server)."""
+    topic = f"rq{client.srv_name}Request"
+    return {bytes(info.endpoint_gid)
+            for info in node.get_subscriptions_info_by_topic(topic, no_mangle=True)}
+
+
+def call_plan(node, client, request, timeout, executor=None, slice_s=0.05):
+    """Send `request` on `client`, spinning `node`, and return the response (None: timeout).
+
+    `executor` spins instead of the global one (a node of its own context needs its own).
+
+    Waits for the service first. A request sent to a server that has since gone (a restarted
+    planner_node: the graph still lists the old one for a moment, and the request goes to a
+    reader that is gone) is never answered, so when a server appears that was not there at
+    the send, the request is sent again; the first answer wins. Everything happens within
+    `timeout` seconds.
+    """
+    import rclpy
+
+    def spin():
+        if executor is None:
+            rclpy.spin_once(node, timeout_sec=slice_s)
+        else:
+            executor.spin_once(timeout_sec=slice_s)
+
+    deadline = time.monotonic() + timeout
+    while not client.service_is_ready():
+        if time.monotonic() >= deadline:
+            return None
+        spin()
+    futures = [client.call_async(request)]
+    servers = _server_endpoints(node, client)
+    try:
+        while time.monotonic() < deadline:
+            done = next((f for f in futures if f.done()), None)
+            if done is not None:
+                return done.result()
+            spin()
+            now = _server_endpoints(node, client)
+            if now - servers and client.service_is_ready():
+                futures.append(client.call_async(request))
+            servers = now
+        return None
+    finally:
+        for future in futures:
+            if not future.done():
+                client.remove_pending_request(future)
+
+
 def add_arguments(parser, name):
     """Arguments of `srb-jump call` / `srb-jump trigger`."""
     parser.add_argument("--timeout", type=float, default=30.0,
@@ -82,11 +132,9 @@ def call(args):
                                    forward=args.forward, lateral=args.lateral, yaw=args.yaw,
                                    stand_height=args.stand_height, dry_run=args.dry_run)
         start = time.perf_counter()
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=args.timeout)
-        if not future.done():
+        response = call_plan(node, client, request, args.timeout)
+        if response is None:
             raise CliError(f"no answer from /plan_jump within {args.timeout} s")
-        response = future.result()
         round_trip = time.perf_counter() - start
     finally:
         node.destroy_node()
