@@ -10,9 +10,8 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
 from srb_jump_planner.resources import config_path
+from srb_jump_planner.safe_io import load_yaml, short
 
 DEFAULTS = {
     "control_dt": 0.001,
@@ -222,14 +221,14 @@ class SimConfig:
 
 def _float(value, where):
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"sim config: {where}={value!r} is not a number")
+        raise ValueError(f"sim config: {where}={short(value)} is not a number")
     return float(value)
 
 
 def _merge(base, over, where=""):
     for key, value in (over or {}).items():
         if key not in base:
-            raise ValueError(f"sim config: unknown key '{where}{key}' "
+            raise ValueError(f"sim config: unknown key {short(f'{where}{key}')} "
                              f"(known: {', '.join(base)})")
         if isinstance(base[key], dict):
             if not isinstance(value, dict):
@@ -241,8 +240,8 @@ def _merge(base, over, where=""):
 
 
 def _read(path):
-    with open(path, encoding="utf-8") as fh:
-        data = yaml.safe_load(fh) or {}
+    """One sim YAML, bounded (safe_io.MAX_YAML_BYTES, alias and depth limits)."""
+    data = load_yaml(path, "sim config") or {}
     if not isinstance(data, dict):
         raise ValueError(f"sim config: '{path}' is not a YAML mapping")
     return data
@@ -258,9 +257,11 @@ def load_sim_config(path=None, overrides=None, robot=None):
         return path
     cfg = copy.deepcopy(DEFAULTS)
     try:
-        _merge(cfg, _read(config_path("sim.yaml")))
+        shipped = config_path("sim.yaml")
     except FileNotFoundError:
-        pass
+        shipped = None
+    if shipped is not None and shipped.is_file():
+        _merge(cfg, _read(shipped))
     if robot is not None and robot.source:
         own = Path(robot.source).parent / "sim.yaml"
         if own.is_file():
@@ -270,6 +271,6 @@ def load_sim_config(path=None, overrides=None, robot=None):
             raise ValueError(f"sim config: no such file '{path}'")
         _merge(cfg, _read(path))
     _merge(cfg, overrides or {})
-    if not 0.0005 <= float(cfg["control_dt"]) <= 0.002:
+    if not 0.0005 <= _float(cfg["control_dt"], "control_dt") <= 0.002:
         raise ValueError(f"sim config: control_dt={cfg['control_dt']} outside 0.0005..0.002 s")
     return SimConfig.from_dict(cfg)

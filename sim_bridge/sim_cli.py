@@ -9,8 +9,10 @@ def add_arguments(parser, name="sim"):
     """Options of `srb-jump sim`."""
     parser.add_argument("--plan", required=True, help="plan JSON (srb_jump_plan/1)")
     parser.add_argument("--out", help="write the result JSON (srb_jump_result/1) here")
-    parser.add_argument("--video", help="write an MP4 of the run (offscreen, Mesa)")
-    parser.add_argument("--plot", help="write a PNG: planned vs achieved")
+    parser.add_argument("--video", help="write an MP4 of the run (offscreen, Mesa; the "
+                        "extension picks the container: .mp4, .mkv or .mov)")
+    parser.add_argument("--plot", help="write a figure, planned vs achieved: .png, .svg, .pdf "
+                        "or .jpg (PNG to a device or pipe)")
     parser.add_argument("--viewer", action="store_true",
                         help="interactive MuJoCo viewer: space = jump, up/down = stand height "
                              "+-1 cm, r = reset")
@@ -26,10 +28,15 @@ def add_arguments(parser, name="sim"):
                              "robot.yaml (default: the plan's robot)")
 
 
+VIDEO_FORMATS = (".mp4", ".mkv", ".mov")
+
+
 def run(args):
     """Execute the sub-command."""
+    from sim_bridge import runner
     from sim_bridge.model import Perturbation
     from sim_bridge.simulation import Simulation
+    from srb_jump_planner import export
     from srb_jump_planner.plan import load_plan
 
     try:
@@ -40,6 +47,20 @@ def run(args):
         raise CliError(f"--stand-time {args.stand_time} outside 0..60 s")
     if not 0.0 <= args.settle_time <= 60.0:
         raise CliError(f"--settle-time {args.settle_time} outside 0..60 s")
+    # Output paths are checked before the model is built and the run is simulated, and the
+    # result files are written all or nothing after it (see export.OutputSet).
+    outputs = export.OutputSet()
+    done = {}
+    try:
+        outputs.add("--out", args.out, lambda p: runner.write_result(done["result"], p))
+        outputs.add("--plot", args.plot, lambda p: runner.write_plot(done["result"], p),
+                    formats=export.IMAGE_FORMATS)
+        if args.video:
+            # ffmpeg writes the video itself and picks the container from the extension.
+            export.check_output_path("--video", args.video, VIDEO_FORMATS,
+                                     stream_default=False)
+    except export.OutputError as exc:
+        raise CliError(str(exc)) from None
     try:
         config = args.config
         robot = args.robot or load_plan(args.plan).robot_name
@@ -53,8 +74,6 @@ def run(args):
         from sim_bridge.viewer import run_viewer
 
         return run_viewer(plan, perturb, config=config, robot=robot)
-    from sim_bridge import runner
-
     video = None
     try:
         if args.video:
@@ -70,10 +89,11 @@ def run(args):
     finally:
         if video is not None:
             video.close()
-    if args.out:
-        runner.write_result(result, args.out)
-    if args.plot:
-        runner.write_plot(result, args.plot)
+    done["result"] = result
+    try:
+        outputs.commit()
+    except export.OutputError as exc:
+        raise CliError(str(exc)) from None
     summary = runner.public_result(result)
     keys = ("plan_id", "success", "fell", "planned_apex", "achieved_apex", "apex_error",
             "landing_error", "yaw_error", "max_abs_pitch", "settled", "real_time_factor",

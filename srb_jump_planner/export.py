@@ -1,4 +1,4 @@
-"""Plan writers besides JSON: CSV (one row per knot), a C header, and a PNG figure.
+"""Plan writers besides JSON: CSV (one row per knot), a C header, and a figure.
 
 CSV columns: knot, t, phase, x y z, roll pitch yaw, vx vy vz, wx wy wz, ax ay az,
 wdx wdy wdz, then per contact <name>_contact, <name>_fx/_fy/_fz, <name>_foot_x/_y/_z.
@@ -11,16 +11,24 @@ firmware code can include the plan instead of copying numbers by hand. A library
 (`c_library_header_text`, written by `srb-jump library`) holds several plans of one robot with
 the entry as the arrays' first index, and lookups by (height, forward, yaw).
 
-OutputSet: the outputs of one command written all or nothing. Each file is written to a temp
-file in its target folder; only when every writer has succeeded are they moved into place
-with os.replace, so a failing output (a missing folder, a full disk) leaves every existing
-file untouched.
+OutputSet: the outputs of one command, checked before the command's work and written all or
+nothing after it. Each output is written to a temp file first; only when every writer has
+succeeded are they put in place, so a failing output (a missing folder, a full disk) leaves
+every existing file untouched. A regular file is replaced (os.replace of a temp file in its
+folder; through a symlink, the link's target), a character device, FIFO or /dev/stdout is
+written through and never replaced. A path ending in '/', a folder, a block device, an
+unwritable or full folder and a plot without an image extension (IMAGE_FORMATS; a device
+without one gets PNG) are refused up front.
 """
 
 import csv
 import os
 import re
+import shutil
+import stat
+import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -276,7 +284,10 @@ def write_c_library_header(plans, keys, steps, path, prefix="SRB_JUMP_LIBRARY"):
 
 
 def write_plot(plan, path):
-    """PNG figure: CoM height and horizontal motion, attitude, per-contact forces, phases."""
+    """Figure of CoM height and horizontal motion, attitude, per-contact forces, phases.
+
+    The extension of `path` picks the format (matplotlib: .png, .svg, .pdf, .jpg).
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -345,6 +356,17 @@ def _min_span(ax, values, span):
         ax.set_ylim(mid - span / 2, mid + span / 2)
 
 
+IMAGE_FORMATS = (".png", ".svg", ".pdf", ".jpg", ".jpeg")
+# Options whose output is an image unless add() is given other formats.
+DEFAULT_FORMATS = {"--plot": IMAGE_FORMATS}
+# A folder with less free space is refused before the work; a file system that fills while
+# the outputs are written still fails cleanly (the temp files are removed).
+MIN_FREE_BYTES = 64 * 1024
+# Paths that name one of this process's open descriptors: written through that descriptor,
+# so `--out /dev/stdout > plan.json` appends where stdout is, like the usual tools.
+_FD_PATH = re.compile(r"/dev/(stdout|stderr|fd/(\d+))|/proc/self/fd/(\d+)")
+
+
 class OutputError(Exception):
     """An output file could not be written; the message names the option and the path."""
 
@@ -354,15 +376,160 @@ class OutputError(Exception):
         self.option, self.path, self.reason = option, str(path), reason
 
 
-class OutputSet:
-    """Files of one command, written all or nothing (temp files, then os.replace).
+@dataclass
+class OutputTarget:
+    """Where one output goes, as found by check_output_path.
 
-    add(option, path, writer) checks the path at once (the folder exists and is writable, the
-    path is not a folder, no two outputs share a path), so a command can refuse a bad path
-    before it does its work; commit() calls each writer(temp_path) and moves the files into
-    place only when all of them succeeded. The temp file keeps the target's extension
-    (matplotlib picks the image format from it) and the result gets the permissions of the
-    file it replaces (a new file: 0666 minus the umask).
+    stream: written through (a character device, a FIFO, an open descriptor) rather than
+    replaced; dest: the file to replace (a symlink's resolved target) or the path to open;
+    fd: the descriptor of /dev/stdout, /dev/fd/N; suffix: the extension of the temp file the
+    writer fills (it picks the image format).
+    """
+
+    option: str
+    path: str
+    dest: str
+    suffix: str
+    stream: bool = False
+    fd: object = None
+
+
+def check_output_path(option, path, formats=None, stream_default=True):
+    """Check that `path` can take an output before any work is done; OutputTarget or OutputError.
+
+    Refused: a path ending in '/', a folder, a block device or socket, a missing or
+    unwritable folder (a real probe file, so a read-only mount fails for root too), a folder
+    with less than MIN_FREE_BYTES free, and, with `formats` (extensions such as
+    IMAGE_FORMATS), a name without one of them. A device, FIFO or descriptor path with no
+    extension gets formats[0] when `stream_default` (PNG for a plot), else it is refused.
+    """
+    text = os.fspath(path)
+    if formats is None:
+        formats = DEFAULT_FORMATS.get(option)
+    if text.endswith(("/", os.sep)):
+        raise OutputError(option, text, "the path ends in '/', which names a folder; give a "
+                          "file name")
+    fd = _fd_number(text)
+    if fd is not None:
+        try:
+            st = os.fstat(fd)
+        except OSError:
+            raise OutputError(option, text, f"file descriptor {fd} is not open") from None
+        mode = st.st_mode
+        if stat.S_ISDIR(mode):
+            raise OutputError(option, text, "it is a folder")
+        return OutputTarget(option, text, text, _suffix(option, text, "", formats, True,
+                                                        stream_default), True, fd)
+    try:
+        st = os.stat(text)
+    except FileNotFoundError:
+        st = None
+    except NotADirectoryError:
+        raise OutputError(option, text, f"{os.path.dirname(text)} is not a folder") from None
+    except OSError as exc:
+        raise OutputError(option, text, exc.strerror or str(exc)) from None
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        mode = st.st_mode
+        if stat.S_ISDIR(mode):
+            raise OutputError(option, text, "it is a folder")
+        if stat.S_ISCHR(mode) or stat.S_ISFIFO(mode):
+            if not os.access(text, os.W_OK):
+                raise OutputError(option, text, "the device is not writable")
+            return OutputTarget(option, text, text, _suffix(option, text, "", formats, True,
+                                                            stream_default), True)
+        kind = "a block device" if stat.S_ISBLK(mode) else \
+            "a socket" if stat.S_ISSOCK(mode) else "not a regular file"
+        raise OutputError(option, text, f"it is {kind}; give a file, a character device or "
+                          "a FIFO")
+    # A regular file, or a new one; through a symlink, its target (a dangling link's target
+    # is created), so the link itself stays.
+    dest = os.path.realpath(text)
+    probe_folder(option, text, os.path.dirname(dest))
+    return OutputTarget(option, text, dest, _suffix(option, text, dest, formats, False,
+                                                    stream_default))
+
+
+def probe_folder(option, path, folder):
+    """Refuse (OutputError) a folder that is missing, not writable or nearly full.
+
+    Writability is tested by creating and removing a file: os.access says yes to root even
+    on a read-only mount.
+    """
+    folder = os.fspath(folder) or "."
+    if not os.path.isdir(folder):
+        if os.path.exists(folder):
+            raise OutputError(option, path, f"{folder} is not a folder")
+        raise OutputError(option, path, f"folder {folder} does not exist")
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".srb-jump-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise OutputError(option, path, f"folder {folder} is not writable "
+                          f"({exc.strerror or exc})") from None
+    free = free_bytes(folder)
+    if free is not None and free < MIN_FREE_BYTES:
+        raise OutputError(option, path, f"folder {folder} has {free // 1024} KiB free, below "
+                          f"the {MIN_FREE_BYTES // 1024} KiB an output needs")
+
+
+def free_bytes(folder):
+    """Bytes this process may still write in `folder` (None when the file system won't say)."""
+    try:
+        st = os.statvfs(folder)
+    except OSError:
+        return None
+    if st.f_blocks == 0:
+        return None
+    blocks = st.f_bfree if os.geteuid() == 0 else st.f_bavail
+    return blocks * st.f_frsize
+
+
+def _fd_number(text):
+    match = _FD_PATH.fullmatch(text)
+    if match is None:
+        return None
+    if match.group(1) in ("stdout", "stderr"):
+        return 1 if match.group(1) == "stdout" else 2
+    return int(match.group(2) or match.group(3))
+
+
+def _suffix(option, text, dest, formats, stream, stream_default):
+    """Extension of the temp file: the path's own (or its link target's), checked."""
+    given = Path(text).suffix
+    if not formats:
+        return given
+    allowed = tuple(f.lower() for f in formats)
+    if given.lower() in allowed:
+        return given
+    if dest and Path(dest).suffix.lower() in allowed:
+        return Path(dest).suffix
+    if stream and not given and stream_default:
+        return formats[0]
+    names = ", ".join(formats)
+    if given:
+        raise OutputError(option, text, f"'{given}' is not one of the formats {names}")
+    raise OutputError(option, text, f"the name has no extension; end it in one of {names} "
+                      "(the extension picks the format)")
+
+
+class OutputSet:
+    """Files of one command, written all or nothing, each the way the usual tools write it.
+
+    add(option, path, writer, formats=None) checks the path at once (check_output_path: the
+    folder exists, is writable and has space, the path is not a folder, no two outputs share a
+    file, an image has an image extension), so a command refuses a bad path before it does
+    its work. commit() calls each writer(temp_path) and puts the outputs in place only when
+    every writer succeeded:
+
+    - a regular file (new, or existing, also through a symlink) is written to a temp file in
+      its folder and moved over it with os.replace; it keeps the mode and owner of the file
+      it replaces (a new file: 0666 minus the umask); a symlink stays and its target changes;
+    - a character device (/dev/null), a FIFO or an open descriptor (/dev/stdout, /dev/fd/N)
+      is written through: the content is copied into it, it is never replaced.
+
+    The temp file keeps the output's extension (matplotlib picks the image format from it);
+    a device or pipe without an image extension gets PNG (formats[0]).
     """
 
     def __init__(self):
@@ -376,64 +543,111 @@ class OutputSet:
     @property
     def paths(self):
         """Target paths in the order they were added."""
-        return [str(path) for _, path, _ in self._items]
+        return [target.path for target, _ in self._items]
 
-    def add(self, option, path, writer):
-        """Register `writer(path)` for `path` (skipped if path is None); OutputError if bad."""
+    def add(self, option, path, writer, formats=None):
+        """Register `writer(path)` for `path` (skipped if path is None); OutputError if bad.
+
+        formats: allowed extensions, e.g. IMAGE_FORMATS (default: DEFAULT_FORMATS of the
+        option, so --plot is an image; any extension otherwise).
+        """
         if path is None or path == "":
             return
-        target = Path(path)
-        folder = target.parent
-        if any(target.resolve() == p.resolve() for _, p, _ in self._items):
+        target = check_output_path(option, path, formats)
+        if not target.stream and any(not t.stream and t.dest == target.dest
+                                     for t, _ in self._items):
             raise OutputError(option, path, "the same path is given for another output")
-        if target.is_dir():
-            raise OutputError(option, path, "it is a folder")
-        if not folder.is_dir():
-            raise OutputError(option, path, f"folder {folder} does not exist")
-        if not os.access(folder, os.W_OK | os.X_OK):
-            raise OutputError(option, path, f"folder {folder} is not writable")
-        self._items.append((option, target, writer))
+        self._items.append((target, writer))
 
     def commit(self):
-        """Write every output to a temp file, then move all into place; OutputError if any fails.
+        """Write every output to a temp file, then put all in place; OutputError if any fails.
 
         Returns the target paths written.
         """
         staged = []
         try:
-            for option, target, writer in self._items:
-                fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.stem}.",
-                                           suffix=f".tmp{target.suffix}")
+            for target, writer in self._items:
+                if target.stream:
+                    fd, tmp = tempfile.mkstemp(prefix="srb-jump-out-", suffix=target.suffix)
+                else:
+                    dest = Path(target.dest)
+                    fd, tmp = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.stem}.",
+                                               suffix=f".tmp{target.suffix}")
                 os.close(fd)
-                staged.append((option, target, tmp))
+                staged.append((target, tmp))
                 try:
                     writer(tmp)
-                    os.chmod(tmp, _mode_for(target))
+                    if not target.stream:
+                        _keep_mode_and_owner(tmp, target.dest)
                 except OSError as exc:
-                    raise OutputError(option, target, exc.strerror or str(exc)) from None
+                    raise OutputError(target.option, target.path,
+                                      _reason(exc, tmp, target.path)) from None
                 except Exception as exc:  # noqa: BLE001 - e.g. an image format matplotlib lacks
-                    raise OutputError(option, target, f"{type(exc).__name__}: {exc}") from None
+                    raise OutputError(target.option, target.path,
+                                      _reason(exc, tmp, target.path)) from None
             done = []
-            for option, target, tmp in staged:
+            # Devices, pipes and descriptors first: a write there can fail (a full device, a
+            # closed pipe) and cannot be taken back; a rename within a folder needs no space.
+            for target, tmp in sorted(staged, key=lambda item: not item[0].stream):
                 try:
-                    os.replace(tmp, target)
+                    if target.stream:
+                        _write_through(tmp, target)
+                    else:
+                        os.replace(tmp, target.dest)
                 except OSError as exc:
-                    outcome = (f"already in place: {', '.join(done)}" if done
+                    outcome = (f"already written: {', '.join(done)}" if done
                                else "nothing was written")
-                    raise OutputError(option, target, exc.strerror or str(exc), outcome) from None
-                done.append(str(target))
+                    raise OutputError(target.option, target.path,
+                                      _reason(exc, tmp, target.path), outcome) from None
+                done.append(target.path)
         finally:
-            for _, _, tmp in staged:
+            for _, tmp in staged:
                 if os.path.exists(tmp):
                     os.unlink(tmp)
         return self.paths
 
 
-def _mode_for(target):
-    """Permissions for a file that replaces `target`: its own, or 0666 minus the umask."""
+def _reason(exc, tmp, path):
+    """One line: the OS error text, or the exception's, naming the target instead of the temp."""
+    if isinstance(exc, OSError) and exc.strerror:
+        text = exc.strerror
+    else:
+        name = "" if isinstance(exc, OSError) else f"{type(exc).__name__}: "
+        text = name + str(exc).replace(str(tmp), str(path))
+    text = " ".join(text.split())
+    return text if len(text) <= 300 else text[:297] + "..."
+
+
+def _write_through(tmp, target):
+    """Copy the staged output into a device, FIFO or open descriptor."""
+    with open(tmp, "rb") as src:
+        if target.fd is None:
+            with open(target.dest, "wb") as dst:
+                shutil.copyfileobj(src, dst)
+            return
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()  # what the command printed so far comes first
+            except (OSError, ValueError):
+                pass
+        while chunk := src.read(1 << 16):
+            view = memoryview(chunk)
+            while view:
+                view = view[os.write(target.fd, view):]
+
+
+def _keep_mode_and_owner(tmp, dest):
+    """Give the temp file the mode (and, as root, the owner) of the file it will replace."""
     try:
-        return os.stat(target).st_mode & 0o7777
+        st = os.stat(dest)
     except OSError:
         umask = os.umask(0)
         os.umask(umask)
-        return 0o666 & ~umask
+        os.chmod(tmp, 0o666 & ~umask)
+        return
+    os.chmod(tmp, st.st_mode & 0o7777)
+    if os.geteuid() == 0:
+        try:
+            os.chown(tmp, st.st_uid, st.st_gid)
+        except OSError:
+            pass

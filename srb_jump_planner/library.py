@@ -23,7 +23,8 @@ keys all lie within tol of the query, or -1.
 
 Entries the planner refuses (INFEASIBLE) or fails to solve stay in the index with the reason
 and are left out of the header; the command then exits with 1 (the library is still written).
-The folder is written all or nothing: built next to the target and renamed into place.
+The folder is written all or nothing: built next to the target and renamed into place (for a
+symlink, next to the folder it names, which is replaced; the link stays).
 """
 
 import json
@@ -204,7 +205,10 @@ def run(args):
              "n_contacts": plans[0].n_contacts, "entries": entries}
     try:
         write_library(target, index, plans, args.prefix)
-    except (OSError, ValueError) as exc:
+    except OSError as exc:
+        raise CliError(f"--out: cannot write {target}: {exc.strerror or exc}; nothing was "
+                       "written") from None
+    except ValueError as exc:
         raise CliError(f"--out: cannot write {target}: {exc}") from None
     missing = [e for e in entries if e["header_index"] is None]
     print(f"library {target}: {len(plans)} of {len(entries)} jumps planned; index.json, "
@@ -214,33 +218,44 @@ def run(args):
 
 
 def _check_target(target, error):
-    """The library folder may be new, empty, or hold a library (which is replaced)."""
+    """The library folder may be new, empty, or hold a library (which is replaced).
+
+    Its parent (through a symlink, the link target's) must take the staging folder: it is
+    probed with a real file (a read-only mount fails for root too) and must have space.
+    """
+    from .export import OutputError, probe_folder
+
     if target.exists():
         if not target.is_dir():
-            raise error(f"--out: {target} is a file, not a folder")
+            raise error(f"--out: {target} is not a folder")
         if any(target.iterdir()) and not _is_library(target):
             raise error(f"--out: {target} exists, is not empty and holds no jump library; "
                         "choose a new folder")
-    parent = target.resolve().parent
-    if not parent.is_dir():
-        raise error(f"--out: folder {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise error(f"--out: folder {parent} is not writable")
+    try:
+        probe_folder("--out", target, Path(os.path.realpath(target)).parent)
+    except OutputError as exc:
+        raise error(str(exc)) from None
 
 
 def _is_library(folder):
+    from .plan import MAX_FILE_BYTES
+    from .safe_io import load_json
+
     try:
-        with open(folder / "index.json", encoding="utf-8") as fh:
-            return json.load(fh).get("format") == FORMAT
-    except (OSError, ValueError, AttributeError):
+        return load_json(folder / "index.json", "library", MAX_FILE_BYTES).get("format") == \
+            FORMAT
+    except (ValueError, AttributeError):
         return False
 
 
 def write_library(target, index, plans, prefix=DEFAULT_PREFIX):
-    """Write index.json, plans/ and the C header into a new folder, then move it to `target`."""
+    """Write index.json, plans/ and the C header into a new folder, then move it to `target`.
+
+    A symlink to a library folder stays a link: the folder it names is replaced.
+    """
     from .export import write_c_library_header
 
-    target = Path(target)
+    target = Path(os.path.realpath(target))
     parent = target.resolve().parent
     staging = Path(tempfile.mkdtemp(dir=parent, prefix=f".{target.name}."))
     try:

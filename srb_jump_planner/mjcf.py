@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 
 from .errors import ConfigError
+from .safe_io import check_mjcf
 
 BASE_BODY = "base"
 STAND_KEY = "stand"
@@ -46,10 +47,15 @@ class Leg:
 
 
 def load_model(path):
-    """Compile an MJCF file; ConfigError names the file and MuJoCo's message."""
+    """Compile an MJCF file; ConfigError names the file and MuJoCo's message.
+
+    The file and its <include>s are refused above safe_io.MAX_MJCF_BYTES each before MuJoCo
+    reads them.
+    """
     path = Path(path)
     if not path.is_file():
         raise ConfigError("model", f"no such MJCF file '{path}'")
+    check_mjcf(path, "model")
     try:
         return mujoco.MjModel.from_xml_path(str(path))
     except ValueError as exc:

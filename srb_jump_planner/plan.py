@@ -236,24 +236,38 @@ def _plain(obj):
 
 
 def read_plan_file(path, max_bytes=None):
-    """The JSON object of a plan file; refuses files above `max_bytes` before reading them."""
+    """The JSON object of a plan file; refuses files above `max_bytes` before reading them.
+
+    At most max_bytes + 1 bytes are read (the file may grow after stat), and JSON nested
+    deeper than safe_io.MAX_DEPTH levels is refused (a plan nests 4 deep).
+    """
+    from .safe_io import MAX_DEPTH, json_depth_ok
+
     limit = int(MAX_FILE_BYTES if max_bytes is None else max_bytes)
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"plan: no such file '{path}'")
+    too_big = f"above the limit of {limit / 1e6:g} MB (plan_gate.max_file_bytes)"
     size = path.stat().st_size
     if size > limit:
-        raise ValueError(f"plan: '{path}' is {size / 1e6:.1f} MB, above the limit of "
-                         f"{limit / 1e6:g} MB (plan_gate.max_file_bytes)")
+        raise ValueError(f"plan: '{path}' is {size / 1e6:.1f} MB, {too_big}")
     try:
         with open(path, "rb") as fh:
-            return json.loads(fh.read(limit + 1))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"plan: '{path}' is not valid JSON ({exc})") from None
-    except RecursionError:
-        raise ValueError(f"plan: '{path}' nests JSON too deeply") from None
+            data = fh.read(limit + 1)
     except OSError as exc:
         raise ValueError(f"plan: cannot read '{path}' ({exc.strerror})") from None
+    if len(data) > limit:
+        raise ValueError(f"plan: '{path}' grew while it was read, {too_big}")
+    too_deep = f"plan: '{path}' nests JSON too deeply (more than {MAX_DEPTH} levels)"
+    try:
+        value = json.loads(data)
+    except RecursionError:
+        raise ValueError(too_deep) from None
+    except ValueError as exc:  # bad JSON, bad UTF-8, an integer of too many digits
+        raise ValueError(f"plan: '{path}' is not valid JSON ({str(exc)[:160]})") from None
+    if not json_depth_ok(value, MAX_DEPTH):
+        raise ValueError(too_deep)
+    return value
 
 
 def _as_dict(plan, max_file_bytes):

@@ -46,10 +46,15 @@ def add_arguments(parser, name="plan"):
     sol.add_argument("--repeat", type=int, default=1,
                      help="solve K times from the cold guess with the built NLP (timing)")
     out = parser.add_argument_group("outputs")
+    out.description = ("Each is checked before the solve and written all or nothing after it; "
+                       "a device, FIFO or /dev/stdout is written through, a symlink's target "
+                       "gets the content.")
     out.add_argument("--out", default=None, help="plan JSON (srb_jump_plan/1)")
     out.add_argument("--csv", default=None, help="CSV, one row per knot")
     out.add_argument("--export-c", default=None, help="C header with the plan arrays")
-    out.add_argument("--plot", default=None, help="PNG figure")
+    out.add_argument("--plot", default=None,
+                     help="figure; the extension picks the format: .png, .svg, .pdf or .jpg "
+                     "(PNG to a device or pipe)")
     out.add_argument("--quiet", action="store_true", help="no summary line")
 
 
@@ -89,7 +94,8 @@ def run(args):
                 ("--csv", args.csv, lambda p: export.write_csv(plan, p)),
                 ("--export-c", args.export_c, lambda p: export.write_c_header(plan, p)),
                 ("--plot", args.plot, lambda p: export.write_plot(plan, p))):
-            outputs.add(option, path, writer)
+            outputs.add(option, path, writer,
+                        formats=export.IMAGE_FORMATS if option == "--plot" else None)
     except export.OutputError as exc:
         raise CliError(str(exc)) from None
     try:

@@ -6,11 +6,10 @@ The YAML file documents each value with its unit and tuning advice.
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
-import yaml
-
 from ._validate import choice, integer, number, require, vector
 from .errors import ConfigError
 from .resources import config_path
+from .safe_io import load_yaml, short
 
 SOLVERS = ("ipopt", "fatrop")
 FORMULATIONS = ("seed", "condensed")
@@ -72,7 +71,8 @@ def validate_planner_config(cfg):
     choice(cfg.formulation, "formulation", FORMULATIONS)
     choice(cfg.model, "model", MODELS)
     if not isinstance(cfg.knots, tuple) or len(cfg.knots) != 3:
-        raise ConfigError("knots", f"expected (push, flight, landing) counts, got {cfg.knots!r}")
+        raise ConfigError("knots", f"expected (push, flight, landing) counts, got "
+                          f"{short(cfg.knots)}")
     for name, n in zip(("push", "flight", "landing"), cfg.knots):
         integer(n, f"knots.{name}", 2, 500)
     number(cfg.max_tilt_deg, "max_tilt_deg", 0.5, 60.0)
@@ -92,7 +92,8 @@ def validate_planner_config(cfg):
     integer(cfg.max_built_nlps, "max_built_nlps", 1, 1000)
     number(cfg.takeoff_fraction, "takeoff_fraction", 0.0, 1.0, hi_open=True)
     if not isinstance(cfg.robot, str) or not cfg.robot.strip():
-        raise ConfigError("robot", f"expected a robot name or a YAML path, got {cfg.robot!r}")
+        raise ConfigError("robot", f"expected a robot name or a YAML path, got "
+                          f"{short(cfg.robot)}")
     if cfg.formulation == "seed" and cfg.solver == "fatrop":
         raise ConfigError("solver", "fatrop needs the stage structure of the condensed "
                           "formulation; use formulation condensed or solver ipopt")
@@ -105,13 +106,16 @@ def planner_config_from_dict(data, source=""):
         raise ConfigError("planner", "expected a YAML mapping")
     dur = require(data, "durations")
     w = require(data, "weights")
+    for name, value in (("durations", dur), ("weights", w)):
+        if not isinstance(value, dict):
+            raise ConfigError(name, f"expected a mapping, got {short(value)}")
     weights = Weights(**{f.name: vector(require(w, f.name, "weights."), f"weights.{f.name}", 3,
                                         0.0, 1e9) for f in fields(Weights)})
     flight = dur.get("flight")
     cfg = PlannerConfig(
-        solver=str(require(data, "solver")),
-        formulation=str(require(data, "formulation")),
-        model=str(data.get("model", "srb")),
+        solver=_word(require(data, "solver")),
+        formulation=_word(require(data, "formulation")),
+        model=_word(data.get("model", "srb")),
         knots=_knots(require(data, "knots")),
         max_tilt_deg=number(data.get("max_tilt_deg", 10.0), "max_tilt_deg", 0.5, 60.0),
         rolling_weight=number(data.get("rolling_weight", 0.02), "rolling_weight", 0.0, 1e6),
@@ -127,7 +131,7 @@ def planner_config_from_dict(data, source=""):
         max_iter=integer(require(data, "max_iter"), "max_iter", 1, 100000),
         warm_start=bool(data.get("warm_start", False)),
         expand=bool(data.get("expand", True)),
-        linear_solver=str(data.get("linear_solver", "mumps")),
+        linear_solver=_text(data.get("linear_solver", "mumps"), "linear_solver"),
         fallback_solver=data.get("fallback_solver", "ipopt"),
         fatrop_max_iter=integer(data.get("fatrop_max_iter", 50), "fatrop_max_iter", 1, 100000),
         takeoff_fraction=number(data.get("takeoff_fraction", 0.8), "takeoff_fraction", 0.0,
@@ -139,10 +143,26 @@ def planner_config_from_dict(data, source=""):
     return validate_planner_config(cfg)
 
 
+def _word(value):
+    """A scalar as text (solver: 1 is checked as '1'); a list or mapping is kept as it is.
+
+    The choice check then refuses it without printing it whole.
+    """
+    return value if isinstance(value, (list, dict)) else str(value)
+
+
+def _text(value, field):
+    """A string setting; ConfigError for anything else."""
+    if not isinstance(value, str):
+        raise ConfigError(field, f"expected a string, got {short(value)}")
+    return value
+
+
 def _knots(value):
     """The `knots` entry: {push, flight, landing} knot counts."""
     if not isinstance(value, dict):
-        raise ConfigError("knots", f"expected a mapping with push, flight, landing, got {value!r}")
+        raise ConfigError("knots", f"expected a mapping with push, flight, landing, got "
+                          f"{short(value)}")
     return tuple(integer(require(value, name, "knots."), f"knots.{name}", 2, 500)
                  for name in ("push", "flight", "landing"))
 
@@ -150,7 +170,7 @@ def _knots(value):
 def _robot(value, source):
     """The `robot` entry: a name, or a YAML path (relative paths from the config's folder)."""
     if not isinstance(value, str) or not value.strip():
-        raise ConfigError("robot", f"expected a robot name or a YAML path, got {value!r}")
+        raise ConfigError("robot", f"expected a robot name or a YAML path, got {short(value)}")
     path = Path(value)
     if path.suffix in (".yaml", ".yml") and not path.is_absolute() and source:
         path = Path(source).resolve().parent / path
@@ -161,6 +181,5 @@ def _robot(value, source):
 def load_planner_config(path=None):
     """Load config/planner.yaml (or `path`) into a validated, frozen PlannerConfig."""
     path = config_path("planner.yaml") if path is None else path
-    with open(path, encoding="utf-8") as fh:
-        data = yaml.safe_load(fh)
+    data = load_yaml(path, "planner config")
     return planner_config_from_dict(data, source=path)

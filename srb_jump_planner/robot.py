@@ -15,11 +15,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from ._validate import number, require, vector
 from .errors import ConfigError
 from .resources import robot_path
+from .safe_io import load_yaml, short
 
 CONTACT_KINDS = ("wheel", "point")
 
@@ -181,7 +181,8 @@ def _contact(data, i):
                               f"reach box [{lo}, {hi}]")
     kind = data.get("kind", "point")
     if kind not in CONTACT_KINDS:
-        raise ConfigError(prefix + "kind", f"{kind!r} is not one of {', '.join(CONTACT_KINDS)}")
+        raise ConfigError(prefix + "kind", f"{short(kind)} is not one of "
+                          f"{', '.join(CONTACT_KINDS)}")
     body = data.get("body", name)
     if not isinstance(body, str) or not body:
         raise ConfigError(prefix + "body", "expected the name of an MJCF body")
@@ -218,8 +219,8 @@ def _srb_from_model(data, contacts, folder):
     path = (Path(folder) / raw).resolve()
     model = mjcf.load_model(path)
     if mjcf.model_name(model) != data.get("name"):
-        raise ConfigError("model", f"'{raw}' is the model '{mjcf.model_name(model)}', not "
-                          f"'{data.get('name')}'")
+        raise ConfigError("model", f"{short(raw)} is the model {short(mjcf.model_name(model))}, "
+                          f"not {short(data.get('name'))}")
     kin = mjcf.Kinematics(model, contacts)
     sh = require(data, "stand_height")
     default = number(require(sh, "default", "stand_height."), "stand_height.default", 0.0, 5.0)
@@ -240,14 +241,17 @@ def robot_from_dict(data, source="", folder=None):
     """
     if not isinstance(data, dict):
         raise ConfigError("robot", "expected a YAML mapping")
-    name = str(require(data, "name"))
+    name = require(data, "name")
+    if isinstance(name, (list, dict)) or name is None:
+        raise ConfigError("name", f"expected the robot's name, got {short(name)}")
+    name = str(name)
     contacts_raw = require(data, "contacts")
     if not isinstance(contacts_raw, list) or not contacts_raw:
         raise ConfigError("contacts", "expected a non-empty list")
     contacts = tuple(_contact(c, i) for i, c in enumerate(contacts_raw))
     names = [c.name for c in contacts]
     if len(set(names)) != len(names):
-        raise ConfigError("contacts", f"duplicate contact names in {names}")
+        raise ConfigError("contacts", f"duplicate contact names in {short(names)}")
     model_path = ""
     if "model" in data:
         folder = Path(source).parent if folder is None else Path(folder)
@@ -296,6 +300,5 @@ def load_robot(name_or_path="wheel_biped"):
         path = robot_path(str(name_or_path))
     except FileNotFoundError as exc:
         raise ConfigError("robot", str(exc).removeprefix("robot: ")) from None
-    with open(path, encoding="utf-8") as fh:
-        data = yaml.safe_load(fh)
+    data = load_yaml(path, "robot")
     return robot_from_dict(data, source=Path(path))

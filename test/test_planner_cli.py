@@ -86,8 +86,8 @@ def test_unwritable_output_is_a_clean_error(tmp_path):
 @pytest.mark.parametrize("bad, reason", [
     (("--plot", "/missing/x.png"), "--plot: cannot write /missing/x.png: folder /missing does "
      "not exist; nothing was written"),
-    (("--plot", "{tmp}/x.nope"), "--plot: cannot write {tmp}/x.nope: ValueError: Format 'nope' "
-     "is not supported"),
+    (("--plot", "{tmp}/x.nope"), "--plot: cannot write {tmp}/x.nope: '.nope' is not one of the "
+     "formats .png, .svg, .pdf, .jpg, .jpeg"),
     (("--csv", "{tmp}"), "--csv: cannot write {tmp}: it is a folder"),
     (("--csv", "{tmp}/keep.json"), "--csv: cannot write {tmp}/keep.json: the same path is "
      "given for another output"),

@@ -148,6 +148,26 @@ def check_requests(definition):
         raise CliError(f"{option}: {exc}") from None
 
 
+def check_out_folder(out):
+    """Refuse --out before any work: not a folder, or where no file can be created.
+
+    The folder (or, if it is new, the nearest folder above it that exists) is probed with a
+    real file and must have space (srb_jump_planner.export.probe_folder).
+    """
+    from srb_jump_planner import export
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out: {out} is not a folder")
+    folder = out.absolute()
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        export.probe_folder("--out", out, folder)
+    except export.OutputError as exc:
+        raise CliError(str(exc)) from None
+
+
 def _figure_axes(args, definition):
     if args.figure_axes is None:
         return None
@@ -180,6 +200,7 @@ def run(args):
     from sim_bridge.sweep.engine import SweepError
     from sim_bridge.sweep.progress import Progress
 
+    check_out_folder(args.out)
     definition = definition_from_args(args)
     fig_axes = _figure_axes(args, definition)
     if args.table == "parquet":
@@ -260,13 +281,18 @@ def run(args):
     doc = summary.summarize(rows, definition, len(all_cases), interrupted or bool(error),
                             engine_info, timing)
     written = [str(store.rows_path)]
-    if rows:
-        written.append(str(write_table(rows, out, args.table)))
-        if figures.write_envelope(rows, definition, out / "envelope.png", fig_axes):
-            written.append(str(out / "envelope.png"))
-        if figures.write_robustness(rows, definition, out / "robustness.png"):
-            written.append(str(out / "robustness.png"))
-    write_atomic(out / "summary.json", json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    try:
+        if rows:
+            written.append(str(write_table(rows, out, args.table)))
+            if figures.write_envelope(rows, definition, out / "envelope.png", fig_axes):
+                written.append(str(out / "envelope.png"))
+            if figures.write_robustness(rows, definition, out / "robustness.png"):
+                written.append(str(out / "robustness.png"))
+        write_atomic(out / "summary.json", json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    except OSError as exc:  # e.g. the disk filled during the sweep
+        raise CliError(f"--out: cannot write the results in {out}: {exc.strerror or exc}; the "
+                       f"finished rows are in {store.rows_path}: free space and run the same "
+                       "command with --resume") from None
     written.append(str(out / "summary.json"))
     for line in summary.text_lines(doc):
         print(line)

@@ -50,7 +50,7 @@ class ResultStore:
         digests (or the folder is new).
         """
         if self.folder.exists() and not self.folder.is_dir():
-            raise StoreError(f"--out: {self.folder} is a file, not a folder")
+            raise StoreError(f"--out: {self.folder} is not a folder")
         has_sweep = self.manifest_path.exists() or self.rows_path.exists()
         if has_sweep and not resume:
             raise StoreError(f"--out: {self.folder} holds a sweep already; add --resume to "
@@ -73,9 +73,17 @@ class ResultStore:
                                  f"{exc.strerror or exc}") from None
             doc = {"format": FORMAT, **manifest,
                    "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-            write_atomic(self.manifest_path, json.dumps(doc, indent=1) + "\n")
+            try:
+                write_atomic(self.manifest_path, json.dumps(doc, indent=1) + "\n")
+            except OSError as exc:
+                raise StoreError(f"--out: cannot write {self.manifest_path}: "
+                                 f"{exc.strerror or exc}") from None
         self.ids = set(existing)
-        self._fh = open(self.rows_path, "a", encoding="utf-8")
+        try:
+            self._fh = open(self.rows_path, "a", encoding="utf-8")
+        except OSError as exc:
+            raise StoreError(f"--out: cannot write {self.rows_path}: {exc.strerror or exc}") \
+                from None
         return existing
 
     def read_manifest(self):
