@@ -16,6 +16,7 @@ SUBCOMMANDS = {
     "trigger": ("srb_jump_planner.ros.ros_cli", "publish one /jump_trigger"),
     "record": ("srb_jump_planner.bag.cli", "record topics to a rosbag2 MCAP bag"),
     "analyze": ("srb_jump_planner.bag.cli", "plot planned vs achieved from a recorded bag"),
+    "bag": ("srb_jump_planner.bag.cli", "repair a bag whose recording was cut short (recover)"),
     "sweep": ("sim_bridge.sweep.cli", "plan and simulate many jumps (grid, Monte Carlo)"),
     "library": ("srb_jump_planner.library", "plan a grid of jumps into a jump library"),
 }

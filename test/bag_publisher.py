@@ -14,6 +14,13 @@ So: rise 0.10 / 0.08 m, forward 0.20 / 0.15 m, max |pitch| 0.05 / 0.10 rad, land
 
 Run as a ROS process: latches the plan at once, waits until every other topic has a
 subscriber, publishes the stream (paced), prints "published" and spins until SIGINT.
+
+With `--live` it is a session that never ends, for crash tests: the stream is published over
+and over in real time (one sample per 10 ms of wall clock; the jump, trigger and JumpResult in
+every cycle) without waiting for subscribers. Sample k of the session (k = 0, 1, ...) is
+stamped LIVE_EPOCH + k * 10 ms, LIVE_EPOCH being the wall-clock time [ns] printed in
+"live since NS", and is published once the wall clock has passed its stamp; so a reader can
+tell a gap from the stamps alone.
 """
 
 import math
@@ -77,8 +84,9 @@ def status_mode(i):
     return "PUSH" if j < 30 else "FLIGHT" if j < 62 else "LANDING" if j < 100 else "STANDING"
 
 
-def main():
-    """Publish the scenario on the real topics."""
+def main(argv=None):
+    """Publish the scenario on the real topics (`--live`: as an endless session)."""
+    live = "--live" in (sys.argv[1:] if argv is None else argv)
     import rclpy
     from builtin_interfaces.msg import Duration, Time
     from geometry_msgs.msg import Point, Vector3
@@ -102,6 +110,11 @@ def main():
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
     keep_all = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000,
                           reliability=ReliabilityPolicy.RELIABLE)
+    if live:
+        # Keep-last, as sim_node publishes: a reliable keep-all writer stalls on the reader
+        # of a killed recorder until DDS declares it gone (its lease, 20 s).
+        keep_all = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                              reliability=ReliabilityPolicy.RELIABLE)
     plan_pub = node.create_publisher(JumpTrajectory, "/jump_trajectory", latched)
     pubs = {
         "/odom": node.create_publisher(Odometry, "/odom", keep_all),
@@ -137,21 +150,8 @@ def main():
     plan_pub.publish(plan)
     print("plan latched", flush=True)
 
-    def spin_for(seconds):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            rclpy.spin_once(node, timeout_sec=0.01)
-
-    deadline = time.monotonic() + 60
-    while any(p.get_subscription_count() == 0 for p in pubs.values()):
-        if time.monotonic() > deadline:
-            print("no subscribers", flush=True)
-            return 1
-        spin_for(0.1)
-    spin_for(1.0)
-
-    for i, s in enumerate(stream()):
-        stamp = Time(sec=s["ns"] // 10**9, nanosec=s["ns"] % 10**9)
+    def publish_sample(i, s, stamp):
+        """Publish stream sample `i` (`s`, one of stream()) with header stamps `stamp`."""
         clock_pub.publish(Clock(clock=stamp))
         odom = Odometry(child_frame_id="base_link")
         odom.header.stamp, odom.header.frame_id = stamp, "odom"
@@ -180,10 +180,57 @@ def main():
             result = JumpResult(**RESULT)
             result.header.stamp = stamp
             pubs["/jump_result"].publish(result)
+
+    def spin_for(seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.01)
+
+    if live:
+        return _live(node, publish_sample, Time)
+
+    deadline = time.monotonic() + 60
+    while any(p.get_subscription_count() == 0 for p in pubs.values()):
+        if time.monotonic() > deadline:
+            print("no subscribers", flush=True)
+            return 1
+        spin_for(0.1)
+    spin_for(1.0)
+
+    for i, s in enumerate(stream()):
+        publish_sample(i, s, Time(sec=s["ns"] // 10**9, nanosec=s["ns"] % 10**9))
         spin_for(0.002)
     print("published", flush=True)
     try:
         rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _live(node, publish_sample, time_cls):
+    """Publish the stream cyclically in real time until SIGINT (see the module doc)."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    samples = stream()
+    period_ns = 10**9 // RATE
+    epoch = (time.time_ns() // period_ns + 10) * period_ns
+    print(f"live since {epoch}", flush=True)
+    k = 0
+    try:
+        while True:
+            ns = epoch + k * period_ns
+            wait = (ns - time.time_ns()) * 1e-9
+            if wait > 0:
+                rclpy.spin_once(node, timeout_sec=wait)
+                continue
+            publish_sample(k % SAMPLES, samples[k % SAMPLES],
+                           time_cls(sec=ns // 10**9, nanosec=ns % 10**9))
+            k += 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

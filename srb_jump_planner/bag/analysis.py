@@ -2,6 +2,11 @@
 
 Pure `rosbags` + numpy (matplotlib only when plotting); no rclpy.
 
+A bag whose recording was cut short (no MCAP summary or footer, metadata.yaml stale or missing)
+is read as it is: its complete chunks are copied into a complete bag in a temp folder, which is
+analysed; the report says so (`cut_short`, `cut_short_reason`, `recovered`). The bag itself is
+not changed (`srb-jump bag recover BAG` does that).
+
 Time base: header stamps when /odom carries them (the simulator's time), else receive times.
 Messages without a header (/jump_trigger) are mapped onto that base through /odom's receive
 times. The plan's time 0 (knot 0) is aligned with the start of the jump: the first PUSH in
@@ -10,6 +15,7 @@ without a PUSH status, the trigger itself.
 """
 
 import math
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -42,28 +48,20 @@ class Jump:
     series: dict = field(default_factory=dict)
 
 
-def _open_path(path):
-    path = Path(path)
-    if path.is_file() and path.suffix == ".mcap" and (path.parent / "metadata.yaml").is_file():
-        path = path.parent
-    if not path.exists():
-        raise BagError(f"bag: no such bag '{path}'")
-    if path.is_dir() and not (path / "metadata.yaml").is_file():
-        raise BagError(f"bag: '{path}' is not a rosbag2 bag (no metadata.yaml)")
-    return path
+def _state(path):
+    from srb_jump_planner.bag.recorder import BagFormatError, inspect_bag
+
+    try:
+        return inspect_bag(path)
+    except BagFormatError as exc:
+        raise BagError(f"bag: {exc}") from None
 
 
-def read_bag(bag_path, topics=TOPICS):
-    """Messages of `topics` in a bag: ({topic: [(receive_ns, msg), ...]}, {topic: count}).
-
-    The counts cover every topic of the bag. Messages are deserialised with the definitions
-    embedded in the bag (falling back to ROS 2 Jazzy + srb_jump_msgs for bags without them).
-    """
+def _read_complete(path, topics):
     from rosbags.highlevel import AnyReader, AnyReaderError
 
     from srb_jump_planner.bag.recorder import project_typestore
 
-    path = _open_path(bag_path)
     out = {t: [] for t in topics}
     counts = {}
     try:
@@ -75,6 +73,37 @@ def read_bag(bag_path, topics=TOPICS):
                 out[conn.topic].append((stamp, reader.deserialize(raw, conn.msgtype)))
     except AnyReaderError as exc:
         raise BagError(f"bag: cannot read '{path}': {exc}") from None
+    return out, counts
+
+
+def _read(bag_path, topics):
+    """(messages, counts, path read, None or what was recovered from a cut-short bag)."""
+    from srb_jump_planner.bag.recorder import BagFormatError, recover_copy
+
+    state = _state(bag_path)
+    if not state.cut_short:
+        return (*_read_complete(state.path, topics), state.path, None)
+    with tempfile.TemporaryDirectory(prefix="srb_jump_analyze-") as tmp:
+        copy = Path(tmp) / (state.path.stem if state.standalone else state.path.name)
+        try:
+            stats = recover_copy(state, copy)
+        except BagFormatError as exc:
+            raise BagError(f"bag: {exc}") from None
+        out, counts = _read_complete(copy, topics)
+    cut = {"reason": state.problem, "messages": stats["messages"],
+           "dropped_bytes": stats["size"] - stats["end"] if not state.complete else 0,
+           "bad_chunks": stats["bad_chunks"]}
+    return out, counts, state.path, cut
+
+
+def read_bag(bag_path, topics=TOPICS):
+    """Messages of `topics` in a bag: ({topic: [(receive_ns, msg), ...]}, {topic: count}).
+
+    The counts cover every topic of the bag. Messages are deserialised with the definitions
+    embedded in the bag (falling back to ROS 2 Jazzy + srb_jump_msgs for bags without them).
+    A bag cut short is read up to its last complete chunk.
+    """
+    out, counts, _, _ = _read(bag_path, topics)
     return out, counts
 
 
@@ -196,12 +225,36 @@ def _result_dict(msg):
     return out
 
 
+def cut_short_line(report):
+    """The one line that says a bag was cut short and what was read of it."""
+    rec = report["recovered"]
+    return (f"{report['bag']} was cut short ({report['cut_short_reason']}): analysed the "
+            f"{rec['messages']} messages on disk"
+            + (f", {rec['dropped_bytes']} bytes of an unfinished chunk dropped"
+               if rec["dropped_bytes"] else "")
+            + f"; `srb-jump bag recover {report['bag']}` repairs the bag in place")
+
+
 def analyze_jump(bag_path, plan_id=None):
     """Read a bag and compare one planned jump with what happened: a `Jump`.
 
-    The plan is `plan_id`, else the one the last /jump_result names, else the last plan.
+    The plan is `plan_id`, else the one the last /jump_result names, else the last plan. A bag
+    cut short is analysed up to its last complete chunk (see the module doc).
     """
-    data, counts = read_bag(bag_path)
+    data, counts, path, cut = _read(bag_path, TOPICS)
+    try:
+        jump = _compare(data, counts, path, plan_id)
+    except BagError as exc:
+        if cut is None:
+            raise
+        raise BagError(f"{exc} (the bag was cut short: {cut['reason']}; "
+                       f"{cut['messages']} messages on disk)") from None
+    jump.report.update(cut_short=cut is not None,
+                       cut_short_reason=cut["reason"] if cut else None, recovered=cut)
+    return jump
+
+
+def _compare(data, counts, path, plan_id):
     plan_receive, plan = _choose_plan(data[PLAN_TOPIC], data[RESULT_TOPIC], plan_id)
     odom = data[ODOM_TOPIC]
     if not odom:
@@ -293,7 +346,7 @@ def analyze_jump(bag_path, plan_id=None):
     achieved_rise = float(opos[window, 2].max() - start[2])
 
     report = {
-        "bag": str(_open_path(bag_path)),
+        "bag": str(path),
         "topics": counts,
         "plan_id": plan.plan_id,
         "robot": plan.robot,
@@ -400,8 +453,10 @@ def format_report(report):
     """The report as the text `srb-jump analyze` prints."""
     p, a = report["planned"], report["achieved"]
     req, sol = report["requested"], report["solver"]
-    lines = [
-        f"bag: {report['bag']}",
+    lines = [f"bag: {report['bag']}"]
+    if report.get("cut_short"):
+        lines.append(f"cut short: {cut_short_line(report)}")
+    lines += [
         "topics: " + ", ".join(f"{t} {n}" for t, n in sorted(report["topics"].items())),
         f"plan: {report['plan_id']} (robot {report['robot']}, {report['jump_type'] or 'jump'}: "
         f"height {req['height']:.3f} m, forward {req['forward']:.3f} m, "

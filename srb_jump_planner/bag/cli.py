@@ -1,16 +1,14 @@
-"""`srb-jump record` and `srb-jump analyze`: rosbag2 MCAP bags without the ros2 CLI.
+"""`srb-jump record`, `analyze` and `bag recover`: rosbag2 MCAP bags without the ros2 CLI.
 
-Also runnable as `python -m srb_jump_planner.bag.cli record|analyze ...` (same options).
-Outputs appear only complete: `record` writes the bag into a hidden folder next to BAG and
-renames it to BAG when the recording has ended; `analyze` writes its plot and JSON to temp
-files and moves both into place once both are written.
+Also runnable as `python -m srb_jump_planner.bag.cli record|analyze|bag ...` (same options).
+`record` writes straight into BAG, which is a readable bag at every moment: a recorder that is
+killed leaves BAG cut short by at most its last second (bag/recorder.py), which `analyze` reads
+as it is and `bag recover` rewrites into a complete bag (all or nothing). `analyze` writes its
+plot and JSON to temp files and moves both into place once both are written.
 """
 
 import json
-import os
-import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -18,7 +16,7 @@ from srb_jump_planner.cli import CliError
 
 
 def add_arguments(parser, name):
-    """Add the options of `srb-jump record` or `srb-jump analyze` (chosen by `name`)."""
+    """Add the options of `srb-jump record`, `analyze` or `bag` (chosen by `name`)."""
     if name == "record":
         parser.add_argument("topics", nargs="*", metavar="TOPIC",
                             help="topics to record (default: the public topics of the "
@@ -35,16 +33,27 @@ def add_arguments(parser, name):
         parser.add_argument("--json", metavar="PATH", help="write the numbers as JSON")
         parser.add_argument("--plan-id", metavar="ID",
                             help="plan to analyse (default: the one of the last /jump_result)")
+    elif name == "bag":
+        sub = parser.add_subparsers(dest="bag_command", metavar="ACTION")
+        sub.required = True
+        recover = sub.add_parser(
+            "recover", help="rewrite a bag whose recording was cut short into a complete one",
+            description="Rewrite a bag whose recorder died (no MCAP summary or footer, "
+                        "metadata.yaml stale or missing) into a complete bag in place: "
+                        "summary, indexes, statistics and metadata.yaml with the message "
+                        "counts. A complete bag is left untouched.")
+        recover.add_argument("bag", metavar="BAG", help="rosbag2 bag folder (or its .mcap file)")
     else:
-        raise ValueError(f"bag_cli: unknown sub-command '{name}' (record, analyze)")
+        raise ValueError(f"bag_cli: unknown sub-command '{name}' (record, analyze, bag)")
 
 
 def run(args):
-    """Run `srb-jump record` or `srb-jump analyze`; return the exit code."""
-    return _record(args) if args.command == "record" else _analyze(args)
+    """Run `srb-jump record`, `analyze` or `bag recover`; return the exit code."""
+    return {"record": _record, "analyze": _analyze, "bag": _recover}[args.command](args)
 
 
 def _record(args):
+    from srb_jump_planner import export
     from srb_jump_planner.bag import recorder as bag_recorder
 
     if args.all and args.topics:
@@ -54,32 +63,28 @@ def _record(args):
     output = Path(args.output or time.strftime("srb_jump_%Y%m%d_%H%M%S"))
     if output.exists():
         raise CliError(f"-o: '{output}' exists already; rosbag2 bags are never overwritten")
-    if not output.parent.is_dir():
-        raise CliError(f"-o: folder '{output.parent}' does not exist")
-    if not os.access(output.parent, os.W_OK | os.X_OK):
-        raise CliError(f"-o: folder '{output.parent}' is not writable")
-    # The bag is recorded under a hidden folder in the same directory and renamed when it is
-    # closed, so BAG is never seen half-written.
-    stage = Path(tempfile.mkdtemp(dir=output.parent, prefix=f".{output.name}.recording-"))
-    staged = stage / output.name
+    try:  # a real probe: os.access says yes to root on a read-only mount
+        export.probe_folder("-o", output, output.parent)
+    except export.OutputError as exc:
+        raise CliError(str(exc)) from None
+    # Straight into BAG, as rosbag2 does: a recording cut short is usable where it is.
+    try:
+        bag_recorder.record(output, topics=args.topics or None, all_topics=args.all,
+                            duration=args.duration, log=lambda text: print(text, flush=True))
+    except FileExistsError as exc:
+        raise CliError(f"-o: {exc}") from None
+    return 0
 
-    def log(text):
-        print(str(text).replace(str(staged), str(output)), flush=True)
+
+def _recover(args):
+    from srb_jump_planner.bag import recorder as bag_recorder
 
     try:
-        bag_recorder.record(staged, topics=args.topics or None, all_topics=args.all,
-                            duration=args.duration, log=log)
-    except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
-        raise
-    try:
-        if output.exists():
-            raise OSError(f"'{output}' appeared while recording")
-        os.rename(staged, output)
+        bag_recorder.recover_bag(args.bag, log=lambda text: print(text, flush=True))
+    except bag_recorder.BagFormatError as exc:
+        raise CliError(f"BAG: {exc}") from None
     except OSError as exc:
-        raise CliError(f"-o: cannot move the bag into place: {exc}; the recording is in "
-                       f"'{staged}'") from None
-    stage.rmdir()
+        raise CliError(f"BAG '{args.bag}': {exc}") from None
     return 0
 
 
@@ -99,6 +104,9 @@ def _analyze(args):
         jump = bag_analysis.analyze_jump(args.bag, plan_id=args.plan_id)
     except bag_analysis.BagError as exc:
         raise CliError(str(exc)) from None
+    if jump.report["cut_short"]:
+        print(f"srb-jump analyze: note: {bag_analysis.cut_short_line(jump.report)}",
+              file=sys.stderr, flush=True)
     print(bag_analysis.format_report(jump.report))
     try:
         outputs.commit()
