@@ -11,8 +11,8 @@ random time U[min, max] s after its first /odom chunk reached the disk (metadata
 test/test_bag_crash.py checks it: no hidden file left, `srb-jump analyze` reads it and says it
 was cut short, `srb-jump bag recover` makes it complete for the mcap library's seeking reader
 and for rosbags, no message missing between the first and the last recorded one. Printed per
-kill and in total: the time between the newest recorded message's stamp (it was published
-after its stamp) and the kill, i.e. an upper bound of the span of messages lost.
+kill and in total: how long before the kill the first message missing from the bag went out
+(the publisher logs when it really sent each sample), i.e. the span of messages lost.
 """
 
 import argparse
@@ -35,6 +35,7 @@ from test_bag_crash import (  # noqa: E402 - the checks of the test, from test/
     kill_recorders,
     live_session,
     ros_env,
+    sent_times,
 )
 
 
@@ -71,7 +72,8 @@ def main():
                     t = time.monotonic()
                     try:
                         numbers = check_cut_bag(run["bag"], run["kill_ns"], epoch,
-                                                recover_with_cli=True)
+                                                recover_with_cli=True,
+                                                sent=sent_times(tmp / "publisher.log"))
                     except Exception as exc:  # noqa: BLE001 - a failed floor, reported, go on
                         where = traceback.extract_tb(exc.__traceback__)[-1]
                         failures.append((n, f"{type(exc).__name__} at {Path(where.filename).name}:"

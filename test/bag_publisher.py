@@ -230,6 +230,8 @@ def _live(node, publish_sample, time_cls):
                 continue
             publish_sample(k % SAMPLES, samples[k % SAMPLES],
                            time_cls(sec=ns // 10**9, nanosec=ns % 10**9))
+            # When each sample really went out: a starved publisher sends late, in a burst.
+            print(f"sent {k} {time.time_ns()}", flush=True)
             k += 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

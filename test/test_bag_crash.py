@@ -177,8 +177,18 @@ def read_recovered(bag):
     return by_topic
 
 
-def check_cut_bag(bag, kill_ns, epoch, recover_with_cli=True):
-    """Check one bag left by a killed recorder; return its numbers (see the module doc)."""
+def sent_times(publisher_log):
+    """{sample k: wall clock [ns] when the live publisher sent it} from its log."""
+    return {int(k): int(ns) for k, ns in
+            re.findall(r"^sent (\d+) (\d+)$", publisher_log.read_text(), re.M)}
+
+
+def check_cut_bag(bag, kill_ns, epoch, recover_with_cli=True, sent=None):
+    """Check one bag left by a killed recorder; return its numbers (see the module doc).
+
+    sent: the publisher's send times (sent_times); without them a sample counts as sent at
+    its stamp.
+    """
     left = sorted(p.name for p in bag.parent.iterdir() if p.name.startswith("."))
     assert not left, f"hidden files left behind: {left}"
     assert set(os.listdir(bag)) <= {f"{bag.name}.mcap", "metadata.yaml",
@@ -235,7 +245,12 @@ def check_cut_bag(bag, kill_ns, epoch, recover_with_cli=True):
         assert report["achieved"]["rise"] == pytest.approx(0.08, abs=1e-6)
         assert report["landing_error"] == pytest.approx(0.027, abs=1e-6)
     newest = max(last["/odom"], last["/sim/contact_forces"])
-    lost_s = (kill_ns - newest) * 1e-9
+    # Lost: the samples after the newest recorded one that went out before the kill; the
+    # loss is how long before the kill the first of them went out (the stamp would blame the
+    # recorder for a publisher that was starved and sent late).
+    first_missing = (newest - epoch) // PERIOD_NS + 1
+    sent_ns = sent.get(first_missing) if sent is not None else epoch + first_missing * PERIOD_NS
+    lost_s = max(0.0, (kill_ns - sent_ns) * 1e-9) if sent_ns is not None else 0.0
     assert lost_s <= LOSS_BOUND_S, f"lost the last {lost_s:.3f} s before the kill"
     plans = len(messages.get("/jump_trajectory", []))
     assert plans == 1, f"/jump_trajectory: {plans} messages, not the one latched plan"
@@ -262,7 +277,8 @@ def test_kill_at_random_moments_loses_at_most_the_last_second(session):
     folder.mkdir()
     runs = kill_recorders(env, folder, delays)
     for n, run in enumerate(runs):
-        numbers = check_cut_bag(run["bag"], run["kill_ns"], epoch, recover_with_cli=n == 0)
+        numbers = check_cut_bag(run["bag"], run["kill_ns"], epoch, recover_with_cli=n == 0,
+                                sent=sent_times(tmp / "publisher.log"))
         assert numbers["messages"] >= numbers["analysed"] > 0, (SEED, run, numbers)
 
 
