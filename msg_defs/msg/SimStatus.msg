@@ -25,3 +25,9 @@ float64 real_time_factor
 string last_rejected_plan_id
 string last_rejection
 uint32 rejected_plans
+
+# Messages the node refused on any topic or service it takes in: samples that could not be
+# decoded, values out of range, handlers that failed. Plans the gate refused are counted in
+# rejected_plans, not here. The last one names the topic or service and the reason.
+uint32 rejected_messages
+string last_rejected_message

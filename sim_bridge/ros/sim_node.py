@@ -13,6 +13,11 @@ max_lag is dropped the same way. SimStatus.sim_time is MuJoCo's time since the l
 Parameters (see PARAMS): headless, robot, config, perturb and video are read at start-up
 (read-only: the perturbation is built into the MuJoCo model, restart the node to change it);
 real_time_factor, publish_rate, status_rate, stand_height and rearm are applied at once.
+
+Input: every subscription is raw and decoded in guard.subscribe, so a sample that is not a
+message (any bytes can arrive, and a latched one arrives again after a restart) is refused:
+logged once per cause and counted in SimStatus.rejected_messages, like an out-of-range
+/stand_height. Plans the gate refuses are counted in SimStatus.rejected_plans.
 """
 
 import sys
@@ -23,7 +28,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from srb_jump_msgs.msg import ContactForces, JumpResult, JumpTrajectory, SimStatus
@@ -34,12 +39,14 @@ from sim_bridge.pacing import MAX_FACTOR, SimClock, WallClockPacer
 from sim_bridge.plan_gate import shorten
 from sim_bridge.ros import sim_msgs
 from sim_bridge.simulation import Simulation
+from srb_jump_planner.ros import guard
 from srb_jump_planner.ros.msg_convert import msg_to_plan
 from srb_jump_planner.ros.node_main import run_node
 from srb_jump_planner.ros.node_params import Param, accept, declare, finalize, refuse
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+UINT32_MAX = 2**32 - 1
 # The last results reach a subscriber that joins late (`ros2 topic echo /jump_result`).
 RESULTS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -75,6 +82,7 @@ class SimNode(Node):
 
     def __init__(self):
         super().__init__("sim_node")
+        self.refusals = guard.Refusals(self.get_logger())  # run_node's executor counts here too
         p = declare(self, PARAMS)
         if p["config"] and not Path(p["config"]).is_file():
             raise ValueError(f"config: {p['config']!r} is not a file")
@@ -101,10 +109,11 @@ class SimNode(Node):
         self.pub_result = self.create_publisher(JumpResult, "jump_result", RESULTS)
         self.pub_trigger = self.create_publisher(Empty, "jump_trigger", 10)
         # Raw: the gate sizes a trajectory before it is deserialized (see on_trajectory).
-        self.create_subscription(JumpTrajectory, "jump_trajectory", self.on_trajectory, LATCHED,
-                                 raw=True)
-        self.create_subscription(Empty, "jump_trigger", self.on_trigger, 10)
-        self.create_subscription(Float64, "stand_height", self.on_stand_height, 10)
+        self.traj_sub = guard.subscribe(self, JumpTrajectory, "jump_trajectory",
+                                        self.on_trajectory, LATCHED, self.refusals, raw=True)
+        guard.subscribe(self, Empty, "jump_trigger", self.on_trigger, 10, self.refusals)
+        self.height_sub = guard.subscribe(self, Float64, "stand_height", self.on_stand_height,
+                                          10, self.refusals)
         self.create_service(Trigger, "sim/reset", self.on_reset)
         self.last_mode = None
         # Like the space bar of the workflow this replaces: after a landing the same jump
@@ -124,6 +133,7 @@ class SimNode(Node):
         bytes) the byte count before deserializing, from a message its point count, then its
         serialized size. rclpy deserializes a message at ~50 us per point before the callback
         runs, so only the raw form keeps a 100 000-point trajectory from stalling the loop.
+        Bytes that do not decode are a refused message (rejected_messages), not a plan.
         """
         gate = self.sim.gate
         plan_id = "(not deserialized)"
@@ -132,7 +142,7 @@ class SimNode(Node):
             if isinstance(msg, (bytes, bytearray, memoryview)):
                 size = len(msg)
                 gate.check_message_size(plan_id, 0, size)
-                msg = deserialize_message(bytes(msg), JumpTrajectory)
+                msg = guard.decode(msg, JumpTrajectory)
             plan_id = shorten(msg.plan_id)
             gate.check_message_size(msg.plan_id, len(msg.points),
                                     size or (lambda: len(serialize_message(msg))))
@@ -143,8 +153,14 @@ class SimNode(Node):
             # Checked now; mid-jump it is armed once the running jump has landed.
             if self.sim.queue(plan) == "queued":
                 self.get_logger().info(f"plan {plan_id} queued until the jump has landed")
+        except guard.Undecodable as exc:
+            self.refusals.refuse(self.traj_sub.topic_name, str(exc), "undecodable")
+            self.publish_status()
+            return
         except ValueError as exc:
-            self.get_logger().error(f"plan {plan_id!r} rejected: {exc}")
+            # Each refused plan is news to whoever sent it; a flood of them is not.
+            self.refusals.log(("plan", "rejected"), f"plan {plan_id!r} rejected: {exc}",
+                              level="error", burst=5)
             self.publish_status()
             return
         self.get_logger().info(f"armed plan {plan_id} ({shorten(msg.jump_type or 'jump', 40)}, "
@@ -158,8 +174,8 @@ class SimNode(Node):
             if self.video is not None:
                 self.video.start()
         else:
-            self.get_logger().warning(
-                f"/jump_trigger ignored: no armed plan (mode {self.sim.mode.value})")
+            self.refusals.log(("trigger", "ignored"), "/jump_trigger ignored: no armed plan "
+                              f"(mode {self.sim.mode.value})", burst=3)
         self.publish_status()
 
     def on_stand_height(self, msg):
@@ -167,7 +183,7 @@ class SimNode(Node):
         try:
             self.sim.set_stand_height(msg.data)
         except ValueError as exc:
-            self.get_logger().error(f"/stand_height rejected: {exc}")
+            self.refusals.refuse(self.height_sub.topic_name, str(exc), "out of range")
             return
         self.sync_stand_height()
         self.get_logger().info(f"stand height set to {msg.data:.3f} m")
@@ -203,7 +219,10 @@ class SimNode(Node):
         gate = self.sim.gate  # the last refused plan and why
         msg.last_rejected_plan_id, msg.last_rejection = (gate.last_rejected_plan_id,
                                                          gate.last_rejection)
-        msg.rejected_plans = gate.rejected
+        msg.rejected_plans = min(gate.rejected, UINT32_MAX)
+        # Messages refused on any input (bytes that decode to nothing, values out of range).
+        msg.rejected_messages = min(self.refusals.count, UINT32_MAX)
+        msg.last_rejected_message = self.refusals.last
         self.pub_status.publish(msg)
         self.last_mode = msg.mode
 

@@ -164,7 +164,10 @@ def run(teleop, executor, fd):
     with cbreak(fd):
         teleop.say(HELP)
         while executor.context.ok():
-            ready, _, _ = select.select([fd], [], [], 0.05)
+            # Wait on ROS, not on the keys: requests that keep coming (from anyone in the
+            # domain) are served back to back, not one per 50 ms poll; keys are read after each.
+            executor.spin_once(timeout_sec=0.05)
+            ready, _, _ = select.select([fd], [], [], 0.0)
             if ready:
                 data = os.read(fd, 64)
                 if not data:
@@ -173,7 +176,6 @@ def run(teleop, executor, fd):
                 keys, pending = parse_keys(pending + data.decode("utf-8", "ignore"))
                 if not all(teleop.do(a) for a in actions(keys)):
                     break
-            executor.spin_once(timeout_sec=0.0)
     # Let the last messages and the reset answer go out before the node goes away.
     for _ in range(10):
         if executor.context.ok():

@@ -13,6 +13,10 @@ from another thread, which races with the node's own loop (a publish after that 
 and they end in Python's SIGINT handler anyway. Without them a signal does not wake a blocking
 wait, so the default run spins in short slices and a custom run must wait in short slices too
 (`executor.spin_once(timeout_sec=...)`, as sim_node's loop does).
+
+The executor is guard.GuardedExecutor: a sample, request or callback that fails is refused
+(logged once per cause and counted in the node's `refusals`, when it has one) and the node goes
+on: a bad sample, even one latched on a topic, cannot end it or make it deaf.
 """
 
 import contextlib
@@ -77,11 +81,14 @@ def run_node(name, make_node, run=None, args=None):
 
     run(node, executor) drives it (default: spin the executor); an int it returns is the exit
     status. A node with a close() method has it called before it is destroyed, however the run
-    ends.
+    ends. The executor counts refusals in the node's `refusals` (a guard.Refusals) if it has
+    one, else in its own.
     """
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
+
+    from srb_jump_planner.ros.guard import GuardedExecutor, Refusals
 
     status = 0
     with stop_on_signals() as received:
@@ -96,7 +103,9 @@ def run_node(name, make_node, run=None, args=None):
                         print(f"{name}: error: {exc}", file=sys.stderr)
                         status = 1
                 else:
-                    executor = SingleThreadedExecutor()
+                    refusals = getattr(node, "refusals", None)
+                    executor = GuardedExecutor(refusals if refusals is not None
+                                               else Refusals(node.get_logger()))
                     executor.add_node(node)
                     if run is None:
                         # Serve callbacks until stopped. A signal during a solve may be
