@@ -1,4 +1,8 @@
-"""ament_python package srb_jump_planner (planner core + nodes) and sim_bridge (MuJoCo side)."""
+"""ament_python package srb_jump_planner: its floors are the Python packages below.
+
+srb_jump_planner (planner core), sim_bridge (MuJoCo simulation), srb_jump_apps (the srb-jump
+command line, sweeps, libraries) and srb_jump_ros (the nodes, message conversion, bag tools).
+"""
 
 from glob import glob
 from pathlib import Path
@@ -22,7 +26,9 @@ def tree(folder):
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*", "sim_bridge", "sim_bridge.*"]),
+    packages=find_packages(include=[f"{top}{sub}" for top in (PACKAGE, "sim_bridge",
+                                                               "srb_jump_apps", "srb_jump_ros")
+                                    for sub in ("", ".*")]),
     package_data={"sim_bridge": ["models/*.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
@@ -37,12 +43,24 @@ setup(
     license="Apache-2.0",
     tests_require=["pytest"],
     entry_points={
+        # `srb-jump` sub-commands (srb_jump_apps/cli.py): each package registers its own.
+        "srb_jump.commands": [
+            "plan = srb_jump_apps.plan_cli",
+            "sim = srb_jump_apps.sim_cli",
+            "call = srb_jump_ros.ros_cli",
+            "trigger = srb_jump_ros.ros_cli",
+            "record = srb_jump_ros.bag.cli",
+            "analyze = srb_jump_ros.bag.cli",
+            "bag = srb_jump_ros.bag.cli",
+            "sweep = srb_jump_apps.sweep.cli",
+            "library = srb_jump_apps.library",
+        ],
         "console_scripts": [
-            "srb-jump = srb_jump_planner.cli:main",
+            "srb-jump = srb_jump_apps.cli:main",
             # Through node_main: SIGINT/SIGTERM are a clean stop from the first import on.
-            "planner_node = srb_jump_planner.ros.node_main:planner_node",
-            "sim_node = srb_jump_planner.ros.node_main:sim_node",
-            "keyboard_teleop = srb_jump_planner.ros.node_main:keyboard_teleop",
+            "planner_node = srb_jump_ros.node_main:planner_node",
+            "sim_node = srb_jump_ros.node_main:sim_node",
+            "keyboard_teleop = srb_jump_ros.node_main:keyboard_teleop",
         ],
     },
 )

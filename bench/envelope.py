@@ -10,7 +10,7 @@ What it measures, per case (a jump request at a stand height):
 * the headless simulation of that plan: success, fall, apex error, landing error, largest
   |pitch|, settle time.
 
-Both run through `srb-jump sweep` (sim_bridge.sweep): the cases go to the command as a few
+Both run through `srb-jump sweep` (srb_jump_apps.sweep): the cases go to the command as a few
 grids (the forward values that share their heights and the other request fields make one
 grid), each with --save-plans so the force figures come from the plans themselves.
 
@@ -54,7 +54,7 @@ import numpy as np
 from machine import describe
 from planner_bench import write_section as results_section
 
-from sim_bridge.sweep.cli import run_command as run_sweep
+from srb_jump_apps.sweep.cli import run_command as run_sweep
 from srb_jump_planner.plan import JumpPlan
 from srb_jump_planner.robot import load_robot
 

@@ -198,7 +198,7 @@ def default_jump(robot, config, repeats, naive_repeats):
     # The first request as a user sees it: a fresh `srb-jump plan` process (Python start,
     # imports, construction, one solve, no outputs).
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "srb_jump_planner.cli", "plan", "--height", "0.10",
+    subprocess.run([sys.executable, "-m", "srb_jump_apps.cli", "plan", "--height", "0.10",
                     "--quiet"], cwd=ROOT, check=True, capture_output=True)
     out["cli_process_s"] = time.perf_counter() - t
     return planner, out

@@ -19,7 +19,7 @@ U(0.9, 1.1), friction U(0.6, 1.2), initial tilt U(-0.03, 0.03) rad, sensor noise
 seeded `srb-jump sweep` per jump: the same mass, friction and tilt for both jumps, a noise seed
 per run). Floor: at least 19 of each succeed (`success`).
 
-Every simulation runs through `srb-jump sweep` (sim_bridge.sweep), two worker processes.
+Every simulation runs through `srb-jump sweep` (srb_jump_apps.sweep), two worker processes.
 
     .venv/bin/python bench/quadruped_bench.py            # prints the Markdown section
     .venv/bin/python bench/quadruped_bench.py --quick    # 3 cases and 2 + 2 perturbed runs
@@ -40,7 +40,7 @@ from envelope import sweep_blocks
 from planner_bench import machine_line
 from planner_bench import write_section as results_section
 
-from sim_bridge.sweep.cli import run_command as run_sweep
+from srb_jump_apps.sweep.cli import run_command as run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "bench" / "RESULTS.md"

@@ -294,7 +294,7 @@ def main(argv=None):
     logs = ROOT / "out" / "bench"
     logs.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    planner = start(["-m", "srb_jump_planner.ros.planner_node"], env, logs / "planner_node.log")
+    planner = start(["-m", "srb_jump_ros.planner_node"], env, logs / "planner_node.log")
     rclpy.init()
     node = rclpy.create_node("ros_bench")
     sim = None
@@ -325,7 +325,7 @@ def main(argv=None):
         if planner.poll() is not None:
             raise SystemExit("planner_node exited; see out/bench/planner_node.log")
         if args.sim_seconds > 0:
-            sim = start(["-m", "sim_bridge.ros.sim_node"], env, logs / "sim_node.log")
+            sim = start(["-m", "srb_jump_ros.sim_node"], env, logs / "sim_node.log")
             m["sim"] = bench_sim(node, args.sim_seconds)
     finally:
         node.destroy_node()

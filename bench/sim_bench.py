@@ -25,7 +25,7 @@ from machine import cpu_model
 from sim_bridge.reference_plan import planner_or_reference_plan
 from sim_bridge.runner import public_result, run_jump
 from sim_bridge.simulation import Mode, Simulation
-from sim_bridge.sweep.cli import run_command as run_sweep
+from srb_jump_apps.sweep.cli import run_command as run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -5,7 +5,7 @@
     .venv/bin/python bench/sweep_bench.py --write    # also the '## Sweeps' section of
                                                      # bench/RESULTS.md and bench/sweep_memory.png
 
-Every sweep is the command itself (`python -m srb_jump_planner.cli sweep ...`, a process of
+Every sweep is the command itself (`python -m srb_jump_apps.cli sweep ...`, a process of
 its own), on Monte Carlo cases of a vertical and a 0.20 m forward jump (height 0.10 m, stand
 0.18 m): mass x U(0.9, 1.1), friction U(0.6, 1.2), initial pitch U(-0.035, 0.035) rad, sensor
 noise 1.0; triggered 0.3 s after the tilted start, 2 s simulated after the jump.
@@ -39,7 +39,7 @@ sys.path.insert(0, str(ROOT))
 from planner_bench import OtherLoad, loadavg, machine_line  # noqa: E402
 from planner_bench import write_section as results_section  # noqa: E402
 
-from sim_bridge.sweep import cases as sweep_cases  # noqa: E402
+from srb_jump_apps.sweep import cases as sweep_cases  # noqa: E402
 
 RESULTS = ROOT / "bench" / "RESULTS.md"
 FIGURE = ROOT / "bench" / "sweep_memory.png"
@@ -62,7 +62,7 @@ def env():
 
 
 def sweep_cmd(options, out):
-    return [sys.executable, "-m", "srb_jump_planner.cli", "sweep", *options, "--out", str(out),
+    return [sys.executable, "-m", "srb_jump_apps.cli", "sweep", *options, "--out", str(out),
             "--quiet"]
 
 

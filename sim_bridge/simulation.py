@@ -24,13 +24,25 @@ from sim_bridge.control.falls import FallDetector
 from sim_bridge.control.force_qp import ForceQP
 from sim_bridge.control.jump_state import JUMPING, JumpState, Mode
 from sim_bridge.control.phases import PHASES
-from sim_bridge.control.stance import stance_for
+from sim_bridge.control.point_stance import PointStance
+from sim_bridge.control.wheel_stance import WheelStance
 from sim_bridge.model import Perturbation, RobotModel
 from sim_bridge.plan_gate import PlanGate
 from srb_jump_planner.robot import load_robot
 from srb_jump_planner.rotation import quat_to_euler_zyx
 
 __all__ = ["Mode", "Simulation"]
+
+
+def stance_for(sim):
+    """The stance controller for the robot's contact kinds; ValueError for a mix."""
+    kinds = {c.kind for c in sim.robot.contacts}
+    if kinds == {"wheel"}:
+        return WheelStance(sim)
+    if kinds == {"point"}:
+        return PointStance(sim)
+    raise ValueError(f"robot '{sim.robot.name}': contacts mix kinds {sorted(kinds)}; the "
+                     f"simulator balances robots whose contacts are all wheels or all points")
 
 
 class Simulation:

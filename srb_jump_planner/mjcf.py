@@ -1,7 +1,8 @@
 """A robot's MJCF model seen through its robot description: legs, stand postures, mass, inertia.
 
-No ROS here. The robot YAML names, per contact, the MJCF body whose collision sphere touches the
-ground (a wheel or a round point foot); everything else is read from the model:
+No ROS here, and MuJoCo is imported only when a model is read. The robot YAML names, per
+contact, the MJCF body whose collision sphere touches the ground (a wheel or a round point
+foot); everything else is read from the model:
 
 - the contact point is that body's origin minus the sphere radius along world z;
 - a wheel's joint is the hinge of the contact body itself, its torque limit the ctrlrange of the
@@ -17,7 +18,6 @@ at its nominal offset from the CoM where the leg can reach it.
 from dataclasses import dataclass
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
 from .errors import ConfigError
@@ -52,6 +52,7 @@ def load_model(path):
     The file and its <include>s are refused above safe_io.MAX_MJCF_BYTES each before MuJoCo
     reads them.
     """
+    import mujoco
     path = Path(path)
     if not path.is_file():
         raise ConfigError("model", f"no such MJCF file '{path}'")
@@ -68,6 +69,7 @@ def model_name(model):
 
 
 def _actuator_of(model, joint):
+    import mujoco
     for a in range(model.nu):
         if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and \
                 model.actuator_trnid[a, 0] == joint:
@@ -76,6 +78,7 @@ def _actuator_of(model, joint):
 
 
 def _sphere(model, body, where):
+    import mujoco
     for g in range(model.ngeom):
         if model.geom_bodyid[g] == body and model.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE \
                 and (model.geom_contype[g] or model.geom_conaffinity[g]):
@@ -85,6 +88,7 @@ def _sphere(model, body, where):
 
 def find_legs(model, contacts):
     """One `Leg` per contact (robot description order); ConfigError names a bad contact."""
+    import mujoco
     try:
         base = model.body(BASE_BODY).id
     except KeyError:
@@ -142,6 +146,7 @@ class Kinematics:
     """Stand postures and composite inertia of a robot model (its own scratch MjData)."""
 
     def __init__(self, model, contacts):
+        import mujoco
         self.model = model
         self.contacts = tuple(contacts)
         self.legs = find_legs(model, self.contacts)
@@ -158,6 +163,7 @@ class Kinematics:
         return np.array([data.xpos[leg.body] - [0.0, 0.0, leg.radius] for leg in self.legs])
 
     def _pose(self, q_legs, base_z, pitch):
+        import mujoco
         m, d = self.model, self.data
         d.qpos[:] = self.seed
         d.qpos[0:3] = [0.0, 0.0, base_z]
@@ -247,6 +253,7 @@ class Kinematics:
         pitch: base pitch [rad]. balanced=False keeps the level stand's joint angles (a tilted
         robot, CoM off its support); True re-solves the legs for the pitched base.
         """
+        import mujoco
         q_legs, base_z, com_xy = self.stand(height, pitch if balanced else 0.0)
         q = self.seed.copy()
         cy, sy = np.cos(yaw), np.sin(yaw)
@@ -262,6 +269,7 @@ class Kinematics:
 
     def composite_inertia(self, data=None):
         """Total mass and composite inertia about the CoM (world frame) of a state."""
+        import mujoco
         m = self.model
         d = self.data if data is None else data
         mujoco.mj_kinematics(m, d)

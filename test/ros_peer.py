@@ -12,7 +12,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from srb_jump_msgs.msg import JumpTrajectory, JumpTrajectoryPoint
 from srb_jump_msgs.srv import PlanJump
 
-from srb_jump_planner.ros.node_main import run_node
+from srb_jump_ros.node_main import run_node
 
 
 def make_peer():

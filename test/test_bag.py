@@ -23,9 +23,9 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import get_types_from_msg, get_typestore
 from rosbags.typesys.stores import Stores
 
-from srb_jump_planner import cli
-from srb_jump_planner.bag import analysis as bag_analysis
-from srb_jump_planner.bag.recorder import (
+from srb_jump_apps import cli
+from srb_jump_ros.bag import analysis as bag_analysis
+from srb_jump_ros.bag.recorder import (
     DEFAULT_TOPICS,
     message_definition,
     project_typestore,
@@ -36,7 +36,7 @@ PUBLISHER = str(Path(__file__).with_name("bag_publisher.py"))
 ROOT = Path(__file__).resolve().parents[1]
 # What the `srb-jump` console script runs (from this source tree, wherever pytest runs).
 SRB_JUMP = ["-c", f"import sys; sys.path.insert(0, {str(ROOT)!r}); "
-            "from srb_jump_planner.cli import main; sys.exit(main())"]
+            "from srb_jump_apps.cli import main; sys.exit(main())"]
 STORE = project_typestore()
 PLAN_TYPE = "srb_jump_msgs/msg/JumpTrajectory"
 TYPES = {
@@ -453,7 +453,7 @@ def test_record_with_duration_on_a_quiet_graph_writes_an_empty_readable_bag(ros_
     assert "wrote 0 messages on 0 topics" in proc.stdout
     with Reader(bag) as reader:
         assert reader.message_count == 0
-    ana = subprocess.run([sys.executable, "-m", "srb_jump_planner.bag.cli", "analyze", str(bag)],
+    ana = subprocess.run([sys.executable, "-m", "srb_jump_ros.bag.cli", "analyze", str(bag)],
                          capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert ana.returncode == 2, ana.stderr
     assert ana.stderr.startswith("srb-jump analyze: error: bag has no plan")
@@ -469,12 +469,12 @@ def test_record_and_analyze_a_simulated_jump(ros_env, ros_domain, tmp_path):
     from std_msgs.msg import Empty
 
     from sim_bridge.reference_plan import reference_plan
-    from srb_jump_planner.ros.msg_convert import plan_to_msg
+    from srb_jump_ros.msg_convert import plan_to_msg
 
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
     bag, logs = tmp_path / "sim_bag", tmp_path
-    with ros_process(["-m", "sim_bridge.ros.sim_node"], ros_env, logs / "sim.log") as sim, \
+    with ros_process(["-m", "srb_jump_ros.sim_node"], ros_env, logs / "sim.log") as sim, \
             ros_process([*SRB_JUMP, "record", "-o", str(bag)], ros_env, logs / "rec.log") as rec, \
             ros_node("sim_jump_client", ros_domain) as (node, executor):
         status, results = [], []

@@ -27,14 +27,14 @@ import pytest
 import yaml
 from rosbags.highlevel import AnyReader
 
-from srb_jump_planner import cli
-from srb_jump_planner.bag import analysis as bag_analysis
-from srb_jump_planner.bag import recorder as bag_recorder
+from srb_jump_apps import cli
+from srb_jump_ros.bag import analysis as bag_analysis
+from srb_jump_ros.bag import recorder as bag_recorder
 
 ROOT = Path(__file__).resolve().parents[1]
 PUBLISHER = str(Path(__file__).with_name("bag_publisher.py"))
 SRB_JUMP = ["-c", f"import sys; sys.path.insert(0, {str(ROOT)!r}); "
-            "from srb_jump_planner.cli import main; sys.exit(main())"]
+            "from srb_jump_apps.cli import main; sys.exit(main())"]
 LOSS_BOUND_S = 1.0          # the floor: nothing published longer ago than this is lost
 PERIOD_NS = 10_000_000      # the live session's sample grid
 SAMPLES = 201               # samples per jump cycle (bag_publisher.SAMPLES)

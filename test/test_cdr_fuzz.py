@@ -39,7 +39,7 @@ from srb_jump_msgs.srv import PlanJump
 from std_msgs.msg import Empty, Float64
 from std_srvs.srv import Trigger
 
-from srb_jump_planner.ros.guard import GuardedExecutor, LogLimiter, Refusals
+from srb_jump_ros.guard import GuardedExecutor, LogLimiter, Refusals
 
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = Path(__file__).with_name("golden") / "default_vertical_plan.json"
@@ -251,7 +251,7 @@ def report(rows, title):
 
 def golden_msg(plan_id):
     from srb_jump_planner.plan import JumpPlan
-    from srb_jump_planner.ros.msg_convert import plan_to_msg
+    from srb_jump_ros.msg_convert import plan_to_msg
 
     msg = plan_to_msg(JumpPlan.load_json(str(GOLDEN)))
     msg.plan_id = plan_id
@@ -454,7 +454,7 @@ def _take_failure_case(ros_domain, guarded):
 @pytest.fixture
 def sim(ros_env, ros_domain, tmp_path):
     log = tmp_path / "sim.log"
-    with ros_process(["-m", "sim_bridge.ros.sim_node"], ros_env, log) as proc, \
+    with ros_process(["-m", "srb_jump_ros.sim_node"], ros_env, log) as proc, \
             ros_node("fuzz_client", ros_domain) as (node, executor):
         status, results = [], []
         node.create_subscription(SimStatus, "/sim/status", status.append, 50)
@@ -589,7 +589,7 @@ def test_a_latched_bad_sample_does_not_crash_loop_sim_node(ros_env, ros_domain, 
         node.create_subscription(SimStatus, "/sim/status", status.append, 50)
         plans = node.create_publisher(JumpTrajectory, "/jump_trajectory", LATCHED)
         plans.publish(BAD)
-        with ros_process(["-m", "sim_bridge.ros.sim_node"], ros_env, log) as proc:
+        with ros_process(["-m", "srb_jump_ros.sim_node"], ros_env, log) as proc:
             assert spin_until(ex, lambda: status and status[-1].rejected_messages >= 1, 60,
                               proc), log.read_text()
             assert status[-1].rejected_messages == 1
@@ -618,7 +618,7 @@ def test_planner_node_survives_any_bytes_on_its_services_and_still_plans(ros_env
                                                                          tmp_path):
     log = tmp_path / "planner.log"
     start = time.monotonic()
-    with ros_process(["-m", "srb_jump_planner.ros.planner_node"], ros_env, log) as proc, \
+    with ros_process(["-m", "srb_jump_ros.planner_node"], ros_env, log) as proc, \
             ros_node("fuzz_client", ros_domain) as (node, ex):
         published = []
         node.create_subscription(JumpTrajectory, "/jump_trajectory", published.append, LATCHED)
@@ -653,7 +653,7 @@ def test_keyboard_teleop_survives_any_bytes_on_its_services(ros_env, ros_domain,
     """
     log = tmp_path / "teleop.log"
     with open(log, "w") as out:
-        proc = subprocess.Popen([sys.executable, "-m", "srb_jump_planner.ros.keyboard_teleop"],
+        proc = subprocess.Popen([sys.executable, "-m", "srb_jump_ros.keyboard_teleop"],
                                 stdin=subprocess.PIPE, stdout=out, stderr=subprocess.STDOUT,
                                 env=ros_env, cwd=ROOT)
     try:

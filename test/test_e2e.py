@@ -19,9 +19,9 @@ RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 @contextlib.contextmanager
 def running_system(ros_env, ros_domain, tmp_path, node_args=()):
     """planner_node and sim_node (with `node_args`) and a client node, ready for a plan."""
-    with ros_process(["-m", "srb_jump_planner.ros.planner_node", *node_args], ros_env,
+    with ros_process(["-m", "srb_jump_ros.planner_node", *node_args], ros_env,
                      tmp_path / "planner.log") as planner, \
-            ros_process(["-m", "sim_bridge.ros.sim_node", *node_args], ros_env,
+            ros_process(["-m", "srb_jump_ros.sim_node", *node_args], ros_env,
                         tmp_path / "sim.log") as sim, \
             ros_node("e2e_client", ros_domain) as (node, executor):
         status, results = [], []
@@ -98,7 +98,7 @@ def test_plans_for_another_robot_or_with_bad_content_are_rejected(system):
     from srb_jump_msgs.msg import JumpTrajectory
 
     from srb_jump_planner.plan import JumpPlan
-    from srb_jump_planner.ros.msg_convert import plan_to_msg
+    from srb_jump_ros.msg_convert import plan_to_msg
 
     node, ex, status = system["node"], system["executor"], system["status"]
     golden = JumpPlan.load_json(str(system["golden"]))
@@ -133,7 +133,7 @@ def test_command_line_call_and_trigger(system, ros_env, tmp_path):
     import sys
 
     ex, results = system["executor"], system["results"]
-    cli = [sys.executable, "-m", "srb_jump_planner.cli"]
+    cli = [sys.executable, "-m", "srb_jump_apps.cli"]
     out = tmp_path / "called_plan.json"
     call = subprocess.run(cli + ["call", "--height", "0.08", "--out", str(out)], env=ros_env,
                           capture_output=True, text=True, timeout=120)

@@ -15,8 +15,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from srb_jump_planner import library
-from srb_jump_planner.cli import main as cli_main
+from srb_jump_apps import library
+from srb_jump_apps.cli import main as cli_main
 from srb_jump_planner.plan import JumpPlan
 
 C_SOURCE = Path(__file__).resolve().parent / "c" / "library_lookup.c"

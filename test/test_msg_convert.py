@@ -6,9 +6,9 @@ import pytest
 from srb_jump_planner.planner import JumpPlanner
 from srb_jump_planner.planner_config import load_planner_config
 from srb_jump_planner.robot import load_robot
-from srb_jump_planner.ros.msg_convert import msg_to_plan, plan_markers, plan_to_msg
 from srb_jump_planner.rotation import quat_xyzw
 from srb_jump_planner.spec import JumpSpec
+from srb_jump_ros.msg_convert import msg_to_plan, plan_markers, plan_to_msg
 
 ARRAYS = ("t", "position", "euler", "velocity", "omega", "acceleration", "omega_dot", "forces",
           "in_contact", "foot_positions", "phase_index")

@@ -25,8 +25,8 @@ from std_msgs.msg import Empty, Float64
 from std_srvs.srv import Trigger
 
 ROOT = Path(__file__).resolve().parents[1]
-PLANNER = ["-m", "srb_jump_planner.ros.planner_node"]
-SIM = ["-m", "sim_bridge.ros.sim_node"]
+PLANNER = ["-m", "srb_jump_ros.planner_node"]
+SIM = ["-m", "srb_jump_ros.sim_node"]
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 VOLATILE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -320,7 +320,7 @@ def test_clock_never_runs_backwards_and_the_pace_holds_after_a_reset(sim):
 
 def test_jump_result_reaches_a_late_subscriber(sim):
     from srb_jump_planner.plan import JumpPlan
-    from srb_jump_planner.ros.msg_convert import plan_to_msg
+    from srb_jump_ros.msg_convert import plan_to_msg
 
     golden = JumpPlan.load_json(str(ROOT / "test" / "golden" / "default_vertical_plan.json"))
     traj = sim.node.create_publisher(JumpTrajectory, "/jump_trajectory", LATCHED)

@@ -414,7 +414,7 @@ def test_analyze_writes_through_and_refuses_a_bad_plot_name(tmp_path, null_devic
     pytest.importorskip("rosbags")
     from test_bag import write_scenario
 
-    from srb_jump_planner import cli
+    from srb_jump_apps import cli
 
     bag = write_scenario(tmp_path / "bag")
     real = tmp_path / "report.json"
@@ -431,7 +431,7 @@ def test_analyze_writes_through_and_refuses_a_bad_plot_name(tmp_path, null_devic
 
 # ------------------------------------------------------------------ srb-jump call
 def test_call_refuses_a_folder_before_calling(tmp_path, ros_env):
-    out = subprocess.run([sys.executable, "-m", "srb_jump_planner.cli", "call", "--out",
+    out = subprocess.run([sys.executable, "-m", "srb_jump_apps.cli", "call", "--out",
                           f"{tmp_path}/", "--timeout", "60"], capture_output=True, text=True,
                          cwd=ROOT, timeout=60, env=ros_env)
     one_line_error(out, f"--out: cannot write {tmp_path}/: the path ends in '/'")

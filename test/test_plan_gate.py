@@ -63,7 +63,7 @@ def _label(request):
 
 @pytest.mark.parametrize("request_", ENVELOPE, ids=_label)
 def test_planner_plans_across_the_envelope_pass(sim, request_):
-    from srb_jump_planner.ros.msg_convert import msg_to_plan, plan_to_msg
+    from srb_jump_ros.msg_convert import msg_to_plan, plan_to_msg
 
     d = plan_dict(request_)
     t0 = time.perf_counter()
@@ -466,7 +466,7 @@ def _messages(count, seed):
     `phases` list: a message has its phases in its points), so those are left out. Which
     ones is decided by a gate in this process on the message's plan.
     """
-    from srb_jump_planner.ros.msg_convert import msg_to_plan, plan_to_msg
+    from srb_jump_ros.msg_convert import msg_to_plan, plan_to_msg
 
     gate = Simulation().gate
     out = []
@@ -497,7 +497,7 @@ def test_100_fuzzed_messages_to_sim_node_none_armed_then_a_valid_one_jumps(
     from srb_jump_msgs.msg import JumpResult, JumpTrajectory, SimStatus
     from std_msgs.msg import Empty
 
-    from srb_jump_planner.ros.msg_convert import plan_to_msg
+    from srb_jump_ros.msg_convert import plan_to_msg
 
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -506,7 +506,7 @@ def test_100_fuzzed_messages_to_sim_node_none_armed_then_a_valid_one_jumps(
     messages = _messages(100, seed=21)
     assert len(messages) == 100
     log = tmp_path / "sim.log"
-    with ros_process(["-m", "sim_bridge.ros.sim_node"], ros_env, log) as proc, \
+    with ros_process(["-m", "srb_jump_ros.sim_node"], ros_env, log) as proc, \
             ros_node("gate_fuzzer", ros_domain) as (node, executor):
         status, results = [], []
         node.create_subscription(SimStatus, "/sim/status", status.append, 200)
@@ -546,7 +546,7 @@ def test_100_fuzzed_messages_to_sim_node_none_armed_then_a_valid_one_jumps(
 # ---- plan files: size limit, errors that name the field -------------------------------------
 
 def test_sim_cli_refuses_a_huge_file_before_reading_it(tmp_path, capsys):
-    from srb_jump_planner.cli import main
+    from srb_jump_apps.cli import main
 
     path = tmp_path / "huge.json"
     with open(path, "wb") as fh:  # 200 MB, sparse: nothing is really written or read
@@ -564,7 +564,7 @@ def test_sim_cli_refuses_a_huge_file_before_reading_it(tmp_path, capsys):
     (lambda d: _set_force(d, 4, 0, 2, 1e12), "max_normal_force"),
 ])
 def test_sim_cli_names_the_field_of_a_bad_plan(tmp_path, capsys, mutate, words):
-    from srb_jump_planner.cli import main
+    from srb_jump_apps.cli import main
 
     d = plan_dict(VERTICAL)
     mutate(d)
@@ -645,8 +645,8 @@ def test_sim_node_sizes_a_raw_trajectory_before_deserializing_it(ros_domain):
     import rclpy
     from rclpy.serialization import serialize_message
 
-    from sim_bridge.ros.sim_node import SimNode
-    from srb_jump_planner.ros.msg_convert import plan_to_msg
+    from srb_jump_ros.msg_convert import plan_to_msg
+    from srb_jump_ros.sim_node import SimNode
 
     good = plan_to_msg(plan_dict(VERTICAL))
     huge = plan_to_msg(plan_dict(VERTICAL))

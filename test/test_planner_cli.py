@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_plan(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "srb_jump_planner.cli", "plan", *args],
+    return subprocess.run([sys.executable, "-m", "srb_jump_apps.cli", "plan", *args],
                           capture_output=True, text=True, cwd=cwd or ROOT, timeout=120)
 
 
@@ -144,7 +144,7 @@ def test_output_set_writes_all_or_nothing(tmp_path):
 
 def test_call_refuses_a_bad_output_path_before_calling(tmp_path, ros_env):
     # No planner is running: the path is checked before the service is looked for.
-    out = subprocess.run([sys.executable, "-m", "srb_jump_planner.cli", "call", "--out",
+    out = subprocess.run([sys.executable, "-m", "srb_jump_apps.cli", "call", "--out",
                           str(tmp_path / "missing" / "p.json"), "--timeout", "60"],
                          capture_output=True, text=True, cwd=ROOT, timeout=30, env=ros_env)
     assert out.returncode == 2 and "Traceback" not in out.stderr

@@ -10,11 +10,11 @@ from srb_jump_msgs.msg import JumpTrajectory
 from srb_jump_msgs.srv import PlanJump
 from visualization_msgs.msg import MarkerArray
 
-from srb_jump_planner.ros.msg_convert import msg_to_plan
+from srb_jump_ros.msg_convert import msg_to_plan
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-NODE = ["-m", "srb_jump_planner.ros.planner_node"]
+NODE = ["-m", "srb_jump_ros.planner_node"]
 
 
 def seed_residuals(plan):

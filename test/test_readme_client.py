@@ -11,9 +11,9 @@ from conftest import ROOT
 from ros_helpers import ros_node, ros_process
 from srb_jump_msgs.srv import PlanJump
 
-from srb_jump_planner.ros.ros_cli import call_plan, plan_client_qos
+from srb_jump_ros.ros_cli import call_plan, plan_client_qos
 
-NODE = ["-m", "srb_jump_planner.ros.planner_node"]
+NODE = ["-m", "srb_jump_ros.planner_node"]
 
 
 def readme_client():

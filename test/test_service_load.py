@@ -21,8 +21,8 @@ from ros_helpers import ros_node, ros_process, spin_until
 from srb_jump_msgs.srv import PlanJump
 
 from srb_jump_planner.planner_config import load_planner_config
-from srb_jump_planner.ros.ros_cli import plan_client_qos
 from srb_jump_planner.service import MAX_MESSAGE
+from srb_jump_ros.ros_cli import plan_client_qos
 
 R = PlanJump.Response
 # The configured time limit [s] (2 s). An answer may exceed it by the solver step under way when
@@ -113,7 +113,7 @@ def run_client(index, domain, requests, results, errors, pause):
 @pytest.fixture
 def planner_node(ros_env, tmp_path):
     log = tmp_path / "planner_node.log"
-    with ros_process(["-m", "srb_jump_planner.ros.planner_node"], ros_env, log) as proc:
+    with ros_process(["-m", "srb_jump_ros.planner_node"], ros_env, log) as proc:
         yield proc, log
 
 

@@ -9,7 +9,7 @@ import pytest
 from PIL import Image
 
 from sim_bridge.reference_plan import planner_or_reference_plan
-from srb_jump_planner.cli import main
+from srb_jump_apps.cli import main
 
 
 def _render_problem():

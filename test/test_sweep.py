@@ -20,11 +20,11 @@ import numpy as np
 import pytest
 
 from sim_bridge.model import Perturbation
-from sim_bridge.sweep import cases as sc
-from sim_bridge.sweep.progress import Progress
-from sim_bridge.sweep.store import ResultStore, StoreError
-from sim_bridge.sweep.summary import reasons, wilson
-from srb_jump_planner.cli import main as cli_main
+from srb_jump_apps.cli import main as cli_main
+from srb_jump_apps.sweep import cases as sc
+from srb_jump_apps.sweep.progress import Progress
+from srb_jump_apps.sweep.store import ResultStore, StoreError
+from srb_jump_apps.sweep.summary import reasons, wilson
 from srb_jump_planner.robot import load_robot
 from srb_jump_planner.spec import max_rise
 
@@ -42,7 +42,7 @@ def env():
 
 
 def sweep_cmd(*options):
-    return [sys.executable, "-m", "srb_jump_planner.cli", "sweep", *options]
+    return [sys.executable, "-m", "srb_jump_apps.cli", "sweep", *options]
 
 
 def run_sweep(*options, timeout=180):
@@ -68,7 +68,7 @@ def definition(**kw):
 
 # ------------------------------------------------------------------ cases, ids, sampling
 def test_grid_axis_syntax_and_errors():
-    from srb_jump_planner.library import parse_axis
+    from srb_jump_apps.axes import parse_axis
 
     assert parse_axis("--height", "0.08:0.20:4") == (0.08, 0.12, 0.16, 0.2)
     assert parse_axis("--forward", "0,0.2") == (0.0, 0.2)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from sim_bridge.sweep import cases as sc
+from srb_jump_apps.sweep import cases as sc
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = ["--stand-time", "0.3", "--settle-time", "0"]
@@ -44,7 +44,7 @@ def env(token=None):
 
 
 def sweep_cmd(*options):
-    return [sys.executable, "-m", "srb_jump_planner.cli", "sweep", *options]
+    return [sys.executable, "-m", "srb_jump_apps.cli", "sweep", *options]
 
 
 def run_sweep(*options, timeout=180):

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from ros_helpers import ros_node, spin_until, stop_process
 
-from srb_jump_planner.ros.keyboard_teleop import StandHeight, actions, parse_keys
+from srb_jump_ros.keyboard_teleop import StandHeight, actions, parse_keys
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -62,7 +62,7 @@ def test_keys_through_a_terminal_reach_another_process(ros_env, ros_domain, tmp_
     master, slave = pty.openpty()
     log_path = tmp_path / "teleop.log"
     with open(log_path, "w") as log:
-        proc = subprocess.Popen([sys.executable, "-m", "srb_jump_planner.ros.keyboard_teleop"],
+        proc = subprocess.Popen([sys.executable, "-m", "srb_jump_ros.keyboard_teleop"],
                                 stdin=slave, stdout=log, stderr=subprocess.STDOUT,
                                 env=ros_env, cwd=ROOT)
     try:

@@ -115,10 +115,10 @@ def main():
     from std_srvs.srv import Trigger
 
     procs = {
-        "planner_node": start("planner_node", ["-m", "srb_jump_planner.ros.planner_node",
+        "planner_node": start("planner_node", ["-m", "srb_jump_ros.planner_node",
                                                "--ros-args", "-p", f"robot:={args.robot}"],
                               env, out),
-        "sim_node": start("sim_node", ["-m", "sim_bridge.ros.sim_node", "--ros-args", "-p",
+        "sim_node": start("sim_node", ["-m", "srb_jump_ros.sim_node", "--ros-args", "-p",
                                        f"video:={video}", "-p", f"robot:={args.robot}"],
                           env, out),
     }
@@ -148,7 +148,7 @@ def main():
         """Record the i-th jump's bag; returns once it subscribes to the topics that matter."""
         bag = out / ("jump_bag" if i == 1 else f"jump_{i}_bag")
         name = "recorder" if i == 1 else f"recorder_{i}"
-        procs[name] = start(name, ["-m", "srb_jump_planner.cli", "record", "-o", str(bag)],
+        procs[name] = start(name, ["-m", "srb_jump_apps.cli", "record", "-o", str(bag)],
                             env, out)
         # The recorder is the only /odom subscriber; /jump_trigger has sim_node's too.
         wait("the recorder", lambda: node.count_subscribers("/odom") >= 1
@@ -255,7 +255,7 @@ def main():
         plot = out / ("jump.png" if i == 1 else f"jump_{i}.png")
         print(f"[demo] analysis of the {outcome['jump'][0]} jump ({outcome['bag'].name}):")
         sys.stdout.flush()
-        analysis = subprocess.run([sys.executable, "-m", "srb_jump_planner.cli", "analyze",
+        analysis = subprocess.run([sys.executable, "-m", "srb_jump_apps.cli", "analyze",
                                    str(outcome["bag"]), "--plan-id", outcome["plan_id"],
                                    "--plot", str(plot)], env=env, cwd=ROOT)
         analysis_ok = analysis_ok and analysis.returncode == 0

@@ -35,17 +35,3 @@ class StanceController(abc.ABC):
     @abc.abstractmethod
     def flight(self, jump, ref):
         """Joint torques in the air: legs to the landing posture of `jump`."""
-
-
-def stance_for(sim):
-    """The stance controller for the robot's contact kinds; ValueError for a mix."""
-    from sim_bridge.control.point_stance import PointStance
-    from sim_bridge.control.wheel_stance import WheelStance
-
-    kinds = {c.kind for c in sim.robot.contacts}
-    if kinds == {"wheel"}:
-        return WheelStance(sim)
-    if kinds == {"point"}:
-        return PointStance(sim)
-    raise ValueError(f"robot '{sim.robot.name}': contacts mix kinds {sorted(kinds)}; the "
-                     f"simulator balances robots whose contacts are all wheels or all points")

@@ -49,7 +49,7 @@ class Jump:
 
 
 def _state(path):
-    from srb_jump_planner.bag.recorder import BagFormatError, inspect_bag
+    from srb_jump_ros.bag.recorder import BagFormatError, inspect_bag
 
     try:
         return inspect_bag(path)
@@ -60,7 +60,7 @@ def _state(path):
 def _read_complete(path, topics):
     from rosbags.highlevel import AnyReader, AnyReaderError
 
-    from srb_jump_planner.bag.recorder import project_typestore
+    from srb_jump_ros.bag.recorder import project_typestore
 
     out = {t: [] for t in topics}
     counts = {}
@@ -78,7 +78,7 @@ def _read_complete(path, topics):
 
 def _read(bag_path, topics):
     """(messages, counts, path read, None or what was recovered from a cut-short bag)."""
-    from srb_jump_planner.bag.recorder import BagFormatError, recover_copy
+    from srb_jump_ros.bag.recorder import BagFormatError, recover_copy
 
     state = _state(bag_path)
     if not state.cut_short:

@@ -25,10 +25,10 @@ from srb_jump_planner.planner import JumpPlanner
 from srb_jump_planner.planner_config import FORMULATIONS, SOLVERS, load_planner_config
 from srb_jump_planner.resources import config_path
 from srb_jump_planner.robot import load_robot
-from srb_jump_planner.ros.msg_convert import plan_markers, plan_to_msg
-from srb_jump_planner.ros.node_main import run_node
-from srb_jump_planner.ros.node_params import Param, accept, declare, finalize, refuse
 from srb_jump_planner.service import PlanRequest, PlanService, shorten_message
+from srb_jump_ros.msg_convert import plan_markers, plan_to_msg
+from srb_jump_ros.node_main import run_node
+from srb_jump_ros.node_params import Param, accept, declare, finalize, refuse
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sim_bridge.sweep.cases import AXES, AXIS_UNITS
-from sim_bridge.sweep.summary import wilson
+from srb_jump_apps.sweep.cases import AXES, AXIS_UNITS
+from srb_jump_apps.sweep.summary import wilson
 
 PERTURB_COLUMNS = {"mass": ("perturb_mass", "mass scale [-]"),
                    "friction": ("perturb_friction", "friction [-]"),

@@ -19,61 +19,15 @@ The executor is guard.GuardedExecutor: a sample, request or callback that fails 
 on: a bad sample, even one latched on a topic, cannot end it or make it deaf.
 """
 
-import contextlib
 import importlib
-import signal
 import sys
-import time
+
+from srb_jump_apps.process import stop_on_signals
 
 # rclpy is imported when a node starts, not with this module: the console scripts below install
 # the handlers first, so a Ctrl-C while the slow imports run is a clean stop too.
 
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-ECHO_WINDOW_S = 1.0  # signals this soon after the first are the same Ctrl-C, forwarded
 SPIN_SLICE_S = 0.1   # longest the default run takes to notice a stop
-
-
-class StopRequested(KeyboardInterrupt):
-    """Raised in the main thread by SIGINT or SIGTERM.
-
-    A KeyboardInterrupt, so code that ends on Ctrl-C ends on SIGTERM the same way.
-    """
-
-    def __init__(self, signum):
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-@contextlib.contextmanager
-def stop_on_signals(signals=STOP_SIGNALS):
-    """Within the block SIGINT and SIGTERM raise StopRequested (echoes of the first ignored).
-
-    Yields the list of signal numbers received so far. Outside the main thread (where Python
-    cannot install handlers) it changes nothing. The previous handlers are restored on exit.
-    """
-    received = []
-    first = []
-
-    def handler(signum, frame):
-        received.append(signum)
-        now = time.monotonic()
-        if not first:
-            first.append(now)
-        elif now - first[0] < ECHO_WINDOW_S:
-            return
-        raise StopRequested(signum)
-
-    previous = {}
-    try:
-        for sig in signals:
-            previous[sig] = signal.signal(sig, handler)
-    except ValueError:  # not the main thread
-        pass
-    try:
-        yield received
-    finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
 
 
 def run_node(name, make_node, run=None, args=None):
@@ -88,7 +42,7 @@ def run_node(name, make_node, run=None, args=None):
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
-    from srb_jump_planner.ros.guard import GuardedExecutor, Refusals
+    from srb_jump_ros.guard import GuardedExecutor, Refusals
 
     status = 0
     with stop_on_signals() as received:
@@ -167,14 +121,14 @@ def _entry(module):
 
 def planner_node():
     """`ros2 run srb_jump_planner planner_node`."""
-    return _entry("srb_jump_planner.ros.planner_node")
+    return _entry("srb_jump_ros.planner_node")
 
 
 def sim_node():
     """`ros2 run srb_jump_planner sim_node`."""
-    return _entry("sim_bridge.ros.sim_node")
+    return _entry("srb_jump_ros.sim_node")
 
 
 def keyboard_teleop():
     """`ros2 run srb_jump_planner keyboard_teleop` (its rclpy handlers end in these)."""
-    return _entry("srb_jump_planner.ros.keyboard_teleop")
+    return _entry("srb_jump_ros.keyboard_teleop")

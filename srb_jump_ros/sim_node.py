@@ -37,12 +37,11 @@ from std_srvs.srv import Trigger
 
 from sim_bridge.pacing import MAX_FACTOR, SimClock, WallClockPacer
 from sim_bridge.plan_gate import shorten
-from sim_bridge.ros import sim_msgs
 from sim_bridge.simulation import Simulation
-from srb_jump_planner.ros import guard
-from srb_jump_planner.ros.msg_convert import msg_to_plan
-from srb_jump_planner.ros.node_main import run_node
-from srb_jump_planner.ros.node_params import Param, accept, declare, finalize, refuse
+from srb_jump_ros import guard, sim_msgs
+from srb_jump_ros.msg_convert import msg_to_plan
+from srb_jump_ros.node_main import run_node
+from srb_jump_ros.node_params import Param, accept, declare, finalize, refuse
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -187,7 +187,7 @@ def main(args=None):
     import rclpy
 
     from srb_jump_planner.errors import ConfigError
-    from srb_jump_planner.ros.node_main import run_node
+    from srb_jump_ros.node_main import run_node
 
     def drive(node, executor):
         try:

@@ -51,7 +51,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
-from sim_bridge.sweep.tasks import run_case
+from srb_jump_apps.sweep.tasks import run_case
 
 # Environment every worker process gets (unless the user set the variable already).
 WORKER_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "OMP_NUM_THREADS": "1",
@@ -374,7 +374,7 @@ class Reaper:
         if os.path.isdir("/proc/self"):
             root = str(Path(__file__).resolve().parents[2])   # the folder of sim_bridge/
             code = ("import sys; sys.path.insert(0, sys.argv[1]); "
-                    "from sim_bridge.sweep.engine import reap_main; reap_main(sys.argv[2])")
+                    "from srb_jump_apps.sweep.engine import reap_main; reap_main(sys.argv[2])")
             env = {k: v for k, v in os.environ.items() if k != REAPER_VAR}
             proc = subprocess.Popen([sys.executable, "-I", "-c", code, root, token],
                                     stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,

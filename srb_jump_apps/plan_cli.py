@@ -9,7 +9,13 @@ Examples:
 
 import time
 
-from .errors import ConfigError, InfeasibleError, SolverError, SpecError
+from srb_jump_planner.errors import ConfigError, InfeasibleError, SolverError, SpecError
+from srb_jump_planner.planner_config import FORMULATIONS, MODELS, SOLVERS
+
+# The srb-jump sub-commands of this module (setup.py entry points) and their help lines.
+COMMANDS = {
+    "plan": "solve a jump NLP offline and write the plan",
+}
 
 
 def add_arguments(parser, name="plan"):
@@ -36,9 +42,9 @@ def add_arguments(parser, name="plan"):
                      help="robot name (config/robots/NAME/), robot folder or robot.yaml "
                           "(default: `robot` of the planner YAML)")
     sol.add_argument("--config", default=None, help="planner YAML (default config/planner.yaml)")
-    sol.add_argument("--solver", choices=("ipopt", "fatrop"), default=None)
-    sol.add_argument("--formulation", choices=("seed", "condensed"), default=None)
-    sol.add_argument("--model", choices=("srb", "xyz"), default=None)
+    sol.add_argument("--solver", choices=SOLVERS, default=None)
+    sol.add_argument("--formulation", choices=FORMULATIONS, default=None)
+    sol.add_argument("--model", choices=MODELS, default=None)
     sol.add_argument("--knots", default=None, metavar="P,F,L",
                      help="knots of push, flight and landing (default: `knots` of the planner "
                      "YAML); each phase's time step is its duration over its knots")
@@ -60,7 +66,7 @@ def add_arguments(parser, name="plan"):
 
 def _knots(text):
     """The --knots value "P,F,L" as a tuple of three integers (CliError otherwise)."""
-    from .cli import CliError
+    from srb_jump_apps.process import CliError
 
     parts = [part.strip() for part in str(text).split(",")]
     try:
@@ -75,12 +81,12 @@ def _knots(text):
 
 def run(args):
     """Solve the request in `args`; returns the exit code (CliError on bad input)."""
-    from . import export
-    from .cli import CliError
-    from .planner import JumpPlanner
-    from .planner_config import load_planner_config
-    from .robot import load_robot
-    from .service import shorten_message
+    from srb_jump_apps.process import CliError
+    from srb_jump_planner import export
+    from srb_jump_planner.planner import JumpPlanner
+    from srb_jump_planner.planner_config import load_planner_config
+    from srb_jump_planner.robot import load_robot
+    from srb_jump_planner.service import shorten_message
 
     if args.repeat < 1:
         raise CliError(f"--repeat: {args.repeat} must be an integer >= 1")
@@ -137,12 +143,13 @@ def run(args):
     if not args.quiet:
         line = plan.summary()
         if args.repeat > 1:
-            times = sorted(plan.solver["solve_times_s"])
+            times = sorted(plan.solver.solve_times_s)
             line += f", median of {args.repeat}: {times[len(times) // 2] * 1e3:.1f} ms"
         print(line)
-        knots = "+".join(str(ph["knots"]) for ph in plan.phases)
-        steps = "/".join(f"{ph['dt'] * 1e3:.2f}" for ph in plan.phases)
-        print(f"setup {plan.solver['nlp_setup_time_s']:.2f} s, first request "
-              f"{first_request:.2f} s, N={plan.n_knots} ({knots}), dt push/flight/landing "
+        knots = "+".join(str(ph.knots) for ph in plan.phases)
+        steps = "/".join(f"{ph.dt * 1e3:.2f}" for ph in plan.phases)
+        names = "/".join(ph.name for ph in plan.phases)
+        print(f"setup {plan.solver.nlp_setup_time_s:.2f} s, first request "
+              f"{first_request:.2f} s, N={plan.n_knots} ({knots}), dt {names} "
               f"{steps} ms" + (f"; wrote {', '.join(written)}" if written else ""))
     return 0

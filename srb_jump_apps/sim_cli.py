@@ -2,7 +2,12 @@
 
 import json
 
-from srb_jump_planner.cli import CliError
+from srb_jump_apps.process import CliError
+
+# The srb-jump sub-commands of this module (setup.py entry points) and their help lines.
+COMMANDS = {
+    "sim": "run a plan in the headless MuJoCo simulation",
+}
 
 
 def add_arguments(parser, name="sim"):

@@ -23,13 +23,19 @@ import sys
 import time
 from pathlib import Path
 
-from sim_bridge.sweep import cases as sweep_cases
-from sim_bridge.sweep.cases import AXES, PERTURB_KEYS, SEED_MAX, SweepDefinition
-from sim_bridge.sweep.store import ResultStore, StoreError, write_atomic, write_table
-from srb_jump_planner.cli import CliError
-from srb_jump_planner.library import parse_axis
+from srb_jump_apps.axes import parse_axis
+from srb_jump_apps.process import CliError
+from srb_jump_apps.sweep import cases as sweep_cases
+from srb_jump_apps.sweep.cases import AXES, PERTURB_KEYS, SEED_MAX, SweepDefinition
+from srb_jump_apps.sweep.store import ResultStore, StoreError, write_atomic, write_table
 
 MAX_CASES = 1_000_000
+
+
+# The srb-jump sub-commands of this module (setup.py entry points) and their help lines.
+COMMANDS = {
+    "sweep": "plan and simulate many jumps (grid, Monte Carlo)",
+}
 
 
 def add_arguments(parser, name="sweep"):
@@ -84,7 +90,7 @@ def add_arguments(parser, name="sweep"):
 
 def definition_from_args(args):
     """The SweepDefinition the options describe; CliError names a bad option."""
-    from sim_bridge.sweep import tasks
+    from srb_jump_apps.sweep import tasks
 
     try:
         axes = {name: parse_axis(option, getattr(args, name))
@@ -137,7 +143,7 @@ def definition_from_args(args):
 
 def check_requests(definition):
     """Every grid cell's request inside the allowed ranges (CliError names the option)."""
-    from sim_bridge.sweep import tasks
+    from srb_jump_apps.sweep import tasks
     from srb_jump_planner.errors import SpecError
 
     try:
@@ -180,7 +186,7 @@ def _figure_axes(args, definition):
 
 
 def _engine(args):
-    from sim_bridge.sweep.engine import ProcessEngine, RayEngine
+    from srb_jump_apps.sweep.engine import ProcessEngine, RayEngine
 
     workers = args.workers
     if workers is not None and workers < 1:
@@ -196,9 +202,9 @@ def _engine(args):
 
 def run(args):
     """Run the sweep; 0 when it finished or was stopped, 1 when it could not go on."""
-    from sim_bridge.sweep import figures, summary, tasks
-    from sim_bridge.sweep.engine import SweepError
-    from sim_bridge.sweep.progress import Progress
+    from srb_jump_apps.sweep import figures, summary, tasks
+    from srb_jump_apps.sweep.engine import SweepError
+    from srb_jump_apps.sweep.progress import Progress
 
     check_out_folder(args.out)
     definition = definition_from_args(args)
@@ -315,7 +321,7 @@ def run_command(options, out, env=None, timeout=None):
     """
     import subprocess
 
-    cmd = [sys.executable, "-m", "srb_jump_planner.cli", "sweep", *map(str, options),
+    cmd = [sys.executable, "-m", "srb_jump_apps.cli", "sweep", *map(str, options),
            "--out", str(out)]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     if proc.returncode != 0:

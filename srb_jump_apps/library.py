@@ -35,44 +35,11 @@ from pathlib import Path
 
 import numpy as np
 
+from srb_jump_apps.axes import parse_axis
+
 FORMAT = "srb_jump_library/1"
 KEYS = ("height", "forward", "yaw")
 DEFAULT_PREFIX = "SRB_JUMP_LIBRARY"
-
-
-def parse_axis(option, text):
-    """Grid values from 'a:b:n' (n values from a to b), 'v1,v2,...' or 'v'.
-
-    ValueError names `option` and says what is accepted. Values are rounded to 1e-12 so that
-    0.1 + 0.2 prints as 0.3; they must be finite and distinct.
-    """
-    text = str(text).strip()
-    usage = "A:B:N (N values from A to B), a list V1,V2,... or one number"
-    try:
-        if ":" in text:
-            parts = text.split(":")
-            if len(parts) != 3:
-                raise ValueError
-            lo, hi, count = float(parts[0]), float(parts[1]), parts[2].strip()
-            if not count.isdigit() or int(count) < 1:
-                raise ValueError(f"{option}: the count N of {text!r} must be an integer >= 1")
-            n = int(count)
-            if n == 1 and lo != hi:
-                raise ValueError(f"{option}: {text!r} asks for one value between two ends; "
-                                 "use N >= 2 or a single number")
-            values = np.linspace(lo, hi, n) if n > 1 else np.array([lo])
-        else:
-            values = np.array([float(v) for v in text.split(",")])
-    except ValueError as exc:
-        if str(exc).startswith(option):
-            raise
-        raise ValueError(f"{option}: {text!r} is not {usage}") from None
-    if values.size == 0 or not np.all(np.isfinite(values)):
-        raise ValueError(f"{option}: {text!r} must give finite numbers ({usage})")
-    values = tuple(float(round(v, 12)) + 0.0 for v in values)  # + 0.0: no -0.0
-    if len(set(values)) != len(values):
-        raise ValueError(f"{option}: {text!r} repeats a value")
-    return values
 
 
 def grid_steps(axes):
@@ -97,6 +64,12 @@ def nearest(index, height, forward, yaw):
         if best is None or d < best_d:
             best, best_d = entry, d
     return best
+
+
+# The srb-jump sub-commands of this module (setup.py entry points) and their help lines.
+COMMANDS = {
+    "library": "plan a grid of jumps into a jump library",
+}
 
 
 def add_arguments(parser, name="library"):
@@ -126,12 +99,12 @@ def run(args):
     import re
     import sys
 
-    from .cli import CliError
-    from .errors import ConfigError, InfeasibleError, SolverError, SpecError
-    from .planner import JumpPlanner
-    from .planner_config import load_planner_config
-    from .robot import load_robot
-    from .service import shorten_message
+    from srb_jump_apps.process import CliError
+    from srb_jump_planner.errors import ConfigError, InfeasibleError, SolverError, SpecError
+    from srb_jump_planner.planner import JumpPlanner
+    from srb_jump_planner.planner_config import load_planner_config
+    from srb_jump_planner.robot import load_robot
+    from srb_jump_planner.service import shorten_message
 
     try:
         axes = {key: parse_axis(f"--{key}", getattr(args, key)) for key in KEYS}
@@ -223,7 +196,7 @@ def _check_target(target, error):
     Its parent (through a symlink, the link target's) must take the staging folder: it is
     probed with a real file (a read-only mount fails for root too) and must have space.
     """
-    from .export import OutputError, probe_folder
+    from srb_jump_planner.export import OutputError, probe_folder
 
     if target.exists():
         if not target.is_dir():
@@ -238,8 +211,8 @@ def _check_target(target, error):
 
 
 def _is_library(folder):
-    from .plan import MAX_FILE_BYTES
-    from .safe_io import load_json
+    from srb_jump_planner.plan import MAX_FILE_BYTES
+    from srb_jump_planner.safe_io import load_json
 
     try:
         return load_json(folder / "index.json", "library", MAX_FILE_BYTES).get("format") == \
@@ -253,7 +226,7 @@ def write_library(target, index, plans, prefix=DEFAULT_PREFIX):
 
     A symlink to a library folder stays a link: the folder it names is replaced.
     """
-    from .export import write_c_library_header
+    from srb_jump_planner.export import write_c_library_header
 
     target = Path(os.path.realpath(target))
     parent = target.resolve().parent

@@ -91,7 +91,7 @@ def _simulated(rows):
 
 def summarize(rows, definition, n_cases, interrupted=False, engine=None, timing=None):
     """The summary dict of `rows` (the finished rows of a sweep of `n_cases` cases)."""
-    from sim_bridge.sweep.cases import AXES
+    from srb_jump_apps.sweep.cases import AXES
 
     sim = _simulated(rows)
     apex = [r.get("apex_error_rel") for r in sim]

@@ -1,6 +1,6 @@
 """`srb-jump record`, `analyze` and `bag recover`: rosbag2 MCAP bags without the ros2 CLI.
 
-Also runnable as `python -m srb_jump_planner.bag.cli record|analyze|bag ...` (same options).
+Also runnable as `python -m srb_jump_ros.bag.cli record|analyze|bag ...` (same options).
 `record` writes straight into BAG, which is a readable bag at every moment: a recorder that is
 killed leaves BAG cut short by at most its last second (bag/recorder.py), which `analyze` reads
 as it is and `bag recover` rewrites into a complete bag (all or nothing). `analyze` writes its
@@ -12,7 +12,14 @@ import sys
 import time
 from pathlib import Path
 
-from srb_jump_planner.cli import CliError
+from srb_jump_apps.process import CliError
+
+# The srb-jump sub-commands of this module (setup.py entry points) and their help lines.
+COMMANDS = {
+    "record": "record topics to a rosbag2 MCAP bag",
+    "analyze": "plot planned vs achieved from a recorded bag",
+    "bag": "repair a bag whose recording was cut short (recover)",
+}
 
 
 def add_arguments(parser, name):
@@ -54,7 +61,7 @@ def run(args):
 
 def _record(args):
     from srb_jump_planner import export
-    from srb_jump_planner.bag import recorder as bag_recorder
+    from srb_jump_ros.bag import recorder as bag_recorder
 
     if args.all and args.topics:
         raise CliError("give either --all or a list of topics, not both")
@@ -77,7 +84,7 @@ def _record(args):
 
 
 def _recover(args):
-    from srb_jump_planner.bag import recorder as bag_recorder
+    from srb_jump_ros.bag import recorder as bag_recorder
 
     try:
         bag_recorder.recover_bag(args.bag, log=lambda text: print(text, flush=True))
@@ -90,7 +97,7 @@ def _recover(args):
 
 def _analyze(args):
     from srb_jump_planner import export
-    from srb_jump_planner.bag import analysis as bag_analysis
+    from srb_jump_ros.bag import analysis as bag_analysis
 
     outputs = export.OutputSet()
     jump = None
@@ -121,6 +128,6 @@ def _analyze(args):
 
 
 if __name__ == "__main__":
-    from srb_jump_planner import cli
+    from srb_jump_apps import cli
 
     sys.exit(cli.main(sys.argv[1:]))

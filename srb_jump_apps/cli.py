@@ -1,40 +1,41 @@
 """The `srb-jump` command: one entry point, one sub-command module per job.
 
 Sub-command modules are imported only when chosen, so `srb-jump plan` never loads MuJoCo or
-rclpy. Each module provides `add_arguments(parser)` and `run(args) -> int`.
+rclpy. They are found as entry points (COMMAND_GROUP), registered by the package that holds
+them: the ROS verbs (call, trigger, record, analyze, bag) live in srb_jump_ros.
 """
 
 import argparse
 import importlib
 import sys
 
-# name -> (module, one-line help)
-SUBCOMMANDS = {
-    "plan": ("srb_jump_planner.plan_cli", "solve a jump NLP offline and write the plan"),
-    "sim": ("sim_bridge.sim_cli", "run a plan in the headless MuJoCo simulation"),
-    "call": ("srb_jump_planner.ros.ros_cli", "call the /plan_jump service"),
-    "trigger": ("srb_jump_planner.ros.ros_cli", "publish one /jump_trigger"),
-    "record": ("srb_jump_planner.bag.cli", "record topics to a rosbag2 MCAP bag"),
-    "analyze": ("srb_jump_planner.bag.cli", "plot planned vs achieved from a recorded bag"),
-    "bag": ("srb_jump_planner.bag.cli", "repair a bag whose recording was cut short (recover)"),
-    "sweep": ("sim_bridge.sweep.cli", "plan and simulate many jumps (grid, Monte Carlo)"),
-    "library": ("srb_jump_planner.library", "plan a grid of jumps into a jump library"),
-}
+from srb_jump_apps.process import CliError
+
+# Sub-commands are entry points of this group (setup.py): each floor's package registers its
+# own, so this front door names no module of a floor above it. Each module has a COMMANDS dict
+# (name -> one-line help), add_arguments(parser, name) and run(args) -> int.
+COMMAND_GROUP = "srb_jump.commands"
 
 
-class CliError(Exception):
-    """A user-facing error: printed without a traceback, exit code 2."""
+def _commands():
+    """{name: entry point} of every registered sub-command, in registration order."""
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group=COMMAND_GROUP)}
 
 
 def _parser(argv):
     parser = argparse.ArgumentParser(prog="srb-jump", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
+    commands = _commands()
     chosen = argv[0] if argv else None
-    for name, (module_name, help_text) in SUBCOMMANDS.items():
-        p = sub.add_parser(name, help=help_text)
+    # Help lines are read from every sub-command module only when the list is shown.
+    listing = chosen not in commands
+    for name, ep in commands.items():
+        module = importlib.import_module(ep.value) if listing or name == chosen else None
+        p = sub.add_parser(name, help=module.COMMANDS[name] if listing else None)
         if name == chosen:
-            module = importlib.import_module(module_name)
             module.add_arguments(p, name)
             p.set_defaults(_run=module.run)
     return parser
@@ -42,7 +43,7 @@ def _parser(argv):
 
 def main(argv=None):
     """Entry point of the `srb-jump` console script."""
-    from srb_jump_planner.ros.node_main import stop_on_signals
+    from srb_jump_apps.process import stop_on_signals
 
     argv = list(sys.argv[1:] if argv is None else argv)
     # SIGINT and SIGTERM end every sub-command with status 0 and no traceback.
@@ -66,6 +67,6 @@ def main(argv=None):
 if __name__ == "__main__":
     # Run as `python -m`, this file is __main__; sub-commands raise the CliError of the
     # imported module, so dispatch through that one.
-    from srb_jump_planner.cli import main as package_main
+    from srb_jump_apps.cli import main as package_main
 
     sys.exit(package_main())

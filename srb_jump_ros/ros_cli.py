@@ -14,7 +14,7 @@ one of 4000 (8 x 500) answered. planner_node serves with keep-all; the client si
 import json
 import time
 
-from srb_jump_planner.cli import CliError
+from srb_jump_apps.process import CliError
 
 
 def plan_client_qos():
@@ -79,6 +79,13 @@ def call_plan(node, client, request, timeout, executor=None, slice_s=0.05):
                 client.remove_pending_request(future)
 
 
+# The srb-jump sub-commands of this module (setup.py entry points) and their help lines.
+COMMANDS = {
+    "call": "call the /plan_jump service",
+    "trigger": "publish one /jump_trigger",
+}
+
+
 def add_arguments(parser, name):
     """Arguments of `srb-jump call` / `srb-jump trigger`."""
     parser.add_argument("--timeout", type=float, default=30.0,
@@ -113,7 +120,7 @@ def call(args):
     from srb_jump_msgs.srv import PlanJump
 
     from srb_jump_planner import export
-    from srb_jump_planner.ros.msg_convert import msg_to_plan
+    from srb_jump_ros.msg_convert import msg_to_plan
 
     # Checked before the call: a plan that is published must not be lost to a bad path.
     outputs = export.OutputSet()

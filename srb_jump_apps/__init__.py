@@ -1,0 +1,1 @@
+"""The applications: the srb-jump command line, sweeps and jump libraries (no ROS)."""
