@@ -1,18 +1,32 @@
 # The two commands: `make demo` and `make test` (each sets the environment up first if needed).
+# `make test-fast` runs the unit tests only; `make test-sim` and `make test-ros` the other groups.
 VENV   := .venv
 PYTHON := $(VENV)/bin/python
-# DDS stays on this machine; each run gets its own domain (tests pick one per test).
+# Parallel tests (pytest-xdist). More workers than cores pay: the ROS tests mostly wait.
+# --dist loadgroup keeps the tests that share a module fixture on one worker (test/conftest.py).
+JOBS   ?= 3
+PYTEST := $(PYTHON) -m pytest -q -ra -n $(JOBS) --dist loadgroup --no-loadscope-reorder
+# DDS stays on this machine; every test holds a ROS domain of its own (test/conftest.py).
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export MUJOCO_GL ?= egl
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: setup test demo bench lint clean
+.PHONY: setup test test-fast test-sim test-ros demo bench lint clean
 
 setup:
 	@bash tools/setup_env.sh
 
 test: setup
-	$(PYTHON) -m pytest test -q -ra
+	$(PYTEST) test
+
+test-fast: setup
+	$(PYTEST) -m unit test
+
+test-sim: setup
+	$(PYTEST) -m sim test
+
+test-ros: setup
+	$(PYTEST) -m ros test
 
 demo: setup
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-42} $(PYTHON) tools/demo.py $(if $(ROBOT),--robot $(ROBOT))

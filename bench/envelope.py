@@ -55,7 +55,7 @@ from machine import describe
 from planner_bench import write_section as results_section
 
 from srb_jump_apps.sweep.cli import run_command as run_sweep
-from srb_jump_planner.plan import JumpPlan
+from srb_jump_planner.plan import load_plan
 from srb_jump_planner.robot import load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -130,7 +130,7 @@ def envelope_row(row, plans_dir, max_normal_force):
         kind = _PLAN_ERRORS.get(row["plan_status"], row["plan_status"])
         out["plan_error"] = f"{kind}: {row['plan_error']}"
         return out
-    plan = JumpPlan.load_json(Path(plans_dir) / f"{row['case_id']}.json")
+    plan = load_plan(Path(plans_dir) / f"{row['case_id']}.json")
     step, share = force_figures(plan, max_normal_force)
     out.update(plan_id=row["plan_id"], solver=row["solver"],
                fallback_from=row["fallback_from"], iterations=row["iterations"],

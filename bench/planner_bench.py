@@ -167,17 +167,17 @@ def default_jump(robot, config, repeats, naive_repeats):
         t = time.perf_counter()
         result = planner.solve(spec)
         walls.append(time.perf_counter() - t)
-        solver_times.append(result.solver["solve_time_s"])
-        iterations.append(result.solver["iterations"])
-        names.add((result.solver["name"], result.solver["fallback_from"]))
-    out = {"solver": config.solver, "formulation": config.formulation, "N": spec.n_knots,
-           "knots": list(spec.shape), "height_m": spec.height,
+        solver_times.append(result.solver.solve_time_s)
+        iterations.append(result.solver.iterations)
+        names.add((result.solver.name, result.solver.fallback_from))
+    out = {"solver": config.solver, "formulation": config.formulation,
+           "N": spec.schedule.n_knots,
+           "knots": list(spec.schedule.shape), "height_m": spec.height,
            "stand_m": spec.stand_height, "takeoff_lift_m": spec.takeoff_lift,
-           "rise_m": plan.metrics["rise"], "dt_ms": [spec.dt_push * 1e3, spec.dt_flight * 1e3,
-                                                     spec.dt_landing * 1e3],
+           "rise_m": plan.metrics.rise, "dt_ms": [dt * 1e3 for dt in spec.schedule.steps],
            "warm_start": config.warm_start, "first_request_s": first,
-           "setup_s": plan.solver["nlp_setup_time_s"],
-           "first_solve_ms": plan.solver["solve_time_s"] * 1e3,
+           "setup_s": plan.solver.nlp_setup_time_s,
+           "first_solve_ms": plan.solver.solve_time_s * 1e3,
            "solve_median_ms": pct(solver_times, 50), "solve_p90_ms": pct(solver_times, 90),
            "solve_min_ms": pct(solver_times, 0), "call_median_ms": pct(walls, 50),
            "call_p90_ms": pct(walls, 90), "iterations": int(np.median(iterations)),
@@ -218,13 +218,13 @@ def grid(planner, repeats):
             print(f"  {row['label']:34s} FAILED {row['error'][:150]}", flush=True)
             continue
         first = plans[0].solver
-        times = [p.solver["solve_time_s"] for p in plans]
+        times = [p.solver.solve_time_s for p in plans]
         row.update(ok=True, solver=first["name"], fallback_from=first["fallback_from"],
                    iterations=first["iterations"], first_ms=first["solve_time_s"] * 1e3,
                    median_ms=pct(times, 50),
-                   all_fatrop=all(p.solver["name"] == "fatrop" and p.solver["fallback_from"]
+                   all_fatrop=all(p.solver.name == "fatrop" and p.solver.fallback_from
                                   is None for p in plans),
-                   pitch_deg=float(np.degrees(plans[0].metrics["max_abs_pitch"])))
+                   pitch_deg=float(np.degrees(plans[0].metrics.max_abs_pitch)))
         rows.append(row)
         print(f"  {row['label']:34s} {row['solver']:6s} from {row['fallback_from']!s:6s} "
               f"it {row['iterations']:3d}  first {row['first_ms']:6.1f} ms  median "
@@ -248,13 +248,13 @@ def knot_study(robot, config, repeats, scales=KNOT_SCALES):
             planner = JumpPlanner(robot, cfg)
             setup = time.perf_counter() - t
             spec = planner.default_spec()
-            row = {"knots": list(knots), "N": spec.n_knots, "solver": solver,
+            row = {"knots": list(knots), "N": spec.schedule.n_knots, "solver": solver,
                    "formulation": formulation, "setup_s": setup, "builds": planner.builds}
             try:
                 plan = planner.solve(spec, repeat=repeats)
-                times = plan.solver["solve_times_s"]
+                times = plan.solver.solve_times_s
                 row.update(median_ms=pct(times, 50), p90_ms=pct(times, 90),
-                           min_ms=pct(times, 0), iterations=plan.solver["iterations"], ok=True)
+                           min_ms=pct(times, 0), iterations=plan.solver.iterations, ok=True)
             except Exception as exc:  # noqa: BLE001 - a failed combination is a result
                 row.update(median_ms=float("nan"), p90_ms=float("nan"), min_ms=float("nan"),
                            iterations=-1, ok=False, error=" ".join(str(exc).split())[:160])
@@ -296,7 +296,7 @@ def markdown(d, rows, builds, knots, growth, load, command):
         f"{'/'.join(f'{x:.1f}' for x in d['dt_ms'])} ms), {d['solver']} / {d['formulation']}, "
         f"warm start {'on' if d['warm_start'] else 'off'} (config/planner.yaml):", "",
         "| quantity | value | floor | met |", "|---|---|---|---|",
-        f"| hot solve, NLP built (`plan.solver['solve_time_s']`): median of {d['repeats']} | "
+        f"| hot solve, NLP built (`plan.solver.solve_time_s`): median of {d['repeats']} | "
         f"{d['solve_median_ms']:.1f} ms | <= {RESOLVE_FLOOR_MS:.0f} ms | "
         f"{_met(d['solve_median_ms'] <= RESOLVE_FLOOR_MS)} |",
         f"| same, p90 / fastest | {d['solve_p90_ms']:.1f} / {d['solve_min_ms']:.1f} ms | | |",

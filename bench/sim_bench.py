@@ -1,7 +1,7 @@
 """Simulator benchmark: standing, vertical/forward/turn jumps, robustness sweep, speed.
 
 Runs the real planner's plans when the planner is importable (falls back to the analytic
-reference plan of sim_bridge.reference_plan otherwise) and prints a Markdown report that goes
+reference plan of test/reference_plan.py otherwise) and prints a Markdown report that goes
 into the "## Simulator" section of bench/RESULTS.md.
 
     python bench/sim_bench.py                 # everything (~3-4 min on 2 cores)
@@ -22,16 +22,18 @@ from pathlib import Path
 import numpy as np
 from machine import cpu_model
 
-from sim_bridge.reference_plan import planner_or_reference_plan
-from sim_bridge.runner import public_result, run_jump
+from sim_bridge.runner import run_jump
 from sim_bridge.simulation import Mode, Simulation
 from srb_jump_apps.sweep.cli import run_command as run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "test"))
+
+from reference_plan import planner_or_reference_plan  # noqa: E402 - a test helper, from test/
 
 
 def make_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=None):
-    """A plan dict from the real planner if available, else the analytic reference plan."""
+    """A plan (JSON object) from the real planner if it solves, else the analytic reference."""
     return planner_or_reference_plan(height=height, forward=forward, yaw=yaw,
                                      stand_height=stand_height)
 
@@ -75,7 +77,7 @@ def bench_jumps():
     rows = []
     for name, kw in cases:
         plan, source = make_plan(**kw)
-        res = public_result(run_jump(plan, keep_log=False))
+        res = run_jump(plan, keep_log=False).to_dict()
         res["case"] = name
         res["plan_source"] = source
         rows.append(res)

@@ -1,6 +1,7 @@
 # MuJoCo simulation and controller parameters of sim_bridge (SI units, angles in rad).
-# Loaded by sim_bridge.config.load_sim_config; every key is optional (defaults in the code),
-# unknown keys are an error.
+# Loaded by sim_bridge.config.load_sim_config. This file holds the defaults: every key is here.
+# A robot's own sim.yaml, a --config file and overrides may set any of them (a key not in this
+# file is an error, and so is a value of another type than this file's).
 
 # Control tick [s]. Physics runs at the model timestep (1 ms); control every `control_dt`.
 control_dt: 0.001

@@ -6,20 +6,21 @@ Modules:
   simulation  `Simulation`: the controller state machine at 1 kHz and the accessors a node
               needs; the parts are in `control/` (force QP, estimator, stance controllers
               chosen by contact kind, push/flight/landing phases, falls, evaluation)
-  config      the typed `SimConfig` (config/sim.yaml, the robot's sim.yaml, overrides)
+  config      the typed `SimConfig` (config/sim.yaml as the base, the robot's sim.yaml,
+              overrides), the `plan_gate` section included
   plan_gate   what a plan must satisfy to be armed (robot, limits, phases, reach, the
               plan's own Eqs 1-7); `Simulation.arm` runs it, `PlanRejected` names why
-  runner      `run_jump(plan, perturb=...)` -> `srb_jump_result/1` dict; result/plot files
+  result      `JumpResult`, one simulated jump's outcome, and its file srb_jump_result/1
+  runner      `run_jump(plan, perturb=...)` -> `JumpResult`; result/plot files
   media       offscreen video (Mesa EGL/OSMesa + ffmpeg): `VideoWriter`, `JumpVideo`
   sim_cli     `srb-jump sim --plan plan.json --out result.json [--video] [--plot] [--viewer]`
   viewer      the interactive MuJoCo passive viewer
   sweep/      `srb-jump sweep`: grids and Monte Carlo perturbations on a process pool or Ray
-  reference_plan  an analytic plan of the same format, and the planner-or-reference helper
   ros/        sim_node and its message helpers (the only part that imports ROS)
 
 Driving a `Simulation` (what the ROS node does):
     sim = Simulation(stand_height=0.18, perturb="noise=1.0", robot="wheel_biped")
-    sim.arm(plan)            # JumpPlan, dict or JSON path; the plan gate's ValueError
+    sim.arm(plan)            # JumpPlan or a plan file; the plan gate's ValueError
                              # names the field and the bound it breaks
     sim.step_for(0.5)        # or sim.step() per 1 ms tick
     sim.trigger()            # False unless ARMED

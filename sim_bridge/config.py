@@ -1,8 +1,11 @@
-"""Controller and simulation parameters (config/sim.yaml), with defaults for every key.
+"""Controller and simulation parameters: config/sim.yaml, typed and validated once.
 
-The YAML is merged over `DEFAULTS` (unknown keys are an error), then a robot's own tuning
-(`config/robots/<name>/sim.yaml`, if there is one), then explicit overrides, and frozen into a
-typed `SimConfig`: one dataclass per section, so a controller reads `cfg.push.kp_pos`.
+config/sim.yaml is the base and the one place of every default. Over it come a robot's own
+tuning (`config/robots/<name>/sim.yaml`, if there is one), a user's YAML and explicit
+overrides, each with keys of the base only (an unknown key is an error) and values of the
+base's type (a number, true/false, a list of as many numbers, a mapping). The merged mapping
+is frozen into a typed `SimConfig`: one dataclass per section, so a controller reads
+`cfg.push.kp_pos` and the plan gate `cfg.plan_gate.max_points`.
 """
 
 import copy
@@ -10,53 +13,9 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
+from sim_bridge.plan_gate import GateLimits
 from srb_jump_planner.resources import config_path
 from srb_jump_planner.safe_io import load_yaml, short
-
-DEFAULTS = {
-    "control_dt": 0.001,
-    "balance": {"q_x": 500.0, "q_pitch": 200.0, "q_yaw": 30.0, "q_vx": 100.0,
-                "q_pitch_rate": 2.0, "q_yaw_rate": 1.0, "r_wheel": 0.5, "leg_kp": 300.0,
-                "leg_kd": 6.0, "roll_kp": 0.6, "roll_kd": 0.0, "height_rate": 0.10},
-    "push": {"kp_pos": [300.0, 300.0, 300.0], "kd_pos": [60.0, 50.0, 30.0],
-             "kp_att": [10, 10, 200.0], "kd_att": [120, 120, 25.0],
-             "w_force": 1.0, "w_torque": 20.0, "w_plan": 0.002, "min_normal_force": 2.0,
-             "foot_kp": 20000.0, "foot_kd": 200.0, "foot_relative": True,
-             "foot_pitch_kp": 0.05, "foot_pitch_kd": 0.0, "foot_pitch_max": 0.04,
-             "hip_pitch_kp": 20.0,
-             "hip_pitch_kd": 0.1},
-    "flight": {"leg_kp": 100.0, "leg_kd": 3.0, "landing_extension": 0.0,
-               "wheel_speed_kd": 0.05, "wheel_torque": 5.0, "max_pitch_comp": 0.5,
-               "wheel_pitch_kp": 10.0, "wheel_pitch_kd": 1.0},
-    "landing": {"touchdown_force": 15.0, "track_fraction": 0.8, "handover_time": 0.05,
-                "max_pitch_error": 0.15,
-                "leg_kp": 150.0,
-                "leg_kd": 5.0, "duration": 0.4, "pitch_recover_time": 0.4},
-    # Robots on point feet (see config/sim.yaml): the standing PD wrench that a contact-force
-    # QP distributes over the feet, the legs' torques, the flight swing (wheel robots balance
-    # with `balance`).
-    "stance": {"kp_pos": [150.0, 150.0, 150.0], "kd_pos": [25.0, 25.0, 25.0],
-               "kp_att": [250.0, 250.0, 250.0], "kd_att": [30.0, 30.0, 30.0],
-               "joint_kd": 0.3, "accel_filter": 0.3, "swing_fraction": 0.6,
-               "swing_lift": 0.04},
-    "fall": {"max_tilt": 0.7, "max_tilt_flight": 1.2},
-    "settle": {"pitch": 0.035, "speed": 0.10, "rate": 0.2, "hold": 0.3, "window": 2.0},
-    # sim_bridge.plan_gate: what a plan must satisfy to be armed (see config/sim.yaml).
-    "plan_gate": {"max_points": 2000, "max_message_bytes": 2_000_000,
-                  "max_file_bytes": 20_000_000, "max_text": 128, "max_duration": 5.0,
-                  "min_dt": 2.0e-4, "mass_tolerance": 0.02, "inertia_tolerance": 0.05,
-                  "gravity_tolerance": 0.05, "friction_tolerance": 0.02,
-                  "force_margin": 0.05, "force_tolerance": 0.5, "reach_margin": 0.02,
-                  "ground_tolerance": 0.01, "wheel_slip": 0.002, "max_tilt": 0.35,
-                  "yaw_margin": 0.1, "max_com_distance": 2.0, "com_height": [0.05, 1.0],
-                  "start_tolerance": 0.002, "final_speed": 0.05, "final_rate": 0.1,
-                  "dynamics": {"eq1": 1.0e-3, "eq2": 1.0e-3, "eq3": 1.0e-4, "eq4": 1.0e-3,
-                               "eq5_7": 1.0e-4, "eq6": 1.0e-5}},
-    # What `success` of a jump result means besides no fall and settled (see config/sim.yaml).
-    "result": {"apex_tolerance": 0.15, "apex_tolerance_min": 0.005, "landing_tolerance": 0.05},
-}
-
-
 
 
 @dataclass(frozen=True)
@@ -178,7 +137,7 @@ _SECTIONS = {"balance": BalanceConfig, "push": PushConfig, "flight": FlightConfi
 class SimConfig:
     """The whole simulator configuration, typed (see config/sim.yaml for every key)."""
 
-    control_dt: float
+    control_dt: float           # control tick [s]
     balance: BalanceConfig
     push: PushConfig
     flight: FlightConfig
@@ -187,46 +146,69 @@ class SimConfig:
     fall: FallConfig
     settle: SettleConfig
     result: ResultConfig
-    plan_gate: dict            # sim_bridge.plan_gate reads it into its own limits
+    plan_gate: GateLimits
 
     @classmethod
     def from_dict(cls, data):
-        """Freeze a merged config mapping; ValueError names a value of the wrong type."""
-        kw = {"control_dt": _float(data["control_dt"], "control_dt"),
-              "plan_gate": copy.deepcopy(data["plan_gate"])}
+        """Freeze a merged config mapping whose values `_merge` has checked against the base."""
+        kw = {"control_dt": float(data["control_dt"]),
+              "plan_gate": GateLimits.from_config(data["plan_gate"])}
         for name, section in _SECTIONS.items():
-            values = {}
-            for f in dataclasses.fields(section):
-                default = DEFAULTS[name][f.name]
-                where = f"{name}.{f.name}"
-                raw = data[name][f.name]
-                if isinstance(default, bool):
-                    if not isinstance(raw, bool):
-                        raise ValueError(f"sim config: {where} must be true or false")
-                    values[f.name] = raw
-                elif isinstance(default, list):
-                    if not isinstance(raw, (list, tuple)) or len(raw) != len(default):
-                        raise ValueError(f"sim config: {where} must be a list of "
-                                         f"{len(default)} numbers")
-                    values[f.name] = tuple(_float(v, where) for v in raw)
-                else:
-                    values[f.name] = _float(raw, where)
-            kw[name] = section(**values)
+            values = data[name]
+            missing = [f.name for f in dataclasses.fields(section) if f.name not in values]
+            if missing:
+                raise ValueError(f"sim config: {name}.{missing[0]} is missing from the base "
+                                 f"config/sim.yaml")
+            kw[name] = section(**{f.name: _frozen(values[f.name])
+                                  for f in dataclasses.fields(section)})
         return cls(**kw)
 
     def as_dict(self):
-        """Plain nested dict (for result files and config dumps)."""
+        """Plain nested dict (for config dumps)."""
         return dataclasses.asdict(self)
 
 
-def _float(value, where):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"sim config: {where}={short(value)} is not a number")
+def _frozen(value):
+    """A checked YAML value as a field value: lists become tuples of floats."""
+    if isinstance(value, list):
+        return tuple(float(v) for v in value)
+    if isinstance(value, bool):
+        return value
     return float(value)
 
 
+def _checked(base, value, where):
+    """`value` for a key whose base value is `base`; ValueError names the key and the type."""
+    if isinstance(base, bool):
+        if not isinstance(value, bool):
+            raise ValueError(f"sim config: {where} must be true or false")
+        return value
+    if isinstance(base, list):
+        if not isinstance(value, (list, tuple)) or len(value) != len(base):
+            raise ValueError(f"sim config: {where} must be a list of {len(base)} numbers")
+        return [_number(v, where) for v in value]
+    if isinstance(base, int):
+        x = _number(value, where)
+        if x != int(x):
+            raise ValueError(f"sim config: {where}={short(value)} is not an integer")
+        return int(x)
+    return _number(value, where)
+
+
+def _number(value, where):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"sim config: {where}={short(value)} is not a number")
+    try:
+        return float(value)
+    except OverflowError:
+        raise ValueError(f"sim config: {where}={short(value)} is too large") from None
+
+
 def _merge(base, over, where=""):
-    for key, value in (over or {}).items():
+    """Merge `over` into `base` (in place): keys of the base only, values of the base's type."""
+    if not isinstance(over, dict):
+        raise ValueError(f"sim config: '{where.rstrip('.') or 'top level'}' must be a mapping")
+    for key, value in over.items():
         if key not in base:
             raise ValueError(f"sim config: unknown key {short(f'{where}{key}')} "
                              f"(known: {', '.join(base)})")
@@ -235,7 +217,7 @@ def _merge(base, over, where=""):
                 raise ValueError(f"sim config: '{where}{key}' must be a mapping")
             _merge(base[key], value, f"{where}{key}.")
         else:
-            base[key] = value
+            base[key] = _checked(base[key], value, f"{where}{key}")
     return base
 
 
@@ -248,20 +230,18 @@ def _read(path):
 
 
 def load_sim_config(path=None, overrides=None, robot=None):
-    """The typed config: defaults, config/sim.yaml, the robot's sim.yaml, `path`, overrides.
+    """The typed config: config/sim.yaml, the robot's sim.yaml, `path`, overrides.
 
     robot: a RobotConfig (or None); its folder's `sim.yaml`, if present, holds the robot's
     own controller tuning. path: a user's YAML over both (every key optional).
     """
     if isinstance(path, SimConfig):
         return path
-    cfg = copy.deepcopy(DEFAULTS)
     try:
         shipped = config_path("sim.yaml")
-    except FileNotFoundError:
-        shipped = None
-    if shipped is not None and shipped.is_file():
-        _merge(cfg, _read(shipped))
+    except FileNotFoundError as exc:
+        raise ValueError(f"sim config: the base config/sim.yaml is missing ({exc})") from None
+    cfg = _read(shipped)
     if robot is not None and robot.source:
         own = Path(robot.source).parent / "sim.yaml"
         if own.is_file():
@@ -270,7 +250,7 @@ def load_sim_config(path=None, overrides=None, robot=None):
         if not Path(path).is_file():
             raise ValueError(f"sim config: no such file '{path}'")
         _merge(cfg, _read(path))
-    _merge(cfg, overrides or {})
-    if not 0.0005 <= _float(cfg["control_dt"], "control_dt") <= 0.002:
+    _merge(cfg, copy.deepcopy(overrides or {}))
+    if not 0.0005 <= _number(cfg["control_dt"], "control_dt") <= 0.002:
         raise ValueError(f"sim config: control_dt={cfg['control_dt']} outside 0.0005..0.002 s")
     return SimConfig.from_dict(cfg)

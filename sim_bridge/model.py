@@ -1,9 +1,10 @@
 """A robot's MuJoCo model for the simulator: loading, perturbation, named indices, postures.
 
-Nothing here depends on ROS, and nothing names a robot: `RobotModel` reads the robot
-description (`srb_jump_planner.robot`, a folder config/robots/<name>/ with its MJCF), compiles
-the model, applies a `Perturbation` and finds from the model what the controller needs: each
-contact's leg (joints, motors, the wheel's joint), the base, the floor and the contact geoms.
+Nothing here depends on ROS, and nothing names a robot: `RobotModel` takes the robot
+description (`srb_jump_planner.robot`, a folder config/robots/<name>/ with its MJCF, compiled
+when the description was read), copies its model, applies a `Perturbation` and finds from the
+model what the controller needs: each contact's leg (joints, motors, the wheel's joint), the
+base, the floor and the contact geoms.
 Stand postures come from `srb_jump_planner.mjcf.Kinematics`.
 """
 
@@ -12,7 +13,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from srb_jump_planner.mjcf import Kinematics, load_model
+from srb_jump_planner.mjcf import Kinematics
 from srb_jump_planner.robot import load_robot
 
 
@@ -78,7 +79,8 @@ class RobotModel:
             raise ValueError(f"robot '{self.robot.name}' has no MJCF model (a planning-only "
                              f"description cannot be simulated)")
         self.perturb = perturb or Perturbation()
-        self.model = load_model(self.robot.model_path)
+        # The robot's model as compiled when it was loaded; this copy is perturbed.
+        self.model = self.robot.compiled_copy()
         m = self.model
         self.kin = Kinematics(m, self.robot.contacts)
         self.legs = self.kin.legs

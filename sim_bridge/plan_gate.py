@@ -8,19 +8,25 @@ the first that fails raises `PlanRejected` (a ValueError) whose message names th
 knot and the bound. Each check is one small function `check_*(plan, gate)`; the allowances are
 in the `plan_gate` section of config/sim.yaml, the robot's limits in its robot YAML.
 
-Nothing here depends on ROS; `seed_residuals` is a vectorised numpy version of the seed's
-Eqs 1-7 (DESIGN.md section 2) on a plan's arrays, with each knot's own time step.
+Nothing here depends on ROS. The physics the checks hold a plan to is the planner's own kernel,
+evaluated on the plan's arrays: `srb_jump_planner.dynamics.seed_residual` (the seed's Eqs 1-7,
+DESIGN.md section 2, with each knot's own time step) and the contact expressions and bounds of
+`srb_jump_planner.contact`; the gate adds only its allowances.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from sim_bridge.config import DEFAULTS
+from srb_jump_planner import contact as ct
+from srb_jump_planner.dynamics import seed_residual
 from srb_jump_planner.plan import PHASE_NAMES, JumpPlan, load_plan
-from srb_jump_planner.rotation import euler_rates, rotation_zyx
+from srb_jump_planner.resources import config_path
+from srb_jump_planner.rotation import rotation_zyx
+from srb_jump_planner.safe_io import load_yaml, shorten
+from srb_jump_planner.schedule import Phase
 
-PUSH, FLIGHT, LANDING = 0, 1, 2
+PUSH, FLIGHT, LANDING = Phase.PUSH, Phase.FLIGHT, Phase.LANDING
 EQUATIONS = ("eq1", "eq2", "eq3", "eq4", "eq5_7", "eq6")
 _UNITS = {"eq1": "m/s^2", "eq2": "N m", "eq3": "m/s", "eq4": "rad/s", "eq5_7": "rad",
           "eq6": "m"}
@@ -33,14 +39,6 @@ class PlanRejected(ValueError):
         super().__init__(reason)
         self.plan_id = plan_id
         self.reason = reason
-
-
-def shorten(text, limit=64):
-    """`text` cut to `limit` characters, saying how much was left out (for logs and status)."""
-    text = str(text)
-    if len(text) <= limit:
-        return text
-    return f"{text[:limit]}...(+{len(text) - limit} chars)"
 
 
 def _g(x):
@@ -78,8 +76,13 @@ class GateLimits:
 
     @classmethod
     def from_config(cls, section=None):
-        """Limits from the `plan_gate` mapping of a sim config (None: the defaults)."""
-        s = dict(DEFAULTS["plan_gate"] if section is None else section)
+        """Limits from the `plan_gate` mapping of a sim config (None: config/sim.yaml's).
+
+        sim_bridge.config checks the mapping's keys and types against config/sim.yaml.
+        """
+        if section is None:
+            section = load_yaml(config_path("sim.yaml"), "sim config")["plan_gate"]
+        s = dict(section)
         dyn = s.pop("dynamics")
         lo, hi = (float(v) for v in s.pop("com_height"))
         ints = ("max_points", "max_message_bytes", "max_file_bytes", "max_text")
@@ -100,8 +103,9 @@ class PlanGate:
         self.gravity = np.asarray(gravity, dtype=float)
         self.limits = limits if isinstance(limits, GateLimits) else GateLimits.from_config(limits)
         self.inertia = robot.inertia_matrix
-        self.reach_lo = np.array([c.reach_lower for c in robot.contacts])
-        self.reach_hi = np.array([c.reach_upper for c in robot.contacts])
+        reach = [ct.reach_bound(c) for c in robot.contacts]
+        self.reach_lo = np.array([b.lower for b in reach])
+        self.reach_hi = np.array([b.upper for b in reach])
         self.wheels = np.array([c.rolls for c in robot.contacts])
         self.last_rejected_plan_id = ""
         self.last_rejection = ""
@@ -348,9 +352,12 @@ def check_workspace(plan, gate):
 
 
 def _stance_headings(plan):
-    """Unit rolling direction of each knot's stance: start yaw in the push, final yaw after."""
+    """Rolling direction of each knot's stance, (N, 1, 2): start yaw in the push, final after.
+
+    Shaped to broadcast over the contacts of (N, C, 3) arrays.
+    """
     yaw = np.where(plan.phase_index == PUSH, plan.euler[0, 2], plan.euler[-1, 2])
-    return np.stack([np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)], axis=1)
+    return np.stack(ct.heading(yaw), axis=-1)[:, None, :]
 
 
 def check_forces(plan, gate):
@@ -358,27 +365,30 @@ def check_forces(plan, gate):
     lim, robot = gate.limits, gate.robot
     f, on = plan.forces, plan.in_contact
     tol = lim.force_tolerance
-    fz = f[..., 2]
-    k = _worst(np.where(on, -fz - tol, -1.0))
+    fz = ct.normal_force(f)
+    bound = ct.normal_bound(robot.max_normal_force)
+    k = _worst(np.where(on, bound.lower - fz - tol, -1.0))
     if k is not None:
         _fail(f"forces{_index(k)}[2] (normal force of {robot.contact_names[k[1]]}) is "
               f"{_g(fz[k])} N; a contact can only push (>= -{_g(tol)} N)")
-    fmax = robot.max_normal_force * (1.0 + lim.force_margin)
+    fmax = bound.upper * (1.0 + lim.force_margin)
     k = _worst(np.where(on, fz - fmax, -1.0))
     if k is not None:
         _fail(f"forces{_index(k)}[2] (normal force of {robot.contact_names[k[1]]}) is "
               f"{_g(fz[k])} N, above the robot's max_normal_force {_g(robot.max_normal_force)}"
               f" N + {lim.force_margin:.0%} (plan_gate.force_margin)")
     mu = robot.friction
-    tangential = np.abs(f[..., :2]) - mu * fz[..., None] - tol
-    k = _worst(np.where(on[..., None], tangential, -1.0))
+    # Rows (x+, x-, y+, y-) of the pyramid: row r bounds axis r // 2.
+    pyramid = ct.friction_pyramid(f, mu) - ct.FRICTION.upper - tol
+    k = _worst(np.where(on[..., None], pyramid, -1.0))
     if k is not None:
+        k = (k[0], k[1], k[2] // 2)
         _fail(f"forces{_index(k)} ({'xy'[k[2]]} of {robot.contact_names[k[1]]}) is "
               f"{_g(f[k])} N, outside the friction pyramid mu f_z = {_g(mu * fz[k[:2]])} N "
               f"(robot friction {_g(mu)})")
     if gate.wheels.any():
-        along = np.einsum("nci,ni->nc", f, _stance_headings(plan))
-        fwheel = robot.max_rolling_force * (1.0 + lim.force_margin)
+        along = ct.rolling_force(f, _stance_headings(plan))
+        fwheel = ct.rolling_force_bound(robot.max_rolling_force).upper * (1.0 + lim.force_margin)
         k = _worst(np.where(on & gate.wheels, np.abs(along) - fwheel, -1.0))
         if k is not None:
             _fail(f"forces{_index(k)} along the rolling direction of {robot.contact_names[k[1]]}"
@@ -395,13 +405,14 @@ def check_contact_points(plan, gate):
     lim, robot = gate.limits, gate.robot
     feet, on, ph = plan.foot_positions, plan.in_contact, plan.phase_index
     # On the ground: in stance where they push, in flight where they will touch down.
-    k = _worst(np.abs(feet[..., 2]) - lim.ground_tolerance)
+    height = ct.ground_height(feet)
+    k = _worst(np.maximum(height - ct.GROUND.upper, ct.GROUND.lower - height)
+               - lim.ground_tolerance)
     if k is not None:
         _fail(f"foot_positions{_index(k)}[2] ({robot.contact_names[k[1]]}) is "
               f"{_g(feet[k][2])} m, must be on the ground (within {_g(lim.ground_tolerance)} m)")
     # Reach box, body frame of knot k (the planner's: R(euler(k))^T (foot(k) - p(k))).
-    rot = rotation_zyx(plan.euler[1:])
-    rel = np.einsum("nji,ncj->nci", rot, feet - plan.position[1:, None, :])
+    rel = ct.body_offset(feet, plan.position[1:, None, :], rotation_zyx(plan.euler[1:])[:, None])
     m = lim.reach_margin
     excess = np.maximum(gate.reach_lo - m - rel, rel - gate.reach_hi - m)
     k = _worst(np.where(on[..., None], excess, -1.0))
@@ -422,18 +433,16 @@ def check_contact_points(plan, gate):
     # Consecutive knots of one stance: wheels move along the heading only, feet not at all.
     same = (ph[1:] == ph[:-1]) & (ph[1:] != FLIGHT)
     step = feet[1:] - feet[:-1]
-    head = _stance_headings(plan)[1:]
-    side = np.stack([-head[:, 1], head[:, 0], np.zeros(len(head))], axis=1)
-    slip = np.where(gate.wheels, np.abs(np.einsum("nci,ni->nc", step, side)),
-                    np.linalg.norm(step, axis=-1))
+    roll, side = ct.roll_and_slip(step, _stance_headings(plan)[1:])
+    slip = np.where(gate.wheels, np.abs(side), np.linalg.norm(step, axis=-1))
     k = _worst(np.where(same[:, None], slip - lim.wheel_slip, -1.0))
     if k is not None:
         kind = "sideways (wheels roll along the heading)" if gate.wheels[k[1]] else \
             "(a point foot stays where it touched down)"
         _fail(f"foot_positions[{k[0] + 1}][{k[1]}] ({robot.contact_names[k[1]]}) moves "
               f"{_g(slip[k])} m {kind}, above {_g(lim.wheel_slip)} m (plan_gate.wheel_slip)")
-    speed = np.abs(np.einsum("nci,ni->nc", step, head)) / np.diff(plan.t)[1:, None]
-    vmax = robot.max_rolling_speed * (1.0 + lim.force_margin)
+    speed = np.abs(ct.rolling_speed(roll, np.diff(plan.t)[1:, None]))
+    vmax = ct.rolling_speed_bound(robot.max_rolling_speed).upper * (1.0 + lim.force_margin)
     k = _worst(np.where(same[:, None] & gate.wheels, speed - vmax, -1.0))
     if k is not None:
         _fail(f"foot_positions[{k[0] + 1}][{k[1]}] ({robot.contact_names[k[1]]}) rolls at "
@@ -463,35 +472,25 @@ CHECKS = (check_size, check_robot, check_finite, check_model, check_time, check_
           check_forces, check_contact_points, check_dynamics)
 
 
-# ---- the seed's equations in numpy ---------------------------------------------------------
+# ---- the seed's equations on a plan's arrays ---------------------------------------------
 
 def seed_residuals(plan, mass=None, inertia=None, gravity=None):
     """Residuals of the seed's Eqs 1-7 at every knot k = 1..N of `plan` (name -> (N, 3)).
 
-    `plan` has the plan's arrays (a JumpPlan); mass, inertia (body frame) and
-    gravity default to the plan's own. Each knot uses its own step dt(k) = t[k] - t[k-1]; the
-    contact points are the plan's per-knot `foot_positions`; I_w = R(α(k-1)) I R(α(k-1))ᵀ.
+    The kernel's `seed_residual` evaluated on all knots at once. `plan` has the plan's arrays
+    (a JumpPlan); mass, inertia (body frame) and gravity default to the plan's own. Each
+    knot uses its own step dt(k) = t[k] - t[k-1]; the contact points are the plan's per-knot
+    `foot_positions`; I_w = R(α(k-1)) I R(α(k-1))ᵀ.
     """
-    mass = plan.mass if mass is None else mass
-    inertia = plan.inertia if inertia is None else inertia
-    inertia = np.asarray(inertia, dtype=float)
-    g = np.asarray(plan.gravity if gravity is None else gravity, dtype=float)
+    body = dict(mass=plan.mass if mass is None else mass,
+                inertia=plan.inertia if inertia is None else inertia,
+                gravity=plan.gravity if gravity is None else gravity)
     pos, eul = np.asarray(plan.position), np.asarray(plan.euler)
     vel, omg = np.asarray(plan.velocity), np.asarray(plan.omega)
-    acc, omd = np.asarray(plan.acceleration), np.asarray(plan.omega_dot)
-    f, feet = np.asarray(plan.forces), np.asarray(plan.foot_positions)
-    dt = np.diff(np.asarray(plan.t))[:, None]
+    knot = dict(pos=pos[1:], vel=vel[1:], acc=np.asarray(plan.acceleration), euler=eul[1:],
+                omega=omg[1:], omega_dot=np.asarray(plan.omega_dot))
+    prev = dict(pos=pos[:-1], vel=vel[:-1], euler=eul[:-1], omega=omg[:-1])
     with np.errstate(all="ignore"):
-        rot = rotation_zyx(eul[:-1])
-        iw = rot @ inertia @ np.swapaxes(rot, -1, -2)
-        w_prev = omg[:-1]
-        moment = np.cross(feet - pos[1:, None, :], f).sum(axis=1)
-        return {
-            "eq1": acc - (f.sum(axis=1) / mass + g),
-            "eq2": (np.einsum("nij,nj->ni", iw, omd)
-                    + np.cross(w_prev, np.einsum("nij,nj->ni", iw, w_prev)) - moment),
-            "eq3": vel[1:] - vel[:-1] - dt * acc,
-            "eq4": omg[1:] - omg[:-1] - dt * omd,
-            "eq5_7": eul[1:] - eul[:-1] - dt * euler_rates(eul[1:], omg[1:]),
-            "eq6": pos[1:] - pos[:-1] - dt * vel[1:],
-        }
+        return seed_residual(knot, prev, np.asarray(plan.forces),
+                             np.asarray(plan.foot_positions), np.diff(np.asarray(plan.t)),
+                             **body)

@@ -1,30 +1,31 @@
 """Headless jump execution: stand, arm, trigger, jump, land, settle; media output.
 
-`run_jump(plan, perturb=..., ...)` returns the `srb_jump_result/1` dict. `write_plot` and
-`write_video` turn a run into a PNG and an MP4 (offscreen rendering through Mesa, frames piped
-to ffmpeg).
+`run_jump(plan, perturb=..., ...)` returns the jump's `JumpResult` (sim_bridge.result; its
+file is `srb_jump_result/1`). `write_plot` and `write_video` turn a run into a figure and an
+MP4 (offscreen rendering through Mesa, frames piped to ffmpeg).
 """
 
-import json
 import time
 
 import numpy as np
 
 from sim_bridge.media import VideoWriter  # noqa: F401 - re-exported for the CLI
 from sim_bridge.model import Perturbation
+from sim_bridge.result import JumpResult
 from sim_bridge.simulation import Mode, Simulation
 from srb_jump_planner.plan import load_plan
 
 
 def run_jump(plan, perturb=None, stand_time=1.0, settle_time=2.0, config=None,
              frame_callback=None, frame_rate=30.0, keep_log=True, robot=None):
-    """Simulate one jump of `plan` and return the result dict.
+    """Simulate one jump of `plan` (a JumpPlan or a plan file) and return its JumpResult.
 
     robot: the robot to run it on (name, folder or RobotConfig); default: the plan's robot.
 
     stand_time: balancing time before the trigger [s] (the perturbation's tilt is applied at
     the start). settle_time: time after the landing phase that is still simulated [s].
-    frame_callback(sim) is called at `frame_rate` (for video).
+    frame_callback(sim) is called at `frame_rate` (for video). keep_log: record the jump's
+    log (`JumpResult.log`, for plots).
     """
     if isinstance(perturb, str) or perturb is None:
         perturb = Perturbation.parse(perturb or "")
@@ -62,45 +63,24 @@ def run_jump(plan, perturb=None, stand_time=1.0, settle_time=2.0, config=None,
     if sim.results:
         result = sim.results.popleft()
     else:
-        result = {"format": "srb_jump_result/1", "plan_id": plan_data.plan_id,
-                  "success": False, "fell": sim.mode == Mode.FALLEN,
-                  "fall_reason": sim.fall_reason or "no result before the time limit"}
-    if not result.get("fell") and settle_time > 0:
+        result = JumpResult(plan_id=plan_data.plan_id, success=False,
+                            fell=sim.mode == Mode.FALLEN,
+                            fall_reason=sim.fall_reason or "no result before the time limit",
+                            control_rate_hz=float(sim.control_rate_hz), plan=plan_data)
+    if not result.fell and settle_time > 0:
         advance(settle_time)
         if sim.mode == Mode.FALLEN:
-            result["fell"] = True
-            result["success"] = False
-            result["fall_reason"] = sim.fall_reason
+            result = result.with_(fell=True, success=False, fall_reason=sim.fall_reason)
     wall = time.perf_counter() - wall0
-    result["sim_time_s"] = float(sim.time)
-    result["wall_time_s"] = float(wall)
-    result["real_time_factor"] = float(sim.time / wall) if wall > 0 else float("inf")
-    result["trigger_time_s"] = float(t_trigger)
-    result.setdefault("control_rate_hz", float(sim.control_rate_hz))
-    result["final_mode"] = sim.mode.value
-    if keep_log:
-        result["_log"] = getattr(sim, "last_log", [])
-    result["_plan"] = plan_data
-    return result
-
-
-def public_result(result):
-    """The result without the private log and plan entries (JSON-ready, NaN -> None)."""
-    out = {}
-    for key, value in result.items():
-        if key.startswith("_"):
-            continue
-        if isinstance(value, float) and not np.isfinite(value):
-            value = None
-        out[key] = value
-    return out
+    return result.with_(sim_time_s=float(sim.time), wall_time_s=float(wall),
+                        real_time_factor=float(sim.time / wall) if wall > 0 else float("inf"),
+                        trigger_time_s=float(t_trigger), final_mode=sim.mode.value,
+                        log=result.log if keep_log else ())
 
 
 def write_result(result, path):
-    """Write the result JSON."""
-    with open(path, "w", encoding="utf-8") as fh:
-        json.dump(public_result(result), fh, indent=2)
-        fh.write("\n")
+    """Write the result JSON (srb_jump_result/1)."""
+    result.save_json(path)
 
 
 def write_plot(result, path):
@@ -112,7 +92,7 @@ def write_plot(result, path):
 
     from sim_bridge.simulation import Simulation as _S
 
-    log = result.get("_log") or []
+    log = result.log
     if not log:
         raise ValueError("plot: the run recorded no jump log")
     cols = {name: i for i, name in enumerate(_S.LOG_COLUMNS)}
@@ -144,8 +124,8 @@ def write_plot(result, path):
     for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right", fontsize=7)
-    fig.suptitle(f"{result.get('plan_id', '')}: apex {result.get('achieved_apex', 0):.3f} m "
-                 f"(planned {result.get('planned_apex', 0):.3f} m)")
+    fig.suptitle(f"{result.plan_id}: apex {result.achieved_apex or 0:.3f} m "
+                 f"(planned {result.planned_apex or 0:.3f} m)")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -8,8 +8,8 @@ model of any robot description (`sim_bridge.model.RobotModel`).
 
 `Simulation` is what a ROS node or the headless runner drives: `step()`, `step_for(s)`,
 `arm(plan)`, `queue(plan)`, `trigger()`, `set_stand_height(h)`, `reset()`, `mode`, state
-accessors, and the `results` queue / `on_result` callback that yield one result dict per
-completed jump.
+accessors, and the `results` queue / `on_result` callback that yield one `JumpResult`
+(sim_bridge.result) per completed jump.
 """
 
 import collections
@@ -62,6 +62,7 @@ class Simulation:
         self.perturb = perturb or Perturbation()
         self.robot = load_robot(robot)
         self.cfg = load_sim_config(config, robot=self.robot)
+        # The robot's MJCF was compiled once by load_robot; the model here is a copy of it.
         self.rm = RobotModel(self.perturb, robot=self.robot)
         self.model, self.data = self.rm.model, self.rm.data
         rng = self.robot.stand_height
@@ -74,8 +75,9 @@ class Simulation:
         self.n_sub = max(1, int(round(self.cfg.control_dt / self.model.opt.timestep)))
         self.control_rate_hz = 1.0 / (self.n_sub * self.model.opt.timestep)
         pc = self.cfg.push
-        f_roll = [leg.wheel_torque / leg.radius if c.rolls else np.inf
-                  for leg, c in zip(self.rm.legs, self.robot.contacts)]
+        # The wheels' force limit along the heading is the one the planner and the gate use.
+        f_roll = [self.robot.max_rolling_force if c.rolls else np.inf
+                  for c in self.robot.contacts]
         self.qp = ForceQP(self.robot.n_contacts, self.robot.friction,
                           self.robot.max_normal_force, f_roll, pc.w_force, pc.w_torque,
                           pc.w_plan)
@@ -163,12 +165,6 @@ class Simulation:
             return "queued"
         self.arm(data)
         return "armed"
-
-    def disarm(self):
-        """Forget the armed plan."""
-        if self.mode == Mode.ARMED:
-            self.mode = Mode.STANDING
-        self.plan = None
 
     def trigger(self):
         """Start the armed jump now; returns False (nothing happens) unless ARMED."""

@@ -35,7 +35,7 @@ def run_viewer(plan, perturb=None, config=None, robot=None):
                     sim.arm(plan)
             sim.step_for(1.0 / 60.0)
             while sim.results:
-                print(sim.results.popleft())
+                print(sim.results.popleft().to_dict())
             view.sync()
             dt = time.perf_counter() - t0
             if dt < 1.0 / 60.0:

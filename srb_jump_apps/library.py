@@ -154,9 +154,9 @@ def run(args):
                 name = f"jump_{entry['index']:03d}"
                 entry.update(file=f"plans/{name}.json", header_index=len(plans),
                              plan_id=plan.plan_id,
-                             solver={k: plan.solver.get(k) for k in
+                             solver={k: getattr(plan.solver, k) for k in
                                      ("name", "iterations", "solve_time_s")},
-                             metrics={k: plan.metrics.get(k) for k in
+                             metrics={k: getattr(plan.metrics, k) for k in
                                       ("rise", "flight_time", "forward", "yaw",
                                        "max_abs_pitch", "peak_force")})
                 plans.append(plan)

@@ -43,6 +43,7 @@ def run(args):
     from sim_bridge.simulation import Simulation
     from srb_jump_planner import export
     from srb_jump_planner.plan import load_plan
+    from srb_jump_planner.robot import load_robot
 
     try:
         perturb = Perturbation.parse(args.perturb)
@@ -68,7 +69,8 @@ def run(args):
         raise CliError(str(exc)) from None
     try:
         config = args.config
-        robot = args.robot or load_plan(args.plan).robot_name
+        # The robot (its MJCF compiled once, here) is the plan's unless --robot names one.
+        robot = load_robot(args.robot or load_plan(args.plan).robot_name)
         # The plan gate of the robot that will run it, before anything is simulated or
         # written: the file's size limit, then every field against the robot's limits.
         probe = Simulation(perturb=perturb, config=config, robot=robot)
@@ -99,9 +101,10 @@ def run(args):
         outputs.commit()
     except export.OutputError as exc:
         raise CliError(str(exc)) from None
-    summary = runner.public_result(result)
+    summary = result.to_dict()
     keys = ("plan_id", "success", "fell", "planned_apex", "achieved_apex", "apex_error",
             "landing_error", "yaw_error", "max_abs_pitch", "settled", "real_time_factor",
             "qp_solve_us_median", "failed")
     print(json.dumps({k: summary.get(k) for k in keys}, indent=1))
-    return 0 if result.get("success") else 1
+    return 0 if result.success else 1
+

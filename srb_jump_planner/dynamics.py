@@ -1,56 +1,144 @@
-"""SRB model: the seed's Eqs (1)-(7) as casadi Functions, for any number of contacts.
+"""SRB model: the seed's Eqs (1)-(7), written once, for any number of contacts.
 
 Quantities per knot k (DESIGN §2): p, ṗ, p̈ (CoM, world), α = [φ, θ, ψ] (ZYX angles),
 ω, ω̇ (world frame), f_i (contact force on the robot, world), foot_i (contact point, world).
 The inertia in the world frame is I_w = R(α(k-1)) I_body R(α(k-1))ᵀ, evaluated at the same
 knot as the gyroscopic term ω(k-1) × I_w ω(k-1) of Eq 2.
 
+The functions here are the one definition of the equations and work in both dialects (see
+`rotation`): on CasADi columns (a vector 3 x 1, the forces and contact points 3 C x 1) they
+build the NLP's expressions, on NumPy arrays (a vector (..., 3), forces and points
+(..., C, 3)) they evaluate a whole plan at once. Knots are dicts of blocks named like the
+formulation's: pos, euler, vel, omega, acc, omega_dot (no euler/omega/omega_dot without
+attitude, the seed's xyz variant).
+
 Two evaluation forms share the same equations:
-* `residual`: the 18 (9 without attitude) equality residuals of the seed's per-knot vector;
-* `step`: the transition used by the condensed transcription, explicit in the control
-  (F, α̇), with Eq 2 as three residual rows per stage (expressed in body axes, and Eq 5
-  solved for ω: exact rewrites with the same solutions).
+* `seed_residual`: the equality residuals of the seed's per-knot vector, per equation;
+* `shooting_step`: the transition used by the condensed transcription, explicit in the
+  control (F, α̇), with Eq 2 as three residual rows per stage (expressed in body axes, and
+  Eq 5 solved for ω: exact rewrites with the same solutions).
+`SrbModel` wraps both as casadi Functions for one robot.
 """
 
 import casadi as ca
+import numpy as np
+
+from . import rotation as rt
+
+# Order of the equations in the seed's residual rows (with attitude / without).
+SEED_ROWS = ("eq1", "eq2", "eq3", "eq4", "eq6", "eq5_7")
+SEED_ROWS_XYZ = ("eq1", "eq3", "eq6")
 
 
-def rotation_zyx(euler):
-    """Rotation body -> world for ZYX angles [φ, θ, ψ]: R = Rz(ψ) Ry(θ) Rx(φ)."""
-    phi, theta, psi = euler[0], euler[1], euler[2]
-    cf, sf = ca.cos(phi), ca.sin(phi)
-    ct, st = ca.cos(theta), ca.sin(theta)
-    cp, sp = ca.cos(psi), ca.sin(psi)
-    rz = ca.vertcat(ca.horzcat(cp, -sp, 0), ca.horzcat(sp, cp, 0), ca.horzcat(0, 0, 1))
-    ry = ca.vertcat(ca.horzcat(ct, 0, st), ca.horzcat(0, 1, 0), ca.horzcat(-st, 0, ct))
-    rx = ca.vertcat(ca.horzcat(1, 0, 0), ca.horzcat(0, cf, -sf), ca.horzcat(0, sf, cf))
-    return rz @ ry @ rx
+def force_sum(forces):
+    """Σ_i f_i over the contacts (components)."""
+    total = forces[0]
+    for f in forces[1:]:
+        total = rt.add(total, f)
+    return total
 
 
-def euler_rate_matrix(euler):
-    """E(α) of Eq 5: α̇ = E(α) ω with ω in the world frame (singular at θ = ±90°)."""
-    theta, psi = euler[1], euler[2]
-    ct, tt = ca.cos(theta), ca.tan(theta)
-    cp, sp = ca.cos(psi), ca.sin(psi)
-    return ca.vertcat(ca.horzcat(cp / ct, sp / ct, 0),
-                      ca.horzcat(-sp, cp, 0),
-                      ca.horzcat(cp * tt, sp * tt, 1))
+def net_acceleration(forces, mass, gravity):
+    """Eq 1: p̈ = Σ_i f_i / m + g (components; `gravity` numeric)."""
+    return [s / mass + g for s, g in zip(force_sum(forces), gravity)]
 
 
-def euler_rate_inverse(euler):
-    """T(α) = E(α)⁻¹: ω = T(α) α̇ for ZYX angles, ω in the world frame."""
-    theta, psi = euler[1], euler[2]
-    ct, st = ca.cos(theta), ca.sin(theta)
-    cp, sp = ca.cos(psi), ca.sin(psi)
-    return ca.vertcat(ca.horzcat(cp * ct, -sp, 0),
-                      ca.horzcat(sp * ct, cp, 0),
-                      ca.horzcat(-st, 0, 1))
+def contact_moment(forces, points, about=None):
+    """Moment of the contact forces about a point p: Σ_i (foot_i − p) × f_i (components).
+
+    about=None: about the world origin, Σ_i foot_i × f_i.
+    """
+    total = None
+    for f, point in zip(forces, points):
+        m = rt.cross(point if about is None else rt.sub(point, about), f)
+        total = m if total is None else rt.add(total, m)
+    return total
+
+
+def world_inertia(rot, inertia_body):
+    """I_w = R I_body Rᵀ (components; `inertia_body` numeric rows)."""
+    return rt.matmul(rt.matmul(rot, inertia_body), rt.transpose(rot))
+
+
+def _blocks(knot, names):
+    return {name: rt.parts(knot[name]) for name in names if name in knot}
+
+
+def seed_residual(knot, prev, forces, points, dt, mass, inertia, gravity):
+    """Residuals of Eqs 1-7 of knot k given knot k-1 (`prev`): {eq1, ..., eq6} -> vectors.
+
+    knot: pos, vel, acc (+ euler, omega, omega_dot with attitude) of knot k; prev: pos, vel
+    (+ euler, omega) of knot k-1; forces, points: the contact forces and points of knot k;
+    dt: its time step; mass [kg], inertia (3 x 3, body frame) and gravity (3) are numbers.
+    eq5_7 is Eqs 5 and 7 combined: α(k) − α(k-1) − dt E(α(k)) ω(k).
+    """
+    symbolic = rt.is_symbolic(*knot.values(), *prev.values(), forces, points, dt)
+    x = _blocks(knot, ("pos", "vel", "acc", "euler", "omega", "omega_dot"))
+    xp = _blocks(prev, ("pos", "vel", "euler", "omega"))
+    f, feet = rt.contact_parts(forces), rt.contact_parts(points)
+    g = [float(v) for v in np.asarray(gravity, dtype=float)]
+    res = {
+        "eq1": rt.sub(x["acc"], net_acceleration(f, mass, g)),
+        "eq3": rt.sub(rt.sub(x["vel"], xp["vel"]), rt.scale(dt, x["acc"])),
+        "eq6": rt.sub(rt.sub(x["pos"], xp["pos"]), rt.scale(dt, x["vel"])),
+    }
+    if "euler" in x:
+        inertia_w = world_inertia(rt.rotation_parts(xp["euler"]), rt.constant_matrix(inertia))
+        w_p = xp["omega"]
+        res["eq2"] = rt.sub(rt.add(rt.matvec(inertia_w, x["omega_dot"]),
+                                   rt.cross(w_p, rt.matvec(inertia_w, w_p))),
+                            contact_moment(f, feet, x["pos"]))
+        res["eq4"] = rt.sub(rt.sub(x["omega"], w_p), rt.scale(dt, x["omega_dot"]))
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            rates = rt.matvec(rt.euler_rate_parts(x["euler"]), x["omega"])
+        res["eq5_7"] = rt.sub(rt.sub(x["euler"], xp["euler"]), rt.scale(dt, rates))
+    return {name: rt.vector(r, symbolic) for name, r in res.items()}
+
+
+def shooting_step(state, forces, euler_rate, points, dt, mass, inertia, gravity):
+    """The condensed transition from knot k-1 (`state`) to knot k, and Eq 2's residual.
+
+    state: pos, vel (+ euler, omega) of knot k-1; forces, points: of knot k; euler_rate: the
+    control α̇(k) (None without attitude). Returns pos, vel, acc (+ euler, omega, omega_dot,
+    implicit) of knot k, where `implicit` is Eq 2 in body axes (three rows that must vanish).
+    """
+    symbolic = rt.is_symbolic(*state.values(), forces, euler_rate, points, dt)
+    xp = _blocks(state, ("pos", "vel", "euler", "omega"))
+    f, feet = rt.contact_parts(forces), rt.contact_parts(points)
+    g = [float(v) for v in np.asarray(gravity, dtype=float)]
+    acc = net_acceleration(f, mass, g)                                           # Eq 1
+    vel = rt.add(xp["vel"], rt.scale(dt, acc))                                   # Eq 3
+    out = {"acc": acc, "vel": vel, "pos": rt.add(xp["pos"], rt.scale(dt, vel))}  # Eq 6
+    if "euler" in xp:
+        # Eq 5 is used as ω(k) = T(α(k)) α̇(k) with T = E⁻¹ (exact while cos θ ≠ 0), so α(k),
+        # ω(k) and, by Eq 4, ω̇(k) follow from the control; only Eq 2 (moment balance)
+        # remains as three residual rows. Fewer controls and rows per stage than keeping ω̇
+        # a control: faster fatrop.
+        rate = rt.parts(euler_rate)
+        euler = rt.add(xp["euler"], rt.scale(dt, rate))                          # Eq 7
+        omega = rt.matvec(rt.euler_rate_inverse_parts(euler), rate)              # Eq 5
+        omega_dot = [(w - w_p) / dt for w, w_p in zip(omega, xp["omega"])]       # Eq 4
+        # Eq 2 premultiplied by R(α(k-1))ᵀ: the same equation in body axes, where I_w
+        # becomes the constant I_body (cross products commute with rotations). The moment
+        # uses p(k) × ΣF = (p(k-1) + dt ṗ(k-1) + dt² g) × ΣF, since the ΣF/m part of p(k) is
+        # parallel to ΣF. Both rewrites are exact and shorten the Hessian graphs.
+        lever = rt.add(rt.add(xp["pos"], rt.scale(dt, xp["vel"])), rt.scale(dt**2, g))
+        moment = rt.sub(contact_moment(f, feet), rt.cross(lever, force_sum(f)))
+        rot_t = rt.transpose(rt.rotation_parts(xp["euler"]))
+        inertia_b = rt.constant_matrix(inertia)
+        omega_b = rt.matvec(rot_t, xp["omega"])
+        implicit = rt.sub(rt.add(rt.matvec(inertia_b, rt.matvec(rot_t, omega_dot)),
+                                 rt.cross(omega_b, rt.matvec(inertia_b, omega_b))),
+                          rt.matvec(rot_t, moment))                              # Eq 2
+        out.update(euler=euler, omega=omega, omega_dot=omega_dot, implicit=implicit)
+    return {name: rt.vector(v, symbolic) for name, v in out.items()}
 
 
 class SrbModel:
     """The seed's discrete SRB dynamics for one robot, as casadi Functions.
 
-    Functions (all SX, so they expand into the NLP):
+    Functions (all SX, so they expand into the NLP), built from `seed_residual` and
+    `shooting_step`:
       net_acc(force) -> p̈                                        Eq 1
       residual(acc, omega_dot, vel, omega, pos, euler, force,
                vel_prev, omega_prev, pos_prev, euler_prev, feet, dt) -> r (18)
@@ -66,79 +154,42 @@ class SrbModel:
         self.robot = robot
         self.attitude = bool(attitude)
         self.n_contacts = c = robot.n_contacts
-        self.mass = m = robot.mass
-        g = ca.DM(robot.gravity_vector)
-        inertia_body = ca.DM(robot.inertia_matrix)
+        self.mass = robot.mass
+        # The body's numbers, as the kernel functions take them.
+        self.body = body = dict(mass=robot.mass, inertia=robot.inertia_matrix,
+                                gravity=robot.gravity_vector)
 
         force = ca.SX.sym("force", 3 * c)
         feet = ca.SX.sym("feet", 3 * c)
         dt = ca.SX.sym("dt")
-        f = ca.reshape(force, 3, c)
-        acc_expr = ca.sum2(f) / m + g                                        # Eq 1
+        acc_expr = rt.vector(net_acceleration(rt.contact_parts(force), robot.mass,
+                                              robot.gravity_vector), True)
         self.net_acc = ca.Function("srb_net_acc", [force], [acc_expr], ["force"], ["acc"])
 
-        def moment(pos):
-            r = ca.reshape(feet, 3, c) - ca.repmat(pos, 1, c)
-            return ca.sum2(ca.cross(r, f))
+        if self.attitude:
+            blocks = ("acc", "omega_dot", "vel", "omega", "pos", "euler")
+            prev_blocks = ("vel", "omega", "pos", "euler")
+            state_blocks = ("pos", "euler", "vel", "omega")
+            outs = ("pos", "euler", "vel", "omega", "acc", "omega_dot", "implicit")
+            rows, name = SEED_ROWS, "srb"
+        else:
+            blocks, prev_blocks = ("acc", "vel", "pos"), ("vel", "pos")
+            state_blocks, outs = ("pos", "vel"), ("pos", "vel", "acc")
+            rows, name = SEED_ROWS_XYZ, "srb_xyz"
+        knot = {b: ca.SX.sym(b, 3) for b in blocks}
+        prev = {b: ca.SX.sym(f"{b}_prev", 3) for b in prev_blocks}
+        res = seed_residual(knot, prev, force, feet, dt, **body)
+        args = {**knot, "force": force, **{f"{b}_prev": v for b, v in prev.items()},
+                "feet": feet, "dt": dt}
+        self.residual = ca.Function(f"{name}_residual", list(args.values()),
+                                    [ca.vertcat(*[res[e] for e in rows])], list(args), ["r"])
 
-        pos, vel, acc = ca.SX.sym("pos", 3), ca.SX.sym("vel", 3), ca.SX.sym("acc", 3)
-        pos_p, vel_p = ca.SX.sym("pos_prev", 3), ca.SX.sym("vel_prev", 3)
-        if not self.attitude:
-            res = ca.vertcat(acc - acc_expr,                                  # Eq 1
-                             vel - vel_p - dt * acc,                          # Eq 3
-                             pos - pos_p - dt * vel)                          # Eq 6
-            self.residual = ca.Function(
-                "srb_xyz_residual", [acc, vel, pos, force, vel_p, pos_p, feet, dt], [res],
-                ["acc", "vel", "pos", "force", "vel_prev", "pos_prev", "feet", "dt"], ["r"])
-            vel_n = vel_p + dt * acc_expr
-            pos_n = pos_p + dt * vel_n
-            self.step = ca.Function(
-                "srb_xyz_step", [pos_p, vel_p, force, feet, dt], [pos_n, vel_n, acc_expr],
-                ["pos", "vel", "force", "feet", "dt"], ["pos_next", "vel_next", "acc_next"])
-            return
-
-        omega, omega_dot, euler = (ca.SX.sym("omega", 3), ca.SX.sym("omega_dot", 3),
-                                   ca.SX.sym("euler", 3))
-        omega_p, euler_p = ca.SX.sym("omega_prev", 3), ca.SX.sym("euler_prev", 3)
-        rot_p = rotation_zyx(euler_p)
-        inertia_w = rot_p @ inertia_body @ rot_p.T
-        res = ca.vertcat(
-            acc - acc_expr,                                                           # Eq 1
-            inertia_w @ omega_dot + ca.cross(omega_p, inertia_w @ omega_p) - moment(pos),  # 2
-            vel - vel_p - dt * acc,                                                   # Eq 3
-            omega - omega_p - dt * omega_dot,                                         # Eq 4
-            pos - pos_p - dt * vel,                                                   # Eq 6
-            euler - euler_p - dt * (euler_rate_matrix(euler) @ omega))                # Eq 5, 7
-        self.residual = ca.Function(
-            "srb_residual",
-            [acc, omega_dot, vel, omega, pos, euler, force, vel_p, omega_p, pos_p, euler_p, feet,
-             dt], [res],
-            ["acc", "omega_dot", "vel", "omega", "pos", "euler", "force", "vel_prev",
-             "omega_prev", "pos_prev", "euler_prev", "feet", "dt"], ["r"])
-
-        # Shooting form: the transition is explicit in the control (F, α̇). Eq 5 is used as
-        # ω(k) = T(α(k)) α̇(k) with T = E⁻¹ (exact while cos θ ≠ 0), so α(k), ω(k) and, by Eq 4,
-        # ω̇(k) follow from the control; only Eq 2 (moment balance) remains as three residual
-        # rows. Fewer controls and rows per stage than keeping ω̇ a control: faster fatrop.
-        euler_rate = ca.SX.sym("euler_rate", 3)
-        vel_n = vel_p + dt * acc_expr                                                 # Eq 3
-        pos_n = pos_p + dt * vel_n                                                    # Eq 6
-        euler_n = euler_p + dt * euler_rate                                           # Eq 7
-        omega_n = euler_rate_inverse(euler_n) @ euler_rate                            # Eq 5
-        omega_dot_n = (omega_n - omega_p) / dt                                        # Eq 4
-        # Eq 2 premultiplied by R(α(k-1))ᵀ: the same equation in body axes, where I_w becomes
-        # the constant I_body (cross products commute with rotations). The moment uses
-        # p(k) × ΣF = (p(k-1) + dt ṗ(k-1) + dt² g) × ΣF, since the ΣF/m part of p(k) is
-        # parallel to ΣF. Both rewrites are exact and shorten the Hessian graphs.
-        f_sum = ca.sum2(f)
-        moment_n = (ca.sum2(ca.cross(ca.reshape(feet, 3, c), f))
-                    - ca.cross(pos_p + dt * vel_p + dt**2 * g, f_sum))
-        omega_b = rot_p.T @ omega_p
-        implicit = (inertia_body @ (rot_p.T @ omega_dot_n)
-                    + ca.cross(omega_b, inertia_body @ omega_b) - rot_p.T @ moment_n)  # Eq 2
-        self.step = ca.Function(
-            "srb_step", [pos_p, euler_p, vel_p, omega_p, force, euler_rate, feet, dt],
-            [pos_n, euler_n, vel_n, omega_n, acc_expr, omega_dot_n, implicit],
-            ["pos", "euler", "vel", "omega", "force", "euler_rate", "feet", "dt"],
-            ["pos_next", "euler_next", "vel_next", "omega_next", "acc_next", "omega_dot_next",
-             "implicit"])
+        # Shooting form: knot k-1's state and knot k's controls in, knot k's state out.
+        state = {b: prev[b] for b in state_blocks}
+        rate = ca.SX.sym("euler_rate", 3) if self.attitude else None
+        nxt = shooting_step(state, force, rate, feet, dt, **body)
+        inputs = {**state, "force": force, **({"euler_rate": rate} if self.attitude else {}),
+                  "feet": feet, "dt": dt}
+        self.step = ca.Function(f"{name}_step", list(inputs.values()), [nxt[b] for b in outs],
+                                list(inputs), [b if b == "implicit" else f"{b}_next"
+                                               for b in outs])

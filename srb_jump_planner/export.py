@@ -33,7 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .plan import PHASE_NAMES
+from .plan import PlanMetrics
+from .safe_io import shorten
+from .schedule import PHASE_NAMES, Phase
 
 
 def write_csv(plan, path):
@@ -68,6 +70,11 @@ def _f(x):
     return repr(float(x))
 
 
+def _step(span, plan):
+    """A phase's time step [s]; a file without it has the flight step for every phase."""
+    return plan.dt if span.dt is None else span.dt
+
+
 def _c_array(values, fmt):
     """Nested C initialiser for a numpy array."""
     if values.ndim == 1:
@@ -88,7 +95,7 @@ def c_header_text(plan, prefix="SRB_JUMP_PLAN"):
     guard = f"{up}_H_"
     lines = [
         f"/* Jump plan {plan.plan_id} (format {plan.format}) for robot "
-        f"{plan.robot.get('name', '')}. */",
+        f"{plan.robot_name}. */",
         "/* SI units, world frame z up, ZYX angles; knot 0 of the (N+1) arrays is the initial",
         "   state, the N arrays hold knots 1..N (see srb_jump_planner/plan.py). */",
         f"#ifndef {guard}", f"#define {guard}", "",
@@ -98,7 +105,7 @@ def c_header_text(plan, prefix="SRB_JUMP_PLAN"):
         f"#define {up}_N_PHASES {len(plan.phases)}",
         f"/* time step of the flight phase; each phase's step is in {low}_phase_dt */",
         f"#define {up}_DT {dbl(plan.dt)}", f"#define {up}_STAND_HEIGHT {dbl(plan.stand_height)}",
-        f"#define {up}_MASS {dbl(plan.robot.get('mass', 0.0))}",
+        f"#define {up}_MASS {dbl(plan.mass)}",
         f"#define {up}_DURATION {dbl(plan.t[-1])}", "",
     ]
     for i, name in enumerate(plan.contact_names):
@@ -120,11 +127,11 @@ def c_header_text(plan, prefix="SRB_JUMP_PLAN"):
         ("foot_positions", plan.foot_positions, "double", f"[{nn}][{cc}][3]"),
         ("in_contact", plan.in_contact.astype(int), "unsigned char", f"[{nn}][{cc}]"),
         ("phase_index", plan.phase_index.astype(int), "unsigned char", f"[{nn}]"),
-        ("phase_t_start", np.array([p["t_start"] for p in plan.phases]), "double",
+        ("phase_t_start", np.array([p.t_start for p in plan.phases]), "double",
          f"[{up}_N_PHASES]"),
-        ("phase_t_end", np.array([p["t_end"] for p in plan.phases]), "double",
+        ("phase_t_end", np.array([p.t_end for p in plan.phases]), "double",
          f"[{up}_N_PHASES]"),
-        ("phase_dt", np.array([p.get("dt", plan.dt) for p in plan.phases]), "double",
+        ("phase_dt", np.array([_step(p, plan) for p in plan.phases]), "double",
          f"[{up}_N_PHASES]"),
     ]
     for name, values, ctype, dims in arrays:
@@ -176,7 +183,7 @@ def c_library_header_text(plans, keys, steps, prefix="SRB_JUMP_LIBRARY"):
         return np.stack([np.asarray(get(p)) for p in plans])
 
     guard = f"{up}_H_"
-    robot = first.robot.get("name", "")
+    robot = first.robot_name
     lines = [
         f"/* Jump library: {len(plans)} plans (format {first.format}) for robot {robot}. */",
         "/* SI units, world frame z up, ZYX angles. Every array has the entry first: knot 0 of",
@@ -189,7 +196,7 @@ def c_library_header_text(plans, keys, steps, prefix="SRB_JUMP_LIBRARY"):
         f"#define {up}_N_ENTRIES {len(plans)}", f"#define {up}_N_KNOTS {first.n_knots}",
         f"#define {up}_N_CONTACTS {first.n_contacts}",
         f"#define {up}_N_PHASES {len(first.phases)}",
-        f"#define {up}_MASS {dbl(first.robot.get('mass', 0.0))}",
+        f"#define {up}_MASS {dbl(first.mass)}",
         f"/* keys of {low}_key: requested apex rise [m], forward displacement [m], yaw [rad] */",
         f"#define {up}_KEY_HEIGHT 0", f"#define {up}_KEY_FORWARD 1", f"#define {up}_KEY_YAW 2",
         ""]
@@ -218,10 +225,10 @@ def c_library_header_text(plans, keys, steps, prefix="SRB_JUMP_LIBRARY"):
         ("in_contact", stack(lambda p: p.in_contact.astype(int)), "unsigned char",
          ne + nn + cc),
         ("phase_index", stack(lambda p: p.phase_index.astype(int)), "unsigned char", ne + nn),
-        ("phase_t_start", stack(lambda p: [ph["t_start"] for ph in p.phases]), "double",
+        ("phase_t_start", stack(lambda p: [ph.t_start for ph in p.phases]), "double",
          ne + nph),
-        ("phase_t_end", stack(lambda p: [ph["t_end"] for ph in p.phases]), "double", ne + nph),
-        ("phase_dt", stack(lambda p: [ph.get("dt", p.dt) for ph in p.phases]), "double",
+        ("phase_t_end", stack(lambda p: [ph.t_end for ph in p.phases]), "double", ne + nph),
+        ("phase_dt", stack(lambda p: [_step(ph, p) for ph in p.phases]), "double",
          ne + nph),
     ]
     for name, values, ctype, dims in arrays:
@@ -294,25 +301,25 @@ def write_plot(plan, path):
 
     t, tk = plan.t, plan.t[1:]
     fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
-    shades = {"push": "#d8e8f8", "flight": "#fde8c8", "landing": "#dcf2dc"}
+    shades = {Phase.PUSH: "#d8e8f8", Phase.FLIGHT: "#fde8c8", Phase.LANDING: "#dcf2dc"}
 
     def shade(ax):
         for ph in plan.phases:
-            ax.axvspan(ph["t_start"], ph["t_end"], color=shades.get(ph["name"], "#eeeeee"),
-                       alpha=0.7, lw=0, label=ph["name"] if ax is axes[0] else None)
+            ax.axvspan(ph.t_start, ph.t_end, color=shades.get(ph.phase, "#eeeeee"),
+                       alpha=0.7, lw=0, label=ph.name if ax is axes[0] else None)
 
     ax = axes[0]
     shade(ax)
     ax.plot(t, plan.position[:, 2], "k", label="CoM z")
     ax.axhline(plan.stand_height, color="gray", ls=":", lw=1)
-    if "takeoff_height" in plan.metrics:
-        ax.axhline(plan.metrics["takeoff_height"], color="gray", ls="--", lw=1,
-                   label="take-off")
+    metrics = plan.metrics or PlanMetrics()
+    if metrics.takeoff_height is not None:
+        ax.axhline(metrics.takeoff_height, color="gray", ls="--", lw=1, label="take-off")
     ax.set_ylabel("height [m]")
     ax.legend(loc="upper right", fontsize=8, ncol=4)
-    ax.set_title(f"jump plan {plan.plan_id}: rise {plan.metrics.get('rise', 0) * 100:.1f} cm "
+    ax.set_title(f"jump plan {plan.plan_id}: rise {(metrics.rise or 0) * 100:.1f} cm "
                  f"over the stand height (flight rise "
-                 f"{plan.metrics.get('flight_rise', 0) * 100:.1f} cm)")
+                 f"{(metrics.flight_rise or 0) * 100:.1f} cm)")
 
     ax = axes[1]
     shade(ax)
@@ -614,8 +621,7 @@ def _reason(exc, tmp, path):
     else:
         name = "" if isinstance(exc, OSError) else f"{type(exc).__name__}: "
         text = name + str(exc).replace(str(tmp), str(path))
-    text = " ".join(text.split())
-    return text if len(text) <= 300 else text[:297] + "..."
+    return shorten(text, 300, one_line=True, count=False)
 
 
 def _write_through(tmp, target):

@@ -3,7 +3,8 @@
 Each family takes the symbolic quantities of one knot (a dict with the blocks of the seed's
 knot vector: pos, euler, vel, omega, acc, omega_dot, force) plus that knot's parameters and
 returns constraint rows. Transcriptions decide only *where* the rows go (decision-vector
-order, stage order); what a constraint means lives here and nowhere else.
+order, stage order); which rows a jump has is decided here. The physics of each row (its
+expression and bound) is the kernel's: `dynamics`, `contact` and `rotation`.
 """
 
 from dataclasses import dataclass
@@ -11,9 +12,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .dynamics import rotation_zyx
-
-INF = np.inf
+from . import contact as ct
+from .rotation import rotation_zyx
 
 
 @dataclass
@@ -63,39 +63,41 @@ def scheduled_force(active, in_contact):
     return ca.vertcat(*parts)
 
 
+def _of_contact(stacked, i):
+    """Contact i's 3-vector of a stacked (3 C) vector (forces, contact points)."""
+    return stacked[3 * i:3 * i + 3]
+
+
 def normal_force(robot, force, in_contact):
-    """Unilateral normal force with the motors' upper bound: 0 <= f_z <= f_max."""
-    idx = [3 * i + 2 for i in range(robot.n_contacts) if in_contact[i]]
-    if not idx:
+    """Unilateral normal force with the motors' upper bound (contact.normal_force)."""
+    rows = [ct.normal_force(_of_contact(force, i))
+            for i in range(robot.n_contacts) if in_contact[i]]
+    if not rows:
         return []
-    return [_rows("normal_force", force[idx], 0.0, robot.max_normal_force)]
+    return [_rows("normal_force", ca.vertcat(*rows), *ct.normal_bound(robot.max_normal_force))]
 
 
 def friction_pyramid(robot, force, in_contact):
-    """Friction pyramid in the world frame: |f_x| <= mu f_z and |f_y| <= mu f_z."""
-    mu = robot.friction
-    rows = []
-    for i in range(robot.n_contacts):
-        if in_contact[i]:
-            fx, fy, fz = force[3 * i], force[3 * i + 1], force[3 * i + 2]
-            rows.append(ca.vertcat(fx - mu * fz, -fx - mu * fz, fy - mu * fz, -fy - mu * fz))
+    """Friction pyramid of each stance contact (contact.friction_pyramid)."""
+    rows = [ct.friction_pyramid(_of_contact(force, i), robot.friction)
+            for i in range(robot.n_contacts) if in_contact[i]]
     if not rows:
         return []
-    return [_rows("friction", ca.vertcat(*rows), -INF, 0.0)]
+    return [_rows("friction", ca.vertcat(*rows), *ct.FRICTION)]
 
 
 def rolling_force(robot, force, in_contact, heading):
-    """Wheel torque limit: a wheel's force along its rolling direction is at most tau/r.
+    """Wheel torque limit on each wheel in stance (contact.rolling_force).
 
     The rolling direction is the stance heading (a parameter), which keeps the row linear.
     Point feet have no such limit (friction only).
     """
-    lim = robot.max_rolling_force
-    rows = [heading[0] * force[3 * i] + heading[1] * force[3 * i + 1]
+    rows = [ct.rolling_force(_of_contact(force, i), heading)
             for i in robot.rolling_contacts if in_contact[i]]
     if not rows:
         return []
-    return [_rows("rolling_force", ca.vertcat(*rows), -lim, lim)]
+    return [_rows("rolling_force", ca.vertcat(*rows),
+                  *ct.rolling_force_bound(robot.max_rolling_force))]
 
 
 def force_families(robot, force, in_contact, heading, schedule_rows=True):
@@ -122,9 +124,9 @@ def contact_points(robot, feet_param, heading, wheels):
         return feet_param
     parts, j = [], 0
     for i, contact in enumerate(robot.contacts):
-        point = feet_param[3 * i:3 * i + 3]
+        point = _of_contact(feet_param, i)
         if contact.rolls:
-            point = point + wheels[j] * ca.vertcat(heading[0], heading[1], 0)
+            point = ct.rolled_point(point, wheels[j], heading)
             j += 1
         parts.append(point)
     return ca.vertcat(*parts)
@@ -153,13 +155,14 @@ def wheel_motion(robot, before, after, dt, modes):
     A rolling wheel moves at most at the wheel speed limit; a wheel in the air keeps its
     value; a touchdown is free.
     """
-    v_max = robot.max_rolling_speed
+    bound = ct.rolling_speed_bound(robot.max_rolling_speed)
     rows, speeds = [], []
     for j, mode in enumerate(modes):
         d = after[j] - before[j]
         if mode == "roll":
-            speeds.append(d / dt)
-            rows.append(_rows("rolling_speed", d / dt, -v_max, v_max))
+            speed = ct.rolling_speed(d, dt)
+            speeds.append(speed)
+            rows.append(_rows("rolling_speed", speed, *bound))
         elif mode == "carried":
             rows.append(_rows("wheel_in_air", d, 0.0, 0.0))
     return rows, speeds
@@ -184,8 +187,7 @@ def rolling_speed_bound(robot, speeds):
     """Wheel speed limit on the rolling speeds of one stage (condensed form)."""
     if speeds.shape[0] == 0:
         return []
-    v = robot.max_rolling_speed
-    return [_rows("rolling_speed", speeds, -v, v)]
+    return [_rows("rolling_speed", speeds, *ct.rolling_speed_bound(robot.max_rolling_speed))]
 
 
 def rolling_cost(speeds, weight):
@@ -209,13 +211,14 @@ def tilt_bound(euler, max_tilt):
 
 def reach_box(robot, pos, euler, feet, in_contact):
     """Kinematic reach: each stance contact inside its box relative to the CoM, body frame."""
-    rot = rotation_zyx(euler) if euler is not None else ca.SX.eye(3)
+    rot = rotation_zyx(euler) if euler is not None else None
     rows, lb, ub = [], [], []
     for i, contact in enumerate(robot.contacts):
         if in_contact[i]:
-            rows.append(rot.T @ (feet[3 * i:3 * i + 3] - pos))
-            lb.extend(contact.reach_lower)
-            ub.extend(contact.reach_upper)
+            rows.append(ct.body_offset(_of_contact(feet, i), pos, rot))
+            bound = ct.reach_bound(contact)
+            lb.extend(bound.lower)
+            ub.extend(bound.upper)
     if not rows:
         return []
     return [Rows("reach", ca.vertcat(*rows), np.array(lb), np.array(ub))]

@@ -45,11 +45,6 @@ class Layout:
         """The slice of `block` within the flat vector."""
         return self._slices[block]
 
-    def block_size(self, block):
-        """Length of `block`."""
-        s = self._slices[block]
-        return s.stop - s.start
-
     def split(self, vec):
         """Dict block -> sub-vector (numpy view or casadi expression)."""
         return {k: vec[s] for k, s in self._slices.items()}

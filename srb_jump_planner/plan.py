@@ -6,7 +6,8 @@ time step (its duration over its fixed number of knots), dt(k) = t[k] - t[k-1]; 
 given initial state (CoM at (0, 0, stand_height), yaw 0, at rest). The last knot
 is at rest at the stand height, displaced by (forward, lateral) and rotated by yaw.
 
-Discretisation (the seed's Eqs 1-7, semi-implicit Euler): knot k holds Ẍ(k), Ẋ(k), X(k), F(k);
+Discretisation (the seed's Eqs 1-7, semi-implicit Euler; written once in
+`srb_jump_planner.dynamics`, summarised here): knot k holds Ẍ(k), Ẋ(k), X(k), F(k);
 the force F(k) acts over the interval (t[k-1], t[k]] and produces the acceleration of knot k:
 
     p̈(k) = Σ_i f_i(k)/m + g
@@ -46,48 +47,256 @@ JSON keys (arrays are nested lists; N = number of knots, C = number of contacts)
     metrics         {rise [m] (apex over the start (stand) height: the requested `height`),
                      flight_rise [m] (apex over the take-off height, v_z^2 / 2g of the
                      take-off state), apex_height [m] (CoM height at the apex),
-                     takeoff_height [m] (CoM height at take-off), apex_over_stand [m] (same
-                     as rise, kept for readers of older files), flight_time [s],
+                     takeoff_height [m] (CoM height at take-off), flight_time [s],
                      ballistic_flight_time [s] (2 v_z / g of the take-off state),
                      peak_force [N] (largest per-contact force norm), forward, lateral [m],
                      yaw [rad] (achieved), max_abs_roll, max_abs_pitch [rad],
                      max_force_step [N] (largest knot-to-knot change of a force component
                      within a stance phase), max_wheel_travel [m] (largest distance a wheel
-                     rolls within a stance)}
+                     rolls within a stance)}; older files also have apex_over_stand (the
+                     rise under its former name), read as the rise and no longer written
     solver          {name, fallback_from (the solver that failed first, or null),
                      formulation, model, status, success, iterations, solve_time_s (all
                      attempts of the request), setup_time_s, solve_times_s (list; one per
                      repeat), time_limit_s, cost}
-    request         the JumpSpec as a dict
+    request         the resolved JumpSpec: jump_type, height, forward, lateral, yaw,
+                    stand_height, <phase>_duration, dt_<phase>, n_<phase> (the schedule),
+                    flight_from_rise, takeoff_height, flight_rise, robot_name, g, weights
+
+Unknown values are null. The phases and their indices are `srb_jump_planner.schedule.Phase`.
 
 Writers also offer CSV (one row per knot) and a C header; see srb_jump_planner.export.
 
 `JumpPlan` is the one plan type of the package: the planner returns it, the simulator executes
-it, message conversion and bag analysis read and write it. `load_plan` reads one from a file, a
-dict or a plan object and checks its *form* (every field there with the right type and shape,
-within size limits) and says which field is not; whether the numbers are safe to execute on a
-robot is `sim_bridge.plan_gate`'s job.
+it, message conversion and bag analysis read and write it. Each object of the file is a frozen
+record (`PlanRobot`, `PhaseSpan`, `Takeoff`, `PlanMetrics`, `SolverInfo`, `JumpRequest`);
+dicts exist only at the JSON edge (`to_dict`, `load_plan`). `load_plan` reads one from a file,
+its parsed JSON object or a plan object and checks its *form* (every field there with the
+right type and shape, within size limits) and says which field is not; whether the numbers
+are safe to execute on a robot is `sim_bridge.plan_gate`'s job.
 """
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
 
+from .planner_config import Weights
+from .safe_io import write_atomic
+from .schedule import PHASE_NAMES, PHASES, Phase, Schedule
+
 FORMAT = "srb_jump_plan/1"
-PHASE_NAMES = ("push", "flight", "landing")
 # Size limits of plans read by `load_plan` (the simulator passes its plan_gate values).
 MAX_POINTS = 2000             # knot times N + 1
 MAX_FILE_BYTES = 20_000_000   # plan file size [bytes]
 
+__all__ = ["FORMAT", "PHASE_NAMES", "JumpPlan", "JumpRequest", "PhaseSpan", "PlanMetrics",
+           "PlanRobot", "SolverInfo", "Takeoff", "load_plan", "read_plan_file"]
 
-@dataclass
+
+# ---- the sub-records of a plan (the objects of the JSON file) ------------------------------
+
+@dataclass(frozen=True)
+class PlanRobot:
+    """The robot a plan was made for (`robot` of the file); C contacts in array order."""
+
+    name: str
+    mass: float                         # [kg]
+    inertia: tuple                      # 3 x 3 body-frame inertia about the CoM [kg m^2]
+    contact_names: tuple                # (C,)
+    friction: float                     # Coulomb coefficient [-]
+    contact_kinds: tuple = None         # (C,) wheel | point (None: not known, e.g. a message)
+    max_normal_force: float = None      # per contact [N]
+    max_rolling_force: float = None     # along a wheel's rolling direction [N]
+
+    @classmethod
+    def of_robot(cls, robot):
+        """The record of a RobotConfig."""
+        return cls(name=robot.name, mass=float(robot.mass),
+                   inertia=tuple(tuple(float(v) for v in row) for row in robot.inertia),
+                   contact_names=tuple(robot.contact_names), friction=float(robot.friction),
+                   contact_kinds=tuple(c.kind for c in robot.contacts),
+                   max_normal_force=float(robot.max_normal_force),
+                   max_rolling_force=float(robot.max_rolling_force))
+
+    def to_dict(self):
+        """The `robot` object of the file."""
+        return {"name": self.name, "mass": self.mass, "inertia": [list(r) for r in self.inertia],
+                "contact_names": list(self.contact_names),
+                "contact_kinds": None if self.contact_kinds is None else list(self.contact_kinds),
+                "friction": self.friction, "max_normal_force": self.max_normal_force,
+                "max_rolling_force": self.max_rolling_force}
+
+
+@dataclass(frozen=True)
+class PhaseSpan:
+    """One phase of a plan (`phases[]` of the file): its times and knots."""
+
+    phase: Phase
+    t_start: float              # [s]
+    t_end: float                # [s]
+    dt: float = None            # time step of its knots [s] (None: not in the file)
+    knots: int = None           # [-]
+
+    @property
+    def name(self):
+        """The phase's name in files: push | flight | landing."""
+        return self.phase.label
+
+    def __getitem__(self, key):
+        # Read access by the file's key (name, t_start, t_end, dt, knots) for code written
+        # against the dict form; new code reads the attributes.
+        if key not in ("name", "t_start", "t_end", "dt", "knots"):
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def to_dict(self):
+        """The `phases[]` object of the file."""
+        return {"name": self.name, "t_start": self.t_start, "t_end": self.t_end, "dt": self.dt,
+                "knots": self.knots}
+
+
+@dataclass(frozen=True)
+class Takeoff:
+    """The ballistic take-off state (`takeoff` of the file), see the module docstring."""
+
+    knot: int                   # last push knot k_to
+    time: float                 # t[k_to] [s]
+    position: tuple             # CoM position at k_to [m]
+    velocity: tuple             # velocity of the parabola through the flight knots [m/s]
+
+    @classmethod
+    def of_knots(cls, t, position, velocity, knot, dt_flight, gravity):
+        """The take-off of knot arrays: it leaves p(k_to) with v(k_to) + g dt_flight / 2."""
+        v = np.asarray(velocity[knot]) + 0.5 * dt_flight * np.asarray(gravity, dtype=float)
+        return cls(knot=int(knot), time=float(t[knot]),
+                   position=tuple(float(x) for x in position[knot]),
+                   velocity=tuple(float(x) for x in v))
+
+    @property
+    def height(self):
+        """CoM height at take-off [m]."""
+        return self.position[2]
+
+    def flight_rise(self, g):
+        """Apex of the flight over the take-off height, v_z^2 / 2g [m] (g [m/s^2])."""
+        return max(self.velocity[2], 0.0) ** 2 / (2 * g)
+
+    def flight_time(self, g):
+        """Time of the ballistic flight back to the take-off height, 2 v_z / g [s]."""
+        return 2 * max(self.velocity[2], 0.0) / g
+
+    def to_dict(self):
+        """The `takeoff` object of the file."""
+        return {"knot": self.knot, "time": self.time, "position": list(self.position),
+                "velocity": list(self.velocity)}
+
+
+@dataclass(frozen=True)
+class PlanMetrics:
+    """What the plan achieves (`metrics` of the file); None where a file does not say."""
+
+    rise: float = None                  # apex over the start (stand) height [m]
+    flight_rise: float = None           # apex over the take-off height [m]
+    apex_height: float = None           # CoM height at the apex [m]
+    flight_time: float = None           # planned flight [s]
+    ballistic_flight_time: float = None  # 2 v_z / g of the take-off [s]
+    peak_force: float = None            # largest per-contact force norm [N]
+    forward: float = None               # achieved displacement [m]
+    lateral: float = None               # [m]
+    yaw: float = None                   # achieved heading change [rad]
+    takeoff_height: float = None        # CoM height at take-off [m]
+    max_abs_roll: float = None          # [rad]
+    max_abs_pitch: float = None         # [rad]
+    max_force_step: float = None        # knot-to-knot force change within a stance [N]
+    max_wheel_travel: float = None      # largest roll of a wheel within a stance [m]
+
+    def to_dict(self):
+        """The `metrics` object of the file."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class SolverInfo:
+    """How the plan was solved (`solver` of the file); None where a file does not say."""
+
+    name: str = None                    # ipopt | fatrop
+    fallback_from: str = None           # the solver that failed first (None: none failed)
+    formulation: str = None             # seed | condensed
+    model: str = None                   # srb | xyz
+    status: str = None                  # the solver's return status
+    success: bool = None
+    iterations: int = None
+    solve_time_s: float = None          # all attempts of the request [s]
+    setup_time_s: float = None          # NLP construction paid by this request [s]
+    nlp_setup_time_s: float = None      # NLP construction [s]
+    solve_times_s: tuple = None         # one per repeat [s]
+    warm_start: bool = None
+    cost: float = None
+    n_variables: int = None
+    n_constraints: int = None
+    time_limit_s: float = None          # [s]
+
+    def to_dict(self):
+        """The `solver` object of the file."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        if self.solve_times_s is not None:
+            out["solve_times_s"] = list(self.solve_times_s)
+        return out
+
+
+@dataclass(frozen=True)
+class JumpRequest:
+    """The request the plan answers (`request` of the file): the resolved JumpSpec.
+
+    A plan received as a message carries the six request numbers only; the rest is None.
+    """
+
+    jump_type: str = None               # vertical | forward | turn
+    height: float = None                # requested apex rise over the stand height [m]
+    forward: float = None               # [m]
+    lateral: float = None               # [m]
+    yaw: float = None                   # [rad]
+    stand_height: float = None          # [m]
+    schedule: Schedule = None           # knots and durations per phase
+    flight_from_rise: bool = None       # flight duration derived from the flight rise
+    takeoff_height: float = None        # [m]
+    flight_rise: float = None           # [m]
+    robot_name: str = None
+    g: float = None                     # [m/s^2]
+    weights: Weights = None             # cost weights
+
+    def to_dict(self):
+        """The `request` object of the file (the schedule as <phase>_duration, dt_, n_)."""
+        s = self.schedule
+        out = {"jump_type": self.jump_type, "height": self.height, "forward": self.forward,
+               "lateral": self.lateral, "yaw": self.yaw, "stand_height": self.stand_height}
+        for p in PHASES:
+            out[f"{p.label}_duration"] = None if s is None else s.durations[p]
+        for p in PHASES:
+            out[f"dt_{p.label}"] = None if s is None else s.dt(p)
+        for p in PHASES:
+            out[f"n_{p.label}"] = None if s is None else s.knots[p]
+        out.update(flight_from_rise=self.flight_from_rise, takeoff_height=self.takeoff_height,
+                   flight_rise=self.flight_rise, robot_name=self.robot_name, g=self.g,
+                   weights=None if self.weights is None else
+                   {f.name: list(getattr(self.weights, f.name)) for f in fields(Weights)})
+        return out
+
+
+# ---- the plan ------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
 class JumpPlan:
-    """A solved jump; attributes mirror the JSON keys (numpy arrays for the array keys)."""
+    """A solved jump: the knot arrays (numpy) and the typed records of the file.
+
+    Compared by identity (its arrays have no single truth value); compare `to_dict()`s for
+    equal content.
+    """
 
     plan_id: str
-    robot: dict
+    robot: PlanRobot
     gravity: np.ndarray
     dt: float
     stand_height: float
@@ -102,11 +311,11 @@ class JumpPlan:
     in_contact: np.ndarray
     foot_positions: np.ndarray
     phase_index: np.ndarray
-    phases: list
-    takeoff: dict = field(default_factory=dict)
-    metrics: dict = field(default_factory=dict)
-    solver: dict = field(default_factory=dict)
-    request: dict = field(default_factory=dict)
+    phases: tuple = ()                          # PhaseSpan per phase in the file
+    takeoff: Takeoff = None                     # None: not in the file (see `takeoff_state`)
+    metrics: PlanMetrics = None                 # None: not in the file (e.g. a message)
+    solver: SolverInfo = field(default_factory=SolverInfo)
+    request: JumpRequest = field(default_factory=JumpRequest)
     format: str = FORMAT
 
     @property
@@ -122,43 +331,75 @@ class JumpPlan:
     @property
     def contact_names(self):
         """Contact names in array order."""
-        return list(self.robot.get("contact_names", []))
+        return list(self.robot.contact_names)
 
     @property
     def robot_name(self):
         """Name of the robot the plan was made for."""
-        return str(self.robot.get("name", ""))
+        return self.robot.name
 
     @property
     def mass(self):
         """The plan's robot mass [kg]."""
-        return float(self.robot["mass"])
+        return float(self.robot.mass)
 
     @property
     def inertia(self):
         """The plan's body-frame inertia about the CoM (3 x 3) [kg m^2]."""
-        return np.asarray(self.robot["inertia"], dtype=float)
+        return np.asarray(self.robot.inertia, dtype=float)
 
     @property
     def friction(self):
         """The friction coefficient the plan assumed [-]."""
-        return float(self.robot["friction"])
+        return float(self.robot.friction)
+
+    @property
+    def g(self):
+        """Magnitude of the plan's gravity [m/s^2]."""
+        return float(np.linalg.norm(self.gravity))
 
     @property
     def duration(self):
         """Time of the last knot [s]."""
         return float(self.t[-1])
 
-    def phase_time(self, name, key):
-        """`t_start`/`t_end` of the phase called `name` (push, flight, landing) [s]."""
-        for phase in self.phases:
-            if phase.get("name") == name:
-                return float(phase[key])
-        idx = PHASE_NAMES.index(name)
-        knots = np.nonzero(self.phase_index == idx)[0]
+    def phase_start(self, phase):
+        """Time `phase` (a Phase) starts [s]: its span in `phases`, else its first knot."""
+        return self._phase_time(Phase(phase), "t_start")
+
+    def phase_end(self, phase):
+        """Time `phase` (a Phase) ends [s]: its span in `phases`, else its last knot."""
+        return self._phase_time(Phase(phase), "t_end")
+
+    def _phase_time(self, phase, key):
+        for span in self.phases:
+            if span.phase is phase:
+                return float(getattr(span, key))
+        knots = np.nonzero(self.phase_index == phase)[0]
         if len(knots) == 0:
-            raise ValueError(f"plan: no '{name}' phase")
+            raise ValueError(f"plan: no '{phase.label}' phase")
         return float(self.t[knots[0]] if key == "t_start" else self.t[knots[-1] + 1])
+
+    @property
+    def takeoff_state(self):
+        """The take-off: `takeoff` of the file, else from the knots (last push knot)."""
+        if self.takeoff is not None:
+            return self.takeoff
+        knot = int(np.count_nonzero(self.phase_index == Phase.PUSH))
+        return Takeoff.of_knots(self.t, self.position, self.velocity, knot, self.dt,
+                                self.gravity)
+
+    @property
+    def rise(self):
+        """The planned apex rise over the plan's start height [m].
+
+        `metrics.rise` (the planner's), else the ballistic apex of the take-off state: the
+        one definition of the planned apex that the planner reports and the simulation grades.
+        """
+        if self.metrics is not None and self.metrics.rise is not None:
+            return float(self.metrics.rise)
+        to = self.takeoff_state
+        return float(to.height + to.flight_rise(self.g) - self.position[0, 2])
 
     def knot_state(self, t):
         """Interpolated position, euler, velocity, omega at time t (clamped to the plan)."""
@@ -175,34 +416,25 @@ class JumpPlan:
 
     def to_dict(self):
         """Plain JSON-ready dict (format srb_jump_plan/1)."""
-        out = {"format": self.format, "plan_id": self.plan_id, "robot": _plain(self.robot),
+        out = {"format": self.format, "plan_id": self.plan_id, "robot": self.robot.to_dict(),
                "gravity": self.gravity.tolist(), "dt": float(self.dt),
                "stand_height": float(self.stand_height)}
         for key in ("t", "position", "euler", "velocity", "omega", "acceleration", "omega_dot",
                     "forces", "in_contact", "foot_positions", "phase_index"):
             out[key] = np.asarray(getattr(self, key)).tolist()
-        out["phases"] = _plain(self.phases)
-        out["takeoff"] = _plain(self.takeoff)
-        out["metrics"] = _plain(self.metrics)
-        out["solver"] = _plain(self.solver)
-        out["request"] = _plain(self.request)
+        out["phases"] = [span.to_dict() for span in self.phases]
+        for key in ("takeoff", "metrics", "solver", "request"):
+            record = getattr(self, key)
+            out[key] = {} if record is None else _plain(record.to_dict())
         return out
 
-    @classmethod
-    def from_dict(cls, data):
-        """Rebuild a plan from `to_dict()` output; ValueError names a bad field."""
-        return load_plan(data)
+    def save_json(self, path, indent=1):
+        """Write the plan as JSON (format srb_jump_plan/1), whole or not at all.
 
-    def save_json(self, path):
-        """Write the plan as JSON (format srb_jump_plan/1)."""
-        with open(path, "w", encoding="utf-8") as fh:
-            json.dump(self.to_dict(), fh, indent=1)
-            fh.write("\n")
-
-    @classmethod
-    def load_json(cls, path):
-        """Read a plan written by `save_json`."""
-        return load_plan(Path(path))
+        indent: of json.dumps (None: one line, the smallest file).
+        """
+        text = json.dumps(self.to_dict(), indent=indent)
+        write_atomic(path, text if indent is None else text + "\n")
 
     def summary(self):
         """One-line human summary: rise, flight, peak force, solve time, iterations.
@@ -210,16 +442,21 @@ class JumpPlan:
         The rise is the apex over the start (stand) height, the requested `height`; the
         flight rise in brackets is the part above the take-off height.
         """
-        m, s = self.metrics, self.solver
+        m, s = self.metrics or PlanMetrics(), self.solver
         nan = float("nan")
-        return (f"rise {m.get('rise', nan) * 100:.1f} cm (flight rise "
-                f"{m.get('flight_rise', nan) * 100:.1f} cm from take-off at "
-                f"{m.get('takeoff_height', nan) * 100:.1f} cm), flight "
-                f"{m.get('flight_time', nan) * 1e3:.0f} ms, peak force "
-                f"{m.get('peak_force', nan):.1f} N, solve "
-                f"{s.get('solve_time_s', nan) * 1e3:.1f} ms "
-                f"({s.get('name', '?')}/{s.get('formulation', '?')}, "
-                f"{s.get('iterations', '?')} iterations, {s.get('status', '?')})")
+
+        def num(x):
+            return nan if x is None else x
+
+        return (f"rise {num(m.rise) * 100:.1f} cm (flight rise "
+                f"{num(m.flight_rise) * 100:.1f} cm from take-off at "
+                f"{num(m.takeoff_height) * 100:.1f} cm), flight "
+                f"{num(m.flight_time) * 1e3:.0f} ms, peak force "
+                f"{num(m.peak_force):.1f} N, solve "
+                f"{num(s.solve_time_s) * 1e3:.1f} ms "
+                f"({s.name or '?'}/{s.formulation or '?'}, "
+                f"{'?' if s.iterations is None else s.iterations} iterations, "
+                f"{s.status or '?'})")
 
 
 def _plain(obj):
@@ -338,6 +575,85 @@ def _array(obj, key, shape, dtype=float, where=None, max_points=None):
     return arr.astype(dtype)
 
 
+def _optional(obj, key, where, kind):
+    """obj[key] as `kind` (float, int, bool, str), None when absent or null."""
+    value = obj.get(key)
+    if value is None:
+        return None
+    if kind is float:
+        return _number(obj, key, where)
+    if kind is bool:
+        if not isinstance(value, (bool, np.bool_)):
+            raise ValueError(f"plan: {where} is a {type(value).__name__}, not a boolean")
+        return bool(value)
+    if kind is int:
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ValueError(f"plan: {where} is a {type(value).__name__}, not an integer")
+        return int(value)
+    return _text(obj, key, where)
+
+
+def _numbers(obj, key, where, n=None):
+    """obj[key] as a tuple of floats (of length n), None when absent or null."""
+    value = obj.get(key)
+    if value is None:
+        return None
+    if not isinstance(value, (list, tuple)) or (n is not None and len(value) != n) \
+            or len(value) > MAX_POINTS:
+        size = f"{n} " if n is not None else f"at most {MAX_POINTS} "
+        raise ValueError(f"plan: {where} must be a list of {size}numbers")
+    return tuple(_number({"v": v}, "v", f"{where}[{i}]") for i, v in enumerate(value))
+
+
+def _object(d, key):
+    """d[key] when it is a non-empty object, else None (the record is not in the file)."""
+    value = d.get(key)
+    if value is None:
+        return None
+    if not isinstance(value, dict):
+        raise ValueError(f"plan: field '{key}' is a {type(value).__name__}, not an object")
+    return value or None
+
+
+def _typed(cls, obj, where, kinds):
+    return cls(**{name: _optional(obj, name, f"{where}.{name}", kind)
+                  for name, kind in kinds.items()})
+
+
+_METRIC_KINDS = {f.name: float for f in fields(PlanMetrics)}
+_SOLVER_KINDS = {"name": str, "fallback_from": str, "formulation": str, "model": str,
+                 "status": str, "success": bool, "iterations": int, "solve_time_s": float,
+                 "setup_time_s": float, "nlp_setup_time_s": float, "warm_start": bool,
+                 "cost": float, "n_variables": int, "n_constraints": int,
+                 "time_limit_s": float}
+
+
+def _robot(d):
+    rob = d.get("robot")
+    if not isinstance(rob, dict):
+        raise ValueError("plan: missing 'robot' object")
+    name = _text(rob, "name", "robot.name")
+    names = rob.get("contact_names")
+    if not isinstance(names, list) or not names or len(names) > 64 \
+            or not all(isinstance(c, str) for c in names):
+        raise ValueError(f"plan: robot.contact_names must be a list of 1..64 strings, got "
+                         f"{type(names).__name__} {str(names)[:60]}")
+    kinds = rob.get("contact_kinds")
+    if kinds is not None and (not isinstance(kinds, list) or len(kinds) != len(names)
+                              or not all(isinstance(k, str) for k in kinds)):
+        raise ValueError("plan: robot.contact_kinds must be a list of one string per contact")
+    mass = _number(rob, "mass", "robot.mass")
+    inertia = _array(rob, "inertia", (3, 3), where="robot.inertia")
+    friction = _number(rob, "friction", "robot.friction")
+    return PlanRobot(name=name, mass=mass, inertia=tuple(tuple(r) for r in inertia.tolist()),
+                     contact_names=tuple(names), friction=friction,
+                     contact_kinds=None if kinds is None else tuple(kinds),
+                     max_normal_force=_optional(rob, "max_normal_force",
+                                                "robot.max_normal_force", float),
+                     max_rolling_force=_optional(rob, "max_rolling_force",
+                                                 "robot.max_rolling_force", float))
+
+
 def _phases(d):
     phases = d.get("phases", [])
     if not isinstance(phases, list) or len(phases) > len(PHASE_NAMES):
@@ -351,15 +667,74 @@ def _phases(d):
         if name not in PHASE_NAMES:
             raise ValueError(f"plan: phases[{i}].name '{name[:40]}' is not one of "
                              f"{', '.join(PHASE_NAMES)}")
-        for key in ("t_start", "t_end"):
-            _number(phase, key, f"phases[{i}].{key}")
-        out.append(phase)
-    return out
+        out.append(PhaseSpan(phase=Phase.of_label(name),
+                             t_start=_number(phase, "t_start", f"phases[{i}].t_start"),
+                             t_end=_number(phase, "t_end", f"phases[{i}].t_end"),
+                             dt=_optional(phase, "dt", f"phases[{i}].dt", float),
+                             knots=_optional(phase, "knots", f"phases[{i}].knots", int)))
+    return tuple(out)
+
+
+def _takeoff(d):
+    obj = _object(d, "takeoff")
+    if obj is None:
+        return None
+    knot = _optional(obj, "knot", "takeoff.knot", int)
+    time = _optional(obj, "time", "takeoff.time", float)
+    position = _numbers(obj, "position", "takeoff.position", 3)
+    velocity = _numbers(obj, "velocity", "takeoff.velocity", 3)
+    if None in (knot, time, position, velocity):
+        return None  # a partial take-off is recomputed from the knots
+    return Takeoff(knot=knot, time=time, position=position, velocity=velocity)
+
+
+def _metrics(d):
+    obj = _object(d, "metrics")
+    if obj is None:
+        return None
+    if obj.get("rise") is None and obj.get("apex_over_stand") is not None:
+        obj = dict(obj, rise=obj["apex_over_stand"])  # older files name the rise so
+    return _typed(PlanMetrics, obj, "metrics", _METRIC_KINDS)
+
+
+def _solver(d):
+    obj = _object(d, "solver") or {}
+    info = _typed(SolverInfo, obj, "solver", _SOLVER_KINDS)
+    times = _numbers(obj, "solve_times_s", "solver.solve_times_s")
+    return info if times is None else replace(info, solve_times_s=times)
+
+
+def _request(d):
+    obj = _object(d, "request") or {}
+    kinds = {"jump_type": str, "height": float, "forward": float, "lateral": float,
+             "yaw": float, "stand_height": float, "flight_from_rise": bool,
+             "takeoff_height": float, "flight_rise": float, "robot_name": str, "g": float}
+    values = {k: _optional(obj, k, f"request.{k}", kind) for k, kind in kinds.items()}
+    knots = [_optional(obj, f"n_{p.label}", f"request.n_{p.label}", int) for p in PHASES]
+    durations = [_optional(obj, f"{p.label}_duration", f"request.{p.label}_duration", float)
+                 for p in PHASES]
+    schedule = None
+    if None not in knots and None not in durations and min(knots) > 0:
+        schedule = Schedule(knots=tuple(knots), durations=tuple(durations))
+    return JumpRequest(schedule=schedule, weights=_weights(obj.get("weights")), **values)
+
+
+def _weights(obj):
+    if obj is None:
+        return None
+    if not isinstance(obj, dict):
+        raise ValueError(f"plan: request.weights is a {type(obj).__name__}, not an object")
+    values = {}
+    for f in fields(Weights):
+        if f.name in obj:
+            values[f.name] = _numbers(obj, f.name, f"request.weights.{f.name}", 3)
+    return Weights(**{k: v for k, v in values.items() if v is not None})
 
 
 def load_plan(plan, max_points=None, max_file_bytes=None):
     """Read `plan` into a `JumpPlan`, checking its form; ValueError names the bad field.
 
+    plan: a JumpPlan (returned as it is), a plan file's path or its parsed JSON object.
     max_points: largest number of knot times (N + 1), checked before any array is converted;
     max_file_bytes: largest plan file read.
     """
@@ -372,16 +747,8 @@ def load_plan(plan, max_points=None, max_file_bytes=None):
     fmt = d.get("format")
     if fmt != FORMAT:
         raise ValueError(f"plan: format is {str(fmt)[:40]!r}, expected '{FORMAT}'")
-    rob = d.get("robot")
-    if not isinstance(rob, dict):
-        raise ValueError("plan: missing 'robot' object")
-    name = _text(rob, "name", "robot.name")
-    names = rob.get("contact_names")
-    if not isinstance(names, list) or not names or len(names) > 64 \
-            or not all(isinstance(c, str) for c in names):
-        raise ValueError(f"plan: robot.contact_names must be a list of 1..64 strings, got "
-                         f"{type(names).__name__} {str(names)[:60]}")
-    c = len(names)
+    robot = _robot(d)
+    c = len(robot.contact_names)
     n = _length(d, "t", "t", None, max_points) - 1
     if n < 2:
         raise ValueError(f"plan: field 't' needs at least 3 knot times, got {n + 1}")
@@ -389,13 +756,6 @@ def load_plan(plan, max_points=None, max_file_bytes=None):
     plan_id = d.get("plan_id", "unnamed")
     if not isinstance(plan_id, str):
         raise ValueError(f"plan: plan_id is a {type(plan_id).__name__}, not a string")
-    mass = _number(rob, "mass", "robot.mass")
-    inertia = _array(rob, "inertia", (3, 3), where="robot.inertia")
-    friction = _number(rob, "friction", "robot.friction")
-    robot = dict(rob, name=name, mass=mass, inertia=inertia.tolist(), friction=friction,
-                 contact_names=list(names))
-    extras = {key: d.get(key) if isinstance(d.get(key), dict) else {}
-              for key in ("takeoff", "metrics", "solver", "request")}
     return JumpPlan(
         plan_id=plan_id,
         robot=robot,
@@ -414,5 +774,8 @@ def load_plan(plan, max_points=None, max_file_bytes=None):
         foot_positions=_array(d, "foot_positions", (n, c, 3)),
         phase_index=_array(d, "phase_index", (n,), dtype=int),
         phases=_phases(d),
-        **extras,
+        takeoff=_takeoff(d),
+        metrics=_metrics(d),
+        solver=_solver(d),
+        request=_request(d),
     )

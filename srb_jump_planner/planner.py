@@ -16,10 +16,10 @@ import casadi as ca
 import numpy as np
 
 from .dynamics import SrbModel
-from .errors import ConfigError, SolverError
-from .plan import JumpPlan
-from .planner_config import FORMULATIONS, MODELS, SOLVERS
+from .errors import SolverError
+from .plan import JumpPlan, PhaseSpan, PlanMetrics, PlanRobot, SolverInfo, Takeoff
 from .reference import make_schedule, reference_motion
+from .schedule import PHASES, Phase
 from .spec import JumpSpec, max_rise
 from .transcription import TRANSCRIPTIONS
 
@@ -141,13 +141,7 @@ class JumpPlanner:
         solver = config.solver if solver is None else solver
         formulation = config.formulation if formulation is None else formulation
         model = config.model if model is None else model
-        if solver not in SOLVERS:
-            raise ConfigError("solver", f"{solver!r} is not one of {', '.join(SOLVERS)}")
-        if formulation not in FORMULATIONS:
-            raise ConfigError("formulation", f"{formulation!r} is not one of "
-                              f"{', '.join(FORMULATIONS)}")
-        if model not in MODELS:
-            raise ConfigError("model", f"{model!r} is not one of {', '.join(MODELS)}")
+        # with_ checks the choices (ConfigError names the field and lists them).
         self.config = config.with_(solver=solver, formulation=formulation, model=model)
         self.robot = robot
         self.solver_name, self.formulation, self.model_name = solver, formulation, model
@@ -188,12 +182,7 @@ class JumpPlanner:
 
     @staticmethod
     def _key(spec):
-        return spec.shape, spec.weights.as_tuple()
-
-    @property
-    def built_shapes(self):
-        """Schedule shapes with a built NLP."""
-        return tuple(key[0] for key in self._built)
+        return spec.schedule.shape, spec.weights.as_tuple()
 
     def setup_time_s(self, spec=None):
         """Construction time of the NLP for `spec` (default jump if None) [s]."""
@@ -253,21 +242,19 @@ class JumpPlanner:
             tried = f"{fallback_from} then {solver_name}" if fallback_from else solver_name
             raise SolverError(
                 f"{tried} did not solve the jump NLP ({self.formulation}, "
-                f"N={spec.n_knots}): status {status} after {iterations} iterations in "
+                f"N={spec.schedule.n_knots}): status {status} after {iterations} iterations in "
                 f"{elapsed:.3f} s" + (f" (time limit {limit} s)" if timeout else "") + hint,
                 status=status, timeout=timeout, iterations=iterations)
         nlp.last = {"x": np.array(sol["x"]).ravel(), "lam_g": np.array(sol["lam_g"]).ravel()}
         arrays = {k: np.array(v) for k, v in
                   zip(tr.extract.name_out(), tr.extract(sol["x"], params))}
-        solver_info = {
-            "name": solver_name, "fallback_from": fallback_from, "formulation": self.formulation,
-            "model": self.model_name, "status": status, "success": True,
-            "iterations": iterations, "solve_time_s": elapsed,
-            "setup_time_s": 0.0 if built_before else nlp.setup_time_s,
-            "nlp_setup_time_s": nlp.setup_time_s, "solve_times_s": times,
-            "warm_start": bool(warm_used),
-            "cost": float(sol["f"]), "n_variables": nlp.n_variables,
-            "n_constraints": nlp.n_constraints, "time_limit_s": limit}
+        solver_info = SolverInfo(
+            name=solver_name, fallback_from=fallback_from, formulation=self.formulation,
+            model=self.model_name, status=status, success=True, iterations=iterations,
+            solve_time_s=elapsed, setup_time_s=0.0 if built_before else nlp.setup_time_s,
+            nlp_setup_time_s=nlp.setup_time_s, solve_times_s=tuple(times),
+            warm_start=bool(warm_used), cost=float(sol["f"]), n_variables=nlp.n_variables,
+            n_constraints=nlp.n_constraints, time_limit_s=limit)
         return _make_plan(self.robot, spec, schedule, arrays, solver_info)
 
     def _attempt(self, nlp, params, cold, use_warm, deadline):
@@ -295,53 +282,48 @@ class JumpPlanner:
 
 
 def _make_plan(robot, spec, schedule, arrays, solver_info):
-    n, c = spec.n_knots, robot.n_contacts
+    sched = spec.schedule
+    n, c = sched.n_knots, robot.n_contacts
     t = schedule.t
     forces = arrays["forces"].reshape(n, c, 3)
     feet = arrays["feet"].reshape(n, c, 3)
-    k_to = schedule.takeoff_knot
     g_vec = robot.gravity_vector
-    v_takeoff = arrays["velocity"][k_to] + 0.5 * spec.dt_flight * g_vec
-    z_takeoff = float(arrays["position"][k_to, 2])
-    flight_rise = float(max(v_takeoff[2], 0.0) ** 2 / (2 * robot.g))
-    apex = z_takeoff + flight_rise
-    t_p, t_f = spec.push_duration, spec.flight_duration
-    phases = [{"name": "push", "t_start": 0.0, "t_end": t_p, "dt": spec.dt_push,
-               "knots": spec.n_push},
-              {"name": "flight", "t_start": t_p, "t_end": t_p + t_f, "dt": spec.dt_flight,
-               "knots": spec.n_flight},
-              {"name": "landing", "t_start": t_p + t_f, "t_end": float(t[-1]),
-               "dt": spec.dt_landing, "knots": spec.n_landing}]
+    takeoff = Takeoff.of_knots(t, arrays["position"], arrays["velocity"],
+                               schedule.takeoff_knot, sched.dt(Phase.FLIGHT), g_vec)
+    flight_rise = float(takeoff.flight_rise(robot.g))
+    apex = takeoff.height + flight_rise
+    # Each phase starts where the one before ends; the last ends at the last knot.
+    phases = tuple(PhaseSpan(phase=p, t_start=sched.start(p),
+                             t_end=float(t[-1]) if p is PHASES[-1] else sched.start(p + 1),
+                             dt=sched.dt(p), knots=sched.n(p)) for p in PHASES)
     final = arrays["position"][-1]
     stance = schedule.in_contact
     steps = np.abs(np.diff(forces, axis=0))[(stance[1:] & stance[:-1])
                                             & (schedule.phase_index[1:]
                                                == schedule.phase_index[:-1])[:, None]]
     rolled = []
-    for ph in (0, 2):
+    for ph in (p for p in PHASES if p.in_contact):
         knots = schedule.phase_index == ph
         heading = schedule.heading[knots][0]
         for i in robot.rolling_contacts:
             rolled.append(float(np.ptp(feet[knots][:, i, :2] @ heading)))
-    metrics = {
-        "rise": apex - spec.stand_height, "flight_rise": flight_rise, "apex_height": apex,
-        "apex_over_stand": apex - spec.stand_height,
-        "flight_time": t_f, "ballistic_flight_time": 2 * max(v_takeoff[2], 0.0) / robot.g,
-        "peak_force": float(np.linalg.norm(forces, axis=2).max()),
-        "forward": float(final[0]), "lateral": float(final[1]),
-        "yaw": float(arrays["euler"][-1, 2]), "takeoff_height": z_takeoff,
-        "max_abs_roll": float(np.abs(arrays["euler"][:, 0]).max()),
-        "max_abs_pitch": float(np.abs(arrays["euler"][:, 1]).max()),
-        "max_force_step": float(steps.max()) if steps.size else 0.0,
-        "max_wheel_travel": max(rolled) if rolled else 0.0}
-    takeoff = {"knot": int(k_to), "time": float(t[k_to]),
-               "position": arrays["position"][k_to].tolist(), "velocity": v_takeoff.tolist()}
+    metrics = PlanMetrics(
+        rise=apex - spec.stand_height, flight_rise=flight_rise, apex_height=apex,
+        flight_time=sched.duration(Phase.FLIGHT),
+        ballistic_flight_time=takeoff.flight_time(robot.g),
+        peak_force=float(np.linalg.norm(forces, axis=2).max()),
+        forward=float(final[0]), lateral=float(final[1]),
+        yaw=float(arrays["euler"][-1, 2]), takeoff_height=takeoff.height,
+        max_abs_roll=float(np.abs(arrays["euler"][:, 0]).max()),
+        max_abs_pitch=float(np.abs(arrays["euler"][:, 1]).max()),
+        max_force_step=float(steps.max()) if steps.size else 0.0,
+        max_wheel_travel=max(rolled) if rolled else 0.0)
     return JumpPlan(
         plan_id=f"{time.strftime('%Y%m%dT%H%M%S', time.gmtime())}-{uuid.uuid4().hex[:8]}",
-        robot=robot.to_dict(), gravity=g_vec.copy(), dt=float(spec.dt_flight),
+        robot=PlanRobot.of_robot(robot), gravity=g_vec.copy(), dt=float(sched.dt(Phase.FLIGHT)),
         stand_height=float(spec.stand_height), t=t, position=arrays["position"],
         euler=arrays["euler"], velocity=arrays["velocity"], omega=arrays["omega"],
         acceleration=arrays["acceleration"], omega_dot=arrays["omega_dot"], forces=forces,
         in_contact=schedule.in_contact.copy(), foot_positions=feet,
         phase_index=schedule.phase_index.copy(), phases=phases, takeoff=takeoff,
-        metrics=metrics, solver=solver_info, request=spec.to_dict())
+        metrics=metrics, solver=solver_info, request=spec.to_request())

@@ -17,12 +17,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .rotation import rot_z
-
-PUSH, FLIGHT, LANDING = 0, 1, 2
+from .schedule import Phase
 
 
 @dataclass(frozen=True)
-class Phase:
+class PhaseBlock:
     """One contact phase: its knots share which contacts are in stance and where they are.
 
     Phases are linked by explicit constraints of the formulation: the take-off height and
@@ -31,8 +30,7 @@ class Phase:
     landing).
     """
 
-    name: str                   # push | flight | landing
-    index: int                  # 0, 1, 2 (phase_index in plan files)
+    phase: Phase                # push | flight | landing
     knots: int                  # number of knots
     in_contact: tuple           # per contact: in stance during this phase
     feet: np.ndarray            # (C, 3) contact points on the ground, world frame (wheels:
@@ -41,26 +39,30 @@ class Phase:
     dt: float                   # time step of the phase's knots [s]
 
 
+def _block(phase, robot, spec, feet, heading):
+    """The block of `phase`: its knots and step from the spec's schedule, its contact flag."""
+    return PhaseBlock(phase, spec.schedule.n(phase), (phase.in_contact,) * robot.n_contacts,
+                      feet, heading, spec.schedule.dt(phase))
+
+
 def push_phase(robot, spec):
     """Stance on the start feet (nominal stance under the CoM at the origin, yaw 0)."""
     feet = np.array([[c.nominal[0], c.nominal[1], 0.0] for c in robot.contacts])
-    return Phase("push", PUSH, spec.n_push, (True,) * robot.n_contacts, feet, (1.0, 0.0),
-                 spec.dt_push)
+    return _block(Phase.PUSH, robot, spec, feet, (1.0, 0.0))
 
 
 def landing_phase(robot, spec):
     """Stance on the goal feet: the nominal stance moved by (forward, lateral), turned by yaw."""
     nominal = np.array([[c.nominal[0], c.nominal[1], 0.0] for c in robot.contacts])
     feet = nominal @ rot_z(spec.yaw).T + np.array([spec.forward, spec.lateral, 0.0])
-    return Phase("landing", LANDING, spec.n_landing, (True,) * robot.n_contacts, feet,
-                 (float(np.cos(spec.yaw)), float(np.sin(spec.yaw))), spec.dt_landing)
+    heading = (float(np.cos(spec.yaw)), float(np.sin(spec.yaw)))
+    return _block(Phase.LANDING, robot, spec, feet, heading)
 
 
 def flight_phase(robot, spec):
     """No contact; the reported contact points are the touchdown points of the landing."""
     land = landing_phase(robot, spec)
-    return Phase("flight", FLIGHT, spec.n_flight, (False,) * robot.n_contacts, land.feet,
-                 land.heading, spec.dt_flight)
+    return _block(Phase.FLIGHT, robot, spec, land.feet, land.heading)
 
 
 def jump_phases(robot, spec):
@@ -69,10 +71,10 @@ def jump_phases(robot, spec):
 
 
 @dataclass(frozen=True)
-class Schedule:
+class ContactSchedule:
     """Per-knot contact schedule (knots 1..N) and the contact points on the ground."""
 
-    phase_index: np.ndarray     # (N,) 0 push, 1 flight, 2 landing
+    phase_index: np.ndarray     # (N,) Phase of each knot (0 push, 1 flight, 2 landing)
     in_contact: np.ndarray      # (N, C) bool
     feet: np.ndarray            # (N, C, 3) world contact points (touchdown points in flight)
     heading: np.ndarray         # (N, 2) wheel rolling direction (cos ψ, sin ψ) of the stance
@@ -83,11 +85,6 @@ class Schedule:
     def t(self):
         """Knot times t[0] = 0 .. t[N] [s]."""
         return np.concatenate([[0.0], np.cumsum(self.dt)])
-
-    @property
-    def goal_feet(self):
-        """(C, 3) contact points at the end of the jump (the landing stance) [m]."""
-        return self.feet[-1]
 
 
 def _hermite(t, t1, y0, v0, y1, v1):
@@ -110,8 +107,8 @@ def make_schedule(robot, spec, phases=None):
     """Per-knot arrays of a phase sequence (default: `jump_phases`)."""
     phases = jump_phases(robot, spec) if phases is None else phases
     rep = [ph.knots for ph in phases]
-    return Schedule(
-        phase_index=np.repeat([ph.index for ph in phases], rep),
+    return ContactSchedule(
+        phase_index=np.repeat([int(ph.phase) for ph in phases], rep),
         in_contact=np.repeat(np.array([ph.in_contact for ph in phases], bool), rep, axis=0),
         feet=np.repeat(np.stack([ph.feet for ph in phases]), rep, axis=0),
         heading=np.repeat(np.array([ph.heading for ph in phases]), rep, axis=0),
@@ -122,7 +119,7 @@ def make_schedule(robot, spec, phases=None):
 def reference_motion(robot, spec, schedule):
     """Knot arrays of the ballistic interpolation (dict of numpy arrays, world frame)."""
     g = robot.g
-    t_p, t_f, t_l = spec.push_duration, spec.flight_duration, spec.landing_duration
+    t_p, t_f, t_l = (spec.schedule.duration(p) for p in Phase)
     t = schedule.t
     dt = schedule.dt[:, None]
     goal_pos, goal_euler = goal_pose(spec)
@@ -169,7 +166,7 @@ def reference_motion(robot, spec, schedule):
     # Wheels roll with the CoM's motion along the heading from where their stance starts (push)
     # to where it ends (landing); point feet stay at the phase's points.
     feet = schedule.feet.copy()
-    anchor = np.where((schedule.phase_index == PUSH)[:, None], pos[0, :2], pos[-1, :2])
+    anchor = np.where((schedule.phase_index == Phase.PUSH)[:, None], pos[0, :2], pos[-1, :2])
     along = np.sum(schedule.heading * (pos[1:, :2] - anchor), axis=1)
     rolled = np.zeros((len(along), len(robot.rolling_contacts)))
     for j, i in enumerate(robot.rolling_contacts):

@@ -4,14 +4,17 @@ A robot is its MJCF model (`model.xml`) and `robot.yaml`, which names the model'
 bodies and holds what a model does not: contact kinds, nominal stance, reach boxes, force
 limits, friction and the stand-height range. Mass, the composite inertia at the default stand
 posture, gravity, wheel radii and wheel torque limits are computed from the model
-(`srb_jump_planner.mjcf`), never typed twice. A YAML without `model` is a planning-only
-single-rigid-body description and gives mass, inertia, gravity and wheel data itself.
+(`srb_jump_planner.mjcf`), never typed twice. The model is compiled once, when the
+description is read, and travels with it (`RobotConfig.mj_model`) to the simulator and the
+controllers. A YAML without `model` is a planning-only single-rigid-body description and gives
+mass, inertia, gravity and wheel data itself.
 
 Units are SI: kg, m, kg m^2, N, N m, rad. Contact order in `contacts` is the order of every
 per-contact array in the planner and in plan files.
 """
 
-from dataclasses import dataclass
+import copy
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -86,11 +89,23 @@ class RobotConfig:
     max_yaw: float              # largest yaw change per jump [rad]
     source: str = ""            # file the config was read from (informational)
     model_path: str = ""        # the MJCF model ("" for a planning-only description)
+    # The MJCF compiled once, when the description was read (a mujoco.MjModel; None for a
+    # planning-only description). Shared and never modified: the planner side read mass and
+    # inertia from it, controllers read it as their model of the robot, and a simulation
+    # perturbs a copy of it (`compiled_copy`).
+    mj_model: object = field(default=None, repr=False, compare=False)
 
     @property
     def n_contacts(self):
         """Number of contacts C."""
         return len(self.contacts)
+
+    def compiled_copy(self):
+        """A copy of the compiled MJCF model that its owner may change (no recompilation)."""
+        if self.mj_model is None:
+            raise ConfigError("model", f"robot '{self.name}' has no MJCF model (a "
+                              f"planning-only description cannot be simulated)")
+        return copy.copy(self.mj_model)
 
     @property
     def contact_names(self):
@@ -141,19 +156,6 @@ class RobotConfig:
     def leg_stroke(self):
         """Vertical push stroke from the deepest crouch to full extension [m]."""
         return self.leg_extension - self.leg_crouch
-
-    def to_dict(self):
-        """Plain-data summary used in plan files."""
-        return {
-            "name": self.name,
-            "mass": self.mass,
-            "inertia": [list(r) for r in self.inertia],
-            "contact_names": list(self.contact_names),
-            "contact_kinds": [c.kind for c in self.contacts],
-            "friction": self.friction,
-            "max_normal_force": self.max_normal_force,
-            "max_rolling_force": self.max_rolling_force,
-        }
 
 
 def _contact(data, i):
@@ -230,7 +232,7 @@ def _srb_from_model(data, contacts, folder):
     radius = min((leg.radius for leg in wheels), default=1.0)
     gravity = tuple(float(v) for v in model.opt.gravity)
     return (mass, tuple(tuple(float(v) for v in row) for row in inertia), gravity, torque,
-            radius, str(path))
+            radius, str(path), model)
 
 
 def robot_from_dict(data, source="", folder=None):
@@ -252,11 +254,11 @@ def robot_from_dict(data, source="", folder=None):
     names = [c.name for c in contacts]
     if len(set(names)) != len(names):
         raise ConfigError("contacts", f"duplicate contact names in {short(names)}")
-    model_path = ""
+    model_path, mj_model = "", None
     if "model" in data:
         folder = Path(source).parent if folder is None else Path(folder)
-        mass, inertia, gravity, torque, radius, model_path = _srb_from_model(data, contacts,
-                                                                             folder)
+        mass, inertia, gravity, torque, radius, model_path, mj_model = _srb_from_model(
+            data, contacts, folder)
     else:
         mass, inertia, gravity, torque, radius = _srb_from_yaml(data)
     inertia_np = np.array(inertia)
@@ -282,7 +284,8 @@ def robot_from_dict(data, source="", folder=None):
                         friction=friction, contacts=contacts, max_normal_force=fmax,
                         wheel_torque_limit=torque, wheel_radius=radius,
                         wheel_speed_limit=spin, stand_height=stand,
-                        max_yaw=max_yaw, source=str(source), model_path=model_path)
+                        max_yaw=max_yaw, source=str(source), model_path=model_path,
+                        mj_model=mj_model)
     if stand.min < robot.leg_crouch or stand.max > robot.leg_extension:
         raise ConfigError("stand_height", f"range [{stand.min}, {stand.max}] must lie inside "
                           f"the legs' reach [{robot.leg_crouch}, {robot.leg_extension}] m")

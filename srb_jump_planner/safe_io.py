@@ -21,12 +21,16 @@ Limits (each one far above the shipped files):
 
 Every refusal is an InputFileError (a ConfigError, so a ValueError) whose message names the
 file and the limit; no message formats the file's content.
+
+The way out is here too: `shorten` cuts any text for a message, log or status field, and
+`write_atomic` writes a file whole or not at all.
 """
 
 import json
 import os
 import re
 import stat
+import tempfile
 from pathlib import Path
 
 import yaml
@@ -52,6 +56,22 @@ class InputFileError(ConfigError):
         self.path = str(path)
 
 
+def shorten(text, limit=80, one_line=False, count=True):
+    """`text` cut to `limit` characters for a message, a log line or a status field.
+
+    A longer text keeps its first limit - 3 characters and an ellipsis, followed (`count`) by
+    its length: 'abc... (5000 characters)'; without `count` the result has at most `limit`
+    characters. one_line: whitespace runs (newlines included) become single spaces first.
+    Hostile input can make a text any length; every cut in the packages goes through here.
+    """
+    text = str(text)
+    if one_line:
+        text = " ".join(text.split())
+    if len(text) <= limit:
+        return text
+    return text[:max(limit - 3, 0)] + "..." + (f" ({len(text)} characters)" if count else "")
+
+
 def short(value, limit=80):
     """repr(value) cut to `limit` characters, for error messages about unbounded input.
 
@@ -74,9 +94,29 @@ def short(value, limit=80):
         text = repr(value[:limit])
     else:
         text = repr(value)
-    if len(text) > limit:
-        text = text[:limit - 3] + "..."
-    return text
+    return shorten(text, limit, count=False)
+
+
+def write_atomic(path, data, fsync=False):
+    """Write `data` (str or bytes) to `path` through a temp file in its folder.
+
+    The file is either its old content or the whole new one, never half written: the temp
+    file is moved over `path` with os.replace (a symlink is replaced, not followed). fsync:
+    flush the data to the disk before the move (a power cut keeps the old or the new file).
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb" if isinstance(data, bytes) else "w",
+                       **({} if isinstance(data, bytes) else {"encoding": "utf-8"})) as fh:
+            fh.write(data)
+            if fsync:
+                fh.flush()
+                os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
 
 
 def _size_text(n):

@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass
 
 from srb_jump_planner.planner import SolverError
+from srb_jump_planner.safe_io import shorten
 from srb_jump_planner.spec import InfeasibleError, JumpSpec, SpecError
 
 # Same values as the constants of srb_jump_msgs/srv/PlanJump.Response.
@@ -28,20 +29,12 @@ MAX_MESSAGE = 600  # characters of a whole message [-]
 _LONG_NUMBER = re.compile(r"(?<![\w.])-?(?=[\d.]{13})\d*\.?\d+(?:[eE][-+]?\d+)?(?![\w.])")
 
 
-def shorten(text, limit=MAX_ECHO):
-    """`text` if it has at most `limit` characters, else its start, an ellipsis and its length."""
-    text = str(text)
-    if len(text) <= limit:
-        return text
-    return f"{text[:limit - 3]}... ({len(text)} characters)"
-
-
 def format_number(value):
     """A number as %g with six significant digits (1e+308, not 309 digits)."""
     try:
         return f"{float(value):.6g}"
     except (TypeError, ValueError):
-        return shorten(value)
+        return shorten(value, MAX_ECHO)
 
 
 def shorten_message(message, strings=()):
@@ -55,8 +48,8 @@ def shorten_message(message, strings=()):
     for text in strings:
         text = str(text)
         if len(text) > MAX_ECHO:
-            message = message.replace(repr(text), repr(shorten(text)))
-            message = message.replace(text, shorten(text))
+            message = message.replace(repr(text), repr(shorten(text, MAX_ECHO)))
+            message = message.replace(text, shorten(text, MAX_ECHO))
     message = _LONG_NUMBER.sub(lambda m: format_number(m.group(0)), message)
     if len(message) > MAX_MESSAGE:
         marker = f" ... [{len(message)} characters] ... "
@@ -99,7 +92,7 @@ def spec_from_request(request, robot, config):
         value = getattr(request, name)
         if not isinstance(value, (int, float)) or not math.isfinite(value):
             raise SpecError(name, f"{name} must be a finite number, got "
-                            f"{shorten(repr(value))}")
+                            f"{shorten(repr(value), MAX_ECHO)}")
     jump_type = (request.jump_type or "").strip().lower() or None
     stand_height = request.stand_height if request.stand_height != 0.0 else None
     return JumpSpec.create(robot, config, jump_type=jump_type, height=float(request.height),

@@ -14,25 +14,27 @@ Meaning of the fields (SI units):
   forward, lateral   CoM displacement of the whole jump in the start frame [m]
   yaw           heading change [rad]
   stand_height  CoM height over the ground at start and end [m] (robot default if None)
-  push_duration, landing_duration   stance phase lengths [s] (config defaults if None; the
-                default push grows with the rise, to 0.45 s at the height bound)
-  flight_duration   [s]; None derives it from the flight rise: 2 sqrt(2 flight_rise / g),
-                so the robot lands at its take-off height
+  push_duration, landing_duration   (arguments of `create`) stance phase lengths [s]
+                (config defaults if None; the default push grows with the rise, to 0.45 s at
+                the height bound)
+  flight_duration   (argument of `create`) [s]; None derives it from the flight rise:
+                2 sqrt(2 flight_rise / g), so the robot lands at its take-off height
   weights       cost weights (planner_config.Weights or a dict of some of its fields;
                 config default); other weights than the config's build their own NLP
+  schedule      the resolved phase durations with the config's knots per phase
+                (`schedule.Schedule`)
 The knot counts of the phases are fixed by the config (`knots`), so every request has the
-same NLP shape; each phase's time step is its duration over its knots (dt_push, dt_flight,
-dt_landing), a parameter of the built NLP.
+same NLP shape; each phase's time step is its duration over its knots, a parameter of the
+built NLP.
 """
 
-import json
 import math
-from dataclasses import asdict, dataclass, fields, replace
-
-import numpy as np
+from dataclasses import dataclass, fields, replace
 
 from .errors import InfeasibleError, SpecError
+from .plan import JumpRequest
 from .planner_config import Weights
+from .schedule import Phase, Schedule
 
 JUMP_TYPES = ("vertical", "forward", "turn")
 PUSH_AT_BOUND = 0.45  # default push duration for a jump at the height bound [s]
@@ -54,41 +56,13 @@ class JumpSpec:
     lateral: float
     yaw: float
     stand_height: float
-    push_duration: float
-    flight_duration: float
-    landing_duration: float
-    dt_push: float
-    dt_flight: float
-    dt_landing: float
-    n_push: int
-    n_flight: int
-    n_landing: int
+    schedule: Schedule          # knots (the config's) and durations [s] per phase
     flight_from_rise: bool
     takeoff_height: float
     flight_rise: float
     robot_name: str
     g: float
     weights: Weights
-
-    @property
-    def n_knots(self):
-        """Total number of knots N."""
-        return self.n_push + self.n_flight + self.n_landing
-
-    @property
-    def shape(self):
-        """Schedule shape (n_push, n_flight, n_landing), the same for every request."""
-        return (self.n_push, self.n_flight, self.n_landing)
-
-    @property
-    def knot_dt(self):
-        """Time step of each knot 1..N (the interval that ends at it) [s], shape (N,)."""
-        return np.repeat([self.dt_push, self.dt_flight, self.dt_landing], self.shape)
-
-    @property
-    def dt(self):
-        """Time step of the flight phase [s]: the spacing of the ballistic knots."""
-        return self.dt_flight
 
     @property
     def takeoff_lift(self):
@@ -103,9 +77,13 @@ class JumpSpec:
         """
         return math.sqrt(2.0 * self.g * self.flight_rise)
 
-    def to_dict(self):
-        """Plain dict of all fields (the `request` entry of a plan file), JSON types only."""
-        return json.loads(json.dumps(asdict(self)))
+    def to_request(self):
+        """The plan's record of this request (`request` of a plan file)."""
+        return JumpRequest(jump_type=self.jump_type, height=self.height, forward=self.forward,
+                           lateral=self.lateral, yaw=self.yaw, stand_height=self.stand_height,
+                           schedule=self.schedule, flight_from_rise=self.flight_from_rise,
+                           takeoff_height=self.takeoff_height, flight_rise=self.flight_rise,
+                           robot_name=self.robot_name, g=self.g, weights=self.weights)
 
     @classmethod
     def create(cls, robot, config, jump_type=None, height=None, forward=0.0, lateral=0.0,
@@ -170,11 +148,13 @@ class JumpSpec:
         if push_duration is None:
             # High jumps need time to crouch and then push over the full stroke: scale the
             # default push up to PUSH_AT_BOUND s at the height bound.
-            push_duration = max(config.push_duration, PUSH_AT_BOUND * height / max_rise(robot))
+            push_duration = max(config.durations[Phase.PUSH],
+                                PUSH_AT_BOUND * height / max_rise(robot))
         push = _duration("push_duration", push_duration, 0.05, 3.0)
-        landing = _duration("landing_duration", config.landing_duration
+        landing = _duration("landing_duration", config.durations[Phase.LANDING]
                             if landing_duration is None else landing_duration, 0.05, 3.0)
-        flight_given = flight_duration if flight_duration is not None else config.flight_duration
+        flight_given = flight_duration if flight_duration is not None \
+            else config.durations[Phase.FLIGHT]
         if flight_given is None:
             flight = 2.0 * math.sqrt(2.0 * flight_rise / g)
         else:
@@ -189,12 +169,9 @@ class JumpSpec:
                     "take-off speed that friction, the wheel torque and speed limits and, "
                     "across the wheels, the reach box allow, times the flight time)", bound=b)
 
-        n_push, n_flight, n_landing = config.knots
+        schedule = Schedule(knots=tuple(config.knots), durations=(push, flight, landing))
         return cls(jump_type=jump_type, height=height, forward=forward, lateral=lateral,
-                   yaw=yaw, stand_height=stand, push_duration=push,
-                   flight_duration=flight, landing_duration=landing, dt_push=push / n_push,
-                   dt_flight=flight / n_flight, dt_landing=landing / n_landing, n_push=n_push,
-                   n_flight=n_flight, n_landing=n_landing,
+                   yaw=yaw, stand_height=stand, schedule=schedule,
                    flight_from_rise=flight_given is None, takeoff_height=stand + lift,
                    flight_rise=flight_rise, robot_name=robot.name, g=g,
                    weights=_weights(config.weights if weights is None else weights))
@@ -240,7 +217,7 @@ def max_displacement(robot, config, axis, push=None, flight=None):
     put, so the CoM must reach its speed within half the reach box: v^2 <= 2 a_max span/2
     with a_max = mu * (total F_max) / m.
     """
-    push = config.push_duration if push is None else push
+    push = config.durations[Phase.PUSH] if push is None else push
     flight = 1.0 if flight is None else flight
     span = min(c.reach[axis][1] - c.reach[axis][0] for c in robot.contacts)
     f_h = robot.friction * robot.max_normal_force

@@ -31,6 +31,7 @@ from .layout import (
     knot_param_layout,
     state_layout,
 )
+from .schedule import Phase
 
 
 class Transcription:
@@ -57,7 +58,7 @@ class Transcription:
         self.n_wheels = len(self.robot.rolling_contacts)
         self.max_tilt = max_tilt
         self.rolling_weight = float(rolling_weight)
-        self.takeoff_knot = int(np.count_nonzero(self.phase_index == 0))
+        self.takeoff_knot = int(np.count_nonzero(self.phase_index == Phase.PUSH))
         self.gpar = global_param_layout()
         self.kpar = knot_param_layout(self.c)
         self.param_layout = Layout("params", [("global", self.gpar.size),

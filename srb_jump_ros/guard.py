@@ -43,13 +43,9 @@ from pathlib import Path
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.serialization import deserialize_message
 
+from srb_jump_planner.safe_io import shorten
+
 TEXT_LIMIT = 400  # characters of a refusal kept for a status message
-
-
-def shorten(text, limit=TEXT_LIMIT):
-    """`text` on one line, cut to `limit` characters (hostile input can make it any length)."""
-    text = " ".join(str(text).split())
-    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def describe(exc):
@@ -100,7 +96,7 @@ class Refusals:
     def refuse(self, source, reason, kind):
         """Count one refused message from `source` (topic or service); log it once per kind."""
         self.count += 1
-        self.last = shorten(f"{source}: {reason}")
+        self.last = shorten(f"{source}: {reason}", TEXT_LIMIT, one_line=True, count=False)
         self.log((source, kind), f"{source} rejected: {reason}")
 
     def log(self, cause, text, level="warning", burst=None):
@@ -110,7 +106,7 @@ class Refusals:
             return False
         if held:
             text = f"{text} ({held} more like it not logged)"
-        text = shorten(text, 4 * TEXT_LIMIT)
+        text = shorten(text, 4 * TEXT_LIMIT, one_line=True, count=False)
         # One call per severity: rclpy refuses two severities from the same line of code.
         if level == "error":
             self.logger.error(text)

@@ -1,7 +1,8 @@
-"""Translate between plans (srb_jump_plan/1 dicts) and srb_jump_msgs messages.
+"""Translate between plans (`srb_jump_planner.plan.JumpPlan`) and srb_jump_msgs messages.
 
-Works on the plan's dict form so that the simulator side can turn a received JumpTrajectory
-back into exactly the structure its runner reads from a plan file.
+A JumpTrajectory carries the knot arrays, the robot's mass, inertia, friction and contact
+names, the phase times and the request's numbers; `msg_to_plan` turns one back into the
+JumpPlan the simulator checks and runs (records the message does not carry are None).
 """
 
 import math
@@ -11,9 +12,16 @@ from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point, Vector3
 from srb_jump_msgs.msg import JumpTrajectory, JumpTrajectoryPoint
 
+from srb_jump_planner.plan import (
+    JumpPlan,
+    JumpRequest,
+    PhaseSpan,
+    PlanRobot,
+    SolverInfo,
+    load_plan,
+)
 from srb_jump_planner.rotation import quat_xyzw
-
-PHASE_NAMES = ("push", "flight", "landing")
+from srb_jump_planner.schedule import PHASES, Phase
 
 
 def _duration(seconds):
@@ -28,38 +36,23 @@ def _vec(v):
     return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
 
 
-def _plan_fields(plan):
-    """The plan's fields by JSON key; a JumpPlan's arrays are used as they are (no copies)."""
-    if isinstance(plan, dict):
-        return plan
-    return {key: getattr(plan, key) for key in (
-        "plan_id", "robot", "gravity", "dt", "stand_height", "t", "position", "euler",
-        "velocity", "omega", "acceleration", "omega_dot", "forces", "in_contact",
-        "foot_positions", "phase_index", "phases", "solver", "request")}
-
-
 def plan_to_msg(plan, stamp=None):
-    """JumpTrajectory of a plan (a JumpPlan or its dict); knot 0 carries zero force."""
-    d = _plan_fields(plan)
-    n_contacts = len(d["robot"]["contact_names"])
-    t = np.asarray(d["t"], float)
-    pos, eul = np.asarray(d["position"], float), np.asarray(d["euler"], float)
-    vel, omg = np.asarray(d["velocity"], float), np.asarray(d["omega"], float)
-    acc, omd = np.asarray(d["acceleration"], float), np.asarray(d["omega_dot"], float)
-    forces = np.asarray(d["forces"], float).reshape(-1, n_contacts, 3)
-    feet = np.asarray(d["foot_positions"], float).reshape(-1, n_contacts, 3)
-    contact = np.asarray(d["in_contact"], bool).reshape(-1, n_contacts)
-    phase = np.asarray(d["phase_index"], int)
-
-    msg = JumpTrajectory(plan_id=str(d["plan_id"]), robot=str(d["robot"]["name"]),
-                         mass=float(d["robot"]["mass"]), friction=float(d["robot"]["friction"]),
-                         contact_names=list(d["robot"]["contact_names"]), dt=float(d["dt"]),
-                         stand_height=float(d["stand_height"]))
+    """JumpTrajectory of a JumpPlan (or of a plan file's JSON object); knot 0 has no force."""
+    plan = load_plan(plan)
+    n_contacts = plan.n_contacts
+    t = np.asarray(plan.t, float)
+    pos, eul, vel, omg = plan.position, plan.euler, plan.velocity, plan.omega
+    acc, omd, forces, feet = plan.acceleration, plan.omega_dot, plan.forces, plan.foot_positions
+    contact, phase = plan.in_contact, plan.phase_index
+    msg = JumpTrajectory(plan_id=str(plan.plan_id), robot=str(plan.robot_name),
+                         mass=plan.mass, friction=plan.friction,
+                         contact_names=list(plan.contact_names), dt=float(plan.dt),
+                         stand_height=float(plan.stand_height))
     if stamp is not None:
         msg.header.stamp = stamp
     msg.header.frame_id = "world"
-    msg.inertia = [float(x) for x in np.asarray(d["robot"]["inertia"], float).ravel()]
-    msg.gravity = _vec(d["gravity"])
+    msg.inertia = [float(x) for x in plan.inertia.ravel()]
+    msg.gravity = _vec(plan.gravity)
     for k in range(len(t)):
         # Knot 0 is the given initial state: no force or acceleration is decided there.
         j = max(k - 1, 0)
@@ -78,79 +71,96 @@ def plan_to_msg(plan, stamp=None):
         point.feet = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in feet[j]]
         point.in_contact = [bool(c) for c in contact[j]]
         msg.points.append(point)
-    by_name = {ph["name"]: ph for ph in d["phases"]}
-    msg.t_liftoff = float(by_name.get("push", {}).get("t_end", 0.0))
-    msg.t_touchdown = float(by_name.get("flight", {}).get("t_end", 0.0))
+    spans = {span.phase: span for span in plan.phases}
+    msg.t_liftoff = float(spans[Phase.PUSH].t_end) if Phase.PUSH in spans else 0.0
+    msg.t_touchdown = float(spans[Phase.FLIGHT].t_end) if Phase.FLIGHT in spans else 0.0
     msg.t_end = float(t[-1])
-    request = d.get("request", {})
-    msg.jump_type = str(request.get("jump_type") or "")
+    request = plan.request
+    msg.jump_type = str(request.jump_type or "")
     for name in ("height", "forward", "lateral", "yaw"):
-        setattr(msg, name, float(request.get(name) or 0.0))
-    solver = d["solver"]
-    msg.solver = str(solver.get("name", ""))
-    msg.formulation = str(solver.get("formulation", ""))
-    msg.solver_status = str(solver.get("status", ""))
-    msg.solver_success = bool(solver.get("success", False))
-    msg.iterations = int(solver.get("iterations", 0))
-    msg.solve_time = float(solver.get("solve_time_s", 0.0))
+        setattr(msg, name, float(getattr(request, name) or 0.0))
+    solver = plan.solver
+    msg.solver = str(solver.name or "")
+    msg.formulation = str(solver.formulation or "")
+    msg.solver_status = str(solver.status or "")
+    msg.solver_success = bool(solver.success)
+    msg.iterations = int(solver.iterations or 0)
+    msg.solve_time = float(solver.solve_time_s or 0.0)
     return msg
 
 
 def msg_to_plan(msg):
-    """The srb_jump_plan/1 dict of a JumpTrajectory (inverse of plan_to_msg)."""
+    """The JumpPlan of a JumpTrajectory (inverse of plan_to_msg); ValueError names the point.
+
+    The plan is made of the message's numbers only; the plan gate checks whether they are
+    safe to execute.
+    """
     pts = list(msg.points)
-    if len(pts) < 2:
-        raise ValueError(f"trajectory {msg.plan_id!r} has {len(pts)} points, needs at least 2")
+    if len(pts) < 3:
+        raise ValueError(f"trajectory {msg.plan_id!r} has {len(pts)} points, needs at least 3")
     n_contacts = len(msg.contact_names)
+    if not 1 <= n_contacts <= 64:
+        raise ValueError(f"trajectory {msg.plan_id!r} has {n_contacts} contact names, "
+                         "needs 1..64")
     for i, p in enumerate(pts):
         if len(p.forces) != n_contacts or len(p.feet) != n_contacts \
                 or len(p.in_contact) != n_contacts:
             raise ValueError(f"trajectory {msg.plan_id!r}: point {i} does not have one force, "
                              f"foot and contact flag per contact ({n_contacts} contacts)")
+    if len(msg.inertia) != 9:
+        raise ValueError(f"trajectory {msg.plan_id!r}: inertia has {len(msg.inertia)} "
+                         "values, expected 9 (3 x 3, row-major)")
 
     def v3(v):
         return [v.x, v.y, v.z]
 
+    def arr(rows):
+        return np.array(rows, dtype=float)
+
     t = [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in pts]
     knots = pts[1:]
+    phase_index = np.array([int(p.phase) for p in knots], dtype=int)
     phases = []
-    for index, name in enumerate(PHASE_NAMES):
-        times = [t[k + 1] for k, p in enumerate(knots) if p.phase == index]
+    for phase in PHASES:
+        times = [t[k + 1] for k, p in enumerate(knots) if p.phase == phase]
         if times:
-            start = t[next(k for k, p in enumerate(knots) if p.phase == index)]
-            phases.append({"name": name, "t_start": start, "t_end": max(times),
-                           "dt": (max(times) - start) / len(times), "knots": len(times)})
-    return {
-        "format": "srb_jump_plan/1",
-        "plan_id": msg.plan_id,
-        "robot": {"name": msg.robot, "mass": msg.mass,
-                  "inertia": np.asarray(msg.inertia, float).reshape(3, 3).tolist(),
-                  "contact_names": list(msg.contact_names), "friction": msg.friction},
-        "gravity": v3(msg.gravity),
-        "dt": msg.dt,
-        "stand_height": msg.stand_height,
-        "t": t,
-        "position": [v3(p.pose.position) for p in pts],
-        "euler": [v3(p.euler) for p in pts],
-        "velocity": [v3(p.twist.linear) for p in pts],
-        "omega": [v3(p.twist.angular) for p in pts],
-        "acceleration": [v3(p.accel.linear) for p in knots],
-        "omega_dot": [v3(p.accel.angular) for p in knots],
-        "forces": [[v3(f) for f in p.forces] for p in knots],
-        "in_contact": [[bool(c) for c in p.in_contact] for p in knots],
-        "foot_positions": [[v3(f) for f in p.feet] for p in knots],
-        "phase_index": [int(p.phase) for p in knots],
-        "phases": phases,
-        "solver": {"name": msg.solver, "formulation": msg.formulation,
-                   "status": msg.solver_status, "success": msg.solver_success,
-                   "iterations": msg.iterations, "solve_time_s": msg.solve_time},
-        "request": {"jump_type": msg.jump_type, "height": msg.height, "forward": msg.forward,
-                    "lateral": msg.lateral, "yaw": msg.yaw, "stand_height": msg.stand_height},
-    }
+            start = t[next(k for k, p in enumerate(knots) if p.phase == phase)]
+            phases.append(PhaseSpan(phase=phase, t_start=start, t_end=max(times),
+                                    dt=(max(times) - start) / len(times), knots=len(times)))
+    inertia = np.asarray(msg.inertia, float).reshape(3, 3)
+    return JumpPlan(
+        plan_id=str(msg.plan_id),
+        robot=PlanRobot(name=str(msg.robot), mass=float(msg.mass),
+                        inertia=tuple(tuple(float(v) for v in row) for row in inertia),
+                        contact_names=tuple(str(c) for c in msg.contact_names),
+                        friction=float(msg.friction)),
+        gravity=arr(v3(msg.gravity)),
+        dt=float(msg.dt),
+        stand_height=float(msg.stand_height),
+        t=arr(t),
+        position=arr([v3(p.pose.position) for p in pts]),
+        euler=arr([v3(p.euler) for p in pts]),
+        velocity=arr([v3(p.twist.linear) for p in pts]),
+        omega=arr([v3(p.twist.angular) for p in pts]),
+        acceleration=arr([v3(p.accel.linear) for p in knots]),
+        omega_dot=arr([v3(p.accel.angular) for p in knots]),
+        forces=arr([[v3(f) for f in p.forces] for p in knots]),
+        in_contact=np.array([[bool(c) for c in p.in_contact] for p in knots], dtype=bool),
+        foot_positions=arr([[v3(f) for f in p.feet] for p in knots]),
+        phase_index=phase_index,
+        phases=tuple(phases),
+        solver=SolverInfo(name=msg.solver, formulation=msg.formulation,
+                          status=msg.solver_status, success=bool(msg.solver_success),
+                          iterations=int(msg.iterations), solve_time_s=float(msg.solve_time)),
+        request=JumpRequest(jump_type=msg.jump_type, height=float(msg.height),
+                            forward=float(msg.forward), lateral=float(msg.lateral),
+                            yaw=float(msg.yaw), stand_height=float(msg.stand_height)),
+    )
 
 
-# RGBA per phase: push orange, flight blue, landing green.
-PHASE_COLOURS = ((1.0, 0.55, 0.0, 1.0), (0.2, 0.45, 1.0, 1.0), (0.1, 0.75, 0.3, 1.0))
+# RGBA per phase (by Phase or its index): push orange, flight blue, landing green.
+PHASE_COLOURS = {Phase.PUSH: (1.0, 0.55, 0.0, 1.0), Phase.FLIGHT: (0.2, 0.45, 1.0, 1.0),
+                 Phase.LANDING: (0.1, 0.75, 0.3, 1.0)}
 
 
 def plan_markers(plan, stamp=None, frame_id="world", force_scale=0.002, every=3):
@@ -158,12 +168,9 @@ def plan_markers(plan, stamp=None, frame_id="world", force_scale=0.002, every=3)
     from std_msgs.msg import ColorRGBA
     from visualization_msgs.msg import Marker, MarkerArray
 
-    d = _plan_fields(plan)
-    n_contacts = len(d["robot"]["contact_names"])
-    pos = np.asarray(d["position"], float)
-    forces = np.asarray(d["forces"], float).reshape(-1, n_contacts, 3)
-    feet = np.asarray(d["foot_positions"], float).reshape(-1, n_contacts, 3)
-    phase = np.asarray(d["phase_index"], int)
+    plan = load_plan(plan)
+    n_contacts = plan.n_contacts
+    pos, forces, feet, phase = plan.position, plan.forces, plan.foot_positions, plan.phase_index
 
     def marker(ns, mid, kind):
         m = Marker(ns=ns, id=mid, type=kind, action=Marker.ADD)
@@ -190,7 +197,7 @@ def plan_markers(plan, stamp=None, frame_id="world", force_scale=0.002, every=3)
             f = forces[k, c]
             if np.linalg.norm(f) < 1e-3:
                 continue
-            arrow = marker(f"force_{d['robot']['contact_names'][c]}", mid, Marker.ARROW)
+            arrow = marker(f"force_{plan.contact_names[c]}", mid, Marker.ARROW)
             mid += 1
             start, end = feet[k, c], feet[k, c] + force_scale * f
             arrow.points = [Point(x=float(start[0]), y=float(start[1]), z=float(start[2])),

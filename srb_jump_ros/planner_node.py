@@ -93,11 +93,9 @@ class PlannerNode(Node):
         changes = {p.name: p.value for p in params if p.name in LIVE}
         if not changes:
             return accept()
-        for name, allowed in (("solver", SOLVERS), ("formulation", FORMULATIONS)):
-            if name in changes and changes[name] not in allowed:
-                return refuse(f"{name}: {changes[name]!r} is not one of {', '.join(allowed)}")
         try:
-            wanted = self.wanted.with_(**changes)  # validates, fatrop + seed included
+            # The config's own check: choices, ranges and the fatrop + seed combination.
+            wanted = self.wanted.with_(**changes)
         except ConfigError as exc:
             asked = ", ".join(f"{name} {value!r}" for name, value in changes.items())
             return refuse(f"{asked} refused: {exc}")

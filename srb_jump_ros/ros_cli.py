@@ -11,7 +11,6 @@ spins late kept only 10 of 25 answers (its response reader). Keep-all on both si
 one of 4000 (8 x 500) answered. planner_node serves with keep-all; the client side is here.
 """
 
-import json
 import time
 
 from srb_jump_apps.process import CliError
@@ -126,7 +125,8 @@ def call(args):
     outputs = export.OutputSet()
     answer = {}
     try:
-        outputs.add("--out", args.out, lambda p: _write_json(msg_to_plan(answer["plan"]), p))
+        outputs.add("--out", args.out,
+                    lambda p: msg_to_plan(answer["plan"]).save_json(p, indent=None))
     except export.OutputError as exc:
         raise CliError(str(exc)) from None
     rclpy, node = _node("srb_jump_call")
@@ -161,11 +161,6 @@ def call(args):
             raise CliError(str(exc)) from None
         print(f"plan written to {args.out}")
     return 0
-
-
-def _write_json(data, path):
-    with open(path, "w", encoding="utf-8") as f:
-        json.dump(data, f)
 
 
 def trigger(args):

@@ -70,9 +70,12 @@ def status(sim, real_time_factor, when=None):
 
 
 def jump_result(result, when):
-    """JumpResult of one result dict of the simulation."""
-    msg = JumpResult(plan_id=str(result["plan_id"]))
+    """JumpResult message of one `sim_bridge.result.JumpResult` (a missing number is NaN)."""
+    msg = JumpResult(plan_id=str(result.plan_id))
     msg.header.stamp = when
     for name in RESULT_FIELDS:
-        setattr(msg, name, type(getattr(msg, name))(result[name]))
+        value = getattr(result, name)
+        kind = type(getattr(msg, name))
+        setattr(msg, name, kind(value if value is not None
+                                else (float("nan") if kind is float else False)))
     return msg

@@ -36,8 +36,8 @@ from std_msgs.msg import Empty, Float64
 from std_srvs.srv import Trigger
 
 from sim_bridge.pacing import MAX_FACTOR, SimClock, WallClockPacer
-from sim_bridge.plan_gate import shorten
 from sim_bridge.simulation import Simulation
+from srb_jump_planner.safe_io import shorten
 from srb_jump_ros import guard, sim_msgs
 from srb_jump_ros.msg_convert import msg_to_plan
 from srb_jump_ros.node_main import run_node
@@ -142,7 +142,7 @@ class SimNode(Node):
                 size = len(msg)
                 gate.check_message_size(plan_id, 0, size)
                 msg = guard.decode(msg, JumpTrajectory)
-            plan_id = shorten(msg.plan_id)
+            plan_id = shorten(msg.plan_id, 64)
             gate.check_message_size(msg.plan_id, len(msg.points),
                                     size or (lambda: len(serialize_message(msg))))
             try:

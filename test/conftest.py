@@ -1,26 +1,168 @@
-"""Shared fixtures: every ROS process of a test runs on loopback in a domain of its own."""
+"""Shared fixtures and the test groups.
 
-import itertools
+Every test file is in one group, a marker: `unit` (the planner core; no MuJoCo simulation, no
+ROS process; fast), `sim` (the MuJoCo simulation, sweeps, `srb-jump sim`) or `ros` (ROS nodes,
+rclpy, DDS). A file's group is its folder (test/unit, test/sim, test/ros), else its entry in
+GROUPS, so `pytest -m unit` selects the same tests wherever the files are.
+
+Every ROS process of a test runs on loopback in a ROS domain that no other test holds at the
+same time, in this run (pytest-xdist workers included) or in another run on this machine.
+"""
+
+import contextlib
+import fcntl
 import os
 import sys
+import tempfile
+import warnings
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+TEST_DIR = Path(__file__).resolve().parent
+ROOT = TEST_DIR.parent
+
+GROUP_NAMES = ("unit", "sim", "ros")
+_FILES = {
+    "unit": (
+        "test_envelope_tool", "test_imports", "test_input_limits", "test_kernel", "test_library",
+        "test_lint", "test_msg_convert", "test_pacing", "test_planner_cache", "test_planner_cli",
+        "test_planner_constraints", "test_planner_dynamics", "test_planner_export",
+        "test_planner_formulations", "test_planner_golden", "test_planner_rolling",
+        "test_planner_spec", "test_robot_config", "test_service",
+    ),
+    "sim": (
+        "test_custom_robot", "test_outputs", "test_plan_gate", "test_quadruped",
+        "test_sim_balance", "test_sim_cli", "test_sim_jump", "test_sim_model", "test_sweep",
+        "test_sweep_orphans",
+    ),
+    "ros": (
+        "test_bag", "test_bag_crash", "test_cdr_fuzz", "test_e2e", "test_node_params",
+        "test_planner_node", "test_readme_client", "test_ros2_cli", "test_ros_roundtrip",
+        "test_service_load", "test_teleop",
+    ),
+}
+GROUPS = {name: group for group, names in _FILES.items() for name in names}
+
+# Started first, longest first (about 30..130 s each): under pytest-xdist no long file is left
+# running alone at the end. Only the order changes.
+LONGEST_FIRST = (
+    "test_sweep_orphans", "test_node_params", "test_sweep", "test_ros2_cli", "test_service_load",
+    "test_e2e", "test_cdr_fuzz", "test_bag_crash", "test_plan_gate", "test_outputs",
+    "test_planner_node", "test_planner_cli", "test_sim_cli", "test_bag", "test_quadruped",
+)
+
+# The helpers in test/ (and test modules that others import) import from any group's folder.
+sys.path[:0] = [str(TEST_DIR), *(str(TEST_DIR / group) for group in GROUP_NAMES)]
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-_domains = itertools.count()
+
+def group_of(path):
+    """The group of a test file: its folder under test/, else its entry in GROUPS (or None)."""
+    path = Path(path)
+    if path.parent.name in GROUP_NAMES and path.parent.parent == TEST_DIR:
+        return path.parent.name
+    return GROUPS.get(path.stem)
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m deselects and before pytest-xdist reads the marks
+def pytest_collection_modifyitems(config, items):
+    unknown = set()
+    for item in items:
+        group = group_of(item.path)
+        if group:
+            item.add_marker(group)
+        else:
+            unknown.add(str(item.path.relative_to(ROOT)))
+    if unknown:
+        warnings.warn(pytest.PytestWarning(
+            f"in no test group (unit, sim, ros), so -m does not select them: "
+            f"{', '.join(sorted(unknown))}; move them to test/<group>/ or name them in GROUPS "
+            f"in test/conftest.py"), stacklevel=2)
+    if config.pluginmanager.hasplugin("xdist"):
+        for item in items:
+            if _shares_a_module_fixture(item):
+                # --dist loadgroup: tests that share one stay on one worker, built once.
+                item.add_marker(pytest.mark.xdist_group(item.path.stem))
+    rank = {name: n for n, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.stem, len(rank)))  # stable
+
+
+def _shares_a_module_fixture(item):
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return False
+    return any(defs[-1].scope in ("class", "module", "package")
+               for name in info.names_closure if (defs := info.name2fixturedefs.get(name)))
+
+
+class DomainPool:
+    """ROS domains, each held through a lock file (flock) while a test uses it.
+
+    Two holders never share a domain: not two tests of one run (pytest-xdist workers included)
+    nor two runs on this machine. The kernel drops a lock when its process ends, so a killed
+    run leaves no domain taken.
+    """
+
+    # Linux keeps domains <= 101 clear of the ephemeral port range; `make demo` and `make bench`
+    # use 42..44.
+    DOMAINS = tuple(d for d in range(1, 101) if d not in (42, 43, 44))
+    LOCKS = Path(tempfile.gettempdir()) / f"srb_jump_ros_domains-{os.getuid()}"
+
+    def __init__(self):
+        # Processes start at different places and go round: a domain rests before its reuse.
+        self._next = os.getpid() * 7
+
+    @contextlib.contextmanager
+    def claim(self):
+        """Hold a free domain for the `with` block; yield its id."""
+        self.LOCKS.mkdir(exist_ok=True)
+        for _ in self.DOMAINS:
+            domain = self.DOMAINS[self._next % len(self.DOMAINS)]
+            self._next += 1
+            fd = os.open(self.LOCKS / str(domain), os.O_RDWR | os.O_CREAT, 0o600)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                continue
+            try:
+                yield domain
+            finally:
+                os.close(fd)
+            return
+        raise RuntimeError(f"every ROS domain of the tests is held (locks in {self.LOCKS})")
+
+
+_pool = DomainPool()
+_process_domain = contextlib.ExitStack()
+
+
+def pytest_configure(config):
+    if hasattr(config, "workerinput") or config.getoption("dist", "no") == "no":
+        # A ROS process that a test starts without a domain of its own lands in this
+        # process's domain, not in domain 0 with every other run.
+        os.environ["ROS_DOMAIN_ID"] = str(_process_domain.enter_context(_pool.claim()))
+
+
+def pytest_unconfigure(config):
+    _process_domain.close()
 
 
 @pytest.fixture
 def ros_domain():
-    """A ROS_DOMAIN_ID (1..100) not shared with the other tests of this run or with other runs."""
-    # Linux keeps domains <= 101 clear of the ephemeral port range.
-    return 1 + (os.getpid() * 7 + next(_domains) * 13) % 100
+    """A ROS_DOMAIN_ID that no other test holds while this one runs."""
+    with _pool.claim() as domain:
+        yield domain
+
+
+@pytest.fixture(scope="module")
+def ros_domain_module():
+    """A ROS_DOMAIN_ID for a module-scoped fixture, held until the module's tests are done."""
+    with _pool.claim() as domain:
+        yield domain
 
 
 @pytest.fixture

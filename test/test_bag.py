@@ -464,11 +464,11 @@ def test_record_and_analyze_a_simulated_jump(ros_env, ros_domain, tmp_path):
     """sim_node jumps a reference plan while being recorded; the analysis agrees with it."""
     pytest.importorskip("mujoco")
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from reference_plan import reference_plan
     from ros_helpers import ros_node, ros_process, spin_until
     from srb_jump_msgs.msg import JumpResult, JumpTrajectory, SimStatus
     from std_msgs.msg import Empty
 
-    from sim_bridge.reference_plan import reference_plan
     from srb_jump_ros.msg_convert import plan_to_msg
 
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,

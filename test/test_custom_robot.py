@@ -86,8 +86,8 @@ def test_it_plans_and_jumps(folder):
     robot = load_robot(str(folder))
     planner = JumpPlanner(robot, load_planner_config())
     plan = planner.solve(planner.create_spec(height=0.12))
-    assert plan.robot_name == NAME and plan.robot["mass"] == pytest.approx(robot.mass)
+    assert plan.robot_name == NAME and plan.robot.mass == pytest.approx(robot.mass)
     result = run_jump(plan, keep_log=False, robot=str(folder), settle_time=0.5)
-    assert result["success"], result["failed"]
-    assert abs(result["apex_error_rel"]) < 0.10
-    assert result["max_abs_pitch"] < np.radians(10.0)
+    assert result.success, result.failed
+    assert abs(result.apex_error_rel) < 0.10
+    assert result.max_abs_pitch < np.radians(10.0)

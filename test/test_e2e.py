@@ -97,11 +97,11 @@ def test_stand_height_and_reset(system):
 def test_plans_for_another_robot_or_with_bad_content_are_rejected(system):
     from srb_jump_msgs.msg import JumpTrajectory
 
-    from srb_jump_planner.plan import JumpPlan
+    from srb_jump_planner.plan import load_plan
     from srb_jump_ros.msg_convert import plan_to_msg
 
     node, ex, status = system["node"], system["executor"], system["status"]
-    golden = JumpPlan.load_json(str(system["golden"]))
+    golden = load_plan(str(system["golden"]))
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
     pub = node.create_publisher(JumpTrajectory, "/jump_trajectory", latched)

@@ -308,6 +308,7 @@ def test_the_biggest_plan_of_a_large_robot_still_loads(tmp_path):
         return (rng.standard_normal(shape) * 10).tolist()  # ~19 characters per number
 
     data["robot"]["contact_names"] = [f"contact_{i:02d}" for i in range(c)]
+    data["robot"]["contact_kinds"] = ["point"] * c
     data["t"] = np.linspace(0.0, 4.0, n + 1).tolist()
     for key in ("position", "euler", "velocity", "omega"):
         data[key] = rand(n + 1, 3)

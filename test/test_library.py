@@ -17,7 +17,7 @@ import pytest
 
 from srb_jump_apps import library
 from srb_jump_apps.cli import main as cli_main
-from srb_jump_planner.plan import JumpPlan
+from srb_jump_planner.plan import load_plan
 
 C_SOURCE = Path(__file__).resolve().parent / "c" / "library_lookup.c"
 GRID = ["--height", "0.08,0.12,0.30", "--forward", "0:0.2:2", "--yaw", "0,1.0",
@@ -31,7 +31,7 @@ def lib(tmp_path_factory):
     out = base / "lib"
     code = cli_main(["library", *GRID, "--out", str(out), "--quiet"])
     index = json.loads((out / "index.json").read_text())
-    plans = {e["index"]: JumpPlan.load_json(out / e["file"])
+    plans = {e["index"]: load_plan(out / e["file"])
              for e in index["entries"] if e["file"]}
     cc = shutil.which("cc") or shutil.which("gcc")
     exe = None
@@ -80,11 +80,11 @@ def test_each_plan_file_is_a_plan_that_does_the_requested_jump(lib):
             continue
         plan = lib.plans[e["index"]]
         assert plan.format == "srb_jump_plan/1" and plan.plan_id == e["plan_id"]
-        assert plan.metrics["rise"] == pytest.approx(e["height"], abs=1e-6)
+        assert plan.metrics.rise == pytest.approx(e["height"], abs=1e-6)
         assert plan.position[-1, 0] == pytest.approx(e["forward"], abs=1e-6)
         assert plan.euler[-1, 2] == pytest.approx(e["yaw"], abs=1e-6)
         assert plan.stand_height == 0.18
-        assert e["metrics"]["peak_force"] == pytest.approx(plan.metrics["peak_force"])
+        assert e["metrics"]["peak_force"] == pytest.approx(plan.metrics.peak_force)
 
 
 def test_header_lookup_matches_the_plan_files(lib):
@@ -101,14 +101,14 @@ def test_header_lookup_matches_the_plan_files(lib):
         assert got["final_position"] == plan.position[-1].tolist()
         assert got["final_euler"] == plan.euler[-1].tolist()
         assert got["first_force"] == plan.forces[0, 0].tolist()
-        assert got["phase_dt"] == [ph["dt"] for ph in plan.phases]
+        assert got["phase_dt"] == [ph.dt for ph in plan.phases]
         assert got["apex_z"] == float(plan.position[:, 2].max())
         assert got["stance_contact_knots"] == int(plan.in_contact.sum())
         # Physics: over the push the normal impulse gives the take-off momentum plus gravity's.
         push = plan.phase_index == 0
         dt = np.diff(plan.t)
         k_end = int(np.flatnonzero(push)[-1]) + 1
-        m, g = plan.robot["mass"], -plan.gravity[2]
+        m, g = plan.robot.mass, -plan.gravity[2]
         expected = m * (plan.velocity[k_end, 2] - plan.velocity[0, 2]) + m * g * dt[push].sum()
         assert got["push_normal_impulse"] == pytest.approx(expected, rel=1e-6)
         assert got["push_normal_impulse"] == pytest.approx(

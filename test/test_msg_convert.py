@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from srb_jump_planner.plan import JumpPlan
 from srb_jump_planner.planner import JumpPlanner
 from srb_jump_planner.planner_config import load_planner_config
 from srb_jump_planner.robot import load_robot
@@ -24,16 +25,24 @@ def plan():
 def test_round_trip_keeps_every_array(plan):
     msg = plan_to_msg(plan)
     back = msg_to_plan(msg)
-    ref = plan.to_dict()
+    assert isinstance(back, JumpPlan)
     for key in ARRAYS:
-        assert np.allclose(np.asarray(back[key], float), np.asarray(ref[key], float),
-                           atol=1e-9), key
-    assert [p["name"] for p in back["phases"]] == [p["name"] for p in ref["phases"]]
-    for mine, theirs in zip(back["phases"], ref["phases"]):
-        assert mine["t_end"] == pytest.approx(theirs["t_end"], abs=1e-9)
-    assert back["robot"]["contact_names"] == ref["robot"]["contact_names"]
-    assert np.allclose(back["robot"]["inertia"], ref["robot"]["inertia"])
-    assert msg.t_liftoff < msg.t_touchdown < msg.t_end == pytest.approx(ref["t"][-1])
+        assert np.allclose(getattr(back, key), getattr(plan, key), atol=1e-9), key
+    assert back.in_contact.dtype == bool and back.phase_index.dtype.kind == "i"
+    assert [p.phase for p in back.phases] == [p.phase for p in plan.phases]
+    for mine, theirs in zip(back.phases, plan.phases):
+        assert mine.t_end == pytest.approx(theirs.t_end, abs=1e-9)
+    assert back.contact_names == plan.contact_names
+    assert np.allclose(back.inertia, plan.inertia)
+    assert msg.t_liftoff < msg.t_touchdown < msg.t_end == pytest.approx(plan.t[-1])
+    # The request's numbers travel; the planned rise is the planner's (from the take-off).
+    assert back.request.height == pytest.approx(plan.request.height)
+    assert back.metrics is None and back.rise == pytest.approx(plan.metrics.rise, abs=1e-9)
+    assert back.solver.name == plan.solver.name
+    # And it converts again, to the same message (times to the nanosecond of the message).
+    again = plan_to_msg(back)
+    assert again.points == msg.points and again.robot == msg.robot
+    assert again.t_liftoff == pytest.approx(msg.t_liftoff, abs=1e-9)
 
 
 def test_quaternion_matches_the_zyx_angles(plan):
@@ -56,8 +65,8 @@ def test_quaternion_matches_the_zyx_angles(plan):
 
 def test_short_or_inconsistent_messages_are_rejected(plan):
     msg = plan_to_msg(plan)
-    msg.points = msg.points[:1]
-    with pytest.raises(ValueError, match="at least 2"):
+    msg.points = msg.points[:2]
+    with pytest.raises(ValueError, match="at least 3"):
         msg_to_plan(msg)
     msg = plan_to_msg(plan)
     msg.points[3].forces = msg.points[3].forces[:1]

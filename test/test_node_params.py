@@ -319,10 +319,10 @@ def test_clock_never_runs_backwards_and_the_pace_holds_after_a_reset(sim):
 
 
 def test_jump_result_reaches_a_late_subscriber(sim):
-    from srb_jump_planner.plan import JumpPlan
+    from srb_jump_planner.plan import load_plan
     from srb_jump_ros.msg_convert import plan_to_msg
 
-    golden = JumpPlan.load_json(str(ROOT / "test" / "golden" / "default_vertical_plan.json"))
+    golden = load_plan(str(ROOT / "test" / "golden" / "default_vertical_plan.json"))
     traj = sim.node.create_publisher(JumpTrajectory, "/jump_trajectory", LATCHED)
     trigger = sim.node.create_publisher(Empty, "/jump_trigger", VOLATILE)
     early = []  # a volatile subscriber is compatible with the transient_local publisher

@@ -79,7 +79,7 @@ def test_flight_is_ballistic(request_):
     flight = np.flatnonzero(p.phase_index == 1) + 1          # knot numbers in flight
     k_to = flight[0] - 1
     t_to, p_to = p.t[k_to], p.position[k_to]
-    v_to = np.asarray(p.takeoff["velocity"])
+    v_to = np.asarray(p.takeoff.velocity)
     # Knots in flight lie on the parabola leaving the take-off state.
     for k in list(flight):
         tau = p.t[k] - t_to
@@ -88,16 +88,16 @@ def test_flight_is_ballistic(request_):
     assert np.allclose(p.forces[flight - 1], 0.0, atol=1e-9)
     # Apex v^2 / 2g and flight time 2 v / g from the take-off state.
     vz = v_to[2]
-    assert p.metrics["flight_rise"] == pytest.approx(vz**2 / (2 * g), abs=1e-9)
+    assert p.metrics.flight_rise == pytest.approx(vz**2 / (2 * g), abs=1e-9)
     t_apex = vz / g
     apex_analytic = p_to[2] + vz**2 / (2 * g)
-    assert p.metrics["apex_height"] == pytest.approx(apex_analytic, abs=1e-9)
+    assert p.metrics.apex_height == pytest.approx(apex_analytic, abs=1e-9)
     # The requested height is the apex over the start height, not over the take-off.
-    assert p.metrics["rise"] == pytest.approx(apex_analytic - p.position[0, 2], abs=1e-9)
-    assert apex_analytic == pytest.approx(p.stand_height + p.request["height"], abs=1e-6)
+    assert p.metrics.rise == pytest.approx(apex_analytic - p.position[0, 2], abs=1e-9)
+    assert apex_analytic == pytest.approx(p.stand_height + p.request.height, abs=1e-6)
     # The flight knots are evenly spaced by the flight step, and the plan's dt is that step.
     np.testing.assert_allclose(np.diff(p.t[k_to:flight[-1] + 1]), p.dt, rtol=1e-12)
-    assert p.dt == pytest.approx(p.request["flight_duration"] / len(flight), rel=1e-12)
+    assert p.dt == pytest.approx(p.request.schedule.durations[1] / len(flight), rel=1e-12)
     # The sampled maximum is within the curvature of one knot of the analytic apex.
     assert apex_analytic - p.position[:, 2].max() <= g * p.dt**2 / 8 + 1e-9
     assert p.t[flight[-1]] - t_to == pytest.approx(2 * vz / g, abs=1e-6)

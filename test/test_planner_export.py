@@ -4,13 +4,26 @@ import csv
 import json
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
 from test_planner_support import DEFAULT, TURN, plan
 
 from srb_jump_planner import export
-from srb_jump_planner.plan import FORMAT, JumpPlan
+from srb_jump_planner.plan import (
+    FORMAT,
+    JumpRequest,
+    PhaseSpan,
+    PlanMetrics,
+    PlanRobot,
+    SolverInfo,
+    Takeoff,
+    load_plan,
+)
+from srb_jump_planner.schedule import PHASES, Phase
+
+GOLDEN = Path(__file__).resolve().parent / "golden" / "default_vertical_plan.json"
 
 REQUIRED_KEYS = {"format", "plan_id", "robot", "gravity", "dt", "stand_height", "t", "position",
                  "euler", "velocity", "omega", "acceleration", "omega_dot", "forces",
@@ -30,7 +43,7 @@ def test_json_round_trip(tmp_path):
     n, c = p.n_knots, p.n_contacts
     assert np.shape(data["position"]) == (n + 1, 3) and np.shape(data["forces"]) == (n, c, 3)
     assert np.shape(data["in_contact"]) == (n, c) and len(data["phase_index"]) == n
-    back = JumpPlan.load_json(path)
+    back = load_plan(path)
     for key in ("t", "position", "euler", "velocity", "omega", "acceleration", "omega_dot",
                 "forces", "foot_positions"):
         np.testing.assert_array_equal(getattr(back, key), getattr(p, key))
@@ -39,12 +52,41 @@ def test_json_round_trip(tmp_path):
     assert back.to_dict() == p.to_dict()
 
 
+def test_golden_file_loads_into_typed_records_and_writes_its_keys_back():
+    data = json.loads(GOLDEN.read_text())
+    p = load_plan(GOLDEN)
+    assert isinstance(p.robot, PlanRobot) and isinstance(p.takeoff, Takeoff)
+    assert isinstance(p.metrics, PlanMetrics) and isinstance(p.solver, SolverInfo)
+    assert isinstance(p.request, JumpRequest) and all(isinstance(s, PhaseSpan) for s in p.phases)
+    assert [s.phase for s in p.phases] == list(PHASES)
+    assert p.request.schedule.knots == (18, 14, 18) and p.request.height == 0.1
+    assert p.metrics.rise == data["metrics"]["rise"] and p.robot.mass == data["robot"]["mass"]
+    out = p.to_dict()
+    # The rise under its former name is read, no longer written.
+    assert out["metrics"] == {k: v for k, v in data["metrics"].items() if k != "apex_over_stand"}
+    assert {k: v for k, v in out.items() if k != "metrics"} == \
+        {k: v for k, v in data.items() if k != "metrics"}
+
+
+def test_older_files_and_messages_without_metrics_keep_the_planned_rise():
+    data = json.loads(GOLDEN.read_text())
+    rise = data["metrics"]["rise"]
+    older = dict(data, metrics={k: v for k, v in data["metrics"].items() if k != "rise"})
+    assert load_plan(older).metrics.rise == rise  # from apex_over_stand
+    # Without metrics and take-off the rise is the take-off's ballistic apex, as the planner's.
+    bare = load_plan({k: v for k, v in data.items() if k not in ("metrics", "takeoff")})
+    assert bare.metrics is None and bare.takeoff is None
+    assert bare.rise == pytest.approx(rise, abs=1e-12)
+    assert bare.takeoff_state.knot == data["takeoff"]["knot"]
+    assert bare.phase_end(Phase.PUSH) == data["phases"][0]["t_end"]
+
+
 def test_from_dict_rejects_other_formats_and_shapes():
     d = plan(DEFAULT).to_dict()
     with pytest.raises(ValueError, match="format"):
-        JumpPlan.from_dict(dict(d, format="other/1"))
+        load_plan(dict(d, format="other/1"))
     with pytest.raises(ValueError, match="field 'position' has 50 entries, expected 51"):
-        JumpPlan.from_dict(dict(d, position=d["position"][:-1]))
+        load_plan(dict(d, position=d["position"][:-1]))
 
 
 def test_csv_has_one_row_per_knot(tmp_path):

@@ -22,13 +22,13 @@ def test_seed_and_condensed_give_the_same_trajectory():
     for k in ("position", "euler", "velocity", "omega"):
         assert diff[k] <= 1e-5, diff
     assert diff["forces"] <= 1e-5 * np.abs(a.forces).max(), diff
-    assert a.solver["cost"] == pytest.approx(b.solver["cost"], rel=1e-7)
+    assert a.solver.cost == pytest.approx(b.solver.cost, rel=1e-7)
 
 
 def test_ipopt_and_fatrop_agree():
     a = plan(DEFAULT, "ipopt", "condensed")
     b = plan(DEFAULT, "fatrop", "condensed")
-    assert b.solver["name"] == "fatrop" and b.solver["fallback_from"] is None
+    assert b.solver.name == "fatrop" and b.solver.fallback_from is None
     diff = _max_diff(a, b)
     for k in ("position", "euler", "velocity", "omega"):
         assert diff[k] <= 1e-5, diff
@@ -47,7 +47,7 @@ def test_seed_decision_vector_is_24_per_knot_with_point_feet():
     p = planner("ipopt", "seed", contacts="point")
     spec = p.create_spec(height=0.10)
     nlp = p.prepare(spec)
-    assert nlp.n_variables == 24 * spec.n_knots
+    assert nlp.n_variables == 24 * spec.schedule.n_knots
     assert nlp.transcription.layout.names == ("acc", "omega_dot", "vel", "omega", "pos",
                                               "euler", "force")
 
@@ -59,7 +59,7 @@ def test_seed_decision_vector_adds_the_wheel_roll():
     lay = p.prepare(spec).transcription.layout
     assert lay.names == ("acc", "omega_dot", "vel", "omega", "pos", "euler", "force", "wheels")
     assert lay.size == 24 + len(robot().rolling_contacts) == 26
-    assert p.prepare(spec).n_variables == 26 * spec.n_knots
+    assert p.prepare(spec).n_variables == 26 * spec.schedule.n_knots
 
 
 def test_nlp_is_built_once_and_reparameterised():
@@ -69,10 +69,10 @@ def test_nlp_is_built_once_and_reparameterised():
     built = p.prepare(spec)
     # Same schedule shape, other numbers (stand height, yaw): no new NLP.
     again = p.create_spec(height=0.10, stand_height=0.20)
-    assert again.shape == spec.shape
+    assert again.schedule.shape == spec.schedule.shape
     plan2 = p.solve(again)
     assert p.prepare(again) is built
-    assert plan2.solver["setup_time_s"] == 0.0
+    assert plan2.solver.setup_time_s == 0.0
     assert plan2.position[0, 2] == pytest.approx(0.20)
 
 
@@ -81,19 +81,19 @@ def test_warm_start_reuses_previous_solution():
     spec = p.create_spec(height=0.10)
     cold = p.solve(spec, warm_start=False)
     warm = p.solve(spec, warm_start=True)
-    assert not cold.solver["warm_start"] and warm.solver["warm_start"]
+    assert not cold.solver.warm_start and warm.solver.warm_start
     np.testing.assert_allclose(warm.position, cold.position, atol=1e-6)
     # A failed solve forgets the previous solution, so the next one starts cold.
     p.prepare(spec).last = None
-    assert not p.solve(spec, warm_start=True).solver["warm_start"]
+    assert not p.solve(spec, warm_start=True).solver.warm_start
 
 
 def test_repeat_times_each_cold_solve():
     p = planner("fatrop", "condensed")
     result = p.solve(p.create_spec(height=0.10), repeat=3)
-    times = result.solver["solve_times_s"]
+    times = result.solver.solve_times_s
     assert len(times) == 3 and all(t > 0 for t in times)
-    assert result.solver["solve_time_s"] == times[-1]
+    assert result.solver.solve_time_s == times[-1]
 
 
 def test_plan_ids_are_unique():
@@ -106,7 +106,7 @@ def test_xyz_variant_has_no_attitude():
     p = plan(DEFAULT, "ipopt", "seed", "xyz")
     full = plan(DEFAULT, "ipopt", "seed")
     assert np.abs(p.euler).max() == 0.0 and np.abs(p.omega).max() == 0.0
-    assert abs(p.metrics["rise"] - 0.10) < 1e-6
+    assert abs(p.metrics.rise - 0.10) < 1e-6
     # Without the moment balance the vertical motion is the same problem's translational part.
     np.testing.assert_allclose(p.position[:, 2], full.position[:, 2], atol=1e-3)
     q = planner("ipopt", "seed", "xyz")
@@ -116,7 +116,7 @@ def test_xyz_variant_has_no_attitude():
 
 def test_xyz_condensed_with_fatrop():
     p = plan(DEFAULT, "fatrop", "condensed", "xyz")
-    assert p.solver["success"] and abs(p.metrics["rise"] - 0.10) < 1e-6
+    assert p.solver.success and abs(p.metrics.rise - 0.10) < 1e-6
 
 
 def test_fatrop_with_seed_formulation_is_rejected():
@@ -155,7 +155,7 @@ def test_any_number_of_contacts_quadruped(tmp_path):
     p = JumpPlanner(quad, config(), build_default=False)
     result = p.solve(p.create_spec(height=0.08, yaw=0.3))
     assert result.forces.shape == (result.n_knots, 4, 3)
-    assert abs(result.metrics["rise"] - 0.08) < 1e-6
+    assert abs(result.metrics.rise - 0.08) < 1e-6
     assert abs(result.euler[-1, 2] - 0.3) < 1e-6
     res = seed_residuals(result, quad.inertia_matrix, quad.mass)
     assert max(res.values()) < 1e-6, res
@@ -165,14 +165,14 @@ def test_cost_weights_per_request():
     p = planner("fatrop", "condensed")
     base = p.create_spec(height=0.10)
     soft = p.create_spec(height=0.10, weights={"force": (1e-2, 1e-2, 1e-2)})
-    assert soft.shape == base.shape and soft.weights.force == (1e-2, 1e-2, 1e-2)
+    assert soft.schedule.shape == base.schedule.shape and soft.weights.force == (1e-2, 1e-2, 1e-2)
     a, b = p.solve(base), p.solve(soft)
     # Weights are constants of a built NLP: other weights, other NLP; the same ones, reused.
     assert p.prepare(soft) is not p.prepare(base)
     assert p.prepare(p.create_spec(height=0.10, weights=soft.weights)) is p.prepare(soft)
     # A heavier force penalty lowers the peak force of the same jump.
-    assert b.metrics["peak_force"] < a.metrics["peak_force"] - 1.0
-    assert abs(b.metrics["rise"] - 0.10) < 1e-6
+    assert b.metrics.peak_force < a.metrics.peak_force - 1.0
+    assert abs(b.metrics.rise - 0.10) < 1e-6
 
 
 def test_weights_as_parameters_give_the_same_plan():
@@ -248,19 +248,19 @@ def test_fallback_with_time_left_solves_and_is_reported():
     p = JumpPlanner(robot(), cfg, solver="fatrop", formulation="condensed", build_default=False)
     result = p.solve(p.create_spec(height=0.10))
     info = result.solver
-    assert info["success"] and info["name"] == "ipopt" and info["fallback_from"] == "fatrop"
-    assert info["time_limit_s"] == cfg.time_limit_s and info["solve_time_s"] < cfg.time_limit_s
+    assert info.success and info.name == "ipopt" and info.fallback_from == "fatrop"
+    assert info.time_limit_s == cfg.time_limit_s and info.solve_time_s < cfg.time_limit_s
     # The same plan as fatrop's own (the same NLP).
     np.testing.assert_allclose(result.position, plan(DEFAULT).position, atol=1e-6)
 
 
 def test_success_close_to_the_time_limit_is_a_success():
     spec = planner().create_spec(height=0.08, forward=0.20)
-    measured = max(planner().solve(spec, warm_start=False).solver["solve_time_s"]
+    measured = max(planner().solve(spec, warm_start=False).solver.solve_time_s
                    for _ in range(3))
     limit = 1.5 * measured
     p = JumpPlanner(robot(), config().with_(time_limit_s=limit), build_default=False)
     for _ in range(3):
         result = p.solve(spec, warm_start=False)
-        assert result.solver["success"] and result.solver["time_limit_s"] == limit
-        assert result.solver["fallback_from"] is None
+        assert result.solver.success and result.solver.time_limit_s == limit
+        assert result.solver.fallback_from is None

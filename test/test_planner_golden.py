@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from test_planner_support import DEFAULT, plan
 
-from srb_jump_planner.plan import JumpPlan
+from srb_jump_planner.plan import load_plan
 
 GOLDEN = Path(__file__).resolve().parent / "golden" / "default_vertical_plan.json"
 
@@ -28,7 +28,7 @@ def golden():
     if os.environ.get("SRB_UPDATE_GOLDEN"):
         GOLDEN.parent.mkdir(exist_ok=True)
         current.save_json(GOLDEN)
-    return JumpPlan.load_json(GOLDEN), current
+    return load_plan(GOLDEN), current
 
 
 def test_same_schedule(golden):
@@ -36,11 +36,11 @@ def test_same_schedule(golden):
     assert cur.n_knots == ref.n_knots and cur.dt == pytest.approx(ref.dt, rel=1e-12)
     # Knot times (a time step per phase) and the phases with their steps and knot counts.
     np.testing.assert_allclose(cur.t, ref.t, rtol=0, atol=1e-12)
-    assert [ph["name"] for ph in cur.phases] == [ph["name"] for ph in ref.phases]
+    assert [ph.name for ph in cur.phases] == [ph.name for ph in ref.phases]
     for a, b in zip(cur.phases, ref.phases):
-        assert a["knots"] == b["knots"]
+        assert a.knots == b.knots
         for key in ("t_start", "t_end", "dt"):
-            assert a[key] == pytest.approx(b[key], rel=1e-12, abs=1e-15), (a, b)
+            assert getattr(a, key) == pytest.approx(getattr(b, key), rel=1e-12, abs=1e-15), (a, b)
     np.testing.assert_array_equal(cur.phase_index, ref.phase_index)
     np.testing.assert_array_equal(cur.in_contact, ref.in_contact)
     assert cur.request == ref.request
@@ -54,11 +54,12 @@ def test_same_trajectory(golden, key):
 
 def test_same_cost_and_metrics(golden):
     ref, cur = golden
-    assert cur.solver["cost"] == pytest.approx(ref.solver["cost"], rel=1e-6)
+    assert cur.solver.cost == pytest.approx(ref.solver.cost, rel=1e-6)
     for key in ("rise", "flight_rise", "apex_height", "takeoff_height", "flight_time",
                 "peak_force", "max_force_step"):
-        assert cur.metrics[key] == pytest.approx(ref.metrics[key], rel=1e-5, abs=1e-9), key
+        want = getattr(ref.metrics, key)
+        assert getattr(cur.metrics, key) == pytest.approx(want, rel=1e-5, abs=1e-9), key
     # A vertical jump stays level and its wheels stay put (up to the solver tolerance).
     for key in ("max_abs_roll", "max_abs_pitch", "max_wheel_travel"):
-        assert cur.metrics[key] == pytest.approx(ref.metrics[key], abs=1e-6), key
-        assert cur.metrics[key] < 1e-6, key
+        assert getattr(cur.metrics, key) == pytest.approx(getattr(ref.metrics, key), abs=1e-6), key
+        assert getattr(cur.metrics, key) < 1e-6, key

@@ -20,12 +20,10 @@ NODE = ["-m", "srb_jump_ros.planner_node"]
 def seed_residuals(plan):
     """Largest residuals of the seed's Eqs (1), (3), (6) and (7) on a received plan."""
     # Each knot's own time step (push, flight and landing have their own), from the times.
-    dt = np.diff(np.asarray(plan["t"]))[:, None]
-    m = plan["robot"]["mass"]
-    g = np.asarray(plan["gravity"])
-    p, v = np.asarray(plan["position"]), np.asarray(plan["velocity"])
-    a, f = np.asarray(plan["acceleration"]), np.asarray(plan["forces"])
-    eul, w = np.asarray(plan["euler"]), np.asarray(plan["omega"])
+    dt = np.diff(plan.t)[:, None]
+    m, g = plan.mass, plan.gravity
+    p, v, a, f = plan.position, plan.velocity, plan.acceleration, plan.forces
+    eul, w = plan.euler, plan.omega
     eq1 = a - (f.sum(axis=1) / m + g)
     eq3 = v[1:] - (v[:-1] + dt * a)
     eq6 = p[1:] - (p[:-1] + dt * v[1:])
@@ -69,7 +67,7 @@ def test_valid_call_returns_a_plan_that_satisfies_the_seed_equations(planner):
     plan = msg_to_plan(traj)
     residuals = seed_residuals(plan)
     assert max(residuals.values()) < 1e-6, residuals
-    z = np.asarray(plan["position"])[:, 2]
+    z = plan.position[:, 2]
     assert abs((z.max() - z[0]) - 0.10) < 0.005
     assert traj.t_liftoff < traj.t_touchdown < traj.t_end
 

@@ -64,8 +64,8 @@ def test_wheels_roll_only_along_the_heading_on_the_ground(rolled):
         speed = (h @ step[:2]) / dt
         assert abs(sideways) <= 1e-7, (k, i, sideways)
         assert abs(speed) <= v_max + 1e-6, (k, i, speed)
-    assert rolled.metrics["max_abs_pitch"] <= np.radians(10.0) + 1e-6
-    assert rolled.metrics["max_abs_roll"] <= np.radians(10.0) + 1e-6
+    assert rolled.metrics.max_abs_pitch <= np.radians(10.0) + 1e-6
+    assert rolled.metrics.max_abs_roll <= np.radians(10.0) + 1e-6
 
 
 def test_lateral_jump_does_not_slide_the_wheels():
@@ -73,19 +73,19 @@ def test_lateral_jump_does_not_slide_the_wheels():
     p = plan(LATERAL)
     for k, i, step, _ in stance_steps(p):
         assert abs(step[1]) <= 1e-7, (k, i, step)
-    assert abs(p.metrics["lateral"] - 0.10) <= 0.01
+    assert abs(p.metrics.lateral - 0.10) <= 0.01
 
 
 def test_forward_jump_rolls_the_wheels_with_a_flat_body():
     p = plan(FORWARD)
     m = p.metrics
-    assert m["max_wheel_travel"] > 0.01
+    assert m.max_wheel_travel > 0.01
     # Wheel speed within the limit and the body nearly level (it leans over its wheels).
     speeds = [abs(heading(p, k) @ step[:2]) / dt for k, _, step, dt in stance_steps(p)]
     assert 0.1 < max(speeds) <= robot().max_rolling_speed + 1e-6
-    assert m["max_abs_pitch"] <= np.radians(10.0) + 1e-6
-    assert m["max_abs_pitch"] < np.radians(2.0)
-    assert abs(m["forward"] - 0.20) <= 0.01
+    assert m.max_abs_pitch <= np.radians(10.0) + 1e-6
+    assert m.max_abs_pitch < np.radians(2.0)
+    assert abs(m.forward - 0.20) <= 0.01
     # A forward (backward) ground force at level body needs the wheels behind (ahead of) the
     # CoM, so the moment of the force balances: x_wheel - x_com ~ -z_com F_x / F_z.
     stance = p.in_contact.all(axis=1)
@@ -106,16 +106,16 @@ def test_wheel_travel_metric_is_the_distance_rolled_on_a_diagonal_heading():
     rolls = wheel_rolls(p)
     extent = max(e for e, _ in rolls)
     assert extent > 0.01
-    assert extent - 1e-9 <= p.metrics["max_wheel_travel"] <= max(q for _, q in rolls) + 1e-9
+    assert extent - 1e-9 <= p.metrics.max_wheel_travel <= max(q for _, q in rolls) + 1e-9
 
 
 def test_point_feet_do_not_move_in_stance():
     for request in (DEFAULT, TURN):
         p = plan(request, contacts="point")
-        assert p.metrics["max_wheel_travel"] == 0.0
+        assert p.metrics.max_wheel_travel == 0.0
         for phase, (x, y, yaw) in ((0, (0.0, 0.0, 0.0)),
-                                   (2, (p.request["forward"], p.request["lateral"],
-                                        p.request["yaw"]))):
+                                   (2, (p.request.forward, p.request.lateral,
+                                        p.request.yaw))):
             feet = p.foot_positions[p.phase_index == phase]
             assert np.ptp(feet, axis=0).max() == 0.0
             rz = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
@@ -139,14 +139,14 @@ def test_mixed_wheel_and_point_foot(mixed_robot):
         for phase in (0, 2):
             assert np.ptp(result.foot_positions[result.phase_index == phase][:, 1],
                           axis=0).max() == 0.0
-        assert result.metrics["max_wheel_travel"] > 0.01
+        assert result.metrics.max_wheel_travel > 0.01
         for k, i, step, _ in stance_steps(result, mixed_robot):
             assert abs(step[1]) <= 1e-7 and (i == 0 or not step.any()), (k, i, step)
         res = seed_residuals(result, mixed_robot.inertia_matrix, mixed_robot.mass)
         assert max(res.values()) < 1e-6, res
         results.append(result)
     a, b = results
-    assert a.solver["cost"] == pytest.approx(b.solver["cost"], rel=1e-6)
+    assert a.solver.cost == pytest.approx(b.solver.cost, rel=1e-6)
     assert np.abs(a.position - b.position).max() <= 1e-5
 
 
@@ -167,15 +167,15 @@ def test_constraint_families_follow_the_contact_kinds():
     for family in ("rolling_force", "rolling_speed", "wheel_in_air", "final_wheels"):
         assert family not in fp
     # The tilt bound on every knot, for both.
-    assert fw["tilt"] == fp["tilt"] == 2 * spec.n_knots
+    assert fw["tilt"] == fp["tilt"] == 2 * spec.schedule.n_knots
 
 
 def test_seed_and_condensed_agree_on_a_rolling_forward_jump():
     a = plan(FORWARD, "ipopt", "seed")
     b = plan(FORWARD, "fatrop", "condensed")
-    assert a.solver["name"] == "ipopt" and b.solver["name"] == "fatrop"
-    assert a.metrics["max_wheel_travel"] > 0.01
-    assert a.solver["cost"] == pytest.approx(b.solver["cost"], rel=1e-7)
+    assert a.solver.name == "ipopt" and b.solver.name == "fatrop"
+    assert a.metrics.max_wheel_travel > 0.01
+    assert a.solver.cost == pytest.approx(b.solver.cost, rel=1e-7)
     diff = {k: float(np.abs(getattr(a, k) - getattr(b, k)).max()) for k in ARRAYS}
     for k in ("position", "euler", "velocity", "omega", "foot_positions"):
         assert diff[k] <= 1e-5, diff
@@ -193,19 +193,19 @@ def test_tilt_bound_holds(tilt_planners):
     result = p.solve(p.create_spec(height=0.08, forward=0.20), warm_start=False)
     assert np.abs(result.euler[:, 1]).max() <= np.radians(2.0) + 1e-6
     assert np.abs(result.euler[:, 0]).max() <= np.radians(2.0) + 1e-6
-    assert abs(result.metrics["forward"] - 0.20) <= 0.01
+    assert abs(result.metrics.forward - 0.20) <= 0.01
 
 
 def test_active_tilt_bound_flattens_the_plan(tilt_planners):
     # The 0.20 m forward jump pitches by about 0.55 deg when free: a 0.5 deg bound is active.
     free = plan(FORWARD)
-    assert free.metrics["max_abs_pitch"] > np.radians(0.5) + 1e-4
+    assert free.metrics.max_abs_pitch > np.radians(0.5) + 1e-4
     p = tilt_planners[0.5]
     result = p.solve(p.create_spec(height=0.08, forward=0.20), warm_start=False)
-    assert result.metrics["max_abs_pitch"] == pytest.approx(np.radians(0.5), abs=1e-6)
-    assert abs(result.metrics["forward"] - 0.20) <= 0.01
-    assert abs(result.metrics["rise"] - 0.08) <= 0.005
+    assert result.metrics.max_abs_pitch == pytest.approx(np.radians(0.5), abs=1e-6)
+    assert abs(result.metrics.forward - 0.20) <= 0.01
+    assert abs(result.metrics.rise - 0.08) <= 0.005
     # The same motion costs more under the tighter bound.
-    assert result.solver["cost"] > free.solver["cost"]
+    assert result.solver.cost > free.solver.cost
     res = seed_residuals(result, robot().inertia_matrix, robot().mass)
     assert max(res.values()) < 1e-6, res

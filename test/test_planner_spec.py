@@ -7,6 +7,7 @@ import pytest
 from test_planner_support import config, robot
 
 from srb_jump_planner.errors import InfeasibleError, SpecError
+from srb_jump_planner.schedule import PHASE_NAMES, PHASES, Phase
 from srb_jump_planner.spec import LIFT_SHARE, JumpSpec, max_displacement, max_rise, takeoff_lift
 
 
@@ -16,32 +17,43 @@ def create(**kw):
 
 def test_default_spec_schedule():
     spec = create(height=0.10)
+    sched = spec.schedule
     assert spec.jump_type == "vertical"
     assert spec.stand_height == robot().stand_height.default
     # Fixed knot counts from the config; each phase's step is its duration over its knots.
-    assert spec.shape == config().knots == (18, 14, 18)
-    assert spec.push_duration == pytest.approx(config().push_duration)
-    assert spec.landing_duration == pytest.approx(config().landing_duration)
-    for dt, duration, n in ((spec.dt_push, spec.push_duration, spec.n_push),
-                            (spec.dt_flight, spec.flight_duration, spec.n_flight),
-                            (spec.dt_landing, spec.landing_duration, spec.n_landing)):
-        assert dt == pytest.approx(duration / n, rel=1e-12)
-    assert spec.dt == spec.dt_flight
-    np.testing.assert_array_equal(spec.knot_dt, [spec.dt_push] * 18 + [spec.dt_flight] * 14
-                                  + [spec.dt_landing] * 18)
-    assert spec.knot_dt.sum() == pytest.approx(spec.push_duration + spec.flight_duration
-                                               + spec.landing_duration, rel=1e-12)
+    assert sched.shape == config().knots == (18, 14, 18)
+    assert sched.duration(Phase.PUSH) == pytest.approx(config().durations[Phase.PUSH])
+    assert sched.duration(Phase.LANDING) == pytest.approx(config().durations[Phase.LANDING])
+    for phase in PHASES:
+        assert sched.dt(phase) == pytest.approx(sched.duration(phase) / sched.n(phase),
+                                                rel=1e-12)
+    assert sched.steps == tuple(sched.dt(p) for p in PHASES)
+    np.testing.assert_array_equal(sched.phase_index(), [0] * 18 + [1] * 14 + [2] * 18)
+    assert sched.start(Phase.LANDING) == pytest.approx(sched.duration(Phase.PUSH)
+                                                       + sched.duration(Phase.FLIGHT))
     # Height = lift of the push + flight rise; the flight time follows the flight rise.
     lift = min(config().takeoff_fraction * (robot().leg_extension - spec.stand_height), 0.05)
     assert spec.takeoff_height == pytest.approx(spec.stand_height + lift)
     assert spec.takeoff_lift == pytest.approx(lift)
     assert spec.flight_rise == pytest.approx(0.10 - lift)
     assert spec.takeoff_speed == pytest.approx(math.sqrt(2 * robot().g * spec.flight_rise))
-    assert spec.flight_duration == pytest.approx(2 * math.sqrt(2 * spec.flight_rise
-                                                               / robot().g))
-    assert spec.n_flight * spec.dt == pytest.approx(spec.flight_duration)
-    assert spec.n_knots == spec.n_push + spec.n_flight + spec.n_landing
-    assert spec.to_dict()["height"] == 0.10
+    assert sched.duration(Phase.FLIGHT) == pytest.approx(2 * math.sqrt(2 * spec.flight_rise
+                                                                       / robot().g))
+    assert sched.n(Phase.FLIGHT) * sched.dt(Phase.FLIGHT) == \
+        pytest.approx(sched.duration(Phase.FLIGHT))
+    assert sched.n_knots == sum(sched.knots) == 50
+    request = spec.to_request().to_dict()
+    assert request["height"] == 0.10 and request["n_push"] == 18
+    assert request["dt_flight"] == sched.dt(Phase.FLIGHT)
+
+
+def test_phases_are_defined_once():
+    assert [p.label for p in PHASES] == ["push", "flight", "landing"] == list(PHASE_NAMES)
+    assert [int(p) for p in PHASES] == [0, 1, 2]
+    assert [p.in_contact for p in PHASES] == [True, False, True]
+    assert Phase.of_label("flight") is Phase.FLIGHT
+    with pytest.raises(ValueError, match="push, flight, landing"):
+        Phase.of_label("hover")
 
 
 @pytest.mark.parametrize("kw, jump_type", [
@@ -89,13 +101,12 @@ def test_dt_max_is_gone():
 
 def test_knots_from_config_set_the_steps():
     spec = JumpSpec.create(robot(), config().with_(knots=(10, 20, 30)), height=0.10)
-    assert spec.shape == (10, 20, 30) and spec.n_knots == 60
-    base = create(height=0.10)
+    sched, base = spec.schedule, create(height=0.10).schedule
+    assert sched.shape == (10, 20, 30) and sched.n_knots == 60
     # The same durations, other steps.
-    assert spec.flight_duration == pytest.approx(base.flight_duration)
-    assert spec.dt_push == pytest.approx(base.push_duration / 10)
-    assert spec.dt_flight == pytest.approx(base.flight_duration / 20)
-    assert spec.dt_landing == pytest.approx(base.landing_duration / 30)
+    assert sched.durations == pytest.approx(base.durations)
+    for phase, n in zip(PHASES, (10, 20, 30)):
+        assert sched.dt(phase) == pytest.approx(base.duration(phase) / n)
 
 
 def test_xyz_model_rejects_turns():
@@ -136,13 +147,14 @@ def test_infeasible_displacement_states_the_bound():
     assert err.value.field == "forward"
     assert str(err.value).startswith("INFEASIBLE: forward:")
     spec = create(height=0.05)
-    bound = max_displacement(robot(), config(), 0, spec.push_duration, spec.flight_duration)
+    push, flight = (spec.schedule.duration(p) for p in (Phase.PUSH, Phase.FLIGHT))
+    bound = max_displacement(robot(), config(), 0, push, flight)
     assert err.value.bound == pytest.approx(bound)
     assert f"2.000 m exceeds the achievable {bound:.3f} m" in str(err.value)
     with pytest.raises(InfeasibleError, match="lateral") as err:
         create(height=0.05, lateral=-2.0)
     assert err.value.field == "lateral"
-    side = max_displacement(robot(), config(), 1, spec.push_duration, spec.flight_duration)
+    side = max_displacement(robot(), config(), 1, push, flight)
     assert f"achievable {side:.3f} m" in str(err.value)
     # Just inside the bound is accepted (the spec does not reject what may be solvable).
     assert create(height=0.05, forward=0.99 * bound).forward == pytest.approx(0.99 * bound)
@@ -173,7 +185,7 @@ def test_takeoff_height_splits_the_rise(height, stand):
     assert lift <= height / 2 + 1e-12
     assert spec.flight_rise == pytest.approx(height - lift, abs=1e-15)
     assert spec.takeoff_height < r.leg_extension
-    assert spec.to_dict()["takeoff_height"] == spec.takeoff_height
+    assert spec.to_request().to_dict()["takeoff_height"] == spec.takeoff_height
 
 
 @pytest.mark.parametrize("kw", [dict(forward=0.20), dict(lateral=-0.05), dict(yaw=0.5), {}],
@@ -195,7 +207,7 @@ def test_takeoff_fraction_from_config():
     assert low.takeoff_lift == pytest.approx(0.2 * extension)
     assert high.takeoff_lift == pytest.approx(min(0.8 * extension, 0.10))
     # A higher take-off needs less flight: shorter flight time, lower take-off speed.
-    assert high.flight_duration < low.flight_duration
+    assert high.schedule.duration(Phase.FLIGHT) < low.schedule.duration(Phase.FLIGHT)
     assert high.takeoff_speed < low.takeoff_speed
 
 

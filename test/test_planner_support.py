@@ -56,7 +56,7 @@ def plan(request=DEFAULT, solver="fatrop", formulation="condensed", model="srb",
 
 def heading(p, k):
     """(cos ψ, sin ψ) rolling direction of knot k (1..N) of plan `p`: 0 in push, goal yaw after."""
-    yaw = 0.0 if p.phase_index[k - 1] == 0 else p.request["yaw"]
+    yaw = 0.0 if p.phase_index[k - 1] == 0 else p.request.yaw
     return np.array([np.cos(yaw), np.sin(yaw)])
 
 

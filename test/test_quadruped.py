@@ -40,9 +40,9 @@ def jump(planner):
 
 
 def assert_upright_and_settled(result):
-    assert result["success"], result["failed"]
-    assert result["max_abs_pitch"] <= TEN_DEG and result["max_abs_roll"] <= TEN_DEG
-    assert result["settle_time_s"] <= 1.0
+    assert result.success, result.failed
+    assert result.max_abs_pitch <= TEN_DEG and result.max_abs_roll <= TEN_DEG
+    assert result.settle_time_s <= 1.0
 
 
 @pytest.mark.parametrize("height", [0.22, 0.27, 0.30])
@@ -63,20 +63,20 @@ def test_stands_level_at_its_height_with_sensor_noise(height):
 
 def test_vertical_jump_reaches_the_planned_apex(jump):
     r = jump(height=0.15)
-    assert abs(r["apex_error_rel"]) <= 0.05, r["apex_error_rel"]
+    assert abs(r.apex_error_rel) <= 0.05, r.apex_error_rel
     assert_upright_and_settled(r)
 
 
 def test_forward_jump_touches_down_where_planned(jump):
     r = jump(height=0.10, forward=0.30)
-    assert r["landing_error"] <= 0.03
-    assert r["final_position_error"] <= 0.03
+    assert r.landing_error <= 0.03
+    assert r.final_position_error <= 0.03
     assert_upright_and_settled(r)
 
 
 def test_turn_jump_ends_on_the_planned_heading(jump):
     r = jump(height=0.10, yaw=np.pi / 2)
-    assert abs(r["yaw_error"]) <= np.radians(5.0)
+    assert abs(r.yaw_error) <= np.radians(5.0)
     assert_upright_and_settled(r)
 
 
@@ -88,8 +88,8 @@ def test_turn_jump_ends_on_the_planned_heading(jump):
                          ids=["backward", "lateral", "turn+forward", "low stand", "high stand"])
 def test_other_jumps_land_upright(jump, request_):
     r = jump(**request_)
-    assert r["landing_error"] <= 0.03
-    assert abs(r["yaw_error"]) <= np.radians(5.0)
+    assert r.landing_error <= 0.03
+    assert abs(r.yaw_error) <= np.radians(5.0)
     assert_upright_and_settled(r)
 
 

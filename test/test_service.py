@@ -79,7 +79,7 @@ def test_infeasible_answers_name_the_bound(service, robot, config):
     far = service.handle(PlanRequest(height=0.05, forward=3.0))
     assert (far.success, far.error_code) == (False, INFEASIBLE)
     spec = spec_from_request(PlanRequest(height=0.05), robot, config)
-    bound = max_displacement(robot, config, 0, spec.push_duration, spec.flight_duration)
+    bound = max_displacement(robot, config, 0, *spec.schedule.durations[:2])
     assert far.message.startswith("INFEASIBLE: forward:")
     assert f"achievable {bound:.3f} m" in far.message
 
@@ -120,8 +120,8 @@ def test_success_close_to_the_time_limit_is_ok(service, robot, config):
     for _ in range(3):
         outcome = close.handle(request)
         assert (outcome.success, outcome.error_code) == (True, OK), outcome.message
-        assert outcome.plan.solver["time_limit_s"] == limit
-        assert outcome.plan.solver["fallback_from"] is None
+        assert outcome.plan.solver.time_limit_s == limit
+        assert outcome.plan.solver.fallback_from is None
 
 
 def test_error_codes_are_the_service_constants():
@@ -174,10 +174,14 @@ def test_echoed_numbers_and_strings_are_shortened(service):
 
 
 def test_shortening_helpers():
-    from srb_jump_planner.service import MAX_MESSAGE, format_number, shorten, shorten_message
+    from srb_jump_planner.safe_io import shorten
+    from srb_jump_planner.service import MAX_ECHO, MAX_MESSAGE, format_number, shorten_message
 
-    assert shorten("vertical") == "vertical"
-    assert shorten("x" * 41) == "x" * 37 + "... (41 characters)"
+    assert shorten("vertical", MAX_ECHO) == "vertical"
+    assert shorten("x" * 41, MAX_ECHO) == "x" * 37 + "... (41 characters)"
+    # The one cutter of the packages: counted, exact to the limit, or on one line.
+    assert shorten("x" * 41, 40, count=False) == "x" * 37 + "..."
+    assert shorten("a\n  b" + "c" * 50, 10, one_line=True, count=False) == "a bcccc..."
     assert format_number(1e308) == "1e+308" and format_number(0.1 + 0.2) == "0.3"
     text = f"rise {1e308:.3f} m, {-1e300:.2f} m and 0.125 m; plan 20261215T144430-c4"
     assert shorten_message(text) == "rise 1e+308 m, -1e+300 m and 0.125 m; plan 20261215T144430-c4"
@@ -198,4 +202,4 @@ def test_the_time_limit_bounds_the_whole_request(robot, config):
         if outcome.error_code == TIMEOUT:
             assert outcome.solve_time >= limit and not outcome.success
         else:
-            assert outcome.solve_time >= outcome.plan.solver["solve_time_s"]
+            assert outcome.solve_time >= outcome.plan.solver.solve_time_s

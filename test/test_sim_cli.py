@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 from PIL import Image
+from reference_plan import planner_or_reference_plan
 
-from sim_bridge.reference_plan import planner_or_reference_plan
 from srb_jump_apps.cli import main
 
 

@@ -118,10 +118,10 @@ def test_perturbation_parses_all_keys():
 
 
 def test_a_planning_only_description_cannot_be_simulated(tmp_path):
-    data = load_robot("wheel_biped").to_dict()
+    wheels = load_robot("wheel_biped")
     raw = yaml.safe_load(open(config_path("robots", "wheel_biped", "robot.yaml")))
     raw.pop("model")
-    raw.update(name="srb_only", mass=data["mass"], inertia=data["inertia"],
+    raw.update(name="srb_only", mass=wheels.mass, inertia=[list(r) for r in wheels.inertia],
                gravity=[0, 0, -9.81], wheel_radius=0.06, wheel_torque_limit=5.0)
     path = tmp_path / "srb_only.yaml"
     path.write_text(yaml.safe_dump(raw))
@@ -155,3 +155,68 @@ def test_bad_robot_folders_name_the_field(tmp_path, mutate, field, words):
     with pytest.raises(ConfigError, match=words) as info:
         load_robot(str(folder))
     assert info.value.field == field
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_the_mjcf_is_compiled_once_per_simulation(name, monkeypatch):
+    from sim_bridge.simulation import Simulation
+
+    real, paths = mujoco.MjModel.from_xml_path, []
+
+    def counted(path, *args, **kwargs):
+        paths.append(path)
+        return real(path, *args, **kwargs)
+
+    monkeypatch.setattr(mujoco.MjModel, "from_xml_path", staticmethod(counted))
+    sim = Simulation(robot=name)
+    # Compiled by load_robot; the simulator's model is a copy, the controllers read the robot's.
+    assert len(paths) == 1, paths
+    assert sim.model is not sim.robot.mj_model
+    if name == "quadruped":
+        assert sim.stance.model is sim.robot.mj_model
+    # A loaded robot is not compiled again.
+    Simulation(robot=sim.robot)
+    assert len(paths) == 1, paths
+
+
+def test_a_perturbed_simulation_leaves_the_shared_model_alone():
+    from sim_bridge.simulation import Simulation
+
+    robot = load_robot("quadruped")
+    masses = robot.mj_model.body_mass.copy()
+    sim = Simulation(robot=robot, perturb=Perturbation(mass=1.2, friction=0.5))
+    np.testing.assert_array_equal(robot.mj_model.body_mass, masses)
+    np.testing.assert_allclose(sim.model.body_mass[1:], 1.2 * masses[1:])
+    assert sim.model.geom_friction[sim.rm.floor_geom, 0] == 0.5
+    # The wheels' force limit along the heading is the planner's (robot.max_rolling_force).
+    wheels = load_robot("wheel_biped")
+    assert Simulation(robot=wheels).qp is not None
+    assert wheels.max_rolling_force == pytest.approx(
+        min(leg.wheel_torque / leg.radius for leg in RobotModel(robot=wheels).legs))
+
+
+def test_sim_config_is_the_yaml_typed_and_checked_against_it(tmp_path):
+    from sim_bridge.config import load_sim_config
+    from sim_bridge.plan_gate import GateLimits
+
+    raw = yaml.safe_load(config_path("sim.yaml").read_text())
+    cfg = load_sim_config()
+    # config/sim.yaml is the one set of defaults: every value comes from it, typed.
+    assert cfg.control_dt == raw["control_dt"] and cfg.push.kp_pos == tuple(raw["push"]["kp_pos"])
+    assert isinstance(cfg.plan_gate, GateLimits)
+    assert cfg.plan_gate.max_points == raw["plan_gate"]["max_points"]
+    assert dict(cfg.plan_gate.dynamics) == raw["plan_gate"]["dynamics"]
+    assert cfg.plan_gate == GateLimits.from_config()
+    over = load_sim_config(overrides={"plan_gate": {"dynamics": {"eq1": 0.5}}})
+    assert dict(over.plan_gate.dynamics)["eq1"] == 0.5 and over.push == cfg.push
+    for overrides, word in (({"push": {"bogus": 1.0}}, "unknown key"),
+                            ({"push": {"foot_relative": 1}}, "true or false"),
+                            ({"push": {"kp_pos": [1.0, 2.0]}}, "list of 3 numbers"),
+                            ({"plan_gate": {"max_points": 20.5}}, "not an integer"),
+                            ({"plan_gate": {"com_height": "low"}}, "list of 2 numbers"),
+                            ({"settle": {"hold": "long"}}, "not a number")):
+        with pytest.raises(ValueError, match=word):
+            load_sim_config(overrides=overrides)
+    path = tmp_path / "mine.yaml"
+    path.write_text("fall:\n  max_tilt: 0.5\n")
+    assert load_sim_config(path).fall.max_tilt == 0.5

@@ -1,7 +1,8 @@
-"""The end of a jump: settling, and its result (`srb_jump_result/1`)."""
+"""The end of a jump: settling, and its result (a `sim_bridge.result.JumpResult`)."""
 
 import numpy as np
 
+from sim_bridge.result import JumpResult
 from srb_jump_planner.rotation import wrap_angle
 
 
@@ -12,14 +13,15 @@ def is_settled(truth, pitch_rate, settle):
 
 
 def evaluate(j, truth, final_com, fall_reason, cfg, control_rate_hz, perturb):
-    """The result dict of the finished jump `j` (a JumpState).
+    """The JumpResult of the finished jump `j` (a JumpState).
 
     truth: ground truth now; final_com: true CoM now; fall_reason: "" unless it fell;
     cfg: the SimConfig (settle window, result tolerances).
     """
     plan = j.plan
     fell = fall_reason != ""
-    planned_apex = float(np.max(plan.position[:, 2]) - plan.position[0, 2])
+    # The plan's own apex (its metrics): what the planner reports is what is graded.
+    planned_apex = plan.rise
     achieved = float(j.max_z - j.start_com[2])
     td_plan = j.origin + j.rz @ plan.knot_state(j.t_td_plan)[0]
     landing_error = (float(np.linalg.norm(j.td_com[:2] - td_plan[:2]))
@@ -32,7 +34,7 @@ def evaluate(j, truth, final_com, fall_reason, cfg, control_rate_hz, perturb):
     yaw_error_td = (float(wrap_angle(j.td_yaw - yaw_td_plan))
                     if j.touchdown is not None else float("nan"))
     z_to_plan = plan.knot_state(j.t_push_end)[0][2] + j.origin[2]
-    planned_flight_rise = float(np.max(plan.position[:, 2]) + j.origin[2] - z_to_plan)
+    planned_flight_rise = float(plan.position[0, 2] + planned_apex + j.origin[2] - z_to_plan)
     achieved_flight_rise = (float(j.max_z - j.liftoff_z) if j.liftoff is not None
                             else 0.0)
     settled = (not fell and j.settle_time is not None and j.touchdown is not None
@@ -58,42 +60,41 @@ def evaluate(j, truth, final_com, fall_reason, cfg, control_rate_hz, perturb):
         failed.append("no touchdown" if j.touchdown is None else
                       f"touchdown {landing_error:.3f} m from the plan's, above "
                       f"{rc.landing_tolerance:.3f} m (result.landing_tolerance)")
-    result = {
-        "format": "srb_jump_result/1",
-        "plan_id": plan.plan_id,
-        "success": not failed,
-        "failed": failed,
-        "fell": bool(fell),
-        "fall_reason": fall_reason if fell else "",
-        "planned_apex": planned_apex,
-        "achieved_apex": achieved,
-        "apex_error": float(apex_error),
-        "apex_error_rel": float(apex_error_rel),
-        "landing_error": landing_error,
-        "final_position_error": float(np.linalg.norm(final_com[:2] - planned_end[:2])),
-        "planned_landing": td_plan[:2].tolist(),
-        "achieved_landing": (j.td_com[:2].tolist() if j.touchdown is not None
-                             else None),
-        "planned_yaw": float(plan.euler[-1, 2]),
-        "achieved_yaw": float(wrap_angle(yaw_final - j.yaw0)),
-        "yaw_error": yaw_error,
-        "yaw_error_touchdown": yaw_error_td,
-        "planned_flight_rise": planned_flight_rise,
-        "achieved_flight_rise": achieved_flight_rise,
-        "max_abs_pitch": float(j.max_pitch),
-        "max_abs_roll": float(j.max_roll),
-        "tracking_rms": float(np.sqrt(np.mean(j.err2))) if j.err2 else float("nan"),
-        "settled": bool(settled),
-        "settle_time_s": (float(j.settle_time - j.touchdown)
-                          if settled else None),
-        "flight_time_s": (float(j.touchdown - j.liftoff)
-                          if j.touchdown is not None and j.liftoff is not None else None),
-        "planned_flight_time_s": float(j.t_td_plan - j.t_push_end),
-        "jump_start_s": float(j.t0),
-        "control_rate_hz": float(control_rate_hz),
-        "qp_solve_us_median": float(np.median(qp)),
-        "qp_solve_us_max": float(np.max(qp)),
-        "qp_solves": len(j.qp_us),
-        "perturb": perturb.as_dict(),
-    }
-    return result
+    return JumpResult(
+        plan_id=plan.plan_id,
+        success=not failed,
+        failed=tuple(failed),
+        fell=bool(fell),
+        fall_reason=fall_reason if fell else "",
+        planned_apex=planned_apex,
+        achieved_apex=achieved,
+        apex_error=float(apex_error),
+        apex_error_rel=float(apex_error_rel),
+        landing_error=landing_error,
+        final_position_error=float(np.linalg.norm(final_com[:2] - planned_end[:2])),
+        planned_landing=tuple(float(x) for x in td_plan[:2]),
+        achieved_landing=(tuple(float(x) for x in j.td_com[:2]) if j.touchdown is not None
+                          else None),
+        planned_yaw=float(plan.euler[-1, 2]),
+        achieved_yaw=float(wrap_angle(yaw_final - j.yaw0)),
+        yaw_error=yaw_error,
+        yaw_error_touchdown=yaw_error_td,
+        planned_flight_rise=planned_flight_rise,
+        achieved_flight_rise=achieved_flight_rise,
+        max_abs_pitch=float(j.max_pitch),
+        max_abs_roll=float(j.max_roll),
+        tracking_rms=float(np.sqrt(np.mean(j.err2))) if j.err2 else float("nan"),
+        settled=bool(settled),
+        settle_time_s=float(j.settle_time - j.touchdown) if settled else None,
+        flight_time_s=(float(j.touchdown - j.liftoff)
+                       if j.touchdown is not None and j.liftoff is not None else None),
+        planned_flight_time_s=float(j.t_td_plan - j.t_push_end),
+        jump_start_s=float(j.t0),
+        control_rate_hz=float(control_rate_hz),
+        qp_solve_us_median=float(np.median(qp)),
+        qp_solve_us_max=float(np.max(qp)),
+        qp_solves=len(j.qp_us),
+        perturb=perturb,
+        log=tuple(j.log),
+        plan=plan,
+    )

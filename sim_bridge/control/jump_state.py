@@ -7,20 +7,34 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from srb_jump_planner.rotation import rot_z
+from srb_jump_planner.schedule import PHASES, Phase
 
 
 class Mode(str, enum.Enum):
-    """Controller state machine."""
+    """Controller state machine: standing and armed, the jump's phases, fallen.
+
+    The jump modes are the schedule's phases (`Mode.of(phase)`, `mode.phase`).
+    """
 
     STANDING = "STANDING"
     ARMED = "ARMED"
-    PUSH = "PUSH"
-    FLIGHT = "FLIGHT"
-    LANDING = "LANDING"
+    PUSH = Phase.PUSH.mode
+    FLIGHT = Phase.FLIGHT.mode
+    LANDING = Phase.LANDING.mode
     FALLEN = "FALLEN"
 
+    @classmethod
+    def of(cls, phase):
+        """The mode of a jump phase."""
+        return cls(Phase(phase).mode)
 
-JUMPING = (Mode.PUSH, Mode.FLIGHT, Mode.LANDING)
+    @property
+    def phase(self):
+        """The jump phase of this mode (None for STANDING, ARMED, FALLEN)."""
+        return next((p for p in PHASES if p.mode == self.value), None)
+
+
+JUMPING = tuple(Mode.of(p) for p in PHASES)
 
 
 @dataclass
@@ -36,7 +50,7 @@ class PlanReference:
     f: np.ndarray           # contact forces (C x 3) [N]
     contact: np.ndarray     # contact flags (C,)
     feet: np.ndarray        # contact points (C x 3) [m]
-    phase: int              # 0 push, 1 flight, 2 landing
+    phase: Phase            # the plan's phase at that time
 
 
 @dataclass
@@ -80,7 +94,7 @@ class JumpState:
         The landing posture's CoM height is kept within [min_height, max_height] [m].
         """
         yaw0 = float(meas.euler[2])
-        t_push_end = plan.phase_time("push", "t_end")
+        t_push_end = plan.phase_end(Phase.PUSH)
         # The plan's flight is the parabola through its knots (semi-implicit Euler), which
         # leaves the last push knot slower by g dt/2 than the end-of-interval velocity that
         # continuous physics reaches under the same force. Releasing the push early by tau,
@@ -90,7 +104,7 @@ class JumpState:
         if a_push > 0:
             g = float(np.linalg.norm(plan.gravity))
             t_push_end -= min(0.5 * plan.dt, 0.5 * plan.dt * g / a_push)
-        t_td_plan = plan.phase_time("landing", "t_start")
+        t_td_plan = plan.phase_start(Phase.LANDING)
         # Landing posture: the plan's CoM height at touchdown (legs long, little motion in
         # flight, so the base keeps its attitude), plus the configured extension.
         z_td = plan.knot_state(t_td_plan)[0][2]
@@ -112,4 +126,4 @@ class JumpState:
             a=rz @ plan.acceleration[k], wd=rz @ plan.omega_dot[k],
             f=plan.forces[k] @ rz.T, contact=plan.in_contact[k],
             feet=(plan.foot_positions[k] @ rz.T) + self.origin * [1, 1, 0],
-            phase=int(plan.phase_index[k]))
+            phase=Phase(int(plan.phase_index[k])))

@@ -10,7 +10,7 @@ import numpy as np
 
 from sim_bridge.control.evaluation import is_settled
 from sim_bridge.control.jump_state import Mode
-from sim_bridge.control.point_stance import attitude_error
+from srb_jump_planner.rotation import attitude_error
 
 
 def track_plan(sim, tp):

@@ -35,19 +35,7 @@ import mujoco
 import numpy as np
 
 from sim_bridge.control.stance import StanceController
-from srb_jump_planner.mjcf import load_model
-from srb_jump_planner.rotation import euler_zyx_to_quat, rotation_zyx
-
-
-def attitude_error(euler_des, euler):
-    """World-frame rotation vector from the attitude `euler` to `euler_des` (small angles)."""
-    q_des = euler_zyx_to_quat(euler_des)
-    q_cur = euler_zyx_to_quat(euler)
-    q_err = np.zeros(4)
-    mujoco.mju_mulQuat(q_err, q_des, np.array([q_cur[0], -q_cur[1], -q_cur[2], -q_cur[3]]))
-    if q_err[0] < 0:
-        q_err = -q_err
-    return 2.0 * q_err[1:4]
+from srb_jump_planner.rotation import attitude_error, rotation_zyx
 
 
 def smooth_step(s):
@@ -72,7 +60,8 @@ class PointStance(StanceController):
 
     def __init__(self, sim):
         super().__init__(sim)
-        self.model = load_model(sim.robot.model_path)
+        # The robot's model as loaded (shared, read only here): what the controller believes.
+        self.model = sim.robot.mj_model
         self.data = mujoco.MjData(self.model)
         nv = self.model.nv
         self.gravity = self.model.opt.gravity.copy()

@@ -27,7 +27,8 @@ from srb_jump_apps.axes import parse_axis
 from srb_jump_apps.process import CliError
 from srb_jump_apps.sweep import cases as sweep_cases
 from srb_jump_apps.sweep.cases import AXES, PERTURB_KEYS, SEED_MAX, SweepDefinition
-from srb_jump_apps.sweep.store import ResultStore, StoreError, write_atomic, write_table
+from srb_jump_apps.sweep.store import ResultStore, StoreError, write_table
+from srb_jump_planner.safe_io import write_atomic
 
 MAX_CASES = 1_000_000
 

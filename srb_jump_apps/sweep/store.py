@@ -16,10 +16,11 @@ import json
 import math
 import os
 import signal
-import tempfile
 import time
 from contextlib import contextmanager
 from pathlib import Path
+
+from srb_jump_planner.safe_io import write_atomic
 
 FORMAT = "srb_jump_sweep/1"
 MANIFEST = "sweep.json"
@@ -145,19 +146,6 @@ class ResultStore:
         return rows
 
 
-def write_atomic(path, text):
-    """Write text to path through a temp file in the same folder (no half file on a stop)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def write_table(rows, folder, kind="parquet"):
     """The rows as results.parquet (pyarrow) or results.csv; returns the path written."""
     folder = Path(folder)
@@ -176,14 +164,9 @@ def write_table(rows, folder, kind="parquet"):
             flat = [_flat(r, json_nested=True) for r in rows]
             table = pa.table({k: [r.get(k) for r in flat] for k in columns})
         table = _typed_nulls(table, pa)
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".results.", suffix=".parquet")
-        os.close(fd)
-        try:
-            pq.write_table(table, tmp)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        sink = pa.BufferOutputStream()
+        pq.write_table(table, sink)
+        write_atomic(path, sink.getvalue().to_pybytes())
         return path
     import csv
     import io

@@ -19,9 +19,10 @@ Row fields (JSON types; None where a value does not exist, e.g. after a failed p
     sim_status       "ok" | "error" (the simulator raised, e.g. the plan gate refused the
                      plan) | None (not simulated)
     sim_error        the simulator's message
-    every public field of the srb_jump_result/1 dict (success, failed, fell, fall_reason,
-    planned_apex, achieved_apex, apex_error, apex_error_rel, landing_error, ..., perturb,
-    sim_time_s, wall_time_s, real_time_factor, ...), its `format` as result_format
+    every field of the run's JumpResult as its srb_jump_result/1 file has it (success,
+    failed, fell, fall_reason, planned_apex, achieved_apex, apex_error, apex_error_rel,
+    landing_error, ..., perturb, sim_time_s, wall_time_s, real_time_factor, ...), its
+    `format` as result_format
     success          the case succeeded: planned, simulated, and the result's success
     failure          one line: why the case failed ("" when it succeeded)
     reproduce        the command that reproduces the case (failed cases; "" otherwise)
@@ -29,7 +30,6 @@ Row fields (JSON types; None where a value does not exist, e.g. after a failed p
 """
 
 import gc
-import json
 import os
 import time
 
@@ -87,17 +87,17 @@ def run_case(case):
         row.update(plan_status=status, plan_error=str(exc))
     if plan is not None:
         s, m = plan.solver, plan.metrics
-        row.update(plan_status="ok", plan_id=plan.plan_id, solver=s.get("name"),
-                   fallback_from=s.get("fallback_from"), solver_status=str(s.get("status")),
-                   iterations=s.get("iterations"), solve_time_s=s.get("solve_time_s"),
-                   setup_time_s=s.get("setup_time_s"), plan_rise=m.get("rise"),
-                   plan_flight_time=m.get("flight_time"), plan_peak_force=m.get("peak_force"),
-                   plan_max_abs_pitch=m.get("max_abs_pitch"),
-                   plan_max_abs_roll=m.get("max_abs_roll"),
-                   plan_max_force_step=m.get("max_force_step"))
+        row.update(plan_status="ok", plan_id=plan.plan_id, solver=s.name,
+                   fallback_from=s.fallback_from, solver_status=str(s.status),
+                   iterations=s.iterations, solve_time_s=s.solve_time_s,
+                   setup_time_s=s.setup_time_s, plan_rise=m.rise,
+                   plan_flight_time=m.flight_time, plan_peak_force=m.peak_force,
+                   plan_max_abs_pitch=m.max_abs_pitch, plan_max_abs_roll=m.max_abs_roll,
+                   plan_max_force_step=m.max_force_step)
         if case.plans_dir:
-            _save_plan(plan, os.path.join(case.plans_dir, f"{case.case_id}.json"))
-        row.update(simulate(case, plan.to_dict()))
+            plan.save_json(os.path.join(case.plans_dir, f"{case.case_id}.json"), indent=None)
+        # The planner's robot (loaded once per worker) runs it: no compilation per case.
+        row.update(simulate(case, plan, robot=planner.robot))
     row["success"] = bool(row["plan_status"] == "ok" and row.get("sim_status") == "ok"
                           and row.get("success"))
     row["failure"] = "" if row["success"] else failure_text(row)
@@ -111,21 +111,23 @@ def run_case(case):
     return row
 
 
-def simulate(case, plan_dict):
-    """Run the plan headless with the case's perturbation; the result fields of the row."""
-    from sim_bridge.runner import public_result, run_jump
+def simulate(case, plan, robot=None):
+    """Run the plan (a JumpPlan) headless with the case's perturbation; the row's fields.
+
+    robot: the case's robot as loaded (a RobotConfig; default: load `case.robot`).
+    The row holds the result's fields as its file has them (srb_jump_result/1), with the
+    file's `format` as result_format.
+    """
+    from sim_bridge.runner import run_jump
 
     try:
-        result = public_result(run_jump(plan_dict, perturb=case.perturb_text,
-                                        stand_time=case.stand_time,
-                                        settle_time=case.settle_time,
-                                        config=case.sim_config, keep_log=False,
-                                        robot=case.robot))
+        result = run_jump(plan, perturb=case.perturb_text, stand_time=case.stand_time,
+                          settle_time=case.settle_time, config=case.sim_config,
+                          keep_log=False, robot=robot or case.robot).to_dict()
     except Exception as exc:  # noqa: BLE001 - the case's outcome (e.g. a refused plan)
         return {"sim_status": "error", "sim_error": f"{type(exc).__name__}: {exc}",
                 "success": False}
     result["result_format"] = result.pop("format", None)
-    result.pop("_plan", None)
     return dict(result, sim_status="ok", sim_error=None)
 
 
@@ -209,13 +211,6 @@ def _without_source(config):
         return config.with_(source="")
     except (TypeError, ValueError):
         return config
-
-
-def _save_plan(plan, path):
-    tmp = f"{path}.{os.getpid()}.tmp"
-    with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(plan.to_dict(), fh)
-    os.replace(tmp, path)
 
 
 def _trim_heap():

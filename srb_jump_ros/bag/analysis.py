@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from srb_jump_planner.rotation import quat_to_euler
+from srb_jump_planner.rotation import quat_to_euler_zyx
+from srb_jump_planner.schedule import Phase
 
 PLAN_TOPIC = "/jump_trajectory"
 RESULT_TOPIC = "/jump_result"
@@ -30,6 +31,7 @@ STATUS_TOPIC = "/sim/status"
 FORCES_TOPIC = "/sim/contact_forces"
 ODOM_TOPIC = "/odom"
 TOPICS = (PLAN_TOPIC, RESULT_TOPIC, TRIGGER_TOPIC, STATUS_TOPIC, FORCES_TOPIC, ODOM_TOPIC)
+PUSH = Phase.PUSH.mode  # SimStatus.mode of the push
 
 RESULT_FIELDS = ("plan_id", "success", "fell", "planned_apex", "achieved_apex", "apex_error",
                  "landing_error", "yaw_error", "max_abs_pitch", "max_abs_roll", "tracking_rms",
@@ -169,7 +171,7 @@ def _jump_start(plan_id, plan_time, statuses, triggers, odom_t0, warnings, resul
     starts = []  # (t_push, t_previous_status, armed plan id)
     prev = None
     for t, msg in statuses:
-        if msg.mode == "PUSH" and (prev is None or prev[1].mode != "PUSH"):
+        if msg.mode == PUSH and (prev is None or prev[1].mode != PUSH):
             armed = msg.armed_plan_id or (prev[1].armed_plan_id if prev else "")
             starts.append((t, prev[0] if prev else -math.inf, armed))
         prev = (t, msg)
@@ -274,7 +276,7 @@ def _compare(data, counts, path, plan_id):
                    m.pose.pose.orientation.y, m.pose.pose.orientation.z] for m in msgs])
     if np.all(q == 0):
         q[:, 0] = 1.0
-    _, opitch, oyaw = quat_to_euler(*q.T)
+    _, opitch, oyaw = quat_to_euler_zyx(q).T
 
     # Plan.
     pt, ppos, peuler, pforce, pcontact = _plan_series(plan)

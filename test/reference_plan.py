@@ -1,4 +1,8 @@
-"""A small analytic jump plan in the `srb_jump_plan/1` format, for tests and benchmarks.
+"""A small analytic jump plan in the `srb_jump_plan/1` JSON form, for tests and benchmarks.
+
+Both helpers return the plan as its file holds it (a JSON object): tests change fields of it
+and write it out; `srb_jump_planner.plan.load_plan` turns it into a JumpPlan. Benchmarks import
+this module with test/ on sys.path.
 
 Push with constant CoM acceleration (forces pointing at the CoM, wheels rolling under it),
 ballistic flight, and a landing phase with constant deceleration. Forward distance and a yaw
@@ -15,7 +19,7 @@ from srb_jump_planner.rotation import rot_z
 
 def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.005,
                    stroke=0.06, robot="wheel_biped", plan_id=None):
-    """Return a plan dict: CoM apex `height` above the stand height, moves `forward` metres.
+    """The plan's JSON object: CoM apex `height` above the stand height, `forward` metres on.
 
     Push: the CoM rises by `stroke` at constant acceleration; the take-off speed carries it the
     rest of the way to the apex; touchdown at the take-off height; landing decelerates over the
@@ -130,7 +134,7 @@ def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.00
 
 
 def planner_or_reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=None):
-    """(plan dict, source): the real planner's plan if it is importable, else the reference.
+    """(plan JSON object, source): the real planner's plan if it solves, else the reference.
 
     source names where the plan came from: "planner:<solver>" or "reference". The planner's
     configured solver is tried first, then IPOPT on the seed formulation; if the planner is
