@@ -16,8 +16,11 @@ export PYTHONDONTWRITEBYTECODE := 1
 setup:
 	@bash tools/setup_env.sh
 
+# Tests that hold a real-time pace or a time limit run alone after the others: on a shared
+# 2-core machine the parallel workers would take the time they measure.
 test: setup
-	$(PYTEST) test
+	$(PYTEST) -m "not timing" test
+	$(PYTHON) -m pytest -q -ra -m timing test
 
 test-fast: setup
 	$(PYTEST) -m unit test

@@ -268,6 +268,7 @@ def session(tmp_path_factory):
         yield env, epoch, tmp
 
 
+@pytest.mark.timing
 def test_kill_at_random_moments_loses_at_most_the_last_second(session):
     env, epoch, tmp = session
     rng = random.Random(SEED)

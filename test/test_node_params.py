@@ -264,6 +264,7 @@ def clock_rate(sim, seconds):
     return (t1 - t0) / (w1 - w0), [t for _, t in got]
 
 
+@pytest.mark.timing
 def test_sim_applies_real_time_factor_and_rates(sim):
     assert sim.set("real_time_factor", 0.5).successful
     rate, _ = clock_rate(sim, 2.0)
@@ -284,6 +285,7 @@ def test_sim_applies_real_time_factor_and_rates(sim):
     assert sim.set("rearm", False).successful and sim.get("rearm") == [False]
 
 
+@pytest.mark.timing
 def test_clock_never_runs_backwards_and_the_pace_holds_after_a_reset(sim):
     client = sim.node.create_client(Trigger, "/sim/reset")
     got = []

@@ -148,6 +148,7 @@ def test_ros2_run_planner_node_serves_ros2_service_call_and_param_get(cli_env, t
     assert group_gone(proc.pid)
 
 
+@pytest.mark.timing
 @needs_ros2
 def test_ros2_launch_plans_jumps_records_and_stops_cleanly_on_ctrl_c(cli_env, tmp_path):
     log, bag = tmp_path / "launch.log", tmp_path / "jump_bag"

@@ -117,6 +117,7 @@ def planner_node(ros_env, tmp_path):
         yield proc, log
 
 
+@pytest.mark.timing
 def test_500_mixed_requests_from_8_clients_are_all_answered_within_the_limit(
         planner_node, ros_domain):
     proc, log = planner_node
