@@ -17,10 +17,11 @@ setup:
 	@bash tools/setup_env.sh
 
 # Tests that hold a real-time pace or a time limit run alone after the others: on a shared
-# 2-core machine the parallel workers would take the time they measure.
+# 2-core machine the parallel workers would take the time they measure. The second pass runs
+# also when the first fails; the status is that of the first failure.
 test: setup
-	$(PYTEST) -m "not timing" test
-	$(PYTHON) -m pytest -q -ra -m timing test
+	$(PYTEST) -m "not timing" test; status=$$?; \
+	$(PYTHON) -m pytest -q -ra -m timing test && exit $$status
 
 test-fast: setup
 	$(PYTEST) -m unit test
