@@ -30,8 +30,14 @@ class Block(importlib.abc.MetaPathFinder):
             raise ImportError('MuJoCo blocked: ' + name)
         return None
 sys.meta_path.insert(0, Block())
-import importlib
-importlib.import_module(sys.argv[1])
+import importlib, traceback
+failed = []
+for module in sys.argv[1].split(','):
+    try:
+        importlib.import_module(module)
+    except Exception:
+        failed.append(module + ': ' + traceback.format_exc(limit=-3))
+sys.exit(chr(10).join(failed) or None)
 """
 
 
@@ -118,12 +124,14 @@ def test_no_import_circles():
     assert not circles, f"modules that import each other around a circle: {circles}"
 
 
-@pytest.mark.parametrize("module", [m for m in ALL if floor(m) < FLOORS.index("srb_jump_ros")])
-def test_imports_without_ros(module):
-    blocked = "ros,mujoco" if floor(module) == 0 else "ros"
-    result = subprocess.run([sys.executable, "-c", BLOCKER, module, blocked],
-                            capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert result.returncode == 0, result.stderr[-2000:]
+@pytest.mark.parametrize("package", FLOORS[:-1])
+def test_imports_without_ros(package):
+    # One interpreter per floor, every module in turn: a blocked import fails the module that
+    # makes it, whichever module ran first.
+    blocked = "ros,mujoco" if package == FLOORS[0] else "ros"
+    result = subprocess.run([sys.executable, "-c", BLOCKER, ",".join(modules(package)), blocked],
+                            capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert result.returncode == 0, result.stderr[-4000:]
 
 
 def test_blocker_really_blocks():

@@ -367,9 +367,15 @@ def test_ros2_param_get_and_set(planner, ros_env):
     ros2, env = ros2_cli(ros_env)
 
     def param(*args):
-        run = subprocess.run(ros2 + ["param", *args, "--no-daemon", "--spin-time", "5"],
-                             env=env, capture_output=True, text=True, timeout=60)
-        return run.stdout + run.stderr
+        # Without a daemon every call spins its whole --spin-time for discovery: a short one,
+        # once more while the node is not found yet.
+        for _ in range(10):
+            run = subprocess.run(ros2 + ["param", *args, "--no-daemon", "--spin-time", "2"],
+                                 env=env, capture_output=True, text=True, timeout=60)
+            out = run.stdout + run.stderr
+            if "Node not found" not in out:
+                return out
+        return out
 
     assert "String value is: fatrop" in param("get", "/planner_node", "solver")
     out = param("set", "/planner_node", "solver", "bogus")

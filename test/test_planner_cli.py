@@ -1,5 +1,7 @@
 """`srb-jump plan` end to end: outputs, summary line, exit codes and messages."""
 
+import contextlib
+import io
 import json
 import subprocess
 import sys
@@ -10,13 +12,31 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_plan(*args, cwd=None):
+def run_plan_process(*args):
+    """`srb-jump plan` as its own process: the console path, exit status and streams."""
     return subprocess.run([sys.executable, "-m", "srb_jump_apps.cli", "plan", *args],
-                          capture_output=True, text=True, cwd=cwd or ROOT, timeout=120)
+                          capture_output=True, text=True, cwd=ROOT, timeout=120)
+
+
+def run_plan(*args):
+    """`srb-jump plan` in this process: the console script's status and streams.
+
+    argparse exits included, without an interpreter start per case; an uncaught exception
+    fails the test as a traceback would.
+    """
+    from srb_jump_apps.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            status = main(["plan", *args])
+        except SystemExit as exc:
+            status = exc.code if isinstance(exc.code, int) else 2
+    return subprocess.CompletedProcess(args, status, out.getvalue(), err.getvalue())
 
 
 def test_default_jump_writes_all_outputs(tmp_path):
-    out = run_plan("--height", "0.10", "--out", str(tmp_path / "plan.json"), "--plot",
+    out = run_plan_process("--height", "0.10", "--out", str(tmp_path / "plan.json"), "--plot",
                    str(tmp_path / "plan.png"), "--export-c", str(tmp_path / "plan.h"), "--csv",
                    str(tmp_path / "plan.csv"), "--repeat", "3")
     assert out.returncode == 0, out.stderr
