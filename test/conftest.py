@@ -25,7 +25,8 @@ ROOT = TEST_DIR.parent
 GROUP_NAMES = ("unit", "sim", "ros")
 _FILES = {
     "unit": (
-        "test_envelope_tool", "test_imports", "test_input_limits", "test_kernel", "test_library",
+        "test_envelope_tool", "test_imports", "test_input_limits", "test_kernel",
+        "test_kinematics", "test_library",
         "test_lint", "test_msg_convert", "test_pacing", "test_planner_cache", "test_planner_cli",
         "test_planner_constraints", "test_planner_dynamics", "test_planner_export",
         "test_planner_formulations", "test_planner_golden", "test_planner_rolling",

@@ -343,9 +343,13 @@ class RayEngine:
                     on_row(row)
                 fill()
         finally:
-            for ref in pending:
-                with contextlib.suppress(Exception):
-                    ray.cancel(ref, force=True)
+            # A local Ray's shutdown ends its workers. Force-cancelling them first races with
+            # tasks that are just finishing, and Ray's core then fails a check and aborts the
+            # driver, rows and all.
+            if self.address != "local":
+                for ref in pending:
+                    with contextlib.suppress(Exception):
+                        ray.cancel(ref, force=True)
 
 
 class Reaper:
