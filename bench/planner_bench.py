@@ -219,8 +219,8 @@ def grid(planner, repeats):
             continue
         first = plans[0].solver
         times = [p.solver.solve_time_s for p in plans]
-        row.update(ok=True, solver=first["name"], fallback_from=first["fallback_from"],
-                   iterations=first["iterations"], first_ms=first["solve_time_s"] * 1e3,
+        row.update(ok=True, solver=first.name, fallback_from=first.fallback_from,
+                   iterations=first.iterations, first_ms=first.solve_time_s * 1e3,
                    median_ms=pct(times, 50),
                    all_fatrop=all(p.solver.name == "fatrop" and p.solver.fallback_from
                                   is None for p in plans),

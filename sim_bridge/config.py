@@ -1,19 +1,19 @@
 """Controller and simulation parameters: config/sim.yaml, typed and validated once.
 
 config/sim.yaml is the base and the one place of every default. Over it come a robot's own
-tuning (`config/robots/<name>/sim.yaml`, if there is one), a user's YAML and explicit
-overrides, each with keys of the base only (an unknown key is an error) and values of the
-base's type (a number, true/false, a list of as many numbers, a mapping). The merged mapping
-is frozen into a typed `SimConfig`: one dataclass per section, so a controller reads
-`cfg.push.kp_pos` and the plan gate `cfg.plan_gate.max_points`.
+tuning (`config/robots/<name>/sim.yaml`, if there is one) and a user's YAML, each with keys of
+the base only (an unknown key is an error) and values of the base's type (a number,
+true/false, a list of as many numbers, a mapping). The merged mapping is frozen into a typed
+`SimConfig`: one dataclass per section, so a controller reads `cfg.push.kp_pos` and the plan
+gate `cfg.plan_gate.max_points`. Changes in code are typed too:
+`cfg.with_("push", kp_pos=(200.0, 200.0, 200.0))` is checked as the same key in a YAML file.
 """
 
-import copy
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from sim_bridge.plan_gate import GateLimits
+from sim_bridge.plan_gate import EQUATIONS, GateLimits
 from srb_jump_planner.resources import config_path
 from srb_jump_planner.safe_io import load_yaml, short
 
@@ -130,7 +130,7 @@ class ResultConfig:
 
 _SECTIONS = {"balance": BalanceConfig, "push": PushConfig, "flight": FlightConfig,
              "landing": LandingConfig, "stance": StanceConfig, "fall": FallConfig,
-             "settle": SettleConfig, "result": ResultConfig}
+             "settle": SettleConfig, "result": ResultConfig, "plan_gate": GateLimits}
 
 
 @dataclass(frozen=True)
@@ -148,33 +148,66 @@ class SimConfig:
     result: ResultConfig
     plan_gate: GateLimits
 
-    @classmethod
-    def from_dict(cls, data):
-        """Freeze a merged config mapping whose values `_merge` has checked against the base."""
-        kw = {"control_dt": float(data["control_dt"]),
-              "plan_gate": GateLimits.from_config(data["plan_gate"])}
-        for name, section in _SECTIONS.items():
-            values = data[name]
-            missing = [f.name for f in dataclasses.fields(section) if f.name not in values]
-            if missing:
-                raise ValueError(f"sim config: {name}.{missing[0]} is missing from the base "
-                                 f"config/sim.yaml")
-            kw[name] = section(**{f.name: _frozen(values[f.name])
-                                  for f in dataclasses.fields(section)})
-        return cls(**kw)
+    def with_(self, section=None, **changes):
+        """Copy with fields of `section` replaced, each checked as that key of a YAML file is.
+
+        section: "push", "plan_gate", "plan_gate.dynamics", ... (None: the top level, e.g.
+        control_dt). ValueError names the key and the type or range it needs.
+        """
+        over = changes
+        for name in reversed(section.split(".")) if section else ():
+            over = {name: over}
+        return _frozen_config(_merge(self.as_dict(), over))
 
     def as_dict(self):
-        """Plain nested dict (for config dumps)."""
-        return dataclasses.asdict(self)
+        """The config as a mapping of config/sim.yaml's shape (for dumps and `with_`)."""
+        out = {"control_dt": self.control_dt}
+        for name in _SECTIONS:
+            record = getattr(self, name)
+            out[name] = {f.name: _yaml_value(getattr(record, f.name))
+                         for f in dataclasses.fields(record)}
+        out["plan_gate"]["dynamics"] = dict(self.plan_gate.dynamics)
+        return out
 
 
-def _frozen(value):
-    """A checked YAML value as a field value: lists become tuples of floats."""
+def _yaml_value(value):
+    """A field value as config/sim.yaml writes it: tuples as lists."""
+    return list(value) if isinstance(value, tuple) else value
+
+
+def _frozen_config(data):
+    """Freeze a merged config mapping whose values `_merge` has checked against the base."""
+    if not 0.0005 <= _number(data["control_dt"], "control_dt") <= 0.002:
+        raise ValueError(f"sim config: control_dt={data['control_dt']} outside 0.0005..0.002 s")
+    kw = {"control_dt": float(data["control_dt"])}
+    for name, section in _SECTIONS.items():
+        values = data[name]
+        missing = [f.name for f in dataclasses.fields(section) if f.name not in values]
+        if missing:
+            raise ValueError(f"sim config: {name}.{missing[0]} is missing from the base "
+                             f"config/sim.yaml")
+        kw[name] = section(**{f.name: (_dynamics(values[f.name]) if f.name == "dynamics"
+                                       else _frozen(values[f.name], f.type))
+                              for f in dataclasses.fields(section)})
+    return SimConfig(**kw)
+
+
+def _dynamics(values):
+    """plan_gate.dynamics as ((equation, tolerance), ...) in the plan gate's EQUATIONS order."""
+    missing = [e for e in EQUATIONS if e not in values]
+    if missing:
+        raise ValueError(f"sim config: plan_gate.dynamics.{missing[0]} is missing from the base "
+                         f"config/sim.yaml")
+    return tuple((e, float(values[e])) for e in EQUATIONS)
+
+
+def _frozen(value, kind):
+    """A checked YAML value as a field of type `kind`: lists become tuples of floats."""
     if isinstance(value, list):
         return tuple(float(v) for v in value)
     if isinstance(value, bool):
         return value
-    return float(value)
+    return int(value) if kind in (int, "int") else float(value)
 
 
 def _checked(base, value, where):
@@ -229,11 +262,12 @@ def _read(path):
     return data
 
 
-def load_sim_config(path=None, overrides=None, robot=None):
-    """The typed config: config/sim.yaml, the robot's sim.yaml, `path`, overrides.
+def load_sim_config(path=None, robot=None):
+    """The typed config: config/sim.yaml, the robot's sim.yaml, then `path`.
 
     robot: a RobotConfig (or None); its folder's `sim.yaml`, if present, holds the robot's
-    own controller tuning. path: a user's YAML over both (every key optional).
+    own controller tuning. path: a user's YAML over both (every key optional), or a SimConfig
+    (returned as it is). Change a loaded config with `SimConfig.with_`.
     """
     if isinstance(path, SimConfig):
         return path
@@ -250,7 +284,4 @@ def load_sim_config(path=None, overrides=None, robot=None):
         if not Path(path).is_file():
             raise ValueError(f"sim config: no such file '{path}'")
         _merge(cfg, _read(path))
-    _merge(cfg, copy.deepcopy(overrides or {}))
-    if not 0.0005 <= _number(cfg["control_dt"], "control_dt") <= 0.002:
-        raise ValueError(f"sim config: control_dt={cfg['control_dt']} outside 0.0005..0.002 s")
-    return SimConfig.from_dict(cfg)
+    return _frozen_config(cfg)

@@ -21,9 +21,8 @@ import numpy as np
 from srb_jump_planner import contact as ct
 from srb_jump_planner.dynamics import seed_residual
 from srb_jump_planner.plan import PHASE_NAMES, JumpPlan, load_plan
-from srb_jump_planner.resources import config_path
 from srb_jump_planner.rotation import rotation_zyx
-from srb_jump_planner.safe_io import load_yaml, shorten
+from srb_jump_planner.safe_io import shorten
 from srb_jump_planner.schedule import Phase
 
 PUSH, FLIGHT, LANDING = Phase.PUSH, Phase.FLIGHT, Phase.LANDING
@@ -48,7 +47,10 @@ def _g(x):
 
 @dataclass(frozen=True)
 class GateLimits:
-    """The `plan_gate` section of config/sim.yaml as a typed object (units there)."""
+    """The `plan_gate` section of config/sim.yaml as a typed object (units there).
+
+    Read and checked with the rest of the sim config: `sim_bridge.config`, `SimConfig.plan_gate`.
+    """
 
     max_points: int
     max_message_bytes: int
@@ -74,22 +76,6 @@ class GateLimits:
     final_rate: float
     dynamics: tuple   # ((equation, tolerance), ...) in EQUATIONS order
 
-    @classmethod
-    def from_config(cls, section=None):
-        """Limits from the `plan_gate` mapping of a sim config (None: config/sim.yaml's).
-
-        sim_bridge.config checks the mapping's keys and types against config/sim.yaml.
-        """
-        if section is None:
-            section = load_yaml(config_path("sim.yaml"), "sim config")["plan_gate"]
-        s = dict(section)
-        dyn = s.pop("dynamics")
-        lo, hi = (float(v) for v in s.pop("com_height"))
-        ints = ("max_points", "max_message_bytes", "max_file_bytes", "max_text")
-        kw = {k: (int(v) if k in ints else float(v)) for k, v in s.items()}
-        return cls(com_height=(lo, hi), dynamics=tuple((e, float(dyn[e])) for e in EQUATIONS),
-                   **kw)
-
 
 class PlanGate:
     """Checks plans against one robot (a RobotConfig) and the simulation's gravity.
@@ -98,10 +84,14 @@ class PlanGate:
     (`rejected`) for status reports.
     """
 
-    def __init__(self, robot, gravity, limits=None):
+    def __init__(self, robot, gravity, limits):
+        """limits: the GateLimits of the sim config (`SimConfig.plan_gate`)."""
+        if not isinstance(limits, GateLimits):
+            raise TypeError(f"plan gate: limits must be a GateLimits (SimConfig.plan_gate), "
+                            f"not a {type(limits).__name__}")
         self.robot = robot
         self.gravity = np.asarray(gravity, dtype=float)
-        self.limits = limits if isinstance(limits, GateLimits) else GateLimits.from_config(limits)
+        self.limits = limits
         self.inertia = robot.inertia_matrix
         reach = [ct.reach_bound(c) for c in robot.contacts]
         self.reach_lo = np.array([b.lower for b in reach])
@@ -283,16 +273,15 @@ def check_phases(plan, gate):
         k = np.flatnonzero(flying)[np.argmax(np.abs(plan.forces[flying]).max(axis=(1, 2)))]
         _fail(f"forces[{k}] is {_g(force)} N in flight, must be zero (within "
               f"{_g(gate.limits.force_tolerance)} N, plan_gate.force_tolerance)")
-    names = [phase["name"] for phase in plan.phases]
+    names = [span.name for span in plan.phases]
     if len(set(names)) != len(names):
         _fail(f"phases names {names} repeat a phase")
-    for phase in plan.phases:
-        idx = PHASE_NAMES.index(phase["name"])
-        knots = np.flatnonzero(ph == idx)
+    for span in plan.phases:
+        knots = np.flatnonzero(ph == span.phase)
         start, end = plan.t[knots[0]], plan.t[knots[-1] + 1]
-        for key, want in (("t_start", start), ("t_end", end)):
-            if abs(float(phase[key]) - want) > 1e-6:
-                _fail(f"phases {phase['name']}.{key} is {_g(phase[key])} s, but phase_index "
+        for key, value, want in (("t_start", span.t_start, start), ("t_end", span.t_end, end)):
+            if abs(float(value) - want) > 1e-6:
+                _fail(f"phases {span.name}.{key} is {_g(value)} s, but phase_index "
                       f"puts it at {_g(want)} s")
 
 

@@ -4,24 +4,27 @@ STANDING (the stance controller balances) -> ARMED (a plan is loaded) -> PUSH (c
 tracking the plan, every tick) -> FLIGHT (legs to the landing posture) -> LANDING (touchdown,
 tracking, hand-over to the balance) -> STANDING; FALLEN on excess tilt or base contact, left
 only by `reset()`. The parts are in `sim_bridge.control`; this class wires them to one MuJoCo
-model of any robot description (`sim_bridge.model.RobotModel`).
+model of any robot description (`sim_bridge.model.RobotModel`): the phases and the stance
+controller read the run's `ControlContext` and a per-tick `Tick`, and return a `Command` that
+is applied here (`sim_bridge.control.context`).
 
 `Simulation` is what a ROS node or the headless runner drives: `step()`, `step_for(s)`,
 `arm(plan)`, `queue(plan)`, `trigger()`, `set_stand_height(h)`, `reset()`, `mode`, state
-accessors, and the `results` queue / `on_result` callback that yield one `JumpResult`
-(sim_bridge.result) per completed jump.
+accessors, `status()` (a `SimStatus`), and the `results` queue / `on_result` callback that
+yield one `JumpResult` (sim_bridge.result) per completed jump.
 """
 
 import collections
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
 
 from sim_bridge.config import load_sim_config
+from sim_bridge.control.context import Command, ControlContext, Setpoint, Tick
 from sim_bridge.control.estimator import Estimator
 from sim_bridge.control.evaluation import evaluate
 from sim_bridge.control.falls import FallDetector
-from sim_bridge.control.force_qp import ForceQP
 from sim_bridge.control.jump_state import JUMPING, JumpState, Mode
 from sim_bridge.control.phases import PHASES
 from sim_bridge.control.point_stance import PointStance
@@ -31,18 +34,28 @@ from sim_bridge.plan_gate import PlanGate
 from srb_jump_planner.robot import load_robot
 from srb_jump_planner.rotation import quat_to_euler_zyx
 
-__all__ = ["Mode", "Simulation"]
+__all__ = ["Mode", "SimStatus", "Simulation"]
 
 
-def stance_for(sim):
+def stance_for(ctx):
     """The stance controller for the robot's contact kinds; ValueError for a mix."""
-    kinds = {c.kind for c in sim.robot.contacts}
+    kinds = {c.kind for c in ctx.robot.contacts}
     if kinds == {"wheel"}:
-        return WheelStance(sim)
+        return WheelStance(ctx)
     if kinds == {"point"}:
-        return PointStance(sim)
-    raise ValueError(f"robot '{sim.robot.name}': contacts mix kinds {sorted(kinds)}; the "
+        return PointStance(ctx)
+    raise ValueError(f"robot '{ctx.robot.name}': contacts mix kinds {sorted(kinds)}; the "
                      f"simulator balances robots whose contacts are all wheels or all points")
+
+
+@dataclass(frozen=True)
+class SimStatus:
+    """The simulation's state for status messages."""
+
+    mode: Mode
+    plan_id: str            # the armed (or jumping) plan's id, "" without one
+    stand_height: float     # commanded stand height [m]
+    time: float             # simulation time since the last reset [s]
 
 
 class Simulation:
@@ -65,24 +78,18 @@ class Simulation:
         # The robot's MJCF was compiled once by load_robot; the model here is a copy of it.
         self.rm = RobotModel(self.perturb, robot=self.robot)
         self.model, self.data = self.rm.model, self.rm.data
+        # What the controllers read; the aliases below are its values, for the accessors.
+        self.ctx = ControlContext.build(self.robot, self.cfg, self.rm)
+        self.height_range = self.ctx.height_range
         rng = self.robot.stand_height
-        self.height_range = (rng.min, rng.max)
         self.default_height = rng.default if stand_height is None else stand_height
-        self.ctrl_mass = self.robot.mass  # what the controller believes
-        self.ctrl_inertia = self.robot.inertia_matrix
         self.joint_names = list(self.rm.joint_names)
         self.contact_names = list(self.robot.contact_names)
-        self.n_sub = max(1, int(round(self.cfg.control_dt / self.model.opt.timestep)))
-        self.control_rate_hz = 1.0 / (self.n_sub * self.model.opt.timestep)
-        pc = self.cfg.push
-        # The wheels' force limit along the heading is the one the planner and the gate use.
-        f_roll = [self.robot.max_rolling_force if c.rolls else np.inf
-                  for c in self.robot.contacts]
-        self.qp = ForceQP(self.robot.n_contacts, self.robot.friction,
-                          self.robot.max_normal_force, f_roll, pc.w_force, pc.w_torque,
-                          pc.w_plan)
-        self.stance = stance_for(self)
-        self.phases = {phase.mode: phase() for phase in PHASES}
+        self.n_sub = self.ctx.n_sub
+        self.control_rate_hz = self.ctx.control_rate_hz
+        self.qp = self.ctx.qp
+        self.stance = stance_for(self.ctx)
+        self.phases = {phase.mode: phase(self.stance) for phase in PHASES}
         self.falls = FallDetector(self.cfg.fall, self.rm.base_geom)
         self.results = collections.deque()
         self.last_plan = None
@@ -108,9 +115,7 @@ class Simulation:
         self.data.qpos[:] = self.rm.stand_qpos(h, pitch=self.perturb.tilt)
         mujoco.mj_forward(self.model, self.data)
         self.stand_height = h
-        self.height_cmd = h
-        self.x_ref = np.zeros(2)
-        self.yaw_ref = 0.0
+        self.setpoint = Setpoint(x_ref=np.zeros(2), yaw_ref=0.0, height=h)
         self.mode = Mode.STANDING
         self.plan = None
         self.queued_plan = None
@@ -173,7 +178,7 @@ class Simulation:
         plan = self.plan
         g = float(np.linalg.norm(plan.gravity))
         # The weighed mass once the stance has been measured for a while (0.2 s), else the model's.
-        mass = self._weight / g if self._weight_samples >= 20 else self.ctrl_mass
+        mass = self._weight / g if self._weight_samples >= 20 else self.ctx.ctrl_mass
         self.jump = JumpState.start(plan, self.meas, self.truth, self.time, mass,
                                     self.cfg.flight.landing_extension, self.height_range[0],
                                     self.robot.leg_extension - 0.02)
@@ -230,31 +235,16 @@ class Simulation:
 
     def contact_forces(self):
         """Ground reaction force on each contact (world frame, N), keyed by contact name."""
-        out = {name: np.zeros(3) for name in self.contact_names}
-        f6 = np.zeros(6)
-        floor = self.rm.floor_geom
-        for i in range(self.data.ncon):
-            con = self.data.contact[i]
-            geoms = (con.geom1, con.geom2)
-            if floor not in geoms:
-                continue
-            for k, g in enumerate(self.rm.contact_geoms):
-                if g in geoms:
-                    mujoco.mj_contactForce(self.model, self.data, i, f6)
-                    f = con.frame.reshape(3, 3).T @ f6[:3]
-                    if con.geom1 == g:  # force is on geom2 from geom1; we want on the contact
-                        f = -f
-                    out[self.contact_names[k]] += f
-        return out
+        return self.ctx.contact_forces()
 
     def contact_points(self):
         """World contact points (C x 3) of the wheels or feet."""
         return self.rm.contact_points(self.data)
 
     def status(self):
-        """Small dict for status messages."""
-        return {"mode": self.mode.value, "plan_id": self.plan.plan_id if self.plan else "",
-                "stand_height": self.stand_height, "time": self.time}
+        """The `SimStatus` now."""
+        return SimStatus(mode=self.mode, plan_id=self.plan.plan_id if self.plan else "",
+                         stand_height=self.stand_height, time=self.time)
 
     def finish_jump(self):
         """Evaluate the jump in progress, queue its result and forget it."""
@@ -297,16 +287,37 @@ class Simulation:
             return
         # rate-limited stand height
         step = self.cfg.balance.height_rate * self.n_sub * self.model.opt.timestep
-        self.height_cmd += min(step, max(-step, self.stand_height - self.height_cmd))
+        h = self.setpoint.height
+        h += min(step, max(-step, self.stand_height - h))
+        self.setpoint = replace(self.setpoint, height=h)
         if self.mode in (Mode.STANDING, Mode.ARMED):
             self._arm_queued()
-            self.tau = self.stance.balance()
+            self._apply(self.stance.balance(self._tick()))
             self._weigh()
         else:
-            self.phases[self.mode].step(self)
+            cmd = Command()
+            while cmd.tau is None:  # no torques: the phase handed this tick to the next one
+                cmd = self.phases[self.mode].step(self.ctx, self._tick())
+                self._apply(cmd)
         if self.jump is not None:
             self._record()
         self.tau = np.clip(self.tau, -self.rm.ctrl_limit, self.rm.ctrl_limit)
+
+    def _tick(self):
+        return Tick(time=self.time, meas=self.meas, truth=self.truth, setpoint=self.setpoint,
+                    stand_height=self.stand_height, jump=self.jump)
+
+    def _apply(self, cmd):
+        if cmd.tau is not None:
+            self.tau = cmd.tau
+        if cmd.forces is not None:
+            self.last_forces = cmd.forces
+        if cmd.setpoint is not None:
+            self.setpoint = cmd.setpoint
+        if cmd.finished:
+            self.finish_jump()  # evaluated in the mode it ended in
+        if cmd.mode is not None:
+            self.mode = cmd.mode
 
     def _arm_queued(self):
         """Standing again: arm the plan queued mid-jump (or the landed one, with `repeat`)."""

@@ -84,7 +84,8 @@ def add_arguments(parser, name="library"):
     sol = parser.add_argument_group("planner")
     sol.add_argument("--robot", default=None,
                      help="robot name or YAML path (default: `robot` of the planner YAML)")
-    sol.add_argument("--config", default=None, help="planner YAML (default config/planner.yaml)")
+    sol.add_argument("--config", default=None, help="planner YAML over config/planner.yaml "
+                     "(every key optional)")
     out = parser.add_argument_group("outputs")
     out.add_argument("--out", required=True,
                      help="library folder (created; an existing library there is replaced)")

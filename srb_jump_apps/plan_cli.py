@@ -41,7 +41,8 @@ def add_arguments(parser, name="plan"):
     sol.add_argument("--robot", default=None,
                      help="robot name (config/robots/NAME/), robot folder or robot.yaml "
                           "(default: `robot` of the planner YAML)")
-    sol.add_argument("--config", default=None, help="planner YAML (default config/planner.yaml)")
+    sol.add_argument("--config", default=None, help="planner YAML over config/planner.yaml "
+                     "(every key optional)")
     sol.add_argument("--solver", choices=SOLVERS, default=None)
     sol.add_argument("--formulation", choices=FORMULATIONS, default=None)
     sol.add_argument("--model", choices=MODELS, default=None)

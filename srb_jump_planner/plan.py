@@ -144,13 +144,6 @@ class PhaseSpan:
         """The phase's name in files: push | flight | landing."""
         return self.phase.label
 
-    def __getitem__(self, key):
-        # Read access by the file's key (name, t_start, t_end, dt, knots) for code written
-        # against the dict form; new code reads the attributes.
-        if key not in ("name", "t_start", "t_end", "dt", "knots"):
-            raise KeyError(key)
-        return getattr(self, key)
-
     def to_dict(self):
         """The `phases[]` object of the file."""
         return {"name": self.name, "t_start": self.t_start, "t_end": self.t_end, "dt": self.dt,
@@ -265,7 +258,7 @@ class JumpRequest:
     flight_rise: float = None           # [m]
     robot_name: str = None
     g: float = None                     # [m/s^2]
-    weights: Weights = None             # cost weights
+    weights: Weights = None             # cost weights (a file may lack some: None)
 
     def to_dict(self):
         """The `request` object of the file (the schedule as <phase>_duration, dt_, n_)."""
@@ -281,7 +274,7 @@ class JumpRequest:
         out.update(flight_from_rise=self.flight_from_rise, takeoff_height=self.takeoff_height,
                    flight_rise=self.flight_rise, robot_name=self.robot_name, g=self.g,
                    weights=None if self.weights is None else
-                   {f.name: list(getattr(self.weights, f.name)) for f in fields(Weights)})
+                   {f.name: _list(getattr(self.weights, f.name)) for f in fields(Weights)})
         return out
 
 
@@ -457,6 +450,11 @@ class JumpPlan:
                 f"({s.name or '?'}/{s.formulation or '?'}, "
                 f"{'?' if s.iterations is None else s.iterations} iterations, "
                 f"{s.status or '?'})")
+
+
+def _list(values):
+    """A tuple of a record as a JSON list (None stays null)."""
+    return None if values is None else list(values)
 
 
 def _plain(obj):
@@ -720,15 +718,13 @@ def _request(d):
 
 
 def _weights(obj):
+    """The request's cost weights; a weight the file does not give is None."""
     if obj is None:
         return None
     if not isinstance(obj, dict):
         raise ValueError(f"plan: request.weights is a {type(obj).__name__}, not an object")
-    values = {}
-    for f in fields(Weights):
-        if f.name in obj:
-            values[f.name] = _numbers(obj, f.name, f"request.weights.{f.name}", 3)
-    return Weights(**{k: v for k, v in values.items() if v is not None})
+    return Weights(**{f.name: _numbers(obj, f.name, f"request.weights.{f.name}", 3)
+                      for f in fields(Weights)})
 
 
 def load_plan(plan, max_points=None, max_file_bytes=None):

@@ -21,7 +21,7 @@ from .plan import JumpPlan, PhaseSpan, PlanMetrics, PlanRobot, SolverInfo, Takeo
 from .reference import make_schedule, reference_motion
 from .schedule import PHASES, Phase
 from .spec import JumpSpec, max_rise
-from .transcription import TRANSCRIPTIONS
+from .transcription import TRANSCRIPTIONS, InitialState
 
 _TIMEOUT_STATUS = ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded")
 
@@ -215,9 +215,10 @@ class JumpPlanner:
         tr = nlp.transcription
         schedule = make_schedule(self.robot, spec)
         reference = reference_motion(self.robot, spec, schedule)
-        init = {"position": reference["position"][0], "euler": reference["euler"][0],
-                "velocity": np.zeros(3), "omega": np.zeros(3)}
-        params = tr.pack_params(spec, schedule, reference, init)
+        # The jump starts at rest in the reference's first pose.
+        initial = InitialState(position=reference.position[0], euler=reference.euler[0],
+                               velocity=np.zeros(3), omega=np.zeros(3))
+        params = tr.pack_params(spec, schedule, reference, initial)
         cold = tr.pack_guess(reference)
         warm = self.config.warm_start if warm_start is None else warm_start
         limit = self.config.time_limit_s
@@ -246,8 +247,7 @@ class JumpPlanner:
                 f"{elapsed:.3f} s" + (f" (time limit {limit} s)" if timeout else "") + hint,
                 status=status, timeout=timeout, iterations=iterations)
         nlp.last = {"x": np.array(sol["x"]).ravel(), "lam_g": np.array(sol["lam_g"]).ravel()}
-        arrays = {k: np.array(v) for k, v in
-                  zip(tr.extract.name_out(), tr.extract(sol["x"], params))}
+        arrays = tr.knot_arrays(sol["x"], params)
         solver_info = SolverInfo(
             name=solver_name, fallback_from=fallback_from, formulation=self.formulation,
             model=self.model_name, status=status, success=True, iterations=iterations,
@@ -282,13 +282,12 @@ class JumpPlanner:
 
 
 def _make_plan(robot, spec, schedule, arrays, solver_info):
+    """The JumpPlan of a solution: `arrays` (KnotArrays) on `schedule` (ContactSchedule)."""
     sched = spec.schedule
-    n, c = sched.n_knots, robot.n_contacts
     t = schedule.t
-    forces = arrays["forces"].reshape(n, c, 3)
-    feet = arrays["feet"].reshape(n, c, 3)
+    forces, feet = arrays.forces, arrays.feet
     g_vec = robot.gravity_vector
-    takeoff = Takeoff.of_knots(t, arrays["position"], arrays["velocity"],
+    takeoff = Takeoff.of_knots(t, arrays.position, arrays.velocity,
                                schedule.takeoff_knot, sched.dt(Phase.FLIGHT), g_vec)
     flight_rise = float(takeoff.flight_rise(robot.g))
     apex = takeoff.height + flight_rise
@@ -296,7 +295,7 @@ def _make_plan(robot, spec, schedule, arrays, solver_info):
     phases = tuple(PhaseSpan(phase=p, t_start=sched.start(p),
                              t_end=float(t[-1]) if p is PHASES[-1] else sched.start(p + 1),
                              dt=sched.dt(p), knots=sched.n(p)) for p in PHASES)
-    final = arrays["position"][-1]
+    final = arrays.position[-1]
     stance = schedule.in_contact
     steps = np.abs(np.diff(forces, axis=0))[(stance[1:] & stance[:-1])
                                             & (schedule.phase_index[1:]
@@ -313,17 +312,17 @@ def _make_plan(robot, spec, schedule, arrays, solver_info):
         ballistic_flight_time=takeoff.flight_time(robot.g),
         peak_force=float(np.linalg.norm(forces, axis=2).max()),
         forward=float(final[0]), lateral=float(final[1]),
-        yaw=float(arrays["euler"][-1, 2]), takeoff_height=takeoff.height,
-        max_abs_roll=float(np.abs(arrays["euler"][:, 0]).max()),
-        max_abs_pitch=float(np.abs(arrays["euler"][:, 1]).max()),
+        yaw=float(arrays.euler[-1, 2]), takeoff_height=takeoff.height,
+        max_abs_roll=float(np.abs(arrays.euler[:, 0]).max()),
+        max_abs_pitch=float(np.abs(arrays.euler[:, 1]).max()),
         max_force_step=float(steps.max()) if steps.size else 0.0,
         max_wheel_travel=max(rolled) if rolled else 0.0)
     return JumpPlan(
         plan_id=f"{time.strftime('%Y%m%dT%H%M%S', time.gmtime())}-{uuid.uuid4().hex[:8]}",
         robot=PlanRobot.of_robot(robot), gravity=g_vec.copy(), dt=float(sched.dt(Phase.FLIGHT)),
-        stand_height=float(spec.stand_height), t=t, position=arrays["position"],
-        euler=arrays["euler"], velocity=arrays["velocity"], omega=arrays["omega"],
-        acceleration=arrays["acceleration"], omega_dot=arrays["omega_dot"], forces=forces,
+        stand_height=float(spec.stand_height), t=t, position=arrays.position,
+        euler=arrays.euler, velocity=arrays.velocity, omega=arrays.omega,
+        acceleration=arrays.acceleration, omega_dot=arrays.omega_dot, forces=forces,
         in_contact=schedule.in_contact.copy(), foot_positions=feet,
         phase_index=schedule.phase_index.copy(), phases=phases, takeoff=takeoff,
         metrics=metrics, solver=solver_info, request=spec.to_request())

@@ -1,6 +1,8 @@
 """Planner settings: the frozen, validated view of config/planner.yaml.
 
-The YAML file documents each value with its unit and tuning advice.
+config/planner.yaml holds every default and documents each value with its unit and tuning
+advice; a user's planner YAML needs only the keys it changes (merged over it, unknown keys
+refused). There are no defaults in code.
 """
 
 from dataclasses import dataclass, fields, replace
@@ -9,7 +11,7 @@ from pathlib import Path
 from ._validate import choice, integer, number, require, vector
 from .errors import ConfigError
 from .resources import config_path
-from .safe_io import load_yaml, short
+from .safe_io import load_yaml, short, shorten
 from .schedule import PHASE_NAMES, PHASES, Phase
 
 # The choices of `solver` (and `fallback_solver`), `formulation` and `model`: every check and
@@ -21,53 +23,74 @@ MODELS = ("srb", "xyz")
 
 @dataclass(frozen=True)
 class Weights:
-    """Cost weights per knot (diagonals of the seed's weighting matrices)."""
+    """Cost weights per knot (diagonals of the seed's weighting matrices), 3 numbers each.
 
-    position: tuple = (1.0, 1.0, 1.0)
-    euler: tuple = (1.0, 1.0, 1.0)
-    velocity: tuple = (0.1, 0.1, 0.1)
-    omega: tuple = (0.01, 0.01, 0.01)
-    acceleration: tuple = (1e-3, 1e-3, 1e-3)
-    omega_dot: tuple = (1e-4, 1e-4, 1e-4)
-    force: tuple = (1e-4, 1e-4, 1e-5)
+    Units and defaults: `weights` of config/planner.yaml.
+    """
+
+    position: tuple
+    euler: tuple
+    velocity: tuple
+    omega: tuple
+    acceleration: tuple
+    omega_dot: tuple
+    force: tuple
 
     def as_tuple(self):
         """All weights flattened, in field order (hashable cache key)."""
         return tuple(x for f in fields(self) for x in getattr(self, f.name))
+
+    def with_(self, **changes):
+        """Copy with some weights replaced; ConfigError names an unknown weight or a bad value."""
+        names = [f.name for f in fields(self)]
+        unknown = set(changes) - set(names)
+        if unknown:
+            raise ConfigError("weights", f"unknown weights {sorted(unknown)}; "
+                              f"allowed: {', '.join(names)}")
+        return _checked_weights(replace(self, **changes))
 
 
 @dataclass(frozen=True)
 class PlannerConfig:
     """Solver, transcription and default problem settings (units in config/planner.yaml).
 
-    Build it with `load_planner_config` or `planner_config_from_dict`, change it with
-    `with_`: each validates it (`validate_planner_config`), the one place of every bound.
+    config/planner.yaml holds every default; build it with `load_planner_config` (a user's
+    YAML merged over that file), change it with `with_`: each validates it
+    (`validate_planner_config`), the one place of every bound.
     """
 
-    solver: str = "fatrop"
-    formulation: str = "condensed"
-    model: str = "srb"
-    knots: tuple = (18, 14, 18)      # [-] knots per phase (schedule.Phase order; fixed: one NLP)
-    max_tilt_deg: float = 10.0       # [deg] bound on |roll| and |pitch| of the plan
-    rolling_weight: float = 0.02     # [s^2/m^2] cost on the rolling speed of wheel contacts
-    durations: tuple = (0.25, None, 0.30)   # [s] default per phase; flight None: from the rise
-    weights: Weights = Weights()
-    time_limit_s: float = 2.0        # [s]
-    tolerance: float = 1e-7          # [-]
-    max_iter: int = 300              # [-]
-    warm_start: bool = False
-    expand: bool = True
-    linear_solver: str = "mumps"
-    fallback_solver: object = "ipopt"   # solver for the same NLP when the first one fails
-    fatrop_max_iter: int = 50        # [-]
-    takeoff_fraction: float = 0.8    # [-] take-off lift / (leg_extension - stand_height)
-    max_built_nlps: int = 4          # [-] NLPs kept built (one per set of weights), LRU
-    robot: str = "wheel_biped"       # robot name (config/robots/NAME.yaml) or YAML path
-    source: str = ""
+    solver: str
+    formulation: str
+    model: str
+    knots: tuple                # [-] knots per phase (schedule.Phase order; fixed: one NLP)
+    max_tilt_deg: float         # [deg] bound on |roll| and |pitch| of the plan
+    rolling_weight: float       # [s^2/m^2] cost on the rolling speed of wheel contacts
+    durations: tuple            # [s] default per phase; flight None: from the rise
+    weights: Weights
+    time_limit_s: float         # [s]
+    tolerance: float            # [-]
+    max_iter: int               # [-]
+    warm_start: bool
+    expand: bool
+    linear_solver: str
+    fallback_solver: object     # solver for the same NLP when the first one fails (or None)
+    fatrop_max_iter: int        # [-]
+    takeoff_fraction: float     # [-] take-off lift / (leg_extension - stand_height)
+    max_built_nlps: int         # [-] NLPs kept built (one per set of weights), LRU
+    robot: str                  # robot name (config/robots/NAME.yaml) or YAML path
+    source: str                 # the planner YAML read (the user's, else config/planner.yaml)
 
     def with_(self, **changes):
         """Copy with some fields replaced (validated again)."""
         return validate_planner_config(replace(self, **changes))
+
+
+def _checked_weights(weights):
+    """`weights` (a Weights) with each entry checked and normalised to 3 floats."""
+    if not isinstance(weights, Weights):
+        raise ConfigError("weights", f"expected a Weights, got {short(weights)}")
+    return Weights(**{f.name: vector(getattr(weights, f.name), f"weights.{f.name}", 3, 0.0,
+                                     1e9) for f in fields(Weights)})
 
 
 def validate_planner_config(cfg):
@@ -89,10 +112,7 @@ def validate_planner_config(cfg):
     durations = tuple(None if p is Phase.FLIGHT and d is None
                       else number(d, f"durations.{p.label}", 0.02, 5.0)
                       for p, d in zip(PHASES, cfg.durations))
-    if not isinstance(cfg.weights, Weights):
-        raise ConfigError("weights", f"expected a Weights, got {short(cfg.weights)}")
-    weights = Weights(**{f.name: vector(getattr(cfg.weights, f.name), f"weights.{f.name}", 3,
-                                        0.0, 1e9) for f in fields(Weights)})
+    weights = _checked_weights(cfg.weights)
     if cfg.fallback_solver is not None:
         choice(cfg.fallback_solver, "fallback_solver", SOLVERS)
     for name in ("linear_solver", "robot"):
@@ -118,40 +138,58 @@ def validate_planner_config(cfg):
         max_built_nlps=integer(cfg.max_built_nlps, "max_built_nlps", 1, 1000))
 
 
-def planner_config_from_dict(data, source=""):
-    """A PlannerConfig of a parsed planner YAML mapping (validated; ConfigError names a field)."""
-    if not isinstance(data, dict):
-        raise ConfigError("planner", "expected a YAML mapping")
+def _parse(data, source, robot_source):
+    """A PlannerConfig of a merged planner YAML mapping (validated; ConfigError names a field).
+
+    robot_source: the file whose folder a relative `robot` path is taken from.
+    """
     dur = require(data, "durations")
     w = require(data, "weights")
     for name, value in (("durations", dur), ("weights", w)):
         if not isinstance(value, dict):
             raise ConfigError(name, f"expected a mapping, got {short(value)}")
-    default = PlannerConfig()
     weights = Weights(**{f.name: require(w, f.name, "weights.") for f in fields(Weights)})
     cfg = PlannerConfig(
         solver=_word(require(data, "solver")),
         formulation=_word(require(data, "formulation")),
-        model=_word(data.get("model", default.model)),
+        model=_word(require(data, "model")),
         knots=_per_phase(require(data, "knots"), "knots", required=PHASES),
-        max_tilt_deg=data.get("max_tilt_deg", default.max_tilt_deg),
-        rolling_weight=data.get("rolling_weight", default.rolling_weight),
+        max_tilt_deg=require(data, "max_tilt_deg"),
+        rolling_weight=require(data, "rolling_weight"),
         durations=_per_phase(dur, "durations", required=(Phase.PUSH, Phase.LANDING)),
         weights=weights,
         time_limit_s=require(data, "time_limit_s"),
         tolerance=require(data, "tolerance"),
         max_iter=require(data, "max_iter"),
-        warm_start=bool(data.get("warm_start", default.warm_start)),
-        expand=bool(data.get("expand", default.expand)),
-        linear_solver=data.get("linear_solver", default.linear_solver),
-        fallback_solver=data.get("fallback_solver", default.fallback_solver),
-        fatrop_max_iter=data.get("fatrop_max_iter", default.fatrop_max_iter),
-        takeoff_fraction=data.get("takeoff_fraction", default.takeoff_fraction),
-        max_built_nlps=data.get("max_built_nlps", default.max_built_nlps),
-        robot=_robot(data.get("robot", default.robot), source),
+        warm_start=bool(require(data, "warm_start")),
+        expand=bool(require(data, "expand")),
+        linear_solver=require(data, "linear_solver"),
+        fallback_solver=require(data, "fallback_solver"),
+        fatrop_max_iter=require(data, "fatrop_max_iter"),
+        takeoff_fraction=require(data, "takeoff_fraction"),
+        max_built_nlps=require(data, "max_built_nlps"),
+        robot=_robot(require(data, "robot"), robot_source),
         source=str(source),
     )
     return validate_planner_config(cfg)
+
+
+def _merged(base, over, where=""):
+    """`over` (a user's planner YAML) over `base` (config/planner.yaml): keys of the base only.
+
+    Mappings of both merge key by key; any other value replaces the base's (and is checked
+    by `_parse` as the base's would be).
+    """
+    out = dict(base)
+    for key, value in over.items():
+        if key not in base:
+            raise ConfigError(f"{where}{shorten(key, 40)}",
+                              f"unknown key; known: {', '.join(base)}")
+        if isinstance(base[key], dict) and isinstance(value, dict):
+            out[key] = _merged(base[key], value, f"{where}{shorten(key, 40)}.")
+        else:
+            out[key] = value
+    return out
 
 
 def _per_phase(value, field, required):
@@ -183,8 +221,25 @@ def _robot(value, source):
     return value
 
 
-def load_planner_config(path=None):
-    """Load config/planner.yaml (or `path`) into a validated, frozen PlannerConfig."""
-    path = config_path("planner.yaml") if path is None else path
+def _read(path):
+    """One planner YAML as a mapping (an empty file: no settings)."""
     data = load_yaml(path, "planner config")
-    return planner_config_from_dict(data, source=path)
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError("planner", "expected a YAML mapping")
+    return data
+
+
+def load_planner_config(path=None):
+    """A validated, frozen PlannerConfig: `path` (every key optional) over config/planner.yaml.
+
+    config/planner.yaml is the one place of every default; a relative `robot` path is taken
+    from the folder of the file that sets it.
+    """
+    base_path = config_path("planner.yaml")
+    data = _read(base_path)
+    if path is None:
+        return _parse(data, base_path, base_path)
+    user = _read(path)
+    return _parse(_merged(data, user), path, path if "robot" in user else base_path)

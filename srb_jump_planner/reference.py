@@ -87,6 +87,26 @@ class ContactSchedule:
         return np.concatenate([[0.0], np.cumsum(self.dt)])
 
 
+@dataclass(frozen=True)
+class ReferenceMotion:
+    """Knot arrays of the ballistic interpolation (world frame).
+
+    The tracking reference of the cost and the solver's cold guess; knot 0 is the initial
+    state, N knots follow.
+    """
+
+    t: np.ndarray               # (N+1,) knot times [s]
+    position: np.ndarray        # (N+1, 3) CoM position [m]
+    euler: np.ndarray           # (N+1, 3) ZYX angles [rad]
+    velocity: np.ndarray        # (N+1, 3) CoM velocity [m/s]
+    omega: np.ndarray           # (N+1, 3) angular velocity [rad/s]
+    acceleration: np.ndarray    # (N, 3) CoM acceleration of knots 1..N [m/s^2]
+    omega_dot: np.ndarray       # (N, 3) angular acceleration of knots 1..N [rad/s^2]
+    forces: np.ndarray          # (N, C, 3) contact forces [N]
+    feet: np.ndarray            # (N, C, 3) contact points, wheels rolled with the CoM [m]
+    rolled: np.ndarray          # (N, W) how far each wheel has rolled along the heading [m]
+
+
 def _hermite(t, t1, y0, v0, y1, v1):
     """Cubic Hermite on [0, t1] (vectorised over the rows of y)."""
     s = np.clip(t / t1, 0.0, 1.0)[:, None]
@@ -117,7 +137,7 @@ def make_schedule(robot, spec, phases=None):
 
 
 def reference_motion(robot, spec, schedule):
-    """Knot arrays of the ballistic interpolation (dict of numpy arrays, world frame)."""
+    """The ballistic interpolation of `spec` on `schedule` (a ReferenceMotion)."""
     g = robot.g
     t_p, t_f, t_l = (spec.schedule.duration(p) for p in Phase)
     t = schedule.t
@@ -178,6 +198,6 @@ def reference_motion(robot, spec, schedule):
     total = robot.mass * (acc[:, :3] - robot.gravity_vector)
     total[:, 2] = np.clip(total[:, 2], 0.0, c * robot.max_normal_force)
     forces = np.repeat(total[:, None, :] / c, c, axis=1) * schedule.in_contact[:, :, None]
-    return {"t": t, "position": pos, "euler": euler, "velocity": vel[:, :3], "omega": omega,
-            "acceleration": acc[:, :3], "omega_dot": omega_dot, "forces": forces,
-            "feet": feet, "rolled": rolled}
+    return ReferenceMotion(t=t, position=pos, euler=euler, velocity=vel[:, :3], omega=omega,
+                           acceleration=acc[:, :3], omega_dot=omega_dot, forces=forces,
+                           feet=feet, rolled=rolled)

@@ -19,8 +19,8 @@ Meaning of the fields (SI units):
                 the height bound)
   flight_duration   (argument of `create`) [s]; None derives it from the flight rise:
                 2 sqrt(2 flight_rise / g), so the robot lands at its take-off height
-  weights       cost weights (planner_config.Weights or a dict of some of its fields;
-                config default); other weights than the config's build their own NLP
+  weights       cost weights (a planner_config.Weights, e.g. `config.weights.with_(force=...)`;
+                None: the config's); other weights than the config's build their own NLP
   schedule      the resolved phase durations with the config's knots per phase
                 (`schedule.Schedule`)
 The knot counts of the phases are fixed by the config (`knots`), so every request has the
@@ -29,7 +29,7 @@ built NLP.
 """
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 
 from .errors import InfeasibleError, SpecError
 from .plan import JumpRequest
@@ -242,16 +242,17 @@ def _finite(field, value, allowed, **fmt):
 
 
 def _weights(value):
-    """Weights from a Weights object or a mapping of some of its fields (rest: defaults)."""
-    if isinstance(value, dict):
-        unknown = set(value) - {f.name for f in fields(Weights)}
-        if unknown:
-            raise SpecError("weights", f"unknown weights {sorted(unknown)}; allowed: "
-                            f"{', '.join(f.name for f in fields(Weights))}")
-        value = replace(Weights(), **{k: tuple(v) for k, v in value.items()})
+    """The request's Weights, each entry checked (SpecError names the weight)."""
+    if not isinstance(value, Weights):
+        raise SpecError("weights", f"expected a planner_config.Weights (e.g. "
+                        f"config.weights.with_(force=...)), got a {type(value).__name__}")
     for f in fields(Weights):
         w = getattr(value, f.name)
-        if len(w) != 3 or not all(math.isfinite(x) and x >= 0.0 for x in map(float, w)):
+        try:
+            ok = len(w) == 3 and all(math.isfinite(x) and x >= 0.0 for x in map(float, w))
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
             raise SpecError(f"weights.{f.name}", f"{w!r}: expected 3 finite numbers >= 0")
     return value
 

@@ -13,9 +13,12 @@ knot's time step is a parameter, so one built NLP serves every phase duration.
 
 Both read the same parameter vector (layout.global_param_layout + per-knot params), use the
 same constraint families and costs from `formulation`, and expose a casadi Function that maps
-(w, p) to the knot arrays, so results are unpacked in one way.
+(w, p) to the knot arrays (`knot_arrays`: a KnotArrays), so results are unpacked in one way.
+Numbers come in as typed records too: the guess and the tracking reference as a
+`reference.ReferenceMotion`, the initial state as an `InitialState`.
 """
 
+from dataclasses import dataclass
 from types import SimpleNamespace
 
 import casadi as ca
@@ -32,6 +35,30 @@ from .layout import (
     state_layout,
 )
 from .schedule import Phase
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """The given state at t = 0 (world frame): the initial-state parameters of the NLP."""
+
+    position: np.ndarray        # (3,) CoM position [m]
+    euler: np.ndarray           # (3,) ZYX angles [rad]
+    velocity: np.ndarray        # (3,) CoM velocity [m/s]
+    omega: np.ndarray           # (3,) angular velocity [rad/s]
+
+
+@dataclass(frozen=True)
+class KnotArrays:
+    """The knot arrays of a solution (world frame): knot 0 is the initial state, N follow."""
+
+    position: np.ndarray        # (N+1, 3) CoM position [m]
+    euler: np.ndarray           # (N+1, 3) ZYX angles [rad] (zero without attitude)
+    velocity: np.ndarray        # (N+1, 3) CoM velocity [m/s]
+    omega: np.ndarray           # (N+1, 3) angular velocity [rad/s]
+    acceleration: np.ndarray    # (N, 3) CoM acceleration of knots 1..N [m/s^2]
+    omega_dot: np.ndarray       # (N, 3) angular acceleration of knots 1..N [rad/s^2]
+    forces: np.ndarray          # (N, C, 3) contact forces [N]
+    feet: np.ndarray            # (N, C, 3) contact points (touchdown points in flight) [m]
 
 
 class Transcription:
@@ -90,6 +117,13 @@ class Transcription:
     _array_names = ("position", "euler", "velocity", "omega", "acceleration", "omega_dot",
                     "forces", "feet")
 
+    def knot_arrays(self, w, p):
+        """The KnotArrays of decision vector `w` under parameters `p`."""
+        values = {name: np.array(v) for name, v in zip(self._array_names, self.extract(w, p))}
+        for name in ("forces", "feet"):
+            values[name] = values[name].reshape(self.n, self.c, 3)
+        return KnotArrays(**values)
+
     def add(self, rows):
         """Append constraint rows (a list of formulation.Rows) in order."""
         self.g_rows.extend(rows)
@@ -143,21 +177,25 @@ class Transcription:
         return rows
 
     def wheel_guess(self, guess):
-        """(N+1, W) wheel roll of the guess (knot 0 included): kept in the air."""
-        rolled = guess["rolled"]
+        """(N+1, W) wheel roll of a ReferenceMotion guess (knot 0 included): kept in the air."""
+        rolled = guess.rolled
         w = np.zeros((self.n + 1, self.n_wheels))
         for k in range(1, self.n + 1):
             carried = [m == "carried" for m in self.wheel_modes(k - 1)]
             w[k] = np.where(carried, w[k - 1], rolled[k - 1])
         return w
 
-    def pack_params(self, spec, schedule, reference, init_state):
-        """Numeric parameter vector for one request."""
+    def pack_params(self, spec, schedule, reference, initial):
+        """Numeric parameter vector for one request.
+
+        schedule: its reference.ContactSchedule; reference: its ReferenceMotion; initial: the
+        InitialState.
+        """
         # The ballistic take-off speed is half a flight step of gravity below the knot mean.
         dt_flight = float(schedule.dt[min(self.takeoff_knot, self.n - 1)])
-        gp = self.gpar.join(init_pos=init_state["position"],
-                            init_euler=init_state["euler"], init_vel=init_state["velocity"],
-                            init_omega=init_state["omega"],
+        gp = self.gpar.join(init_pos=initial.position,
+                            init_euler=initial.euler, init_vel=initial.velocity,
+                            init_omega=initial.omega,
                             goal_pos=[spec.forward, spec.lateral, spec.stand_height],
                             goal_euler=[0.0, 0.0, spec.yaw],
                             takeoff_z=spec.takeoff_height,
@@ -168,9 +206,9 @@ class Transcription:
         n = self.n
         kps = self.kpar.stack(
             n, dt=schedule.dt, feet=schedule.feet.reshape(n, -1), heading=schedule.heading,
-            ref_pos=reference["position"][1:], ref_euler=reference["euler"][1:],
-            ref_vel=reference["velocity"][1:], ref_omega=reference["omega"][1:],
-            ref_acc=reference["acceleration"], ref_omega_dot=reference["omega_dot"])
+            ref_pos=reference.position[1:], ref_euler=reference.euler[1:],
+            ref_vel=reference.velocity[1:], ref_omega=reference.omega[1:],
+            ref_acc=reference.acceleration, ref_omega_dot=reference.omega_dot)
         return np.concatenate([gp, kps.ravel()])
 
 
@@ -236,13 +274,13 @@ class SeedTranscription(Transcription):
                 self.add(fm.final_wheels(knot["wheels"]))
 
     def pack_guess(self, guess):
-        """Decision vector from knot arrays (reference_motion layout)."""
+        """Decision vector of a guess (a reference.ReferenceMotion)."""
         n = self.n
-        blocks = dict(acc=guess["acceleration"], vel=guess["velocity"][1:],
-                      pos=guess["position"][1:], force=guess["forces"].reshape(n, -1))
+        blocks = dict(acc=guess.acceleration, vel=guess.velocity[1:],
+                      pos=guess.position[1:], force=guess.forces.reshape(n, -1))
         if self.attitude:
-            blocks.update(omega_dot=guess["omega_dot"], omega=guess["omega"][1:],
-                          euler=guess["euler"][1:])
+            blocks.update(omega_dot=guess.omega_dot, omega=guess.omega[1:],
+                          euler=guess.euler[1:])
         if self.n_wheels:
             blocks["wheels"] = self.wheel_guess(guess)[1:]
         return self.layout.stack(n, **blocks).ravel()
@@ -349,21 +387,21 @@ class CondensedTranscription(Transcription):
         self.add(self.stage_constraints(k, xk, xk.get("euler"), feet))
 
     def pack_guess(self, guess):
-        """Decision vector from knot arrays (reference_motion layout)."""
+        """Decision vector of a guess (a reference.ReferenceMotion)."""
         n = self.n
-        dt = np.diff(guess["t"])
-        xb = dict(pos=guess["position"], vel=guess["velocity"])
+        dt = np.diff(guess.t)
+        xb = dict(pos=guess.position, vel=guess.velocity)
         if self.attitude:
-            xb.update(euler=guess["euler"], omega=guess["omega"])
+            xb.update(euler=guess.euler, omega=guess.omega)
         wheels = None
         if self.n_wheels:
             wheels = self.wheel_guess(guess)
             xb["wheels"] = wheels
         x = self.xlay.stack(n + 1, **xb)
-        euler_rate = np.diff(guess["euler"], axis=0) / dt[:, None]
+        euler_rate = np.diff(guess.euler, axis=0) / dt[:, None]
         parts = []
         for k in range(n):
-            ub = dict(force=guess["forces"][k][self.in_contact[k]].ravel() / self.force_scale)
+            ub = dict(force=guess.forces[k][self.in_contact[k]].ravel() / self.force_scale)
             if self.attitude:
                 ub.update(euler_rate=euler_rate[k])
             if wheels is not None:

@@ -37,7 +37,8 @@ REQUEST_QUEUE = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL,
                            reliability=ReliabilityPolicy.RELIABLE)
 PARAMS = (
     Param("config", str(config_path("planner.yaml")), "planner YAML (solver, knots, weights, "
-          "time limit); read at start-up", read_only=True),
+          "time limit; the keys it sets over config/planner.yaml); read at start-up",
+          read_only=True),
     Param("robot", "", "robot name (config/robots/NAME/), robot folder or robot.yaml; empty: the "
           "config's robot. Read at start-up", read_only=True),
     Param("solver", "", f"NLP solver: {' | '.join(SOLVERS)} (fatrop needs formulation "

@@ -62,10 +62,11 @@ def contact_forces(sim, when):
 def status(sim, real_time_factor, when=None):
     """SimStatus: mode, armed plan, stand height, simulated time since the last reset."""
     s = sim.status()
-    msg = SimStatus(mode=s["mode"], armed_plan_id=s["plan_id"] if s["mode"] == "ARMED" else "",
-                    stand_height=float(s["stand_height"]), sim_time=sim.time,
+    mode = s.mode.value
+    msg = SimStatus(mode=mode, armed_plan_id=s.plan_id if mode == "ARMED" else "",
+                    stand_height=float(s.stand_height), sim_time=s.time,
                     real_time_factor=float(real_time_factor))
-    msg.header.stamp = stamp(sim.time) if when is None else when
+    msg.header.stamp = stamp(s.time) if when is None else when
     return msg
 
 

@@ -31,13 +31,14 @@ class Block(importlib.abc.MetaPathFinder):
         return None
 sys.meta_path.insert(0, Block())
 import importlib, traceback
+MARK = '@@ import failed: '
 failed = []
 for module in sys.argv[1].split(','):
     try:
         importlib.import_module(module)
     except Exception:
-        failed.append(module + ': ' + traceback.format_exc(limit=-3))
-sys.exit(chr(10).join(failed) or None)
+        failed.append(MARK + module + ': ' + traceback.format_exc(limit=-3))
+sys.exit(''.join(failed) or None)
 """
 
 
@@ -73,6 +74,8 @@ def imports_of(module):
     # `from pkg import name` names a module only when pkg.name is one.
     return {n for n in found if n in known} - {module}
 
+
+REPORT_MARK = "@@ import failed: "  # as in BLOCKER
 
 ALL = [m for package in FLOORS for m in modules(package)]
 
@@ -124,14 +127,31 @@ def test_no_import_circles():
     assert not circles, f"modules that import each other around a circle: {circles}"
 
 
-@pytest.mark.parametrize("package", FLOORS[:-1])
-def test_imports_without_ros(package):
-    # One interpreter per floor, every module in turn: a blocked import fails the module that
-    # makes it, whichever module ran first.
-    blocked = "ros,mujoco" if package == FLOORS[0] else "ros"
-    result = subprocess.run([sys.executable, "-c", BLOCKER, ",".join(modules(package)), blocked],
-                            capture_output=True, text=True, cwd=ROOT, timeout=300)
-    assert result.returncode == 0, result.stderr[-4000:]
+@pytest.fixture(scope="module")
+def import_failures():
+    """Per module below the ROS floor: its import failure, or "" when it imports.
+
+    ROS is blocked (MuJoCo too for the core). One interpreter per floor imports every module in
+    turn: a blocked import fails the module that makes it, whichever module ran first.
+    """
+    failures = {}
+    for package in FLOORS[:-1]:
+        blocked = "ros,mujoco" if package == FLOORS[0] else "ros"
+        names = modules(package)
+        result = subprocess.run([sys.executable, "-c", BLOCKER, ",".join(names), blocked],
+                                capture_output=True, text=True, cwd=ROOT, timeout=300)
+        failures.update(dict.fromkeys(names, ""))
+        for block in result.stderr.split(REPORT_MARK)[1:]:
+            name, _, text = block.partition(": ")
+            failures[name] = text or "failed"
+        if result.returncode and not any(failures[n] for n in names):
+            failures.update(dict.fromkeys(names, result.stderr[-2000:]))
+    return failures
+
+
+@pytest.mark.parametrize("module", [m for m in ALL if floor(m) < FLOORS.index("srb_jump_ros")])
+def test_imports_without_ros(module, import_failures):
+    assert not import_failures[module], import_failures[module][-2000:]
 
 
 def test_blocker_really_blocks():

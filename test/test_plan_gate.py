@@ -592,7 +592,7 @@ def test_load_plan_reports_bad_json_and_non_plans(tmp_path):
 # ---- results that tell the truth ------------------------------------------------------------
 
 def _vertical_result(**result_cfg):
-    config = load_sim_config(overrides={"result": result_cfg} if result_cfg else None)
+    config = load_sim_config().with_("result", **result_cfg)
     sim = Simulation(config=config)
     return _jump(sim, plan_dict(VERTICAL))
 

@@ -53,8 +53,8 @@ def test_other_weights_build_once_and_the_least_recently_used_goes():
     config = load_planner_config().with_(max_built_nlps=2)
     planner = JumpPlanner(robot, config)
     default = planner.default_spec()
-    soft = planner.create_spec(height=0.10, weights={"force": (1e-3, 1e-3, 1e-3)})
-    stiff = planner.create_spec(height=0.10, weights={"force": (1e-2, 1e-2, 1e-2)})
+    soft = planner.create_spec(height=0.10, weights=config.weights.with_(force=(1e-3,) * 3))
+    stiff = planner.create_spec(height=0.10, weights=config.weights.with_(force=(1e-2,) * 3))
     assert planner.builds == 1
 
     first = planner.solve(soft)

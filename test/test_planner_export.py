@@ -81,6 +81,16 @@ def test_older_files_and_messages_without_metrics_keep_the_planned_rise():
     assert bare.phase_end(Phase.PUSH) == data["phases"][0]["t_end"]
 
 
+def test_a_file_without_some_weights_reads_them_as_unknown():
+    data = json.loads(GOLDEN.read_text())
+    weights = data["request"]["weights"]
+    assert load_plan(data).request.weights.force == tuple(weights["force"])
+    partial = dict(data, request=dict(data["request"], weights={"force": weights["force"]}))
+    read = load_plan(partial).request
+    assert read.weights.force == tuple(weights["force"]) and read.weights.position is None
+    assert read.to_dict()["weights"]["position"] is None  # null, not an invented value
+
+
 def test_from_dict_rejects_other_formats_and_shapes():
     d = plan(DEFAULT).to_dict()
     with pytest.raises(ValueError, match="format"):

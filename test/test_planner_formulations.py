@@ -164,7 +164,7 @@ def test_any_number_of_contacts_quadruped(tmp_path):
 def test_cost_weights_per_request():
     p = planner("fatrop", "condensed")
     base = p.create_spec(height=0.10)
-    soft = p.create_spec(height=0.10, weights={"force": (1e-2, 1e-2, 1e-2)})
+    soft = p.create_spec(height=0.10, weights=p.config.weights.with_(force=(1e-2, 1e-2, 1e-2)))
     assert soft.schedule.shape == base.schedule.shape and soft.weights.force == (1e-2, 1e-2, 1e-2)
     a, b = p.solve(base), p.solve(soft)
     # Weights are constants of a built NLP: other weights, other NLP; the same ones, reused.
@@ -177,7 +177,7 @@ def test_cost_weights_per_request():
 
 def test_weights_as_parameters_give_the_same_plan():
     from srb_jump_planner.reference import make_schedule, reference_motion
-    from srb_jump_planner.transcription import CondensedTranscription
+    from srb_jump_planner.transcription import CondensedTranscription, InitialState
 
     p = planner("ipopt", "condensed")
     spec = p.create_spec(height=0.10)
@@ -186,8 +186,8 @@ def test_weights_as_parameters_give_the_same_plan():
     baked = CondensedTranscription(p.model, sched.phase_index, sched.in_contact,
                                    weights=spec.weights)
     free = CondensedTranscription(p.model, sched.phase_index, sched.in_contact)
-    init = {"position": ref["position"][0], "euler": ref["euler"][0],
-            "velocity": np.zeros(3), "omega": np.zeros(3)}
+    init = InitialState(position=ref.position[0], euler=ref.euler[0], velocity=np.zeros(3),
+                        omega=np.zeros(3))
     par = baked.pack_params(spec, sched, ref, init)
     w = baked.pack_guess(ref)
     import casadi as ca

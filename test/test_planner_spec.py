@@ -167,11 +167,23 @@ def test_spec_is_frozen():
 
 
 def test_bad_weights_name_the_weight():
+    from dataclasses import replace
+
+    from srb_jump_planner.errors import ConfigError
+
     with pytest.raises(SpecError) as err:
-        create(height=0.1, weights={"force": (-1.0, 0.0, 0.0)})
+        create(height=0.1, weights=replace(config().weights, force=(-1.0, 0.0, 0.0)))
     assert err.value.field == "weights.force" and ">= 0" in str(err.value)
-    with pytest.raises(SpecError, match="weights: unknown weights"):
-        create(height=0.1, weights={"jerk": (1.0, 1.0, 1.0)})
+    # Weights are typed: a mapping is parsed at the edge, not by the spec.
+    with pytest.raises(SpecError, match="weights: expected a planner_config.Weights"):
+        create(height=0.1, weights={"force": (1.0, 1.0, 1.0)})
+    with pytest.raises(ConfigError, match="weights: unknown weights"):
+        config().weights.with_(jerk=(1.0, 1.0, 1.0))
+    with pytest.raises(ConfigError) as err:
+        config().weights.with_(force=(-1.0, 0.0, 0.0))
+    assert err.value.field == "weights.force[0]"
+    soft = config().weights.with_(force=(1e-2, 1e-2, 1e-2))
+    assert soft.force == (1e-2, 1e-2, 1e-2) and soft.position == config().weights.position
 
 
 @pytest.mark.parametrize("height, stand", [(0.01, 0.18), (0.05, 0.15), (0.10, 0.18),
@@ -240,3 +252,30 @@ def test_planner_yaml_names_the_robot(tmp_path):
     path.write_text(yaml.safe_dump(data))
     # A relative robot path is taken from the planner file's folder.
     assert load_planner_config(str(path)).robot == str(tmp_path / "robots" / "mine.yaml")
+
+
+def test_a_partial_planner_yaml_is_merged_over_the_shipped_one(tmp_path):
+    from srb_jump_planner.errors import ConfigError
+    from srb_jump_planner.planner_config import load_planner_config
+
+    path = tmp_path / "planner.yaml"
+    path.write_text("solver: ipopt\nknots: {flight: 10}\n"
+                    "weights: {force: [1.0e-3, 1.0e-3, 1.0e-3]}\n")
+    mine, base = load_planner_config(str(path)), config()
+    assert (mine.solver, mine.knots) == ("ipopt", (18, 10, 18))
+    assert mine.weights.force == (1e-3,) * 3
+    assert mine.weights.position == base.weights.position and mine.source == str(path)
+    assert mine.with_(solver=base.solver, knots=base.knots, weights=base.weights,
+                      source=base.source) == base
+    path.write_text("")
+    assert load_planner_config(str(path)).with_(source=base.source) == base
+    for text, field, message in (
+            ("solvr: ipopt\n", "solvr", "unknown key; known: robot, solver"),
+            ("weights: {jerk: [1, 1, 1]}\n", "weights.jerk", "unknown key; known: position"),
+            ("durations: 0.3\n", "durations", "expected a mapping, got 0.3"),
+            ("knots: {push: 1}\n", "knots.push", "1 is not an integer in [2, 500]"),
+            ("- solver\n", "planner", "expected a YAML mapping")):
+        path.write_text(text)
+        with pytest.raises(ConfigError) as err:
+            load_planner_config(str(path))
+        assert err.value.field == field and message in str(err.value), text

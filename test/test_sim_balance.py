@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sim_bridge.simulation import Mode, Simulation
+from sim_bridge.simulation import Mode, SimStatus, Simulation
 
 
 @pytest.mark.parametrize("height", [0.16, 0.18, 0.20])
@@ -64,7 +64,10 @@ def test_accessors_for_a_node():
     assert set(forces) == {"left_wheel", "right_wheel"}
     total = forces["left_wheel"][2] + forces["right_wheel"][2]
     assert total == pytest.approx(12.0 * 9.81, rel=0.05)
-    assert sim.status()["mode"] == "STANDING"
+    status = sim.status()
+    assert isinstance(status, SimStatus)
+    assert (status.mode, status.plan_id, status.time) == (Mode.STANDING, "", sim.time)
+    assert status.stand_height == pytest.approx(0.18)
     assert sim.control_rate_hz == pytest.approx(1000.0)
     assert sim.trigger() is False  # nothing armed
 

@@ -206,17 +206,23 @@ def test_sim_config_is_the_yaml_typed_and_checked_against_it(tmp_path):
     assert isinstance(cfg.plan_gate, GateLimits)
     assert cfg.plan_gate.max_points == raw["plan_gate"]["max_points"]
     assert dict(cfg.plan_gate.dynamics) == raw["plan_gate"]["dynamics"]
-    assert cfg.plan_gate == GateLimits.from_config()
-    over = load_sim_config(overrides={"plan_gate": {"dynamics": {"eq1": 0.5}}})
+    assert cfg.plan_gate.com_height == tuple(raw["plan_gate"]["com_height"])
+    assert cfg.as_dict() == raw and cfg.with_() == cfg
+    # Changes in code are typed and checked as the same keys of a YAML file are.
+    over = cfg.with_("plan_gate.dynamics", eq1=0.5)
     assert dict(over.plan_gate.dynamics)["eq1"] == 0.5 and over.push == cfg.push
-    for overrides, word in (({"push": {"bogus": 1.0}}, "unknown key"),
-                            ({"push": {"foot_relative": 1}}, "true or false"),
-                            ({"push": {"kp_pos": [1.0, 2.0]}}, "list of 3 numbers"),
-                            ({"plan_gate": {"max_points": 20.5}}, "not an integer"),
-                            ({"plan_gate": {"com_height": "low"}}, "list of 2 numbers"),
-                            ({"settle": {"hold": "long"}}, "not a number")):
+    assert cfg.with_("push", kp_pos=(1.0, 2.0, 3.0)).push.kp_pos == (1.0, 2.0, 3.0)
+    assert cfg.with_("plan_gate", max_points=100).plan_gate.max_points == 100
+    for section, changes, word in (("push", {"bogus": 1.0}, "unknown key 'push.bogus'"),
+                                   ("pushed", {"kp_pos": 1.0}, "unknown key 'pushed'"),
+                                   ("push", {"foot_relative": 1}, "true or false"),
+                                   ("push", {"kp_pos": [1.0, 2.0]}, "list of 3 numbers"),
+                                   ("plan_gate", {"max_points": 20.5}, "not an integer"),
+                                   ("plan_gate", {"com_height": "low"}, "list of 2 numbers"),
+                                   ("settle", {"hold": "long"}, "not a number"),
+                                   (None, {"control_dt": 1.0}, "outside 0.0005..0.002 s")):
         with pytest.raises(ValueError, match=word):
-            load_sim_config(overrides=overrides)
+            cfg.with_(section, **changes)
     path = tmp_path / "mine.yaml"
     path.write_text("fall:\n  max_tilt: 0.5\n")
     assert load_sim_config(path).fall.max_tilt == 0.5

@@ -1,5 +1,6 @@
 """The jump controller, by responsibility (no ROS, no robot names).
 
+context       what the phases and stance controllers read (run, tick) and command
 force_qp      the contact-force QP (OSQP), built once, updated every tick
 estimator     measured state (sensor noise) and ground truth
 jump_state    modes, the per-jump state and the plan reference at a time

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from sim_bridge.control.context import Command
 from sim_bridge.control.stance import StanceController
 from srb_jump_planner.rotation import attitude_error, rotation_zyx
 
@@ -58,10 +59,10 @@ class SwingPlan:
 class PointStance(StanceController):
     """Feet stay where they are; the CoM and the base attitude are held by contact forces."""
 
-    def __init__(self, sim):
-        super().__init__(sim)
+    def __init__(self, ctx):
+        super().__init__(ctx)
         # The robot's model as loaded (shared, read only here): what the controller believes.
-        self.model = sim.robot.mj_model
+        self.model = ctx.robot.mj_model
         self.data = mujoco.MjData(self.model)
         nv = self.model.nv
         self.gravity = self.model.opt.gravity.copy()
@@ -75,20 +76,20 @@ class PointStance(StanceController):
         self._qvel_prev = np.zeros(nv)
         self._t_prev = None
         self._seen = None                   # the measurement observed last
-        self._dt = sim.n_sub * sim.model.opt.timestep
+        self._dt = ctx.dt
 
     # ---- the controller's model at the measured state ----------------------------------
-    def _observe(self):
+    def _observe(self, tick):
         """Kinematics, M, bias, CoM, feet on the ground and the acceleration estimate.
 
         Once per measurement (control tick), from whichever call comes first.
         """
-        sim, m, d = self.sim, self.model, self.data
-        s = sim.meas
+        m, d = self.model, self.data
+        s = tick.meas
         if s is self._seen:
             return
         self._seen = s
-        now = sim.time
+        now = tick.time
         d.qpos[:] = s.qpos
         d.qvel[:] = s.qvel
         mujoco.mj_kinematics(m, d)
@@ -102,79 +103,78 @@ class PointStance(StanceController):
         mujoco.mj_subtreeVel(m, d)
         self.com = d.subtree_com[self.rm.base_body].copy()
         self.vcom = d.subtree_linvel[self.rm.base_body].copy()
-        self.down = np.array([f[2] > 0.0 for f in sim.contact_forces().values()])
+        self.down = np.array([f[2] > 0.0 for f in self.ctx.contact_forces().values()])
         # Accelerations: finite difference of the measured velocities, low-pass filtered,
         # restarted after a gap (a reset).
         if self._t_prev is None or abs(now - self._t_prev - self._dt) > 1e-9:
             self._qacc[:] = 0.0
         else:
             raw = (s.qvel - self._qvel_prev) / self._dt
-            self._qacc += self.cfg.stance.accel_filter * (raw - self._qacc)
+            self._qacc += self.ctx.stance.accel_filter * (raw - self._qacc)
         self._qvel_prev[:] = s.qvel
         self._t_prev = now
 
-    def _leg_torques(self, forces, damping=0.0):
+    def _leg_torques(self, tick, forces, damping=0.0):
         """Joint torques that apply `forces` (C x 3) at the feet, the legs carrying themselves.
 
         A leg whose foot is in the air gets no inertia torques (M qdd would feed its own
         acceleration back into it): its force then drives the foot to the ground.
         """
-        sim, d = self.sim, self.data
-        tau = np.zeros(sim.model.nu)
+        d = self.data
+        tau = np.zeros(self.ctx.model.nu)
         for f, leg, down in zip(forces, self.rm.legs, self.down):
             point = d.xpos[leg.body] - [0.0, 0.0, leg.radius]
             mujoco.mj_jac(self.model, d, self._jacp, None, point, leg.body)
             tau[leg.actuators] = -(self._jacp[:, leg.dof].T @ f) + self._bias[leg.dof] \
-                - damping * sim.meas.qvel[leg.dof]
+                - damping * tick.meas.qvel[leg.dof]
             if down:
                 tau[leg.actuators] += self._mass_matrix[leg.dof] @ self._qacc
         return tau
 
-    def _joint_pd(self, q_des):
+    def _joint_pd(self, tick, q_des):
         """The `flight` joint PD of every leg towards `q_des` [N m]."""
-        fc, s, rm = self.cfg.flight, self.sim.meas, self.rm
+        fc, s, rm = self.ctx.flight, tick.meas, self.rm
         return fc.leg_kp * (q_des - s.qpos[rm.leg_qpos]) - fc.leg_kd * s.qvel[rm.leg_dof]
 
     # ---- the StanceController interface -------------------------------------------------
-    def balance(self, leg_kp=None, leg_kd=None, height=None, pitch_ref=0.0):
+    def balance(self, tick, leg_kp=None, leg_kd=None, height=None, pitch_ref=0.0):
         """CoM at (x_ref, commanded height over the feet), base at (0, pitch_ref, yaw_ref).
 
         leg_kp/leg_kd do not apply: the legs are torque-controlled through the contact
         forces, whose PD gains are the `stance` section's.
         """
-        self._observe()
-        sim, sc = self.sim, self.cfg.stance
-        s = sim.meas
-        h = sim.height_cmd if height is None else height
-        points = self.rm.contact_points(sim.data)
-        p_ref = np.array([sim.x_ref[0], sim.x_ref[1], float(np.mean(points[:, 2])) + h])
+        self._observe(tick)
+        ctx, sc, sp = self.ctx, self.ctx.stance, tick.setpoint
+        s = tick.meas
+        h = sp.height if height is None else height
+        points = self.rm.contact_points(ctx.data)
+        p_ref = np.array([sp.x_ref[0], sp.x_ref[1], float(np.mean(points[:, 2])) + h])
         a_des = np.multiply(sc.kp_pos, p_ref - self.com) - np.multiply(sc.kd_pos, self.vcom)
-        e_rot = attitude_error(np.array([0.0, pitch_ref, sim.yaw_ref]), s.euler)
-        iw = s.rot @ sim.ctrl_inertia @ s.rot.T
+        e_rot = attitude_error(np.array([0.0, pitch_ref, sp.yaw_ref]), s.euler)
+        iw = s.rot @ ctx.ctrl_inertia @ s.rot.T
         wd_des = np.multiply(sc.kp_att, e_rot) - np.multiply(sc.kd_att, s.omega)
-        b = np.concatenate([sim.ctrl_mass * (a_des - self.gravity), iw @ wd_des])
+        b = np.concatenate([ctx.ctrl_mass * (a_des - self.gravity), iw @ wd_des])
         n = len(points)
-        share = np.tile(-self.gravity * sim.ctrl_mass / n, (n, 1))
-        forces = sim.qp.solve([p - self.com for p in points], b, share, np.ones(n, bool),
-                              s.euler[2], self.cfg.push.min_normal_force)
-        sim.last_forces = forces
-        return self._leg_torques(forces, sc.joint_kd)
+        share = np.tile(-self.gravity * ctx.ctrl_mass / n, (n, 1))
+        forces = ctx.qp.solve([p - self.com for p in points], b, share, np.ones(n, bool),
+                              s.euler[2], ctx.push.min_normal_force)
+        return Command(tau=self._leg_torques(tick, forces, sc.joint_kd), forces=forces)
 
-    def contact_torques(self, forces, points, ref):
+    def contact_torques(self, tick, forces, points, ref):
         """The legs' torques that apply `forces` in the push and the landing's tracking."""
-        self._observe()
-        return self._leg_torques(forces)
+        self._observe(tick)
+        return self._leg_torques(tick, forces)
 
-    def flight(self, jump, ref):
+    def flight(self, tick, ref):
         """Legs along the swing from the take-off posture to the plan's touchdown posture."""
-        self._observe()
-        swing = self.swing_plan(jump)
-        s = (self.sim.time - swing.t_liftoff) / swing.t_swing
+        self._observe(tick)
+        swing = self.swing_plan(tick)
+        s = (tick.time - swing.t_liftoff) / swing.t_swing
         q_des = swing.q_takeoff + smooth_step(s) * (swing.q_touchdown - swing.q_takeoff)
         if s < 1.0:
             q_des = q_des + np.sin(np.pi * s) * swing.q_lift
-        tau = np.zeros(self.sim.model.nu)
-        tau[self.rm.leg_act] = self._joint_pd(q_des)
+        tau = np.zeros(self.ctx.model.nu)
+        tau[self.rm.leg_act] = self._joint_pd(tick, q_des)
         return tau
 
     # ---- flight -------------------------------------------------------------------------
@@ -187,18 +187,19 @@ class PointStance(StanceController):
         ref = jump.reference(jump.t_td_plan)
         offsets = (ref.feet - ref.p) @ rotation_zyx(ref.euler)
         offsets[:, 2] = np.maximum(offsets[:, 2], -jump.h_land) + lift
-        seed = self.rm.stand(float(np.clip(jump.h_land, *self.sim.height_range)))[0]
+        seed = self.rm.stand(float(np.clip(jump.h_land, *self.ctx.height_range)))[0]
         return self.rm.kin.feet_ik(offsets, seed)
 
-    def swing_plan(self, jump):
+    def swing_plan(self, tick):
         """The jump's `SwingPlan`, made at its first flight tick and kept in the jump state."""
+        jump = tick.jump
         if jump.stance_data is None:
-            sc = self.cfg.stance
+            sc = self.ctx.stance
             q_td = self.touchdown_posture(jump)
             t_flight = jump.t_td_plan - jump.t_push_end
             jump.stance_data = SwingPlan(
-                q_takeoff=self.sim.meas.qpos[self.rm.leg_qpos].copy(), q_touchdown=q_td,
+                q_takeoff=tick.meas.qpos[self.rm.leg_qpos].copy(), q_touchdown=q_td,
                 q_lift=self.touchdown_posture(jump, sc.swing_lift) - q_td,
-                t_liftoff=self.sim.time if jump.liftoff is None else jump.liftoff,
+                t_liftoff=tick.time if jump.liftoff is None else jump.liftoff,
                 t_swing=max(sc.swing_fraction * t_flight, self._dt))
         return jump.stance_data

@@ -7,31 +7,33 @@ torques while a plan's stance is tracked, and places the legs in flight:
   linearisation, rolling contacts, wheels as reaction wheels in flight;
 - `PointStance` (every contact a point foot): a PD wrench on the CoM and the base attitude
   distributed over the feet by the force QP, legs to the landing posture in flight.
+
+It is built on the run's `ControlContext` and reads each tick from a `Tick` (`context`).
 """
 
 import abc
 
 
 class StanceController(abc.ABC):
-    """Interface; `sim` is the `Simulation` (model, config, measured state, references)."""
+    """Interface; `ctx` is the run's `ControlContext`."""
 
-    def __init__(self, sim):
-        self.sim = sim
-        self.rm = sim.rm
-        self.cfg = sim.cfg
+    def __init__(self, ctx):
+        self.ctx = ctx
+        self.rm = ctx.rm
 
     @abc.abstractmethod
-    def balance(self, leg_kp=None, leg_kd=None, height=None, pitch_ref=0.0):
-        """Joint torques (actuator order) that hold the stance at the commanded height.
+    def balance(self, tick, leg_kp=None, leg_kd=None, height=None, pitch_ref=0.0):
+        """`Command` (torques in actuator order, QP forces if any) holding the stance.
 
-        leg_kp, leg_kd: leg stiffness override (soft legs after a touchdown); pitch_ref: base
-        pitch to hold [rad] (a pitched landing is brought back to level gradually).
+        height: overrides the set-point's; leg_kp, leg_kd: leg stiffness override (soft legs
+        after a touchdown); pitch_ref: base pitch to hold [rad] (a pitched landing is brought
+        back to level gradually).
         """
 
     @abc.abstractmethod
-    def contact_torques(self, forces, points, ref):
+    def contact_torques(self, tick, forces, points, ref):
         """Joint torques that apply `forces` (C x 3) at `points` while tracking `ref`."""
 
     @abc.abstractmethod
-    def flight(self, jump, ref):
-        """Joint torques in the air: legs to the landing posture of `jump`."""
+    def flight(self, tick, ref):
+        """Joint torques in the air: legs to the landing posture of `tick.jump`."""

@@ -4,6 +4,7 @@ import mujoco
 import numpy as np
 import scipy.linalg
 
+from sim_bridge.control.context import Command
 from sim_bridge.control.stance import StanceController
 from srb_jump_planner.rotation import rot_z
 
@@ -14,29 +15,29 @@ class WheelStance(StanceController):
     Push and landing roll the wheels to the plan's contact points.
     """
 
-    def __init__(self, sim):
-        super().__init__(sim)
+    def __init__(self, ctx):
+        super().__init__(ctx)
         self._gain_cache = {}
         self._ref_cache = (None, None, None, None)
-        self._jacp = np.zeros((3, sim.model.nv))
-        self._jc = np.zeros((3, sim.model.nv))
-        self.g = float(np.linalg.norm(sim.model.opt.gravity))
+        self._jacp = np.zeros((3, ctx.model.nv))
+        self._jc = np.zeros((3, ctx.model.nv))
+        self.g = float(np.linalg.norm(ctx.model.opt.gravity))
         # Roll is held by a longer leg on the low side: +1 for right legs, -1 for left.
         self._roll_sign = np.concatenate([
             np.full(len(leg.joints), -1.0 if c.nominal[1] > 0 else 1.0)
-            for leg, c in zip(self.rm.legs, sim.robot.contacts)])
-        self._max_height = sim.robot.leg_extension - 0.01
+            for leg, c in zip(self.rm.legs, ctx.robot.contacts)])
+        self._max_height = ctx.robot.leg_extension - 0.01
 
     # ---- standing --------------------------------------------------------------------
     def _leg_static_torque(self, qpos):
         """Leg torques that hold the weight at posture `qpos` (gravity compensation)."""
-        m, rm = self.sim.model, self.rm
+        m, rm = self.ctx.model, self.rm
         d = mujoco.MjData(m)
         d.qpos[:] = qpos
         mujoco.mj_forward(m, d)
         tau = d.qfrc_bias[rm.leg_dof].copy()
         jacp = np.zeros((3, m.nv))
-        weight = np.array([0, 0, self.sim.ctrl_mass * self.g / len(rm.legs)])
+        weight = np.array([0, 0, self.ctx.ctrl_mass * self.g / len(rm.legs)])
         for point, leg in zip(rm.contact_points(d), rm.legs):
             mujoco.mj_jac(m, d, jacp, None, point, leg.body)
             tau -= (jacp.T @ weight)[rm.leg_dof]
@@ -44,13 +45,13 @@ class WheelStance(StanceController):
 
     def gains(self, h):
         """LQR gain on the wheels (and the stand posture) for stand height h, cached per cm."""
-        sim, rm = self.sim, self.rm
+        ctx, rm = self.ctx, self.rm
         key = round(h * 100) / 100
-        key = min(max(key, sim.height_range[0]), sim.height_range[1])
+        key = min(max(key, ctx.height_range[0]), ctx.height_range[1])
         if key in self._gain_cache:
             return self._gain_cache[key]
-        bc = self.cfg.balance
-        m = sim.model
+        bc = ctx.balance
+        m = ctx.model
         d = mujoco.MjData(m)
         q0 = rm.stand_qpos(key)
         d.qpos[:] = q0
@@ -95,24 +96,24 @@ class WheelStance(StanceController):
         self._gain_cache[key] = out
         return out
 
-    def balance(self, leg_kp=None, leg_kd=None, height=None, pitch_ref=0.0):
+    def balance(self, tick, leg_kp=None, leg_kd=None, height=None, pitch_ref=0.0):
         """Wheel LQR for pitch, position, yaw; leg PD for height and roll."""
-        sim, rm = self.sim, self.rm
-        bc = self.cfg.balance
-        s = sim.meas
-        m = sim.model
+        rm, sp = self.rm, tick.setpoint
+        bc = self.ctx.balance
+        s = tick.meas
+        m = self.ctx.model
         nv = m.nv
-        h = sim.height_cmd if height is None else height
+        h = sp.height if height is None else height
         g = self.gains(h)
         # Regulate the position along the heading only; the wheels cannot move sideways.
-        key = (h, pitch_ref, sim.yaw_ref)
+        key = (h, pitch_ref, sp.yaw_ref)
         if self._ref_cache[0] != key:
             # reference posture at the origin, and the CoM's offset from the base origin
-            q0 = rm.stand_qpos(h, yaw=sim.yaw_ref, pitch=pitch_ref, balanced=True)
-            self._ref_cache = (key, q0, rot_z(sim.yaw_ref).T,
-                               np.array([np.cos(sim.yaw_ref), np.sin(sim.yaw_ref)]))
+            q0 = rm.stand_qpos(h, yaw=sp.yaw_ref, pitch=pitch_ref, balanced=True)
+            self._ref_cache = (key, q0, rot_z(sp.yaw_ref).T,
+                               np.array([np.cos(sp.yaw_ref), np.sin(sp.yaw_ref)]))
         _, q0, rzt, heading = self._ref_cache
-        along = float(heading @ (sim.x_ref - s.com[:2]))
+        along = float(heading @ (sp.x_ref - s.com[:2]))
         target_xy = s.com[:2] + along * heading
         qref = q0.copy()
         qref[0:2] += target_xy
@@ -138,19 +139,19 @@ class WheelStance(StanceController):
         tau = np.zeros(m.nu)
         tau[rm.leg_act] = g["tau0"] - kp * (qleg - target) - kd * vleg
         tau[rm.wheel_act] = u_w
-        return tau
+        return Command(tau=tau)
 
     # ---- tracking a stance of the plan -------------------------------------------------
-    def contact_torques(self, forces, points, ref):
+    def contact_torques(self, tick, forces, points, ref):
         """Tau = -J^T f per leg, plus wheel rolling and hip pitch terms.
 
         A null-space term rolls each wheel to the plan's feet; the hips act on the base-pitch
         error.
         """
-        sim, rm = self.sim, self.rm
-        m, d = sim.model, sim.data
-        pc = self.cfg.push
-        s = sim.meas
+        rm = self.rm
+        m, d = self.ctx.model, self.ctx.data
+        pc = self.ctx.push
+        s = tick.meas
         tau = np.zeros(m.nu)
         jacp, jc = self._jacp, self._jc
         heading = s.heading
@@ -195,17 +196,17 @@ class WheelStance(StanceController):
         return tau
 
     # ---- flight ---------------------------------------------------------------------------
-    def flight(self, jump, ref):
+    def flight(self, tick, ref):
         """Legs to the landing posture at the current base pitch, wheels spun up.
 
         The wheels land under the CoM, spin at the forward speed and act as reaction wheels.
         """
-        sim, rm = self.sim, self.rm
-        fc = self.cfg.flight
-        s = sim.meas
+        rm = self.rm
+        fc = self.ctx.flight
+        s = tick.meas
         pitch = min(fc.max_pitch_comp, max(-fc.max_pitch_comp, float(s.euler[1])))
-        target = rm.stand(jump.h_land, pitch)[0]
-        tau = np.zeros(sim.model.nu)
+        target = rm.stand(tick.jump.h_land, pitch)[0]
+        tau = np.zeros(self.ctx.model.nu)
         tau[rm.leg_act] = -fc.leg_kp * (s.qpos[rm.leg_qpos] - target) \
             - fc.leg_kd * s.qvel[rm.leg_dof]
         pitch_rate = s.pitch_rate

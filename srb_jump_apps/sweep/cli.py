@@ -63,7 +63,8 @@ def add_arguments(parser, name="sweep"):
     run = parser.add_argument_group("planner and simulator")
     run.add_argument("--robot", default=None,
                      help="robot name or YAML path (default: `robot` of the planner YAML)")
-    run.add_argument("--config", default=None, help="planner YAML (default config/planner.yaml)")
+    run.add_argument("--config", default=None, help="planner YAML over config/planner.yaml "
+                     "(every key optional)")
     run.add_argument("--sim-config", default=None, help="sim YAML (default config/sim.yaml)")
     run.add_argument("--stand-time", type=float, default=1.0,
                      help="balancing before the trigger [s] (default 1.0)")

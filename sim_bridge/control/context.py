@@ -1,0 +1,123 @@
+"""What the jump phases and the stance controllers read and what they command.
+
+`ControlContext` is fixed for a run (MuJoCo handles, robot, config sections, the controller's
+beliefs); `Tick` is one control tick's inputs; a `Command` is what a phase or a stance
+controller returns, and the `Simulation` applies it. Nothing here holds the `Simulation`.
+"""
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from sim_bridge.config import (
+    BalanceConfig,
+    FlightConfig,
+    LandingConfig,
+    PushConfig,
+    SettleConfig,
+    SimConfig,
+    StanceConfig,
+)
+from sim_bridge.control.estimator import Measurement, Truth
+from sim_bridge.control.force_qp import ForceQP
+from sim_bridge.control.jump_state import JumpState, Mode
+from sim_bridge.model import RobotModel
+from srb_jump_planner.robot import RobotConfig
+
+
+@dataclass(frozen=True)
+class ControlContext:
+    """The run's fixed inputs. The handles are shared: `data` is the live MuJoCo state."""
+
+    model: mujoco.MjModel       # the simulated (perturbed) model
+    data: mujoco.MjData         # its state (read only by the controllers)
+    rm: RobotModel              # named indices, postures
+    robot: RobotConfig          # the robot description (contacts, limits, mj_model)
+    qp: ForceQP                 # the contact-force QP (its solver is updated every tick)
+    ctrl_mass: float            # mass the controller believes [kg]
+    ctrl_inertia: np.ndarray    # body inertia it believes [kg m^2]
+    n_sub: int                  # physics steps per control tick
+    control_rate_hz: float
+    height_range: tuple         # stand heights allowed (lo, hi) [m]
+    balance: BalanceConfig
+    push: PushConfig
+    flight: FlightConfig
+    landing: LandingConfig
+    stance: StanceConfig
+    settle: SettleConfig
+
+    @classmethod
+    def build(cls, robot, cfg: SimConfig, rm):
+        """The context of `robot` simulated as `rm` with the config `cfg`."""
+        model = rm.model
+        n_sub = max(1, int(round(cfg.control_dt / model.opt.timestep)))
+        pc = cfg.push
+        # The wheels' force limit along the heading is the one the planner and the gate use.
+        f_roll = [robot.max_rolling_force if c.rolls else np.inf for c in robot.contacts]
+        qp = ForceQP(robot.n_contacts, robot.friction, robot.max_normal_force, f_roll,
+                     pc.w_force, pc.w_torque, pc.w_plan)
+        rng = robot.stand_height
+        return cls(model=model, data=rm.data, rm=rm, robot=robot, qp=qp,
+                   ctrl_mass=robot.mass, ctrl_inertia=robot.inertia_matrix, n_sub=n_sub,
+                   control_rate_hz=1.0 / (n_sub * model.opt.timestep),
+                   height_range=(rng.min, rng.max), balance=cfg.balance, push=pc,
+                   flight=cfg.flight, landing=cfg.landing, stance=cfg.stance,
+                   settle=cfg.settle)
+
+    @property
+    def dt(self):
+        """Control period [s]."""
+        return self.n_sub * self.model.opt.timestep
+
+    def contact_forces(self):
+        """Ground reaction force on each contact now (world frame, N), keyed by contact name."""
+        names, rm, data = self.robot.contact_names, self.rm, self.data
+        out = {name: np.zeros(3) for name in names}
+        f6 = np.zeros(6)
+        floor = rm.floor_geom
+        for i in range(data.ncon):
+            con = data.contact[i]
+            geoms = (con.geom1, con.geom2)
+            if floor not in geoms:
+                continue
+            for k, g in enumerate(rm.contact_geoms):
+                if g in geoms:
+                    mujoco.mj_contactForce(self.model, data, i, f6)
+                    f = con.frame.reshape(3, 3).T @ f6[:3]
+                    if con.geom1 == g:  # force is on geom2 from geom1; we want on the contact
+                        f = -f
+                    out[names[k]] += f
+        return out
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """Where the balance holds the robot."""
+
+    x_ref: np.ndarray           # CoM position in the ground plane [m]
+    yaw_ref: float              # heading [rad]
+    height: float               # commanded (rate-limited) stand height [m]
+
+
+@dataclass(frozen=True)
+class Tick:
+    """One control tick's inputs."""
+
+    time: float                 # simulation time [s]
+    meas: Measurement           # what the controller sees
+    truth: Truth                # ground truth, for settling only
+    setpoint: Setpoint
+    stand_height: float         # the operator's stand height (the target of `height`) [m]
+    jump: JumpState | None = None   # the jump in progress (its phases update it)
+
+
+@dataclass(frozen=True)
+class Command:
+    """What a controller commands for a tick; None leaves the simulation's value as it is."""
+
+    tau: np.ndarray | None = None       # joint torques; None: the new `mode` acts this tick
+    mode: Mode | None = None            # the mode to switch to
+    setpoint: Setpoint | None = None
+    forces: np.ndarray | None = None    # contact forces (C x 3) the torques apply [N]
+    finished: bool = False              # the jump is over: evaluate it (before `mode`)
