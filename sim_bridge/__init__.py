@@ -4,19 +4,20 @@ Modules:
   model       a robot's MuJoCo model (config/robots/<name>/model.xml via its robot description),
               perturbations, named indices, stand postures
   simulation  `Simulation`: the controller state machine at 1 kHz and the accessors a node
-              needs; the parts are in `control/` (force QP, estimator, stance controllers
+              needs, `status()` a `SimStatus`; the parts are in `control/` (the controllers'
+              `ControlContext`, `Tick` and `Command`, force QP, estimator, stance controllers
               chosen by contact kind, push/flight/landing phases, falls, evaluation)
-  config      the typed `SimConfig` (config/sim.yaml as the base, the robot's sim.yaml,
-              overrides), the `plan_gate` section included
+  config      the typed `SimConfig` (config/sim.yaml as the base, the robot's sim.yaml, the
+              user's file; `SimConfig.with_` for changes), the `plan_gate` section included
   plan_gate   what a plan must satisfy to be armed (robot, limits, phases, reach, the
               plan's own Eqs 1-7); `Simulation.arm` runs it, `PlanRejected` names why
   result      `JumpResult`, one simulated jump's outcome, and its file srb_jump_result/1
   runner      `run_jump(plan, perturb=...)` -> `JumpResult`; result/plot files
+  pacing      real-time pacing of the simulation clock
   media       offscreen video (Mesa EGL/OSMesa + ffmpeg): `VideoWriter`, `JumpVideo`
-  sim_cli     `srb-jump sim --plan plan.json --out result.json [--video] [--plot] [--viewer]`
   viewer      the interactive MuJoCo passive viewer
-  sweep/      `srb-jump sweep`: grids and Monte Carlo perturbations on a process pool or Ray
-  ros/        sim_node and its message helpers (the only part that imports ROS)
+
+`srb-jump sim` and sweeps are in srb_jump_apps, sim_node in srb_jump_ros.
 
 Driving a `Simulation` (what the ROS node does):
     sim = Simulation(stand_height=0.18, perturb="noise=1.0", robot="wheel_biped")
