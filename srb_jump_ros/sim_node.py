@@ -21,6 +21,7 @@ logged once per cause and counted in SimStatus.rejected_messages, like an out-of
 """
 
 import sys
+import time
 from pathlib import Path
 
 import rclpy
@@ -46,6 +47,11 @@ from srb_jump_ros.node_params import Param, accept, declare, finalize, refuse
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 UINT32_MAX = 2**32 - 1
+# The loop runs the simulation up to AHEAD_S of wall time ahead, then waits for messages (a
+# wait set per control tick would cost more than the tick); while it runs ahead it looks for
+# them every POLL_S.
+AHEAD_S = 0.005  # [s]
+POLL_S = 0.002  # [s]
 # The last results reach a subscriber that joins late (`ros2 topic echo /jump_result`).
 RESULTS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -253,8 +259,12 @@ class SimNode(Node):
         pacer = self.pacer
         pacer.restart(self.sim_time())
         stalls, tick = pacer.stalls, 0
+        polled = 0.0
         while rclpy.ok() and (viewer is None or viewer.is_running()):
-            executor.spin_once(timeout_sec=0.0)
+            now = time.monotonic()
+            if now - polled >= POLL_S:
+                executor.spin_once(timeout_sec=0.0)
+                polled = now
             while keys:  # the viewer calls back from its own thread
                 self.on_key(keys.pop(0))
             wait = pacer.wait_time(self.sim_time())
@@ -264,8 +274,9 @@ class SimNode(Node):
                     f"simulation stalled or slower than real_time_factor {pacer.rtf:g}: "
                     f"{pacer.dropped:.2f} s of wall time dropped so far (not caught up)",
                     throttle_duration_sec=10.0)
-            if wait > 0.002:
+            if wait > AHEAD_S:
                 executor.spin_once(timeout_sec=wait - 0.001)
+                polled = time.monotonic()
                 continue
             self.sim.step()
             tick += 1
