@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 
+from sim_bridge.config import load_sim_config
 from sim_bridge.media import VideoWriter  # noqa: F401 - re-exported for the CLI
 from sim_bridge.model import Perturbation
 from sim_bridge.result import JumpResult
@@ -30,7 +31,8 @@ def run_jump(plan, perturb=None, stand_time=1.0, settle_time=2.0, config=None,
     if isinstance(perturb, str) or perturb is None:
         perturb = Perturbation.parse(perturb or "")
     wall0 = time.perf_counter()
-    plan_data = load_plan(plan)
+    # A file is read under the simulator's size limit, not the plan format's.
+    plan_data = load_plan(plan, max_file_bytes=load_sim_config(config).plan_gate.max_file_bytes)
     sim = Simulation(stand_height=plan_data.stand_height, perturb=perturb, config=config,
                      robot=robot or plan_data.robot_name)
     sim.log_enabled = keep_log

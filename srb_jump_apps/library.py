@@ -5,9 +5,13 @@ a folder:
 
     index.json               {"format": "srb_jump_library/1", robot, stand_height, axes
                               {height, forward, yaw: grid values}, lookup, header,
-                              entries: [one per grid point]}
-    plans/jump_NNN.json      every planned entry as a plan file (srb_jump_plan/1)
-    srb_jump_library.h       C99 header with every planned trajectory and the lookup
+                              joint_names (of the joint arrays; [] for a robot without an
+                              MJCF model), entries: [one per grid point]}
+    plans/jump_NNN.json      every planned entry as a plan file (srb_jump_plan/2, with its
+                              joint trajectory)
+    srb_jump_library.h       C99 header with every planned trajectory and the lookup; the
+                              joints as <prefix>_joint_position/_velocity/_effort
+                              [entry][knot][joint] and <prefix>_joint_names
 
 Each index entry: index (grid order, height varying slowest, then forward, then yaw), height,
 forward, yaw [m, m, rad] (the request), status ("ok", "infeasible", "solver_failed"), error
@@ -102,6 +106,7 @@ def run(args):
 
     from srb_jump_apps.process import CliError
     from srb_jump_planner.errors import ConfigError, InfeasibleError, SolverError, SpecError
+    from srb_jump_planner.joint_plan import attach_joints
     from srb_jump_planner.planner import JumpPlanner
     from srb_jump_planner.planner_config import load_planner_config
     from srb_jump_planner.robot import load_robot
@@ -148,7 +153,8 @@ def run(args):
     for entry, spec in zip(entries, specs):
         if spec is not None:
             try:
-                plan = planner.solve(spec, warm_start=False)
+                # The joints come with the plan; filled in here if the planner has none.
+                plan = attach_joints(planner.solve(spec, warm_start=False), robot)
             except SolverError as exc:
                 entry.update(status="solver_failed", error=shorten_message(exc))
             else:
@@ -176,7 +182,8 @@ def run(args):
              "axes": {k: list(v) for k, v in axes.items()}, "lookup": "nearest",
              "lookup_steps": list(grid_steps(axes)), "header": header,
              "prefix": args.prefix, "n_knots": plans[0].n_knots,
-             "n_contacts": plans[0].n_contacts, "entries": entries}
+             "n_contacts": plans[0].n_contacts, "joint_names": plans[0].joint_names,
+             "entries": entries}
     try:
         write_library(target, index, plans, args.prefix)
     except OSError as exc:

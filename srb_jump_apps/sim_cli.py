@@ -39,6 +39,7 @@ VIDEO_FORMATS = (".mp4", ".mkv", ".mov")
 def run(args):
     """Execute the sub-command."""
     from sim_bridge import runner
+    from sim_bridge.config import load_sim_config
     from sim_bridge.model import Perturbation
     from sim_bridge.simulation import Simulation
     from srb_jump_planner import export
@@ -70,7 +71,9 @@ def run(args):
     try:
         config = args.config
         # The robot (its MJCF compiled once, here) is the plan's unless --robot names one.
-        robot = load_robot(args.robot or load_plan(args.plan).robot_name)
+        # Read under the simulator's own size limit, the robot's sim.yaml aside.
+        limit = load_sim_config(config).plan_gate.max_file_bytes
+        robot = load_robot(args.robot or load_plan(args.plan, max_file_bytes=limit).robot_name)
         # The plan gate of the robot that will run it, before anything is simulated or
         # written: the file's size limit, then every field against the robot's limits.
         probe = Simulation(perturb=perturb, config=config, robot=robot)

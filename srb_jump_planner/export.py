@@ -1,13 +1,17 @@
 """Plan writers besides JSON: CSV (one row per knot), a C header, and a figure.
 
 CSV columns: knot, t, phase, x y z, roll pitch yaw, vx vy vz, wx wy wz, ax ay az,
-wdx wdy wdz, then per contact <name>_contact, <name>_fx/_fy/_fz, <name>_foot_x/_y/_z.
-Row 0 is the given initial state: its knot-only fields (acceleration, forces, contact,
-phase) are empty.
+wdx wdy wdz, then per contact <name>_contact, <name>_fx/_fy/_fz, <name>_foot_x/_y/_z, then,
+when the plan has a joint trajectory, per joint <joint>_q [rad], <joint>_dq [rad/s],
+<joint>_tau [N m]. Row 0 is the given initial state: its knot-only fields (acceleration,
+forces, contact, phase) are empty; the joint columns are filled in every row.
 
-C header: sizes as macros (<PREFIX>_N_KNOTS, <PREFIX>_N_CONTACTS, <PREFIX>_DT, ...) and
-`static const` arrays with the same names and shapes as the JSON keys, so simulator or
-firmware code can include the plan instead of copying numbers by hand. A library header
+C header: sizes as macros (<PREFIX>_N_KNOTS, <PREFIX>_N_CONTACTS, <PREFIX>_N_JOINTS,
+<PREFIX>_DT, ...) and `static const` arrays with the same names and shapes as the JSON keys,
+so simulator or firmware code can include the plan instead of copying numbers by hand. The
+joint trajectory is <prefix>_joint_names[N_JOINTS] and <prefix>_joint_position, _velocity,
+_effort [(N_KNOTS + 1)][N_JOINTS], with <PREFIX>_JOINT_<NAME> indices; a plan without one has
+N_JOINTS 0 and no joint arrays (C has no empty arrays). A library header
 (`c_library_header_text`, written by `srb-jump library`) holds several plans of one robot with
 the entry as the arrays' first index, and lookups by (height, forward, yaw).
 
@@ -46,6 +50,9 @@ def write_csv(plan, path):
     for name in names:
         header += [f"{name}_contact", f"{name}_fx", f"{name}_fy", f"{name}_fz",
                    f"{name}_foot_x", f"{name}_foot_y", f"{name}_foot_z"]
+    joints = plan.joints
+    for name in plan.joint_names:
+        header += [f"{name}_q", f"{name}_dq", f"{name}_tau"]
     with open(path, "w", newline="", encoding="utf-8") as fh:
         out = csv.writer(fh)
         out.writerow(header)
@@ -63,6 +70,9 @@ def write_csv(plan, path):
                     row += [_f(v) for v in plan.foot_positions[k - 1, i]]
                 else:
                     row += [""] * 7
+            if joints is not None:
+                for q, dq, tau in zip(joints.position[k], joints.velocity[k], joints.effort[k]):
+                    row += [_f(q), _f(dq), _f(tau)]
             out.writerow(row)
 
 
@@ -73,6 +83,23 @@ def _f(x):
 def _step(span, plan):
     """A phase's time step [s]; a file without it has the flight step for every phase."""
     return plan.dt if span.dt is None else span.dt
+
+
+def _c_name(name):
+    """A contact or joint name as part of a C macro name."""
+    return re.sub(r"[^A-Za-z0-9_]", "_", name).upper()
+
+
+def _c_string(text):
+    """A C string literal of a name (characters outside [A-Za-z0-9_.:-] become '_')."""
+    return '"' + re.sub(r"[^A-Za-z0-9_.:-]", "_", text) + '"'
+
+
+def _check_joint_names(names, what):
+    """Joint names must stay distinct as C macro names."""
+    macros = [_c_name(n) for n in names]
+    if len(set(macros)) != len(macros):
+        raise ValueError(f"{what}: joint names {list(names)} collide as C macro names")
 
 
 def _c_array(values, fmt):
@@ -89,6 +116,8 @@ def c_header_text(plan, prefix="SRB_JUMP_PLAN"):
         raise ValueError(f"prefix: {prefix!r} is not a C identifier")
     up, low = prefix.upper(), prefix.lower()
     n, c = plan.n_knots, plan.n_contacts
+    joints = plan.joints
+    _check_joint_names(plan.joint_names, "plan")
 
     def dbl(v):
         return repr(float(v))  # repr round-trips doubles exactly
@@ -103,14 +132,17 @@ def c_header_text(plan, prefix="SRB_JUMP_PLAN"):
         f"#define {up}_UNUSED", "#endif", "",
         f"#define {up}_N_KNOTS {n}", f"#define {up}_N_CONTACTS {c}",
         f"#define {up}_N_PHASES {len(plan.phases)}",
+        f"/* joints of {low}_joint_position/_velocity/_effort (0: the plan has none) */",
+        f"#define {up}_N_JOINTS {len(plan.joint_names)}",
         f"/* time step of the flight phase; each phase's step is in {low}_phase_dt */",
         f"#define {up}_DT {dbl(plan.dt)}", f"#define {up}_STAND_HEIGHT {dbl(plan.stand_height)}",
         f"#define {up}_MASS {dbl(plan.mass)}",
         f"#define {up}_DURATION {dbl(plan.t[-1])}", "",
     ]
     for i, name in enumerate(plan.contact_names):
-        cname = re.sub(r"[^A-Za-z0-9_]", "_", name).upper()
-        lines.append(f"#define {up}_CONTACT_{cname} {i}")
+        lines.append(f"#define {up}_CONTACT_{_c_name(name)} {i}")
+    for i, name in enumerate(plan.joint_names):
+        lines.append(f"#define {up}_JOINT_{_c_name(name)} {i}")
     for i, name in enumerate(PHASE_NAMES):
         lines.append(f"#define {up}_PHASE_{name.upper()} {i}")
     lines.append("")
@@ -134,11 +166,20 @@ def c_header_text(plan, prefix="SRB_JUMP_PLAN"):
         ("phase_dt", np.array([_step(p, plan) for p in plan.phases]), "double",
          f"[{up}_N_PHASES]"),
     ]
+    if joints is not None:
+        jj = f"[{up}_N_JOINTS]"
+        arrays += [("joint_position", joints.position, "double", f"[{n1}]{jj}"),
+                   ("joint_velocity", joints.velocity, "double", f"[{n1}]{jj}"),
+                   ("joint_effort", joints.effort, "double", f"[{n1}]{jj}")]
     for name, values, ctype, dims in arrays:
         fmt = dbl if ctype == "double" else (lambda v: str(int(v)))
         lines.append(f"static const {ctype} {low}_{name}{dims} {up}_UNUSED = "
                      f"{_c_array(np.asarray(values), fmt)};")
         lines.append("")
+    if joints is not None:
+        names = ", ".join(_c_string(j) for j in joints.names)
+        lines += [f"static const char *const {low}_joint_names[{up}_N_JOINTS] {up}_UNUSED = "
+                  f"{{{names}}};", ""]
     lines.append(f"#endif /* {guard} */")
     return "\n".join(lines) + "\n"
 
@@ -172,6 +213,11 @@ def c_library_header_text(plans, keys, steps, prefix="SRB_JUMP_LIBRARY"):
             raise ValueError(f"plans: {p.plan_id} has {p.n_knots} knots, contacts "
                              f"{p.contact_names}; {first.plan_id} has {first.n_knots}, "
                              f"{first.contact_names}: one header needs equal shapes")
+        if p.joint_names != first.joint_names:
+            raise ValueError(f"plans: {p.plan_id} has joints {p.joint_names}, "
+                             f"{first.plan_id} {first.joint_names}: one header needs the same "
+                             f"joints in every plan (or none)")
+    _check_joint_names(first.joint_names, "plans")
     if len(steps) != 3 or not all(float(s) > 0 for s in steps):
         raise ValueError(f"steps: need three positive lookup scales, got {list(steps)}")
     up, low = prefix.upper(), prefix.lower()
@@ -196,13 +242,16 @@ def c_library_header_text(plans, keys, steps, prefix="SRB_JUMP_LIBRARY"):
         f"#define {up}_N_ENTRIES {len(plans)}", f"#define {up}_N_KNOTS {first.n_knots}",
         f"#define {up}_N_CONTACTS {first.n_contacts}",
         f"#define {up}_N_PHASES {len(first.phases)}",
+        f"/* joints of {low}_joint_position/_velocity/_effort (0: the plans have none) */",
+        f"#define {up}_N_JOINTS {len(first.joint_names)}",
         f"#define {up}_MASS {dbl(first.mass)}",
         f"/* keys of {low}_key: requested apex rise [m], forward displacement [m], yaw [rad] */",
         f"#define {up}_KEY_HEIGHT 0", f"#define {up}_KEY_FORWARD 1", f"#define {up}_KEY_YAW 2",
         ""]
     for i, name in enumerate(first.contact_names):
-        cname = re.sub(r"[^A-Za-z0-9_]", "_", name).upper()
-        lines.append(f"#define {up}_CONTACT_{cname} {i}")
+        lines.append(f"#define {up}_CONTACT_{_c_name(name)} {i}")
+    for i, name in enumerate(first.joint_names):
+        lines.append(f"#define {up}_JOINT_{_c_name(name)} {i}")
     for i, name in enumerate(PHASE_NAMES):
         lines.append(f"#define {up}_PHASE_{name.upper()} {i}")
     lines.append("")
@@ -231,13 +280,21 @@ def c_library_header_text(plans, keys, steps, prefix="SRB_JUMP_LIBRARY"):
         ("phase_dt", stack(lambda p: [_step(ph, p) for ph in p.phases]), "double",
          ne + nph),
     ]
+    if first.joints is not None:
+        jj = f"[{up}_N_JOINTS]"
+        arrays += [(f"joint_{key}", stack(lambda p, key=key: getattr(p.joints, key)), "double",
+                    ne + n1 + jj) for key in ("position", "velocity", "effort")]
     for name, values, ctype, dims in arrays:
         fmt = dbl if ctype == "double" else (lambda v: str(int(v)))
         lines.append(f"static const {ctype} {low}_{name}{dims} {up}_UNUSED = "
                      f"{_c_array(np.asarray(values), fmt)};")
         lines.append("")
-    ids = ", ".join('"' + re.sub(r'[^A-Za-z0-9_.:-]', "_", p.plan_id) + '"' for p in plans)
+    ids = ", ".join(_c_string(p.plan_id) for p in plans)
     lines += [f"static const char *const {low}_plan_id{ne} {up}_UNUSED = {{{ids}}};", ""]
+    if first.joints is not None:
+        names = ", ".join(_c_string(j) for j in first.joints.names)
+        lines += [f"static const char *const {low}_joint_names[{up}_N_JOINTS] {up}_UNUSED = "
+                  f"{{{names}}};", ""]
     lines += [
         "/* The entry nearest to the query in grid steps (sum of ((query - key) / key_step)^2);",
         "   a tie goes to the lower index. */",

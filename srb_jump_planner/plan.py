@@ -1,4 +1,4 @@
-"""JumpPlan: the solved jump trajectory and its JSON file format ``srb_jump_plan/1``.
+"""JumpPlan: the solved jump trajectory and its JSON file format ``srb_jump_plan/2``.
 
 Conventions: SI units, world frame z up, angles ZYX (roll φ, pitch θ, yaw ψ, R = Rz(ψ)Ry(θ)Rx(φ)),
 angular velocity ω and forces in the world frame. N knots k = 1..N; each phase has its own
@@ -22,7 +22,7 @@ velocity ṗ(k_to) + g dt/2 (k_to = last push knot, dt the flight phase's step).
 
 JSON keys (arrays are nested lists; N = number of knots, C = number of contacts):
 
-    format          "srb_jump_plan/1"
+    format          "srb_jump_plan/2" (written); "srb_jump_plan/1" files (no `joints`) load
     plan_id         string, unique per solve
     robot           {name, mass [kg], inertia (3x3 body frame, kg m^2), contact_names (C),
                      friction, max_normal_force [N], max_rolling_force [N]}
@@ -62,14 +62,26 @@ JSON keys (arrays are nested lists; N = number of knots, C = number of contacts)
     request         the resolved JumpSpec: jump_type, height, forward, lateral, yaw,
                     stand_height, <phase>_duration, dt_<phase>, n_<phase> (the schedule),
                     flight_from_rise, takeoff_height, flight_rise, robot_name, g, weights
+    joints          (new in /2) the joint trajectory of the robot's MJCF model, or null (a
+                    planning-only robot, or not computed): {names (J) MJCF joint names: the
+                    leg hinges of every contact in contact order (base to contact), then the
+                    wheels' spin joints in contact order; position (N+1)xJ [rad], velocity
+                    (N+1)xJ [rad/s], effort (N+1)xJ feed-forward motor torques [N m];
+                    source "nlp" | "ik" (the NLP's joint angles, or inverse kinematics of
+                    the contact points); max_contact_error [m] (largest distance between a
+                    stance contact point of the plan and that of the joint angles)}. Row k is
+                    knot k, on the knot times `t`; see `srb_jump_planner.joint_plan`.
 
-Unknown values are null. The phases and their indices are `srb_jump_planner.schedule.Phase`.
+Unknown values are null. A "srb_jump_plan/1" file loads with `joints` None: loading never
+needs the robot's model; `joint_plan.attach_joints(plan, robot)` computes them for a known
+robot. The phases and their indices are `srb_jump_planner.schedule.Phase`.
 
 Writers also offer CSV (one row per knot) and a C header; see srb_jump_planner.export.
 
 `JumpPlan` is the one plan type of the package: the planner returns it, the simulator executes
 it, message conversion and bag analysis read and write it. Each object of the file is a frozen
-record (`PlanRobot`, `PhaseSpan`, `Takeoff`, `PlanMetrics`, `SolverInfo`, `JumpRequest`);
+record (`PlanRobot`, `PhaseSpan`, `Takeoff`, `PlanMetrics`, `SolverInfo`, `JumpRequest`,
+`JointTrajectory`);
 dicts exist only at the JSON edge (`to_dict`, `load_plan`). `load_plan` reads one from a file,
 its parsed JSON object or a plan object and checks its *form* (every field there with the
 right type and shape, within size limits) and says which field is not; whether the numbers
@@ -86,13 +98,17 @@ from .planner_config import Weights
 from .safe_io import write_atomic
 from .schedule import PHASE_NAMES, PHASES, Phase, Schedule
 
-FORMAT = "srb_jump_plan/1"
+FORMAT = "srb_jump_plan/2"     # what `to_dict` and `save_json` write
+FORMATS = ("srb_jump_plan/1", FORMAT)   # what `load_plan` reads (/1: no joints)
 # Size limits of plans read by `load_plan` (the simulator passes its plan_gate values).
 MAX_POINTS = 2000             # knot times N + 1
-MAX_FILE_BYTES = 20_000_000   # plan file size [bytes]
+MAX_JOINTS = 256              # joints of a joint trajectory (64 contacts x 3 hinges + wheels)
+# 2000 knot times of 48 contacts with 3-hinge legs (144 joints) are 38.4 MB (safe_io).
+MAX_FILE_BYTES = 50_000_000   # plan file size [bytes]
 
-__all__ = ["FORMAT", "PHASE_NAMES", "JumpPlan", "JumpRequest", "PhaseSpan", "PlanMetrics",
-           "PlanRobot", "SolverInfo", "Takeoff", "load_plan", "read_plan_file"]
+__all__ = ["FORMAT", "FORMATS", "PHASE_NAMES", "JointTrajectory", "JumpPlan", "JumpRequest",
+           "PhaseSpan", "PlanMetrics", "PlanRobot", "SolverInfo", "Takeoff", "load_plan",
+           "read_plan_file"]
 
 
 # ---- the sub-records of a plan (the objects of the JSON file) ------------------------------
@@ -278,6 +294,34 @@ class JumpRequest:
         return out
 
 
+@dataclass(frozen=True, eq=False)
+class JointTrajectory:
+    """The robot's joints along the plan (`joints` of the file): one row per knot time.
+
+    Compared by identity like the plan (compare `to_dict()`s for equal content).
+    """
+
+    names: tuple                        # (J,) MJCF joint names
+    position: np.ndarray                # (N+1, J) [rad]
+    velocity: np.ndarray                # (N+1, J) backward differences on `t` [rad/s]
+    effort: np.ndarray                  # (N+1, J) feed-forward motor torques [N m]
+    source: str = None                  # nlp | ik (None: not known, e.g. a message)
+    max_contact_error: float = None     # largest stance contact point miss [m]
+
+    @property
+    def n_joints(self):
+        """Number of joints J."""
+        return len(self.names)
+
+    def to_dict(self):
+        """The `joints` object of the file."""
+        return {"names": list(self.names), "position": np.asarray(self.position).tolist(),
+                "velocity": np.asarray(self.velocity).tolist(),
+                "effort": np.asarray(self.effort).tolist(), "source": self.source,
+                "max_contact_error": None if self.max_contact_error is None
+                else float(self.max_contact_error)}
+
+
 # ---- the plan ------------------------------------------------------------------------------
 
 @dataclass(frozen=True, eq=False)
@@ -309,6 +353,7 @@ class JumpPlan:
     metrics: PlanMetrics = None                 # None: not in the file (e.g. a message)
     solver: SolverInfo = field(default_factory=SolverInfo)
     request: JumpRequest = field(default_factory=JumpRequest)
+    joints: JointTrajectory = None              # None: no MJCF model, or not computed
     format: str = FORMAT
 
     @property
@@ -407,8 +452,13 @@ class JumpPlan:
         k = int(np.searchsorted(self.t, t, side="left") - 1)
         return min(max(k, 0), len(self.t) - 2)
 
+    @property
+    def joint_names(self):
+        """Joint names of the joint trajectory ([] without one)."""
+        return [] if self.joints is None else list(self.joints.names)
+
     def to_dict(self):
-        """Plain JSON-ready dict (format srb_jump_plan/1)."""
+        """Plain JSON-ready dict (format srb_jump_plan/2)."""
         out = {"format": self.format, "plan_id": self.plan_id, "robot": self.robot.to_dict(),
                "gravity": self.gravity.tolist(), "dt": float(self.dt),
                "stand_height": float(self.stand_height)}
@@ -419,10 +469,11 @@ class JumpPlan:
         for key in ("takeoff", "metrics", "solver", "request"):
             record = getattr(self, key)
             out[key] = {} if record is None else _plain(record.to_dict())
+        out["joints"] = None if self.joints is None else self.joints.to_dict()
         return out
 
     def save_json(self, path, indent=1):
-        """Write the plan as JSON (format srb_jump_plan/1), whole or not at all.
+        """Write the plan as JSON (format srb_jump_plan/2), whole or not at all.
 
         indent: of json.dumps (None: one line, the smallest file).
         """
@@ -727,6 +778,34 @@ def _weights(obj):
                       for f in fields(Weights)})
 
 
+def _joints(d, n):
+    """The `joints` object of a /2 file as a JointTrajectory (None when null or absent)."""
+    obj = d.get("joints")
+    if obj is None:
+        return None
+    if not isinstance(obj, dict):
+        raise ValueError(f"plan: field 'joints' is a {type(obj).__name__}, not an object")
+    names = obj.get("names")
+    if not isinstance(names, list) or not 1 <= len(names) <= MAX_JOINTS \
+            or not all(isinstance(j, str) for j in names):
+        raise ValueError(f"plan: joints.names must be a list of 1..{MAX_JOINTS} strings, got "
+                         f"{type(names).__name__} {str(names)[:60]}")
+    if len(set(names)) != len(names):
+        raise ValueError("plan: joints.names has duplicate joint names")
+    shape = (n + 1, len(names))
+    source = _optional(obj, "source", "joints.source", str)
+    if source is not None and source not in ("nlp", "ik"):
+        raise ValueError(f"plan: joints.source {source[:40]!r} is not one of nlp, ik")
+    return JointTrajectory(
+        names=tuple(names),
+        position=_array(obj, "position", shape, where="joints.position"),
+        velocity=_array(obj, "velocity", shape, where="joints.velocity"),
+        effort=_array(obj, "effort", shape, where="joints.effort"),
+        source=source,
+        max_contact_error=_optional(obj, "max_contact_error", "joints.max_contact_error",
+                                    float))
+
+
 def load_plan(plan, max_points=None, max_file_bytes=None):
     """Read `plan` into a `JumpPlan`, checking its form; ValueError names the bad field.
 
@@ -741,8 +820,9 @@ def load_plan(plan, max_points=None, max_file_bytes=None):
     if not isinstance(d, dict):
         raise ValueError(f"plan: top level is a {type(d).__name__}, not a JSON object")
     fmt = d.get("format")
-    if fmt != FORMAT:
-        raise ValueError(f"plan: format is {str(fmt)[:40]!r}, expected '{FORMAT}'")
+    if fmt not in FORMATS:
+        raise ValueError(f"plan: format is {str(fmt)[:40]!r}, expected one of "
+                         f"{', '.join(FORMATS)}")
     robot = _robot(d)
     c = len(robot.contact_names)
     n = _length(d, "t", "t", None, max_points) - 1
@@ -774,4 +854,5 @@ def load_plan(plan, max_points=None, max_file_bytes=None):
         metrics=_metrics(d),
         solver=_solver(d),
         request=_request(d),
+        joints=None if fmt == FORMATS[0] else _joints(d, n),  # /1 has no joints
     )

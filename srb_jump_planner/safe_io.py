@@ -11,8 +11,11 @@ Limits (each one far above the shipped files):
     MAX_YAML_BYTES   1 MB       robot.yaml, planner.yaml, sim.yaml (the shipped ones < 11 KB)
     MAX_YAML_NODES   50 000     YAML nodes with every alias expanded (shipped ones < 1 000)
     MAX_DEPTH        50         nesting of YAML and JSON (robot.yaml nests 5 deep, plans 4)
-    plan JSON        20 MB      plan.MAX_FILE_BYTES, the sim config's plan_gate.max_file_bytes
-                                (2000 knot times: 3.8 MB with 8 contacts, 17.6 MB with 48)
+    plan JSON        50 MB      plan.MAX_FILE_BYTES (the sim config's plan_gate.max_file_bytes
+                                is the simulator's own, lower limit). 2000 knot times: 3.8 MB
+                                with 8 contacts, 17.6 MB with 48; the joint trajectory adds
+                                20.8 MB for 48 three-hinge legs (144 joints), 38.4 MB in all
+                                (was 20 MB before plans carried joints)
     MAX_MJCF_BYTES   2 MB       each MJCF file, with its <include>s (a MuJoCo Menagerie
                                 model is below 100 KB; meshes are separate files)
     MAX_MJCF_COPIES  1 000      <replicate> copies, flexcomp and composite points: a file of

@@ -1,8 +1,10 @@
 """Translate between plans (`srb_jump_planner.plan.JumpPlan`) and srb_jump_msgs messages.
 
 A JumpTrajectory carries the knot arrays, the robot's mass, inertia, friction and contact
-names, the phase times and the request's numbers; `msg_to_plan` turns one back into the
-JumpPlan the simulator checks and runs (records the message does not carry are None).
+names, the phase times, the request's numbers and the joint trajectory (joint_names, per
+point joint_positions/_velocities/_efforts; empty without one); `msg_to_plan` turns one back
+into the JumpPlan the simulator checks and runs (records the message does not carry are None).
+`joint_trajectory_msg` gives the plan's joints as a standard trajectory_msgs/JointTrajectory.
 """
 
 import math
@@ -13,6 +15,8 @@ from geometry_msgs.msg import Point, Vector3
 from srb_jump_msgs.msg import JumpTrajectory, JumpTrajectoryPoint
 
 from srb_jump_planner.plan import (
+    MAX_JOINTS,
+    JointTrajectory,
     JumpPlan,
     JumpRequest,
     PhaseSpan,
@@ -53,6 +57,8 @@ def plan_to_msg(plan, stamp=None):
     msg.header.frame_id = "world"
     msg.inertia = [float(x) for x in plan.inertia.ravel()]
     msg.gravity = _vec(plan.gravity)
+    joints = plan.joints
+    msg.joint_names = plan.joint_names
     for k in range(len(t)):
         # Knot 0 is the given initial state: no force or acceleration is decided there.
         j = max(k - 1, 0)
@@ -70,6 +76,10 @@ def plan_to_msg(plan, stamp=None):
             point.forces = [Vector3() for _ in range(n_contacts)]
         point.feet = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in feet[j]]
         point.in_contact = [bool(c) for c in contact[j]]
+        if joints is not None:
+            point.joint_positions = joints.position[k].tolist()
+            point.joint_velocities = joints.velocity[k].tolist()
+            point.joint_efforts = joints.effort[k].tolist()
         msg.points.append(point)
     spans = {span.phase: span for span in plan.phases}
     msg.t_liftoff = float(spans[Phase.PUSH].t_end) if Phase.PUSH in spans else 0.0
@@ -110,6 +120,7 @@ def msg_to_plan(msg):
     if len(msg.inertia) != 9:
         raise ValueError(f"trajectory {msg.plan_id!r}: inertia has {len(msg.inertia)} "
                          "values, expected 9 (3 x 3, row-major)")
+    joints = _joints_of(msg, pts)
 
     def v3(v):
         return [v.x, v.y, v.z]
@@ -155,7 +166,56 @@ def msg_to_plan(msg):
         request=JumpRequest(jump_type=msg.jump_type, height=float(msg.height),
                             forward=float(msg.forward), lateral=float(msg.lateral),
                             yaw=float(msg.yaw), stand_height=float(msg.stand_height)),
+        joints=joints,
     )
+
+
+def _joints_of(msg, pts):
+    """The JointTrajectory of a message's joint fields (None when joint_names is empty)."""
+    names = [str(j) for j in msg.joint_names]
+    fields = ("joint_positions", "joint_velocities", "joint_efforts")
+    if not names:
+        for i, p in enumerate(pts):
+            if any(len(getattr(p, f)) for f in fields):
+                raise ValueError(f"trajectory {msg.plan_id!r}: point {i} has joint values but "
+                                 "joint_names is empty")
+        return None
+    if len(names) > MAX_JOINTS or len(set(names)) != len(names):
+        raise ValueError(f"trajectory {msg.plan_id!r}: joint_names must be 1..{MAX_JOINTS} "
+                         f"distinct names, got {len(names)}")
+    for i, p in enumerate(pts):
+        for f in fields:
+            if len(getattr(p, f)) != len(names):
+                raise ValueError(f"trajectory {msg.plan_id!r}: point {i} has "
+                                 f"{len(getattr(p, f))} {f}, expected one per joint "
+                                 f"({len(names)} joint_names)")
+    position, velocity, effort = (np.array([np.asarray(getattr(p, f), dtype=float) for p in pts])
+                                  for f in fields)
+    return JointTrajectory(names=tuple(names), position=position, velocity=velocity,
+                           effort=effort)
+
+
+def joint_trajectory_msg(plan, stamp=None):
+    """trajectory_msgs/JointTrajectory of a plan's joints (None without a joint trajectory).
+
+    One point per knot: positions [rad], velocities [rad/s], effort (feed-forward motor
+    torques [N m]) and time_from_start = the knot time; no accelerations.
+    """
+    from trajectory_msgs.msg import JointTrajectory as JointTrajectoryMsg
+    from trajectory_msgs.msg import JointTrajectoryPoint
+
+    plan = load_plan(plan)
+    joints = plan.joints
+    if joints is None:
+        return None
+    msg = JointTrajectoryMsg(joint_names=list(joints.names))
+    if stamp is not None:
+        msg.header.stamp = stamp
+    for k, t in enumerate(np.asarray(plan.t, float)):
+        msg.points.append(JointTrajectoryPoint(
+            positions=joints.position[k].tolist(), velocities=joints.velocity[k].tolist(),
+            effort=joints.effort[k].tolist(), time_from_start=_duration(t)))
+    return msg
 
 
 # RGBA per phase (by Phase or its index): push orange, flight blue, landing green.

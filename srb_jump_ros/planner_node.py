@@ -1,5 +1,8 @@
 """ROS 2 node: serves /plan_jump and publishes the plan on /jump_trajectory.
 
+The plan's joints go out on /jump_joint_trajectory too (trajectory_msgs/JointTrajectory, latched
+like /jump_trajectory; nothing is published there for a robot without an MJCF model).
+
 The NLP is built once at start-up; each request only re-parameterises and re-solves it. Requests
 are served one at a time in arrival order (the service queue is deep enough that a burst is
 queued, not dropped). Every failure is answered with success=false, an error code and a reason.
@@ -18,15 +21,17 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from srb_jump_msgs.msg import JumpTrajectory
 from srb_jump_msgs.srv import PlanJump
+from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from srb_jump_planner.errors import ConfigError
+from srb_jump_planner.joint_plan import attach_joints
 from srb_jump_planner.planner import JumpPlanner
 from srb_jump_planner.planner_config import FORMULATIONS, SOLVERS, load_planner_config
 from srb_jump_planner.resources import config_path
 from srb_jump_planner.robot import load_robot
 from srb_jump_planner.service import PlanRequest, PlanService, shorten_message
-from srb_jump_ros.msg_convert import plan_markers, plan_to_msg
+from srb_jump_ros.msg_convert import joint_trajectory_msg, plan_markers, plan_to_msg
 from srb_jump_ros.node_main import run_node
 from srb_jump_ros.node_params import Param, accept, declare, finalize, refuse
 
@@ -74,6 +79,7 @@ class PlannerNode(Node):
         self.rebuild_timer.cancel()
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.traj_pub = self.create_publisher(JumpTrajectory, "jump_trajectory", LATCHED)
+        self.joint_pub = self.create_publisher(JointTrajectory, "jump_joint_trajectory", LATCHED)
         self.marker_pub = self.create_publisher(MarkerArray, "jump_markers", LATCHED)
         self.create_service(PlanJump, "plan_jump", self.on_plan_jump, qos_profile=REQUEST_QUEUE)
         # Markers are for people: built after the answer has gone out, not before.
@@ -136,7 +142,10 @@ class PlannerNode(Node):
             self.get_logger().warning(outcome.message)
             return response
         try:
-            msg = plan_to_msg(outcome.plan, stamp=self.get_clock().now().to_msg())
+            # A plan from the planner has its joints already; this only fills them in if not.
+            plan = attach_joints(outcome.plan, self.robot)
+            msg = plan_to_msg(plan, stamp=self.get_clock().now().to_msg())
+            joints = joint_trajectory_msg(plan, stamp=msg.header.stamp)
         except Exception as exc:  # noqa: BLE001 - answer, never crash the node
             response.success, response.error_code = False, PlanJump.Response.SOLVER_FAILED
             response.message = shorten_message(
@@ -146,7 +155,9 @@ class PlannerNode(Node):
         response.trajectory = msg
         if not request.dry_run:
             self.traj_pub.publish(msg)
-            self.pending_markers = (outcome.plan, msg.header.stamp)
+            if joints is not None:
+                self.joint_pub.publish(joints)
+            self.pending_markers = (plan, msg.header.stamp)
             self.marker_timer.reset()
         self.get_logger().info(outcome.message + (" (dry run)" if request.dry_run else ""))
         return response

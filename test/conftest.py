@@ -25,8 +25,8 @@ ROOT = TEST_DIR.parent
 GROUP_NAMES = ("unit", "sim", "ros")
 _FILES = {
     "unit": (
-        "test_envelope_tool", "test_imports", "test_input_limits", "test_kernel",
-        "test_kinematics", "test_library",
+        "test_envelope_tool", "test_imports", "test_input_limits", "test_joint_plan",
+        "test_kernel", "test_kinematics", "test_library",
         "test_lint", "test_msg_convert", "test_pacing", "test_planner_cache", "test_planner_cli",
         "test_planner_constraints", "test_planner_dynamics", "test_planner_export",
         "test_planner_formulations", "test_planner_golden", "test_planner_rolling",
@@ -38,8 +38,9 @@ _FILES = {
         "test_sweep_orphans",
     ),
     "ros": (
-        "test_bag", "test_bag_crash", "test_cdr_fuzz", "test_e2e", "test_node_params",
-        "test_planner_node", "test_readme_client", "test_ros2_cli", "test_ros_roundtrip",
+        "test_bag", "test_bag_crash", "test_cdr_fuzz", "test_e2e", "test_joint_trajectory_topic",
+        "test_node_params", "test_planner_node", "test_readme_client", "test_ros2_cli",
+        "test_ros_roundtrip",
         "test_service_load", "test_teleop",
     ),
 }

@@ -140,7 +140,7 @@ def test_command_line_call_and_trigger(system, ros_env, tmp_path):
     assert call.returncode == 0, call.stderr
     assert "rise 8.0 cm" in call.stdout and "round trip" in call.stdout
     plan = json.loads(out.read_text())
-    assert plan["format"] == "srb_jump_plan/1" and plan["request"]["height"] == 0.08
+    assert plan["format"] == "srb_jump_plan/2" and plan["request"]["height"] == 0.08
 
     bad = subprocess.run(cli + ["call", "--height", "-0.1"], env=ros_env, capture_output=True,
                          text=True, timeout=120)

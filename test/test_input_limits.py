@@ -195,7 +195,7 @@ def test_hostile_file_is_refused_fast_with_bounded_memory(refusals, cases, name)
     ("sim_alias_depth", "nests deeper than 50 levels"),
     ("robot_deep_flow", "nests deeper than 50 levels"),
     ("robot_huge", "is 100.0 MB, above the limit of 1 MB"),
-    ("plan_huge", "is 100.0 MB, above the limit of 20 MB"),
+    ("plan_huge", "is 100.0 MB, above the limit of 50 MB"),
     ("plan_deep", "nests JSON too deeply"),
     ("plan_depth_60", "nests JSON too deeply (more than 50 levels)"),
     ("robot_huge_model", "is 100.0 MB, above the limit of 2 MB"),
@@ -295,10 +295,10 @@ def test_error_messages_cut_unbounded_values():
 
 
 def test_the_biggest_plan_of_a_large_robot_still_loads(tmp_path):
-    """2000 knot times (plan.MAX_POINTS) for 48 contacts, written as save_json writes it."""
+    """2000 knot times (plan.MAX_POINTS), 48 contacts, 3-hinge legs (144 joints), as saved."""
     import numpy as np
 
-    from srb_jump_planner.plan import MAX_FILE_BYTES, MAX_POINTS, load_plan
+    from srb_jump_planner.plan import FORMAT, MAX_FILE_BYTES, MAX_POINTS, load_plan
 
     data = json.loads((ROOT / "test/golden/default_vertical_plan.json").read_text())
     n, c = MAX_POINTS - 1, 48
@@ -317,11 +317,16 @@ def test_the_biggest_plan_of_a_large_robot_still_loads(tmp_path):
     data["forces"], data["foot_positions"] = rand(n, c, 3), rand(n, c, 3)
     data["in_contact"] = np.ones((n, c), bool).tolist()
     data["phase_index"] = [0] * n
+    j = 3 * c
+    data["format"] = FORMAT
+    data["joints"] = {"names": [f"contact_{i // 3:02d}_joint_{i % 3}" for i in range(j)],
+                      "position": rand(n + 1, j), "velocity": rand(n + 1, j),
+                      "effort": rand(n + 1, j), "source": "ik", "max_contact_error": 1e-12}
     path = tmp_path / "big.json"
     path.write_text(json.dumps(data, indent=1) + "\n")
-    assert 15 * MB < os.path.getsize(path) < MAX_FILE_BYTES
+    assert 35 * MB < os.path.getsize(path) < MAX_FILE_BYTES
     plan = load_plan(path)
-    assert plan.forces.shape == (n, c, 3)
+    assert plan.forces.shape == (n, c, 3) and plan.joints.effort.shape == (n + 1, j)
 
 
 def test_mjcf_includes_are_bounded_too(tmp_path):

@@ -79,7 +79,7 @@ def test_each_plan_file_is_a_plan_that_does_the_requested_jump(lib):
         if e["status"] != "ok":
             continue
         plan = lib.plans[e["index"]]
-        assert plan.format == "srb_jump_plan/1" and plan.plan_id == e["plan_id"]
+        assert plan.format == "srb_jump_plan/2" and plan.plan_id == e["plan_id"]
         assert plan.metrics.rise == pytest.approx(e["height"], abs=1e-6)
         assert plan.position[-1, 0] == pytest.approx(e["forward"], abs=1e-6)
         assert plan.euler[-1, 2] == pytest.approx(e["yaw"], abs=1e-6)
@@ -104,6 +104,13 @@ def test_header_lookup_matches_the_plan_files(lib):
         assert got["phase_dt"] == [ph.dt for ph in plan.phases]
         assert got["apex_z"] == float(plan.position[:, 2].max())
         assert got["stance_contact_knots"] == int(plan.in_contact.sum())
+        # The joints, named as in the model, exactly as in the plan file.
+        joints = plan.joints
+        assert got["n_joints"] == 6 and got["joint_names"] == list(joints.names) \
+            == lib.index["joint_names"]
+        assert got["final_joint_position"] == joints.position[-1].tolist()
+        assert got["first_joint_velocity"] == joints.velocity[1].tolist()
+        assert got["first_joint_effort"] == joints.effort[1].tolist()
         # Physics: over the push the normal impulse gives the take-off momentum plus gravity's.
         push = plan.phase_index == 0
         dt = np.diff(plan.t)

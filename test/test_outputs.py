@@ -288,7 +288,7 @@ def test_plan_writes_through_a_device_and_a_symlink(tmp_path, null_device):
 def test_plan_to_dev_stdout_is_the_plan():
     out = srb_jump("plan", "--height", "0.1", "--quiet", "--out", "/dev/stdout")
     assert out.returncode == 0, out.stderr
-    assert json.loads(out.stdout)["format"] == "srb_jump_plan/1"
+    assert json.loads(out.stdout)["format"] == "srb_jump_plan/2"
 
 
 BAD_PLAN_OUTPUTS = {

@@ -306,7 +306,7 @@ def _bad_robot(rng, d):
         d["gravity"] = [[0.0, 0.0, 9.81], [0.0, 0.0, 0.0], [1.0, 0.0, -9.81],
                         [0.0, 0.0, -9.81 * 1.1], [0.0, 0.0, -1.62]][rng.integers(5)]
     elif kind == 5:
-        d["format"] = ["srb_jump_plan/2", None, 1, ""][rng.integers(4)]
+        d["format"] = ["srb_jump_plan/3", None, 1, ""][rng.integers(4)]
     elif kind == 6:
         d["robot"] = [None, "wheel_biped", [], 3][rng.integers(4)]
     elif kind == 7:

@@ -44,7 +44,7 @@ def test_default_jump_writes_all_outputs(tmp_path):
     for word in ("rise 10.0 cm", "flight", "peak force", "solve", "iterations"):
         assert word in line
     data = json.loads((tmp_path / "plan.json").read_text())
-    assert data["format"] == "srb_jump_plan/1" and len(data["solver"]["solve_times_s"]) == 3
+    assert data["format"] == "srb_jump_plan/2" and len(data["solver"]["solve_times_s"]) == 3
     for name in ("plan.png", "plan.h", "plan.csv"):
         assert (tmp_path / name).stat().st_size > 0
 
@@ -131,7 +131,7 @@ def test_outputs_replace_existing_files_whole_and_keep_their_mode(tmp_path):
     out = run_plan("--height", "0.1", "--out", str(keep), "--csv", str(tmp_path / "p.csv"),
                    "--quiet")
     assert out.returncode == 0, out.stderr
-    assert json.loads(keep.read_text())["format"] == "srb_jump_plan/1"
+    assert json.loads(keep.read_text())["format"] == "srb_jump_plan/2"
     assert keep.stat().st_mode & 0o777 == 0o640
     assert sorted(p.name for p in tmp_path.iterdir()) == ["p.csv", "plan.json"]
 

@@ -36,7 +36,7 @@ def test_json_round_trip(tmp_path):
     p.save_json(path)
     data = json.loads(path.read_text())
     assert REQUIRED_KEYS <= set(data)
-    assert data["format"] == FORMAT == "srb_jump_plan/1"
+    assert data["format"] == FORMAT == "srb_jump_plan/2"
     assert set(data["robot"]) >= {"name", "mass", "inertia", "contact_names", "friction"}
     assert set(data["solver"]) >= {"name", "formulation", "status", "success", "iterations",
                                    "solve_time_s", "setup_time_s", "solve_times_s"}
@@ -64,8 +64,12 @@ def test_golden_file_loads_into_typed_records_and_writes_its_keys_back():
     out = p.to_dict()
     # The rise under its former name is read, no longer written.
     assert out["metrics"] == {k: v for k, v in data["metrics"].items() if k != "apex_over_stand"}
-    assert {k: v for k, v in out.items() if k != "metrics"} == \
-        {k: v for k, v in data.items() if k != "metrics"}
+    # The golden file is a srb_jump_plan/1 file: it is written back as /2, without joints.
+    assert data["format"] == "srb_jump_plan/1" and p.joints is None
+    assert out["format"] == FORMAT and out["joints"] is None
+    new = ("metrics", "format", "joints")
+    assert {k: v for k, v in out.items() if k not in new} == \
+        {k: v for k, v in data.items() if k not in new}
 
 
 def test_older_files_and_messages_without_metrics_keep_the_planned_rise():

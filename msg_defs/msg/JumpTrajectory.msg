@@ -41,3 +41,8 @@ bool solver_success
 uint32 iterations
 # Wall time of the solve [s].
 float64 solve_time
+
+# Joints of the robot's MJCF model along the plan (empty: the plan has none, e.g. a
+# planning-only robot): the leg hinges of every contact in contact order, then the wheels'
+# spin joints. Every point carries one joint position, velocity and effort per name.
+string[] joint_names

@@ -28,3 +28,9 @@ uint8 PHASE_PUSH=0
 uint8 PHASE_FLIGHT=1
 uint8 PHASE_LANDING=2
 uint8 phase
+
+# Per joint of JumpTrajectory.joint_names (empty without them): angle [rad], rate [rad/s] and
+# the feed-forward motor torque that holds this knot's contact forces [N m].
+float64[] joint_positions
+float64[] joint_velocities
+float64[] joint_efforts

@@ -69,6 +69,22 @@ int main(int argc, char **argv)
   print_vec("final_euler", srb_jump_library_euler[e][SRB_JUMP_LIBRARY_N_KNOTS], 3, ", ");
   print_vec("first_force", srb_jump_library_forces[e][0][0], 3, ", ");
   print_vec("phase_dt", srb_jump_library_phase_dt[e], SRB_JUMP_LIBRARY_N_PHASES, ", ");
+  /* The joints at the first knot and at the end (none when the robot has no model). */
+  printf("\"n_joints\": %d, ", SRB_JUMP_LIBRARY_N_JOINTS);
+#if SRB_JUMP_LIBRARY_N_JOINTS > 0
+  printf("\"joint_names\": [");
+  for (k = 0; k < SRB_JUMP_LIBRARY_N_JOINTS; ++k) {
+    printf("%s\"%s\"", k ? ", " : "", srb_jump_library_joint_names[k]);
+  }
+  printf("], ");
+  print_vec("final_joint_position",
+            srb_jump_library_joint_position[e][SRB_JUMP_LIBRARY_N_KNOTS],
+            SRB_JUMP_LIBRARY_N_JOINTS, ", ");
+  print_vec("first_joint_velocity", srb_jump_library_joint_velocity[e][1],
+            SRB_JUMP_LIBRARY_N_JOINTS, ", ");
+  print_vec("first_joint_effort", srb_jump_library_joint_effort[e][1],
+            SRB_JUMP_LIBRARY_N_JOINTS, ", ");
+#endif
   printf("\"apex_z\": %.17g, \"push_normal_impulse\": %.17g, \"stance_contact_knots\": %d}\n",
          apex_z, normal_impulse, stance_knots);
   return 0;
