@@ -11,7 +11,10 @@ robot: wheel_biped
 solver: fatrop
 
 # Transcription: seed (the seed's per-knot [Xdd, Xd, X, F] vector, solved by ipopt) |
-# condensed (multiple shooting, state [p, euler, v, omega], control [F, euler_rate]).
+# condensed (multiple shooting, state [p, euler, v, omega], control [F, euler_rate]) |
+# kinodynamic (condensed plus the legs: joint angles per knot within the MJCF ranges, contact
+# points from the legs' kinematics, motor torque limits, wheels rolling where the body points;
+# settings in `kinodynamic` below).
 formulation: condensed
 
 # Dynamics model: srb (full single rigid body, Eqs 1-7) | xyz (the seed's translation-only
@@ -104,3 +107,24 @@ expand: true
 
 # IPOPT linear solver [mumps]: the one shipped in the casadi wheel.
 linear_solver: mumps
+
+# The legs of formulation kinodynamic (ignored by the others).
+kinodynamic:
+  # Kept off each joint stop of the MJCF ranges [rad]. Larger keeps the plan further from the
+  # stops (room for the tracking controller), at the price of a smaller reach.
+  joint_margin: 0.05
+  # Cost on joint speeds where a leg is in the air [s^2/rad^2] (in stance the contact fixes
+  # them): smooth flight postures. Raise it for calmer swings; 0 leaves them arbitrary.
+  joint_rate_weight: 1.0e-3
+  # The robot's reach box (robot.yaml) stays a coarse bound beside the legs' kinematics; each
+  # face moved out by this much [m]. At 0 it still binds the far jumps (the 0.45 m forward
+  # jumps, the quadruped's turns) before a joint does; raise it to let the joints' ranges
+  # and torques decide (the spec's reach-based refusals stay as they are).
+  reach_margin: 0.0
+  # fatrop stops at an acceptable point when its KKT error stays below acceptable_tol [-] for
+  # acceptable_iter [-] iterations in a row, the constraints within `tolerance` (as IPOPT's
+  # Solved_To_Acceptable_Level). The legs' curvature can stall its dual convergence just
+  # above `tolerance` (turns of 3 rad, the lateral jumps of the biped); a normal solve passes
+  # from 1e-5 to `tolerance` in two or three iterations and never stops here.
+  acceptable_tol: 1.0e-5
+  acceptable_iter: 8

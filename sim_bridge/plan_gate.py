@@ -349,6 +349,29 @@ def _stance_headings(plan):
     return np.stack(ct.heading(yaw), axis=-1)[:, None, :]
 
 
+def _rolls_where_it_points(plan):
+    """Whether the plan's wheels roll along the body's heading at every knot.
+
+    The kinodynamic formulation's do; the others roll along one heading per stance.
+    """
+    return plan.solver is not None and plan.solver.formulation == "kinodynamic"
+
+
+def _step_headings(plan):
+    """Rolling direction of each step between consecutive knots, (N-1, 1, 2)."""
+    if _rolls_where_it_points(plan):
+        yaw = plan.euler[1:, 2]
+        return np.stack(ct.rolling_direction(yaw[:-1], yaw[1:]), axis=-1)[:, None, :]
+    return _stance_headings(plan)[1:]
+
+
+def _force_headings(plan):
+    """Rolling direction each knot's forces act along, (N, 1, 2)."""
+    if _rolls_where_it_points(plan):
+        return np.stack(ct.heading(plan.euler[1:, 2]), axis=-1)[:, None, :]
+    return _stance_headings(plan)
+
+
 def check_forces(plan, gate):
     """Stance forces: 0 <= f_z <= max_normal_force, friction pyramid, wheel torque / radius."""
     lim, robot = gate.limits, gate.robot
@@ -376,7 +399,7 @@ def check_forces(plan, gate):
               f"{_g(f[k])} N, outside the friction pyramid mu f_z = {_g(mu * fz[k[:2]])} N "
               f"(robot friction {_g(mu)})")
     if gate.wheels.any():
-        along = ct.rolling_force(f, _stance_headings(plan))
+        along = ct.rolling_force(f, _force_headings(plan))
         fwheel = ct.rolling_force_bound(robot.max_rolling_force).upper * (1.0 + lim.force_margin)
         k = _worst(np.where(on & gate.wheels, np.abs(along) - fwheel, -1.0))
         if k is not None:
@@ -419,10 +442,11 @@ def check_contact_points(plan, gate):
         _fail(f"foot_positions[{k[0] + 1}][{k[1]}] ({robot.contact_names[k[1]]}) moves "
               f"{_g(moved[k])} m in flight, above {_g(lim.wheel_slip)} m (plan_gate.wheel_slip;"
               f" a contact point in flight is its touchdown point)")
-    # Consecutive knots of one stance: wheels move along the heading only, feet not at all.
+    # Consecutive knots of one stance: wheels move along the heading only (the stance's, or
+    # the body's over the step where the plan says so), feet not at all.
     same = (ph[1:] == ph[:-1]) & (ph[1:] != FLIGHT)
     step = feet[1:] - feet[:-1]
-    roll, side = ct.roll_and_slip(step, _stance_headings(plan)[1:])
+    roll, side = ct.roll_and_slip(step, _step_headings(plan))
     slip = np.where(gate.wheels, np.abs(side), np.linalg.norm(step, axis=-1))
     k = _worst(np.where(same[:, None], slip - lim.wheel_slip, -1.0))
     if k is not None:

@@ -16,7 +16,11 @@ Kinematics (contact points on flat ground z = 0):
   roll_and_slip(step, heading)    a point's step split into rolling and sideways slip
   rolling_speed(roll, dt)         a wheel's rolling speed                        rolling_speed_bound
   ground_height(point)            height over the ground                         GROUND
-The rolling direction of a stance is its heading (cos ψ, sin ψ): `heading(yaw)`.
+  rolling_direction(ψ0, ψ1)       where a wheel rolls between knots of yaw ψ0 and ψ1
+  axle_wheel(point, offset, yaw)  a wheel's ground point on an axle through `point`
+  axle_roll(roll, offset, ψ0, ψ1) how far that wheel rolls when the axle point rolls `roll`
+The rolling direction of a stance is its heading (cos ψ, sin ψ): `heading(yaw)`. A wheel
+whose body turns rolls along the heading of the step's mean yaw: the chord of its arc.
 """
 
 from typing import NamedTuple
@@ -133,3 +137,35 @@ def ground_height(point):
 
 
 GROUND = Bound(0.0, 0.0)
+
+
+def rolling_direction(yaw_before, yaw_after):
+    """Where a wheel without hip yaw rolls from a knot of yaw ψ0 to one of yaw ψ1.
+
+    The heading of the mean yaw (ψ0 + ψ1) / 2: the chord of the arc a wheel of a turning
+    body rolls along, so that two wheels on one axle both roll without slipping sideways.
+    """
+    return heading(0.5 * (yaw_before + yaw_after))
+
+
+def axle_wheel(point, offset, yaw):
+    """Ground point (x, y) of a wheel `offset` [m] to the left of an axle's `point` (x, y).
+
+    The axle runs along the body's lateral axis (-sin ψ, cos ψ) of yaw ψ (a level body).
+    """
+    xp = rt.math_of(point, yaw)
+    px, py = rt.parts(point, 2)
+    return rt.vector([px - offset * xp.sin(yaw), py + offset * xp.cos(yaw)],
+                     rt.is_symbolic(point, yaw))
+
+
+def axle_roll(roll, offset, yaw_before, yaw_after):
+    """How far [m] a wheel on an axle rolls along the rolling direction.
+
+    The wheel sits `offset` to the left of the axle's point, which rolls `roll` while the
+    yaw turns from ψ0 to ψ1.
+    The axle's turn moves the wheel by -2 offset sin(Δψ/2) along the same chord, so every
+    wheel of the axle rolls exactly along `rolling_direction` (no sideways slip).
+    """
+    xp = rt.math_of(roll, yaw_before, yaw_after)
+    return roll - 2.0 * offset * xp.sin(0.5 * (yaw_after - yaw_before))

@@ -95,6 +95,11 @@ def seed_residual(knot, prev, forces, points, dt, mass, inertia, gravity):
     return {name: rt.vector(r, symbolic) for name, r in res.items()}
 
 
+def euler_step(euler, euler_rate, dt):
+    """Eq 7 in the shooting form: α(k) = α(k-1) + dt α̇(k) (components)."""
+    return rt.add(rt.parts(euler), rt.scale(dt, rt.parts(euler_rate)))
+
+
 def shooting_step(state, forces, euler_rate, points, dt, mass, inertia, gravity):
     """The condensed transition from knot k-1 (`state`) to knot k, and Eq 2's residual.
 
@@ -115,7 +120,7 @@ def shooting_step(state, forces, euler_rate, points, dt, mass, inertia, gravity)
         # remains as three residual rows. Fewer controls and rows per stage than keeping ω̇
         # a control: faster fatrop.
         rate = rt.parts(euler_rate)
-        euler = rt.add(xp["euler"], rt.scale(dt, rate))                          # Eq 7
+        euler = euler_step(xp["euler"], rate, dt)                                # Eq 7
         omega = rt.matvec(rt.euler_rate_inverse_parts(euler), rate)              # Eq 5
         omega_dot = [(w - w_p) / dt for w, w_p in zip(omega, xp["omega"])]       # Eq 4
         # Eq 2 premultiplied by R(α(k-1))ᵀ: the same equation in body axes, where I_w
@@ -134,6 +139,47 @@ def shooting_step(state, forces, euler_rate, points, dt, mass, inertia, gravity)
     return {name: rt.vector(v, symbolic) for name, v in out.items()}
 
 
+def attitude_step(state, forces, euler_next, points, dt, mass, inertia, gravity):
+    """The condensed transition with α(k) as the control, and what the legs read.
+
+    The same equations as `shooting_step` with α(k) (`euler_next`) as the control instead of
+    α̇(k) = (α(k) - α(k-1)) / dt (Eq 7): a knot's rotation then reads three controls only,
+    which keeps the derivatives of the rows on it short. Also returns, for the legs' rows of
+    knot k, the contact forces in its body axes (`forces_body`, R(α(k))ᵀ f_i) and the
+    contact offsets from the CoM in its body axes (`offsets`, R(α(k))ᵀ (foot_i - p(k)),
+    written R(α(k))ᵀ (foot_i - lever - dt² Σ_j f_j / m) with lever = p(k-1) + dt ṗ(k-1)
+    + dt² g: linear in the forces). Returns pos, euler, vel, omega, acc, omega_dot, implicit
+    (3), forces_body and offsets (3 C each) of knot k.
+    """
+    symbolic = rt.is_symbolic(*state.values(), forces, euler_next, points, dt)
+    xp = _blocks(state, ("pos", "vel", "euler", "omega"))
+    f, feet = rt.contact_parts(forces), rt.contact_parts(points)
+    g = [float(v) for v in np.asarray(gravity, dtype=float)]
+    euler = rt.parts(euler_next)
+    rot_t = rt.transpose(rt.rotation_parts(euler))
+    acc = net_acceleration(f, mass, g)                                           # Eq 1
+    vel = rt.add(xp["vel"], rt.scale(dt, acc))                                   # Eq 3
+    pos = rt.add(xp["pos"], rt.scale(dt, vel))                                   # Eq 6
+    rate = [(a - a_p) / dt for a, a_p in zip(euler, xp["euler"])]                # Eq 7
+    omega = rt.matvec(rt.euler_rate_inverse_parts(euler), rate)                  # Eq 5
+    omega_dot = [(w - w_p) / dt for w, w_p in zip(omega, xp["omega"])]           # Eq 4
+    # Eq 2 in the body axes of knot k-1 with p(k) × ΣF = lever × ΣF, as in shooting_step.
+    lever = rt.add(rt.add(xp["pos"], rt.scale(dt, xp["vel"])), rt.scale(dt**2, g))
+    moment = rt.sub(contact_moment(f, feet), rt.cross(lever, force_sum(f)))
+    rot_pt = rt.transpose(rt.rotation_parts(xp["euler"]))
+    inertia_b = rt.constant_matrix(inertia)
+    omega_b = rt.matvec(rot_pt, xp["omega"])
+    implicit = rt.sub(rt.add(rt.matvec(inertia_b, rt.matvec(rot_pt, omega_dot)),
+                             rt.cross(omega_b, rt.matvec(inertia_b, omega_b))),
+                      rt.matvec(rot_pt, moment))                                 # Eq 2
+    com = rt.add(lever, rt.scale(dt**2 / mass, force_sum(f)))                    # p(k)
+    offsets = [c for foot in feet for c in rt.matvec(rot_t, rt.sub(foot, com))]
+    forces_body = [c for fi in f for c in rt.matvec(rot_t, fi)]
+    out = dict(pos=pos, euler=euler, vel=vel, omega=omega, acc=acc, omega_dot=omega_dot,
+               implicit=implicit, forces_body=forces_body, offsets=offsets)
+    return {name: rt.vector(v, symbolic) for name, v in out.items()}
+
+
 class SrbModel:
     """The seed's discrete SRB dynamics for one robot, as casadi Functions.
 
@@ -145,6 +191,8 @@ class SrbModel:
                                                                   Eqs 1-7 (seed form)
       step(pos, euler, vel, omega, force, euler_rate, feet, dt)
            -> (pos+, euler+, vel+, omega+, acc+, omega_dot+, implicit (3))   shooting form
+      attitude_step(pos, euler, vel, omega, force, euler_to, feet, dt) -> the same with
+           α(k) the control, and knot k's body-frame forces and contact offsets
     Without attitude (`attitude=False`, the seed's xyz variant) Eqs 2, 4, 5, 7 are dropped,
     `residual` has 9 rows and `step` maps (pos, vel, force, feet, dt) -> (pos+, vel+, acc+).
     """
@@ -193,3 +241,13 @@ class SrbModel:
         self.step = ca.Function(f"{name}_step", list(inputs.values()), [nxt[b] for b in outs],
                                 list(inputs), [b if b == "implicit" else f"{b}_next"
                                                for b in outs])
+        if self.attitude:
+            # The kinodynamic form's step (attitude_step).
+            euler_to = ca.SX.sym("euler_to", 3)
+            nxt = attitude_step(state, force, euler_to, feet, dt, **body)
+            outs = outs + ("forces_body", "offsets")
+            inputs = {**state, "force": force, "euler_to": euler_to, "feet": feet, "dt": dt}
+            self.attitude_step = ca.Function(
+                f"{name}_attitude_step", list(inputs.values()), [nxt[b] for b in outs],
+                list(inputs), [b if b in ("implicit", "forces_body", "offsets")
+                               else f"{b}_next" for b in outs])

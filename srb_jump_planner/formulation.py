@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 
 from . import contact as ct
+from .contact import Bound
 from .rotation import rotation_zyx
 
 
@@ -202,6 +203,155 @@ def final_wheels(wheels):
     return [_rows("final_wheels", wheels, 0.0, 0.0)]
 
 
+# ---- wheels that roll where they point (kinodynamic form) ---------------------------------
+
+def ground_step(point, dt, speed, jump, mode, direction):
+    """A ground point (x, y) at the next knot from this knot's: roll, touchdown or carried.
+
+    roll: `dt speed` along `direction` (contact.rolling_direction of the step's yaw), so a
+    wheel never slips sideways to where it points; touchdown: anywhere on the ground (an
+    (x, y) step `jump`); carried: kept in the air.
+    """
+    if mode == "roll":
+        return ct.rolled_point(ca.vertcat(point, 0), dt * speed, direction)[:2]
+    if mode == "touchdown":
+        return point + jump
+    return point
+
+
+def ground_points(robot, feet_param, wheel_points):
+    """All contact points (3 C): wheels at their ground points, point feet from params.
+
+    wheel_points: {contact: (x, y)}, on the parameter's ground height.
+    """
+    parts = []
+    for i in range(robot.n_contacts):
+        point = _of_contact(feet_param, i)
+        if i in wheel_points:
+            point = ca.vertcat(wheel_points[i], point[2])
+        parts.append(point)
+    return ca.vertcat(*parts)
+
+
+def axle_rolling_speed(robot, speed, dt, offsets, yaw_before, yaw_after):
+    """Wheel speed limit on each wheel of an axle whose point rolls at `speed` [m/s]."""
+    speeds = [ct.rolling_speed(ct.axle_roll(dt * speed, o, yaw_before, yaw_after), dt)
+              for o in offsets]
+    return [_rows("rolling_speed", ca.vertcat(*speeds),
+                  *ct.rolling_speed_bound(robot.max_rolling_speed))]
+
+
+def final_ground_points(points, goals, heading):
+    """The wheels (or the axle) end the landing at the goal stance along the heading.
+
+    Across the heading the legs' kinematics place them (a leg without abduction holds its
+    wheel in its leg plane), so only the rolled distance is fixed: one row per point.
+    """
+    rows = [ct.roll_and_slip([p[0] - g[0], p[1] - g[1]], heading)[0]
+            for p, g in zip(points, goals)]
+    if not rows:
+        return []
+    return [_rows("final_wheels", ca.vertcat(*rows), 0.0, 0.0)]
+
+
+def axle_level(euler):
+    """An axle on the ground keeps the body level about its heading: roll φ = 0.
+
+    Its wheels lie in their legs' parallel planes a fixed distance apart and cannot slip
+    sideways, so a roll would spread them (distance / cos φ). This row states it; the
+    difference of the wheels' lateral leg rows would state it only to second order (a
+    rank-deficient Jacobian row, which stalls fatrop).
+    """
+    return [_rows("axle_level", euler[0], 0.0, 0.0)]
+
+
+# ---- legs (kinodynamic form) ----------------------------------------------------------------
+
+def leg_contact(legs, spans, base, offsets, rot, joints, in_contact, axle=(), lateral=True):
+    """Contact point = the leg's forward kinematics, 3 rows per stance contact.
+
+    The contact's offset from the CoM in body axes (`offsets`, 3 C: contact.body_offset of
+    the contact points, as the reach box reads it) equals its leg's
+    (kinematics.offset_from_com: FK(q) + base offset from the CoM - Rᵀ[0, 0, radius]). For a
+    leg without abduction the lateral row holds the contact in the
+    leg's plane. The wheels of an `axle` (contact indices) give their x and z rows and one
+    lateral row, their mean: the others differ from it by the axle's roll (`axle_level`).
+    lateral=False leaves out the lateral rows of legs without abduction (where the knot's
+    pose repeats the previous knot's, they would repeat its rows).
+    """
+    rows, axle_lateral = [], []
+    for i, leg in enumerate(legs):
+        if not in_contact[i]:
+            continue
+        res = _of_contact(offsets, i) - leg.offset_from_com(joints[spans[i]], rot, base)
+        if i in axle:
+            rows.append(res[[0, 2]])
+            axle_lateral.append(res[1])
+        elif not lateral and leg.in_plane:
+            rows.append(res[[0, 2]])
+        else:
+            rows.append(res)
+    if axle_lateral and lateral:
+        rows.append(sum(axle_lateral) / len(axle_lateral))
+    if not rows:
+        return []
+    return [_rows("leg_contact", ca.vertcat(*rows), 0.0, 0.0)]
+
+
+def joint_range_bound(legs, margin):
+    """Joint angles inside the MJCF ranges, `margin` [rad] off each stop.
+
+    (lower, upper) of all legs' joints, ±inf for an unlimited hinge.
+    """
+    return Bound(np.concatenate([leg.lower for leg in legs]) + margin,
+                 np.concatenate([leg.upper for leg in legs]) - margin)
+
+
+def joint_torque(legs, spans, joints, force_body, rot, in_contact):
+    """Motor torques within their limits: |τ_j(q, Rᵀ f)| <= limit_j, per stance contact.
+
+    force_body: the stance contacts' forces Rᵀ f in the body frame, stacked (3 per stance
+    contact). Rows are τ_j / limit_j in [-1, 1] (kinematics.joint_torques of the ground force
+    at the contact point), on the scale of the other rows.
+    """
+    ratios = joint_torque_ratios(legs, spans, joints, force_body, rot, in_contact)
+    if ratios is None:
+        return []
+    return [_rows("joint_torque", ratios, -1.0, 1.0)]
+
+
+def joint_torque_ratios(legs, spans, joints, force_body, rot, in_contact):
+    """τ_j / limit_j of the stance contacts' joints, stacked (None: no contact in stance)."""
+    stance = [i for i in range(len(legs)) if in_contact[i]]
+    rows = [legs[i].joint_torques(joints[spans[i]], force_body[3 * j:3 * j + 3], rot)
+            / ca.DM(legs[i].torque_limits) for j, i in enumerate(stance)]
+    return ca.vertcat(*rows) if rows else None
+
+
+def joint_speed(legs, rates):
+    """Joint speeds within the hinges' speed limits (hinges that have one)."""
+    limits = np.array([h.speed_limit if h.speed_limit is not None else np.inf
+                       for leg in legs for h in leg.joints])
+    idx = list(np.flatnonzero(np.isfinite(limits)))
+    if not idx:
+        return []
+    return [_rows("joint_speed", rates[idx], -limits[idx], limits[idx])]
+
+
+def ground_clearance(legs, spans, base, pos, rot, joints):
+    """In the air each contact point stays above the ground (world z >= 0)."""
+    rows = [pos[2] + (rot @ leg.offset_from_com(joints[spans[i]], rot, base))[2]
+            for i, leg in enumerate(legs)]
+    return [_rows("clearance", ca.vertcat(*rows), 0.0, np.inf)]
+
+
+def joint_rate_cost(rates, weight):
+    """Smoothness of the legs' motion where the contacts leave it free (in the air)."""
+    if not weight:
+        return 0
+    return weight * ca.sumsqr(rates)
+
+
 # ---- state families -----------------------------------------------------------------------
 
 def tilt_bound(euler, max_tilt):
@@ -212,13 +362,23 @@ def tilt_bound(euler, max_tilt):
 def reach_box(robot, pos, euler, feet, in_contact):
     """Kinematic reach: each stance contact inside its box relative to the CoM, body frame."""
     rot = rotation_zyx(euler) if euler is not None else None
+    offsets = ca.vertcat(*[ct.body_offset(_of_contact(feet, i), pos, rot)
+                           for i in range(robot.n_contacts)])
+    return reach_box_of_offsets(robot, offsets, in_contact)
+
+
+def reach_box_of_offsets(robot, offsets, in_contact, widen=0.0):
+    """The reach box on the contacts' offsets from the CoM in body axes (3 C, stacked).
+
+    widen [m]: each face moved out by that much (a coarser bound).
+    """
     rows, lb, ub = [], [], []
     for i, contact in enumerate(robot.contacts):
         if in_contact[i]:
-            rows.append(ct.body_offset(_of_contact(feet, i), pos, rot))
+            rows.append(_of_contact(offsets, i))
             bound = ct.reach_bound(contact)
-            lb.extend(bound.lower)
-            ub.extend(bound.upper)
+            lb.extend(bound.lower - widen)
+            ub.extend(bound.upper + widen)
     if not rows:
         return []
     return [Rows("reach", ca.vertcat(*rows), np.array(lb), np.array(ub))]
@@ -257,6 +417,18 @@ def final_rest_accel(knot):
     make the constraint Jacobian rank deficient.
     """
     return [_rows("final_accel", knot["acc"], 0.0, 0.0)]
+
+
+def final_rest_accel_on_axle(knot, heading):
+    """End at rest on an axle: no CoM acceleration along the heading and vertically.
+
+    The lateral component is left out: an axle cannot move the CoM sideways, so with it the
+    last three knots would share one position, and the axle's lateral leg rows at N-2 and
+    N-1 would repeat each other while the body does not yaw (rank deficient).
+    """
+    acc = knot["acc"]
+    return [_rows("final_accel", ca.vertcat(heading[0] * acc[0] + heading[1] * acc[1],
+                                            acc[2]), 0.0, 0.0)]
 
 
 # ---- costs --------------------------------------------------------------------------------

@@ -8,7 +8,10 @@ from that tree give, in the frame of the base body:
 - p(q): the contact body's origin (a wheel's centre, a point foot's sphere centre);
 - J(q) = dp/dq and the joint axes (the rotational Jacobian);
 - the joint torques that hold a ground force (sign convention in `LegKinematics.joint_torques`);
-- the contact point, the sphere's lowest point along world z, for a base rotation R.
+- the contact point, the sphere's lowest point along world z, for a base rotation R;
+- the contact point relative to the robot's CoM (`offset_from_com`, with the base origin's
+  offset from the CoM, `base_from_com`) and its inverse, a few damped Gauss-Newton steps
+  (`inverse`), vectorised over knots.
 
 The functions are the one definition: called with CasADi symbols they build expressions, called
 with NumPy arrays they return arrays. No MuJoCo at import: only `LegKinematics.from_model` reads
@@ -30,6 +33,8 @@ import numpy as np
 from . import mjcf
 from . import rotation as rt
 from .errors import ConfigError
+
+IK_ITERATIONS = 8  # Gauss-Newton steps of `LegKinematics.inverse` (a guess, not a solve)
 
 
 @dataclass(frozen=True)
@@ -253,6 +258,69 @@ class LegKinematics:
             return _evaluate(self._functions["torques"], (q, force), vector=True)
         return _evaluate(self._functions["contact_torques"], (q, force, rot), vector=True)
 
+    @cached_property
+    def in_plane(self):
+        """Whether the leg moves its contact body only in its base x-z plane (no abduction).
+
+        True when every hinge turns about the base's lateral axis: then the contact's lateral
+        offset is fixed by the model (`lateral_offset`) and the leg cannot move it sideways.
+        """
+        lo = np.where(np.isfinite(self.lower), self.lower, -np.pi)
+        hi = np.where(np.isfinite(self.upper), self.upper, np.pi)
+        return all(np.max(np.abs(self.jacobian(lo + s * (hi - lo))[1])) < 1e-12
+                   for s in (0.2, 0.5, 0.8))
+
+    def lateral_offset(self, base):
+        """Lateral offset [m] from the CoM, base frame, of an in-plane leg's contact body."""
+        q = np.where(np.isfinite(self.lower), 0.5 * (self.lower + self.upper), 0.0)
+        return float(self.position(q)[1] + np.asarray(base, float)[1])
+
+    def offset_from_com(self, q, rot, base):
+        """Contact point relative to the robot's CoM in the base frame [m].
+
+        contact_point(q, rot) + base, with `base` the base origin relative to the CoM in the
+        base frame (`base_from_com`): what the SRB planner calls a contact's body offset.
+        """
+        point = self.contact_point(q, rot)
+        return point + (ca.DM(base) if rt.is_symbolic(point) else np.asarray(base, float))
+
+    def inverse(self, target, rot, seed, iterations=IK_ITERATIONS, margin=0.0):
+        """Joint angles (K, n) that put the contact point at `target` (K, 3), base frame.
+
+        target: contact points relative to the base origin (`contact_point`'s frame); rot:
+        (K, 3, 3) base rotations (world from base); seed: (K, n) or (n,) start. Damped
+        Gauss-Newton, steps clipped to 0.3 rad, kept `margin` inside the joint ranges; an
+        unreachable target ends as close as the leg gets (least squares).
+        """
+        target = np.atleast_2d(np.asarray(target, dtype=float))
+        k = target.shape[0]
+        rot = np.broadcast_to(np.asarray(rot, dtype=float), (k, 3, 3))
+        seed = np.broadcast_to(np.asarray(seed, dtype=float), (k, self.n_joints))
+        step = self._ik_steps(int(iterations), float(margin)).map(k)
+        out = step(seed.T, np.concatenate(list(rot), axis=1), target.T)
+        return np.array(out.full()).T
+
+    @cached_property
+    def _ik_cache(self):
+        return {}
+
+    def _ik_steps(self, iterations, margin):
+        key = (iterations, margin)
+        if key not in self._ik_cache:
+            q0 = ca.SX.sym("q0", self.n_joints)
+            rot = ca.SX.sym("R", 3, 3)
+            target = ca.SX.sym("target", 3)
+            lo = np.where(np.isfinite(self.lower), self.lower + margin, -1e9)
+            hi = np.where(np.isfinite(self.upper), self.upper - margin, 1e9)
+            q = q0
+            for _ in range(iterations):
+                res = target - self._functions["contact_point"](q, rot)
+                jac = self._functions["jacobian"](q)
+                dq = ca.solve(jac.T @ jac + 1e-6 * ca.DM.eye(self.n_joints), jac.T @ res)
+                q = ca.fmin(ca.fmax(q + ca.fmin(ca.fmax(dq, -0.3), 0.3), lo), hi)
+            self._ik_cache[key] = ca.Function("leg_ik", [q0, rot, target], [q])
+        return self._ik_cache[key]
+
     def max_force(self, q, direction, rot=None):
         """Largest ground force [N] along `direction` (base frame) within the torque limits.
 
@@ -314,3 +382,33 @@ def leg_kinematics(robot):
                           f"description has no leg kinematics")
     return tuple(LegKinematics.from_model(model, leg)
                  for leg in mjcf.find_legs(model, robot.contacts))
+
+
+def joint_spans(legs):
+    """Slices of each leg's joints in the stacked joint vector of all legs (contact order)."""
+    ends = np.cumsum([0] + [leg.n_joints for leg in legs])
+    return [slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:])]
+
+
+def base_from_com(robot):
+    """The base origin relative to the robot's CoM, base frame [m], at the default stand.
+
+    The single rigid body is the robot at its default stand posture (where its mass and
+    inertia are taken, `robot.mjcf`), so its CoM sits at this fixed offset from the base; the
+    legs' own motion moves the true CoM by a few mm, which the SRB model leaves out.
+    """
+    stand = robot.stand_height.default
+    _, base_z, com_xy = _stand(robot)
+    return np.array([-com_xy[0], -com_xy[1], base_z - stand])
+
+
+def stand_joints(robot):
+    """The legs' joint angles at the default stand (all legs, contact order) [rad]."""
+    return _stand(robot)[0]
+
+
+def _stand(robot):
+    if robot.mj_model is None:
+        raise ConfigError("model", f"robot '{robot.name}' has no MJCF model: a planning-only "
+                          f"description has no leg kinematics")
+    return mjcf.Kinematics(robot.mj_model, robot.contacts).stand(robot.stand_height.default)

@@ -132,6 +132,51 @@ def control_layout(n_contacts, attitude=True, n_rolling=0, n_touchdown=0):
     return Layout("control" if attitude else "control_xyz", blocks)
 
 
+def kinodynamic_state_layout(n_free_wheels, axle, n_joints):
+    """State of the kinodynamic form: [p, α, ṗ, ω], the wheels' ground points, joint angles.
+
+    axle: the wheels whose legs cannot move them sideways share one axle, held by its ground
+    point (x, y, world; the mean of its wheels') under the body's lateral axis. Every other
+    wheel has its own ground point (x, y). Both roll along the body's heading, so their paths
+    curve in a turn. n_joints: the knot's joint angles of every leg in contact order
+    (`kinematics.joint_spans`), in the state only where a stage needs them (a leg in the air,
+    whose speed is costed; 0: none).
+    """
+    blocks = [("pos", 3), ("euler", 3), ("vel", 3), ("omega", 3)]
+    if axle:
+        blocks.append(("axle_point", 2))
+    if n_free_wheels:
+        blocks.append(("wheel_points", 2 * n_free_wheels))
+    if n_joints:
+        blocks.append(("joints", n_joints))
+    return Layout("kinodynamic_state", blocks)
+
+
+def kinodynamic_control_layout(n_contacts, n_rolling, n_touchdown, axle_mode, n_joints):
+    """Control of the kinodynamic form: the condensed control plus the joint angles.
+
+    euler_next: the attitude α of the stage's end knot instead of α̇, so that the rotation of
+    that knot, which the legs' rows read, depends on three controls only.
+
+    The axle (axle_mode "roll" | "touchdown" | "carried" | None: no axle) and the other wheels
+    rolling over the stage add their rolling speed; touching down at its end they add where
+    on the ground they touch down ((x, y) step from where they left it). joints: the joint
+    angles of the stage's end knot, where its forces act (in stance the legs' kinematics fix
+    them, so they cost fatrop no state).
+    """
+    blocks = [("force", 3 * n_contacts), ("euler_next", 3)]
+    if axle_mode == "roll":
+        blocks.append(("axle_speed", 1))
+    elif axle_mode == "touchdown":
+        blocks.append(("axle_touchdown", 2))
+    if n_rolling:
+        blocks.append(("roll_speed", n_rolling))
+    if n_touchdown:
+        blocks.append(("touchdown", 2 * n_touchdown))
+    blocks.append(("joints", n_joints))
+    return Layout("kinodynamic_control", blocks)
+
+
 def knot_param_layout(n_contacts):
     """Per-knot parameters: time step, contact points, wheel heading, tracking reference.
 
@@ -147,13 +192,15 @@ def knot_param_layout(n_contacts):
 WEIGHT_BLOCKS = ("position", "euler", "velocity", "omega", "acceleration", "omega_dot", "force")
 
 
-def global_param_layout():
+def global_param_layout(n_joints=0):
     """Parameters shared by all knots: initial state, goal, take-off state, weights.
 
     The weight blocks are read when a transcription is built with weights as parameters.
+    n_joints: the kinodynamic form's initial joint angles (init_joints, after the weights).
     """
     return Layout("global_param", [("init_pos", 3), ("init_euler", 3),
                                    ("init_vel", 3), ("init_omega", 3), ("goal_pos", 3),
                                    ("goal_euler", 3), ("takeoff_z", 1),
                                    ("takeoff_vz", 1)]
-                  + [(f"w_{name}", 3) for name in WEIGHT_BLOCKS])
+                  + [(f"w_{name}", 3) for name in WEIGHT_BLOCKS]
+                  + ([("init_joints", n_joints)] if n_joints else []))

@@ -1,8 +1,8 @@
 """JumpPlanner: builds the jump NLP once and re-solves it per request.
 
 Layers: `dynamics` (model as casadi Functions) -> `formulation` (costs, constraint families)
--> `transcription` (seed or condensed decision vector) -> solver choice (here: IPOPT or
-fatrop through casadi nlpsol). The knot counts of the phases are fixed by the config and
+-> `transcription` (seed, condensed or kinodynamic decision vector) -> solver choice (here:
+IPOPT or fatrop through casadi nlpsol). The knot counts of the phases are fixed by the config and
 everything a request changes - stand height, displacement, yaw, take-off height and speed,
 each phase's time step, reference, contact points - is a parameter of the built NLP, so one
 NLP (per robot, solver, formulation and cost weights) serves every request.
@@ -16,7 +16,8 @@ import casadi as ca
 import numpy as np
 
 from .dynamics import SrbModel
-from .errors import SolverError
+from .errors import InfeasibleError, SolverError
+from .joint_plan import attach_joints
 from .plan import JumpPlan, PhaseSpan, PlanMetrics, PlanRobot, SolverInfo, Takeoff
 from .reference import make_schedule, reference_motion
 from .schedule import PHASES, Phase
@@ -24,6 +25,7 @@ from .spec import JumpSpec, max_rise
 from .transcription import TRANSCRIPTIONS, InitialState
 
 _TIMEOUT_STATUS = ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded")
+FATROP_ACCEPTABLE = 2   # fatrop's IpSolverReturnFlag::StopAtAcceptablePoint
 
 
 class Deadline(ca.Callback):
@@ -71,10 +73,13 @@ class Deadline(ca.Callback):
         return time.perf_counter() > self.at
 
 
-def solver_options(config, solver, equality, deadline=None):
+def solver_options(config, solver, equality, deadline=None, formulation=None):
     """Casadi nlpsol options for `solver` with the settings of `config` (PlannerConfig).
 
     deadline: a Deadline callback that stops IPOPT at the request's time limit.
+    formulation "kinodynamic": fatrop also stops at an acceptable point (the config's
+    kinodynamic.acceptable_tol for acceptable_iter iterations in a row, constraints within
+    the tolerance), where the legs' curvature can stall its dual convergence.
     """
     common = {"expand": bool(config.expand), "print_time": False, "error_on_fail": False}
     if solver == "ipopt":
@@ -86,20 +91,34 @@ def solver_options(config, solver, equality, deadline=None):
             "max_wall_time": config.time_limit_s, "linear_solver": config.linear_solver,
             "hessian_approximation": "exact", "mu_strategy": "adaptive"}}
     # fatrop has no wall-clock option: the limit is checked after the solve (SolverError).
+    fatrop = {"print_level": 0, "tolerance": config.tolerance,
+              "max_iter": config.fatrop_max_iter}
+    if formulation == "kinodynamic":
+        fatrop.update(tol_acceptable=config.kinodynamic.acceptable_tol,
+                      acceptable_iter=config.kinodynamic.acceptable_iter,
+                      constr_viol_tol=config.tolerance)
     return {**common, "structure_detection": "auto", "equality": list(equality),
-            "fatrop": {"print_level": 0, "tolerance": config.tolerance,
-                       "max_iter": config.fatrop_max_iter}}
+            "fatrop": fatrop}
 
 
 class _BuiltNlp:
-    """One transcription with its solver Function and the last solution (for warm starts)."""
+    """One transcription with its solver Function and the last solution.
+
+    last: None, or the last solution's x and lam_g (for warm starts); last_arrays: its
+    KnotArrays (with the joint angles of a kinodynamic plan).
+    """
 
     def __init__(self, model, config, solver, formulation, schedule, weights):
         t0 = time.perf_counter()
+        legs = {}
+        if formulation == "kinodynamic":
+            legs = dict(joint_margin=config.kinodynamic.joint_margin,
+                        joint_rate_weight=config.kinodynamic.joint_rate_weight,
+                        reach_margin=config.kinodynamic.reach_margin)
         self.transcription = TRANSCRIPTIONS[formulation](
             model, schedule.phase_index, schedule.in_contact, weights=weights,
             max_tilt=float(np.radians(config.max_tilt_deg)) if model.attitude else None,
-            rolling_weight=config.rolling_weight)
+            rolling_weight=config.rolling_weight, **legs)
         tr = self.transcription
         self.deadline = Deadline(tr.w.shape[0], tr.g.shape[0], tr.p.shape[0])
         self.solver = self._build(config, solver)
@@ -109,11 +128,12 @@ class _BuiltNlp:
             else None
         self.setup_time_s = time.perf_counter() - t0
         self.last = None
+        self.last_arrays = None
 
     def _build(self, config, solver):
         tr = self.transcription
         return ca.nlpsol(f"jump_{tr.name}_{solver}", solver, tr.nlp,
-                         solver_options(config, solver, tr.equality, self.deadline))
+                         solver_options(config, solver, tr.equality, self.deadline, tr.name))
 
     @property
     def n_variables(self):
@@ -129,7 +149,9 @@ class _BuiltNlp:
 class JumpPlanner:
     """Plans jumps for one robot; the NLP is built once and re-parameterised per request.
 
-    solver: "ipopt" | "fatrop"; formulation: "seed" | "condensed"; model: "srb" | "xyz"
+    solver: "ipopt" | "fatrop"; formulation: "seed" | "condensed" | "kinodynamic" (the
+    condensed one plus the legs' joint angles, kinematics and motor torques); model: "srb" |
+    "xyz"
     (defaults from `config`). The NLP is built in the constructor (build_default) and serves
     every request with the config's knot counts and weights; requests with other weights
     build one more on first use (kept, least recently used first out).
@@ -193,11 +215,17 @@ class JumpPlanner:
         """(status name, iterations, success) of the last call of `solver_fn`."""
         stats = solver_fn.stats()
         status = stats.get("return_status", "unknown")
+        success = bool(stats.get("success", False))
         if not isinstance(status, str):  # fatrop reports an int flag; use casadi's name
             status = str(stats.get("unified_return_status", status))
+            if stats.get("fatrop", {}).get("return_flag") == FATROP_ACCEPTABLE:
+                # Stopped at a point within the acceptable tolerances (solver_options of the
+                # kinodynamic form), as IPOPT's Solved_To_Acceptable_Level: feasible to the
+                # tolerance, near-KKT.
+                status, success = "Solved_To_Acceptable_Level", True
         if status == "User_Requested_Stop" and deadline.passed:
             status = "Maximum_WallTime_Exceeded"
-        return status, int(stats.get("iter_count", -1)), bool(stats.get("success", False))
+        return status, int(stats.get("iter_count", -1)), success
 
     def solve(self, spec, warm_start=None, repeat=1):
         """Solve `spec` (a JumpSpec) and return a JumpPlan.
@@ -206,7 +234,8 @@ class JumpPlanner:
         repeat: solve that many times from the cold guess, timing each (the plan is the last).
         The time limit bounds the whole request, the fallback solver included: a solve that
         succeeds within it is a success, one that does not finish within it is a timeout.
-        Raises SolverError when the solver fails or exceeds the time limit.
+        Raises SolverError when the solver fails or exceeds the time limit, InfeasibleError
+        when a kinodynamic request needs more than a joint gives (torque or range).
         """
         if not isinstance(spec, JumpSpec):
             raise TypeError("spec must be a JumpSpec (use JumpSpec.create)")
@@ -226,7 +255,11 @@ class JumpPlanner:
         for _ in range(max(1, int(repeat))):
             use_warm = warm and nlp.last is not None and repeat <= 1
             t0 = time.perf_counter()
-            attempt = self._attempt(nlp, params, cold, use_warm, t0 + limit)
+            try:
+                attempt = self._attempt(nlp, params, cold, use_warm, t0 + limit, schedule)
+            except InfeasibleError:
+                nlp.last = None
+                raise
             times.append(time.perf_counter() - t0)
             sol, solver_name, status, iterations, ok, fallback_from = attempt
             if not ok:
@@ -246,8 +279,8 @@ class JumpPlanner:
                 f"N={spec.schedule.n_knots}): status {status} after {iterations} iterations in "
                 f"{elapsed:.3f} s" + (f" (time limit {limit} s)" if timeout else "") + hint,
                 status=status, timeout=timeout, iterations=iterations)
+        arrays = nlp.last_arrays = tr.knot_arrays(sol["x"], params)
         nlp.last = {"x": np.array(sol["x"]).ravel(), "lam_g": np.array(sol["lam_g"]).ravel()}
-        arrays = tr.knot_arrays(sol["x"], params)
         solver_info = SolverInfo(
             name=solver_name, fallback_from=fallback_from, formulation=self.formulation,
             model=self.model_name, status=status, success=True, iterations=iterations,
@@ -257,12 +290,16 @@ class JumpPlanner:
             n_constraints=nlp.n_constraints, time_limit_s=limit)
         return _make_plan(self.robot, spec, schedule, arrays, solver_info)
 
-    def _attempt(self, nlp, params, cold, use_warm, deadline):
+    def _attempt(self, nlp, params, cold, use_warm, deadline, schedule):
         """One request: the configured solver, then the fallback with the time that is left.
 
-        Returns (solution, solver name, status, iterations, success, fallback_from).
+        A kinodynamic NLP that the configured solver does not solve while its last iterate
+        presses on a joint limit goes to the limits probe (`_probe_limits`) before the
+        fallback: the probe's plan is the plan, its refusal stands when the fallback fails
+        too. Returns (solution, solver name, status, iterations, success, fallback_from).
         """
-        args = {"p": params, "lbg": nlp.transcription.lbg, "ubg": nlp.transcription.ubg,
+        tr = nlp.transcription
+        args = {"p": params, "lbg": tr.lbg, "ubg": tr.ubg, "lbx": tr.lbx, "ubx": tr.ubx,
                 "x0": cold}
         if use_warm:
             args.update(x0=nlp.last["x"], lam_g0=nlp.last["lam_g"])
@@ -270,15 +307,48 @@ class JumpPlanner:
         solver_fn, name = nlp.solver, self.solver_name
         sol = solver_fn(**args)
         status, iterations, ok = self._status(solver_fn, nlp.deadline)
-        if ok or nlp.fallback is None or nlp.deadline.passed:
-            return sol, name, status, iterations, ok, None
-        # fatrop has no globalisation as robust as IPOPT's restoration phase; the same NLP
-        # goes to the fallback solver, from the cold guess, with what is left of the limit.
-        args.update(x0=cold)
-        args.pop("lam_g0", None)
-        sol = nlp.fallback(**args)
-        status, iterations, ok = self._status(nlp.fallback, nlp.deadline)
-        return sol, self.config.fallback_solver, status, iterations, ok, name
+        refusal = None
+        if not ok and hasattr(tr, "limits_binding") and not nlp.deadline.passed \
+                and tr.limits_binding(np.array(sol["x"]).ravel(), params):
+            probe, refusal = self._probe_limits(nlp, {**args, "x0": cold}, schedule)
+            if probe is not None:
+                sol, probe_iterations, status = probe
+                return sol, name, status, iterations + probe_iterations, True, None
+        if not ok and nlp.fallback is not None and not nlp.deadline.passed:
+            # fatrop has no globalisation as robust as IPOPT's restoration phase; the same
+            # NLP goes to the fallback solver, from the cold guess, with what is left.
+            args.update(x0=cold)
+            args.pop("lam_g0", None)
+            sol = nlp.fallback(**args)
+            status, iterations, ok = self._status(nlp.fallback, nlp.deadline)
+            if ok or refusal is None:
+                return sol, self.config.fallback_solver, status, iterations, ok, name
+        if refusal is not None:
+            raise refusal
+        return sol, name, status, iterations, ok, None
+
+    def _probe_limits(self, nlp, args, schedule):
+        """Solve a failed kinodynamic NLP again with its joint limits relaxed.
+
+        The motor torque limits are lifted and the joint ranges widened
+        (transcription.relaxed_bounds). Returns (plan, refusal): plan = (solution,
+        iterations, status) when that solution stays within every limit (the limits it
+        lifted were not what failed: it solves the NLP itself); refusal = InfeasibleError
+        naming the joint, the amount and the phase when the plan without the limits needs
+        more than a joint gives (it is raised when no solver finds a plan within them).
+        (None, None) when the relaxed NLP does not solve either.
+        """
+        tr = nlp.transcription
+        lbg, ubg, lbx, ubx = tr.relaxed_bounds()
+        sol = nlp.solver(**{**args, "lbg": lbg, "ubg": ubg, "lbx": lbx, "ubx": ubx})
+        status, iterations, ok = self._status(nlp.solver, nlp.deadline)
+        if not ok:
+            return None, None
+        w = np.array(sol["x"]).ravel()
+        refusal = tr.limit_refusal(w, args["p"], schedule)
+        if refusal is None and not tr.limit_violations(w, args["p"], tol=1e-6):
+            return (sol, iterations, status), None
+        return None, refusal
 
 
 def _make_plan(robot, spec, schedule, arrays, solver_info):
@@ -317,7 +387,8 @@ def _make_plan(robot, spec, schedule, arrays, solver_info):
         max_abs_pitch=float(np.abs(arrays.euler[:, 1]).max()),
         max_force_step=float(steps.max()) if steps.size else 0.0,
         max_wheel_travel=max(rolled) if rolled else 0.0)
-    return JumpPlan(
+    # The joints: the NLP's angles where it has them, else inverse kinematics.
+    return attach_joints(JumpPlan(
         plan_id=f"{time.strftime('%Y%m%dT%H%M%S', time.gmtime())}-{uuid.uuid4().hex[:8]}",
         robot=PlanRobot.of_robot(robot), gravity=g_vec.copy(), dt=float(sched.dt(Phase.FLIGHT)),
         stand_height=float(spec.stand_height), t=t, position=arrays.position,
@@ -325,4 +396,4 @@ def _make_plan(robot, spec, schedule, arrays, solver_info):
         acceleration=arrays.acceleration, omega_dot=arrays.omega_dot, forces=forces,
         in_contact=schedule.in_contact.copy(), foot_positions=feet,
         phase_index=schedule.phase_index.copy(), phases=phases, takeoff=takeoff,
-        metrics=metrics, solver=solver_info, request=spec.to_request())
+        metrics=metrics, solver=solver_info, request=spec.to_request()), robot, q=arrays.joints)

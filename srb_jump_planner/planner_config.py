@@ -17,7 +17,7 @@ from .schedule import PHASE_NAMES, PHASES, Phase
 # The choices of `solver` (and `fallback_solver`), `formulation` and `model`: every check and
 # every command-line or parameter description reads them here.
 SOLVERS = ("ipopt", "fatrop")
-FORMULATIONS = ("seed", "condensed")
+FORMULATIONS = ("seed", "condensed", "kinodynamic")
 MODELS = ("srb", "xyz")
 
 
@@ -51,6 +51,17 @@ class Weights:
 
 
 @dataclass(frozen=True)
+class KinodynamicSettings:
+    """Settings of the kinodynamic formulation (`kinodynamic` of config/planner.yaml)."""
+
+    joint_margin: float         # [rad] kept off each joint stop of the MJCF ranges
+    joint_rate_weight: float    # [s^2/rad^2] cost on joint speeds where a leg is in the air
+    reach_margin: float         # [m] each face of the robot's reach box moved out
+    acceptable_tol: float       # [-] fatrop's acceptable KKT error (tol_acceptable)
+    acceptable_iter: int        # [-] iterations in a row within it to stop there
+
+
+@dataclass(frozen=True)
 class PlannerConfig:
     """Solver, transcription and default problem settings (units in config/planner.yaml).
 
@@ -77,6 +88,7 @@ class PlannerConfig:
     fatrop_max_iter: int        # [-]
     takeoff_fraction: float     # [-] take-off lift / (leg_extension - stand_height)
     max_built_nlps: int         # [-] NLPs kept built (one per set of weights), LRU
+    kinodynamic: KinodynamicSettings    # the legs of formulation kinodynamic
     robot: str                  # robot name (config/robots/NAME.yaml) or YAML path
     source: str                 # the planner YAML read (the user's, else config/planner.yaml)
 
@@ -122,11 +134,27 @@ def validate_planner_config(cfg):
     for name in ("warm_start", "expand"):
         if not isinstance(getattr(cfg, name), bool):
             raise ConfigError(name, f"expected true or false, got {short(getattr(cfg, name))}")
+    if not isinstance(cfg.kinodynamic, KinodynamicSettings):
+        raise ConfigError("kinodynamic", f"expected a KinodynamicSettings, got "
+                          f"{short(cfg.kinodynamic)}")
+    kinodynamic = KinodynamicSettings(
+        joint_margin=number(cfg.kinodynamic.joint_margin, "kinodynamic.joint_margin", 0.0, 0.5),
+        joint_rate_weight=number(cfg.kinodynamic.joint_rate_weight,
+                                 "kinodynamic.joint_rate_weight", 0.0, 1e6),
+        reach_margin=number(cfg.kinodynamic.reach_margin, "kinodynamic.reach_margin", 0.0,
+                            1.0),
+        acceptable_tol=number(cfg.kinodynamic.acceptable_tol, "kinodynamic.acceptable_tol",
+                              1e-14, 1e-2),
+        acceptable_iter=integer(cfg.kinodynamic.acceptable_iter,
+                                "kinodynamic.acceptable_iter", 1, 100000))
+    if cfg.formulation == "kinodynamic" and cfg.model != "srb":
+        raise ConfigError("model", "the kinodynamic formulation hangs the legs from a rotating "
+                          "body: use model srb (or formulation condensed for xyz)")
     if cfg.formulation == "seed" and cfg.solver == "fatrop":
         raise ConfigError("solver", "fatrop needs the stage structure of the condensed "
                           "formulation; use formulation condensed or solver ipopt")
     return replace(
-        cfg, knots=knots, durations=durations, weights=weights,
+        cfg, knots=knots, durations=durations, weights=weights, kinodynamic=kinodynamic,
         max_tilt_deg=number(cfg.max_tilt_deg, "max_tilt_deg", 0.5, 60.0),
         rolling_weight=number(cfg.rolling_weight, "rolling_weight", 0.0, 1e6),
         time_limit_s=number(cfg.time_limit_s, "time_limit_s", 0.0, 3600.0, lo_open=True),
@@ -145,7 +173,8 @@ def _parse(data, source, robot_source):
     """
     dur = require(data, "durations")
     w = require(data, "weights")
-    for name, value in (("durations", dur), ("weights", w)):
+    kino = require(data, "kinodynamic")
+    for name, value in (("durations", dur), ("weights", w), ("kinodynamic", kino)):
         if not isinstance(value, dict):
             raise ConfigError(name, f"expected a mapping, got {short(value)}")
     weights = Weights(**{f.name: require(w, f.name, "weights.") for f in fields(Weights)})
@@ -168,6 +197,8 @@ def _parse(data, source, robot_source):
         fatrop_max_iter=require(data, "fatrop_max_iter"),
         takeoff_fraction=require(data, "takeoff_fraction"),
         max_built_nlps=require(data, "max_built_nlps"),
+        kinodynamic=KinodynamicSettings(
+            **{f.name: require(kino, f.name, "kinodynamic.") for f in fields(KinodynamicSettings)}),
         robot=_robot(require(data, "robot"), robot_source),
         source=str(source),
     )
