@@ -84,6 +84,7 @@ def run(args):
     """Solve the request in `args`; returns the exit code (CliError on bad input)."""
     from srb_jump_apps.process import CliError
     from srb_jump_planner import export
+    from srb_jump_planner.joint_plan import attach_joints
     from srb_jump_planner.planner import JumpPlanner
     from srb_jump_planner.planner_config import load_planner_config
     from srb_jump_planner.robot import load_robot
@@ -128,6 +129,7 @@ def run(args):
             push_duration=args.push_duration, flight_duration=args.flight_duration,
             landing_duration=args.landing_duration)
         plan = planner.solve(spec, repeat=args.repeat)
+        plan = attach_joints(plan, robot)   # the files carry the joints
         first_request = time.perf_counter() - t0
     except (SpecError, InfeasibleError, ConfigError) as exc:
         typed = args.jump_type or ""

@@ -112,6 +112,8 @@ class _RobotJoints:
         self.names = tuple(n for c in self.chains for n in c.joint_names) + tuple(
             model.joint(self.legs[i].wheel_joint).name for i in self.wheels)
         self.kin = mjcf.Kinematics(model, robot.contacts)
+        self._jac_com = np.zeros((3, model.nv))     # scratch Jacobians
+        self._jac = np.zeros((3, model.nv))
 
     @property
     def n_legs(self):
@@ -145,11 +147,10 @@ class _RobotJoints:
         import mujoco
 
         m, d = self.model, self.data
-        jac_com = np.zeros((3, m.nv))
+        jac_com, jac = self._jac_com, self._jac
         mujoco.mj_jacSubtreeCom(m, d, jac_com, self.base)
         rows = []
         for i in stance:
-            jac = np.zeros((3, m.nv))
             # The lowest point moves with the body origin (it is not a material point).
             mujoco.mj_jacBody(m, d, jac, None, self.legs[i].body)
             rows.append((jac - jac_com)[:, self.leg_dof])
@@ -273,21 +274,25 @@ class _RobotJoints:
         """Motor torques (N+1, J) holding each stance contact's planned force."""
         n = plan.n_knots
         effort = np.zeros((n + 1, len(self.names)))
-        for k in range(n + 1):
-            knot = max(k - 1, 0)    # row 0: the force of knot 1, acting from t = 0
-            if not stance[k].any() or not plan.in_contact[knot].any():
+        knot = np.maximum(np.arange(n + 1) - 1, 0)  # row 0: the force of knot 1, from t = 0
+        rots = np.asarray(rots)
+        for i, chain in enumerate(self.chains):
+            rows = np.flatnonzero(stance.any(axis=1) & plan.in_contact[knot, i])
+            if not rows.size:
                 continue
-            for i, chain in enumerate(self.chains):
-                if not plan.in_contact[knot, i]:
-                    continue
-                f = plan.forces[knot, i]
-                cols = slice(self.spans[i], self.spans[i + 1])
-                effort[k, cols] = chain.joint_torques(q_legs[k, cols], rots[k].T @ f, rots[k])
-            for w, i in enumerate(self.wheels):
-                if plan.in_contact[knot, i]:
-                    radius = self.legs[i].radius
-                    effort[k, self.n_legs + w] = radius * _cross_z(axes[k, w]) @ \
-                        plan.forces[knot, i]
+            cols = slice(self.spans[i], self.spans[i + 1])
+            f = plan.forces[knot[rows], i]
+            f_base = np.einsum("kji,kj->ki", rots[rows], f)       # R^T f per knot
+            # One call for all knots (a call costs more than the arithmetic).
+            torques = chain.contact_torque_function.map(rows.size)
+            out = torques(q_legs[rows, cols].T, f_base.T,
+                          np.hstack(list(rots[rows])))
+            effort[rows, cols] = np.asarray(out).T
+        for w, i in enumerate(self.wheels):
+            on = stance.any(axis=1) & plan.in_contact[knot, i]
+            tangential = np.stack([axes[:, w, 1], -axes[:, w, 0], np.zeros(n + 1)], axis=1)
+            effort[on, self.n_legs + w] = self.legs[i].radius * np.einsum(
+                "kj,kj->k", tangential[on], plan.forces[knot[on], i])
         return effort
 
 

@@ -225,6 +225,11 @@ class LegKinematics:
         """ca.Function (q, f) -> tau (n) = -J(q)^T f; see `joint_torques`."""
         return self._functions["torques"]
 
+    @property
+    def contact_torque_function(self):
+        """ca.Function (q, f, rot) -> tau (n): f at the contact point; see `joint_torques`."""
+        return self._functions["contact_torques"]
+
     def position(self, q):
         """The contact body's origin in the base frame [m]."""
         return _evaluate(self._functions["position"], (q,), vector=True)

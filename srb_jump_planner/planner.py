@@ -387,8 +387,7 @@ def _make_plan(robot, spec, schedule, arrays, solver_info):
         max_abs_pitch=float(np.abs(arrays.euler[:, 1]).max()),
         max_force_step=float(steps.max()) if steps.size else 0.0,
         max_wheel_travel=max(rolled) if rolled else 0.0)
-    # The joints: the NLP's angles where it has them, else inverse kinematics.
-    return attach_joints(JumpPlan(
+    plan = JumpPlan(
         plan_id=f"{time.strftime('%Y%m%dT%H%M%S', time.gmtime())}-{uuid.uuid4().hex[:8]}",
         robot=PlanRobot.of_robot(robot), gravity=g_vec.copy(), dt=float(sched.dt(Phase.FLIGHT)),
         stand_height=float(spec.stand_height), t=t, position=arrays.position,
@@ -396,4 +395,7 @@ def _make_plan(robot, spec, schedule, arrays, solver_info):
         acceleration=arrays.acceleration, omega_dot=arrays.omega_dot, forces=forces,
         in_contact=schedule.in_contact.copy(), foot_positions=feet,
         phase_index=schedule.phase_index.copy(), phases=phases, takeoff=takeoff,
-        metrics=metrics, solver=solver_info, request=spec.to_request()), robot, q=arrays.joints)
+        metrics=metrics, solver=solver_info, request=spec.to_request())
+    # The NLP's joint angles where it has them. The inverse kinematics of an SRB plan (about
+    # 20 ms) is left to the outputs that carry joints (files, topics, libraries).
+    return plan if arrays.joints is None else attach_joints(plan, robot, q=arrays.joints)

@@ -142,7 +142,7 @@ class PlannerNode(Node):
             self.get_logger().warning(outcome.message)
             return response
         try:
-            # A plan from the planner has its joints already; this only fills them in if not.
+            # The NLP's joints (kinodynamic), else inverse kinematics of the plan (about 20 ms).
             plan = attach_joints(outcome.plan, self.robot)
             msg = plan_to_msg(plan, stamp=self.get_clock().now().to_msg())
             joints = joint_trajectory_msg(plan, stamp=msg.header.stamp)
