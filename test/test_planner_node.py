@@ -11,6 +11,7 @@ from srb_jump_msgs.srv import PlanJump
 from visualization_msgs.msg import MarkerArray
 
 from srb_jump_ros.msg_convert import msg_to_plan
+from srb_jump_ros.ros_cli import plan_client_qos
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -43,7 +44,9 @@ def planner(ros_env, ros_domain, tmp_path):
     log = tmp_path / "planner_node.log"
     with ros_process(NODE, ros_env, log) as proc, \
             ros_node("planner_test_client", ros_domain) as (node, executor):
-        client = node.create_client(PlanJump, "/plan_jump")
+        # The QoS the README asks of a client: keep-last 10 loses requests of a burst of 20
+        # in its own writer when the machine is loaded.
+        client = node.create_client(PlanJump, "/plan_jump", qos_profile=plan_client_qos())
         yield node, executor, client, proc, log
 
 
