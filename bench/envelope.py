@@ -355,14 +355,14 @@ def perturbed_summary(groups):
     return out
 
 
-def machine_line():
-    """Date, commit and machine, as the other sections of RESULTS.md record them."""
+def machine_line(command=COMMAND):
+    """The command, date, commit and machine, as the sections of RESULTS.md record them."""
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
                             capture_output=True, text=True).stdout.strip() or "unknown"
     dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
                            capture_output=True, text=True).stdout.strip()
     when = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-    return (f"`{COMMAND}`, {when}, commit {commit}{' (with local changes)' if dirty else ''}. "
+    return (f"`{command}`, {when}, commit {commit}{' (with local changes)' if dirty else ''}. "
             f"Machine: {describe()}.")
 
 

@@ -27,7 +27,6 @@ and writes bench/wide_envelope_<robot>_<formulation>.png. Exit code 0 when no ca
 
 import argparse
 import json
-import subprocess
 import sys
 import tempfile
 import time
@@ -35,8 +34,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from envelope import case, envelope_row, sweep_blocks
-from machine import describe
+from envelope import case, envelope_row, machine_line, sweep_blocks
 from planner_bench import write_section
 
 from srb_jump_apps.sweep.cli import run_command as run_sweep
@@ -153,17 +151,6 @@ def run(robot_name, formulation, cases, workers=2, log=print):
 def key_of(q):
     """A request as a dictionary key."""
     return tuple(round(q[k], 6) for k in ("forward", "lateral", "yaw", "height", "stand_height"))
-
-
-def machine_line(command):
-    """The command, date, commit and machine, as the other sections of RESULTS.md say them."""
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
-                            capture_output=True, text=True).stdout.strip() or "unknown"
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                           capture_output=True, text=True).stdout.strip()
-    when = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-    return (f"`{command}`, {when}, commit {commit}{' (with local changes)' if dirty else ''}. "
-            f"Machine: {describe()}.")
 
 
 def label(q):

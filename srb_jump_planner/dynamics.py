@@ -127,16 +127,26 @@ def shooting_step(state, forces, euler_rate, points, dt, mass, inertia, gravity)
         # becomes the constant I_body (cross products commute with rotations). The moment
         # uses p(k) × ΣF = (p(k-1) + dt ṗ(k-1) + dt² g) × ΣF, since the ΣF/m part of p(k) is
         # parallel to ΣF. Both rewrites are exact and shorten the Hessian graphs.
-        lever = rt.add(rt.add(xp["pos"], rt.scale(dt, xp["vel"])), rt.scale(dt**2, g))
-        moment = rt.sub(contact_moment(f, feet), rt.cross(lever, force_sum(f)))
-        rot_t = rt.transpose(rt.rotation_parts(xp["euler"]))
-        inertia_b = rt.constant_matrix(inertia)
-        omega_b = rt.matvec(rot_t, xp["omega"])
-        implicit = rt.sub(rt.add(rt.matvec(inertia_b, rt.matvec(rot_t, omega_dot)),
-                                 rt.cross(omega_b, rt.matvec(inertia_b, omega_b))),
-                          rt.matvec(rot_t, moment))                              # Eq 2
+        implicit, _ = _body_moment_residual(xp, f, feet, omega_dot, dt, g, inertia)  # Eq 2
         out.update(euler=euler, omega=omega, omega_dot=omega_dot, implicit=implicit)
     return {name: rt.vector(v, symbolic) for name, v in out.items()}
+
+
+def _body_moment_residual(xp, f, feet, omega_dot, dt, g, inertia):
+    """Eq 2 premultiplied by R(α(k-1))ᵀ, and the lever p(k-1) + dt ṗ(k-1) + dt² g it uses.
+
+    In body axes I_w becomes the constant I_body; p(k) × ΣF = lever × ΣF because the ΣF/m
+    part of p(k) is parallel to ΣF.
+    """
+    lever = rt.add(rt.add(xp["pos"], rt.scale(dt, xp["vel"])), rt.scale(dt**2, g))
+    moment = rt.sub(contact_moment(f, feet), rt.cross(lever, force_sum(f)))
+    rot_t = rt.transpose(rt.rotation_parts(xp["euler"]))
+    inertia_b = rt.constant_matrix(inertia)
+    omega_b = rt.matvec(rot_t, xp["omega"])
+    implicit = rt.sub(rt.add(rt.matvec(inertia_b, rt.matvec(rot_t, omega_dot)),
+                             rt.cross(omega_b, rt.matvec(inertia_b, omega_b))),
+                      rt.matvec(rot_t, moment))
+    return implicit, lever
 
 
 def attitude_step(state, forces, euler_next, points, dt, mass, inertia, gravity):
@@ -164,14 +174,7 @@ def attitude_step(state, forces, euler_next, points, dt, mass, inertia, gravity)
     omega = rt.matvec(rt.euler_rate_inverse_parts(euler), rate)                  # Eq 5
     omega_dot = [(w - w_p) / dt for w, w_p in zip(omega, xp["omega"])]           # Eq 4
     # Eq 2 in the body axes of knot k-1 with p(k) × ΣF = lever × ΣF, as in shooting_step.
-    lever = rt.add(rt.add(xp["pos"], rt.scale(dt, xp["vel"])), rt.scale(dt**2, g))
-    moment = rt.sub(contact_moment(f, feet), rt.cross(lever, force_sum(f)))
-    rot_pt = rt.transpose(rt.rotation_parts(xp["euler"]))
-    inertia_b = rt.constant_matrix(inertia)
-    omega_b = rt.matvec(rot_pt, xp["omega"])
-    implicit = rt.sub(rt.add(rt.matvec(inertia_b, rt.matvec(rot_pt, omega_dot)),
-                             rt.cross(omega_b, rt.matvec(inertia_b, omega_b))),
-                      rt.matvec(rot_pt, moment))                                 # Eq 2
+    implicit, lever = _body_moment_residual(xp, f, feet, omega_dot, dt, g, inertia)
     com = rt.add(lever, rt.scale(dt**2 / mass, force_sum(f)))                    # p(k)
     offsets = [c for foot in feet for c in rt.matvec(rot_t, rt.sub(foot, com))]
     forces_body = [c for fi in f for c in rt.matvec(rot_t, fi)]
