@@ -71,7 +71,7 @@ from sim_bridge.simulation import Mode, Simulation  # noqa: E402
 from srb_jump_planner.kinematics import leg_kinematics  # noqa: E402
 from srb_jump_planner.mjcf import Kinematics  # noqa: E402
 from srb_jump_planner.planner import JumpPlanner  # noqa: E402
-from srb_jump_planner.planner_config import load_planner_config  # noqa: E402
+from srb_jump_planner.planner_config import FORMULATIONS, load_planner_config  # noqa: E402
 from srb_jump_planner.robot import load_robot  # noqa: E402
 from srb_jump_planner.rotation import rotation_zyx  # noqa: E402
 
@@ -535,6 +535,8 @@ def main(argv=None):
                          "mass, the rest moves into the base (e.g. 0.02)")
     ap.add_argument("--sim-config", metavar="YAML",
                     help="controller settings over config/sim.yaml (e.g. push.foot_kp: 0)")
+    ap.add_argument("--formulation", choices=FORMULATIONS,
+                    help="plan with this formulation (config: planner.yaml's)")
     ap.add_argument("--release-at-knot", action="store_true",
                     help="counterfactual: end the push at the plan's take-off knot time")
     args = ap.parse_args(argv)
@@ -542,6 +544,8 @@ def main(argv=None):
     config = load_planner_config()
     if args.push_knots:
         config = config.with_(knots=(args.push_knots,) + tuple(config.knots[1:]))
+    if args.formulation:
+        config = config.with_(formulation=args.formulation)
     rows, cache = [], {}
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as folder:
@@ -555,7 +559,7 @@ def main(argv=None):
             rows.append(analyse(case, config, cache, args.sim_config, args.release_at_knot))
             print(f"  {rows[-1]['case']}: done ({time.perf_counter() - t0:.0f} s)",
                   file=sys.stderr)
-    print(f"push knots {config.knots[0]}"
+    print(f"{config.formulation}, push knots {config.knots[0]}"
           + (f", leg mass x{args.light_legs:g}" if args.light_legs is not None else "")
           + (f", sim config {args.sim_config}" if args.sim_config else "")
           + (", released at the take-off knot" if args.release_at_knot else ""))

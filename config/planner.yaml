@@ -121,6 +121,12 @@ kinodynamic:
   # jumps, the quadruped's turns) before a joint does; raise it to let the joints' ranges
   # and torques decide (the spec's reach-based refusals stay as they are).
   reach_margin: 0.0
+  # Share of each limit the plan leaves to the tracking controller [-]: the plan's normal
+  # forces, wheel rolling forces and motor torques stay within (1 - force_headroom) of
+  # max_normal_force, the wheel torque and each motor's limit. Without it a push planned at
+  # the limit leaves the feedback no room, and the legs' own dynamics take part of the force
+  # (the high jumps then rise 5-10 % short). Range [0, 0.5].
+  force_headroom: 0.0
   # fatrop stops at an acceptable point when its KKT error stays below acceptable_tol [-] for
   # acceptable_iter [-] iterations in a row, the constraints within `tolerance` (as IPOPT's
   # Solved_To_Acceptable_Level). The legs' curvature can stall its dual convergence just

@@ -52,6 +52,11 @@ push:
   # Hip torque on base-pitch error (the legs' own motion turns the base) [N m/rad, N m s/rad].
   hip_pitch_kp: 20.0
   hip_pitch_kd: 0.1
+  # Zero-order-hold plans (the kinodynamic formulation's): within this time before the plan's
+  # take-off the push is released as soon as the measured CoM's ballistic apex, z + vz^2/2g,
+  # reaches the plan's apex, so that an overshooting push does not carry on [s]. 0 releases
+  # at the take-off knot only. Semi-implicit plans keep their early release (JumpState).
+  apex_release_window: 0.03
 
 flight:
   # Legs go to the posture of the plan's touchdown, re-solved for the current base pitch so

@@ -56,6 +56,7 @@ class PushConfig:
     foot_pitch_max: float
     hip_pitch_kp: float
     hip_pitch_kd: float
+    apex_release_window: float
 
 
 @dataclass(frozen=True)

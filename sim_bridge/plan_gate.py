@@ -493,7 +493,7 @@ def seed_residuals(plan, mass=None, inertia=None, gravity=None):
     The kernel's `seed_residual` evaluated on all knots at once. `plan` has the plan's arrays
     (a JumpPlan); mass, inertia (body frame) and gravity default to the plan's own. Each
     knot uses its own step dt(k) = t[k] - t[k-1]; the contact points are the plan's per-knot
-    `foot_positions`; I_w = R(α(k-1)) I R(α(k-1))ᵀ.
+    `foot_positions`; I_w = R(α(k-1)) I R(α(k-1))ᵀ; Eq 6 as the plan's `integration` says.
     """
     body = dict(mass=plan.mass if mass is None else mass,
                 inertia=plan.inertia if inertia is None else inertia,
@@ -506,4 +506,4 @@ def seed_residuals(plan, mass=None, inertia=None, gravity=None):
     with np.errstate(all="ignore"):
         return seed_residual(knot, prev, np.asarray(plan.forces),
                              np.asarray(plan.foot_positions), np.diff(np.asarray(plan.t)),
-                             **body)
+                             **body, integration=plan.integration)

@@ -18,6 +18,15 @@ Two evaluation forms share the same equations:
   control (F, α̇), with Eq 2 as three residual rows per stage (expressed in body axes, and
   Eq 5 solved for ω: exact rewrites with the same solutions).
 `SrbModel` wraps both as casadi Functions for one robot.
+
+Two integrations of the position (Eq 6), named in a plan's `integration`:
+* `SEMI_IMPLICIT` (the seed's): p(k) = p(k-1) + dt ṗ(k). A knot's velocity is then the mean
+  over its interval, and a push that ends at speed v leaves about dt v / 2 higher than its
+  forces carry the CoM in continuous time;
+* `ZERO_ORDER_HOLD`: p(k) = p(k-1) + dt (ṗ(k-1) + ṗ(k)) / 2, exact for forces held over each
+  step as a controller applies them, so knot states are the instantaneous ones. The
+  kinodynamic formulation uses it (`attitude_step`).
+Eqs 1-5 and 7 are the same in both.
 """
 
 import casadi as ca
@@ -28,6 +37,20 @@ from . import rotation as rt
 # Order of the equations in the seed's residual rows (with attitude / without).
 SEED_ROWS = ("eq1", "eq2", "eq3", "eq4", "eq6", "eq5_7")
 SEED_ROWS_XYZ = ("eq1", "eq3", "eq6")
+
+SEMI_IMPLICIT = "semi_implicit_euler"
+ZERO_ORDER_HOLD = "zero_order_hold"
+INTEGRATIONS = (SEMI_IMPLICIT, ZERO_ORDER_HOLD)
+
+
+def _hold_share(integration):
+    """Share of dt² p̈(k) in p(k) - p(k-1) - dt ṗ(k-1): 1 semi-implicit, 1/2 held forces."""
+    if integration == SEMI_IMPLICIT:
+        return 1.0
+    if integration == ZERO_ORDER_HOLD:
+        return 0.5
+    raise ValueError(f"integration must be one of {', '.join(INTEGRATIONS)}, "
+                     f"not {str(integration)[:40]!r}")
 
 
 def force_sum(forces):
@@ -64,23 +87,28 @@ def _blocks(knot, names):
     return {name: rt.parts(knot[name]) for name in names if name in knot}
 
 
-def seed_residual(knot, prev, forces, points, dt, mass, inertia, gravity):
+def seed_residual(knot, prev, forces, points, dt, mass, inertia, gravity,
+                  integration=SEMI_IMPLICIT):
     """Residuals of Eqs 1-7 of knot k given knot k-1 (`prev`): {eq1, ..., eq6} -> vectors.
 
     knot: pos, vel, acc (+ euler, omega, omega_dot with attitude) of knot k; prev: pos, vel
     (+ euler, omega) of knot k-1; forces, points: the contact forces and points of knot k;
     dt: its time step; mass [kg], inertia (3 x 3, body frame) and gravity (3) are numbers.
-    eq5_7 is Eqs 5 and 7 combined: α(k) − α(k-1) − dt E(α(k)) ω(k).
+    eq5_7 is Eqs 5 and 7 combined: α(k) − α(k-1) − dt E(α(k)) ω(k). integration: how Eq 6
+    integrates the position (SEMI_IMPLICIT, the seed's, or ZERO_ORDER_HOLD).
     """
     symbolic = rt.is_symbolic(*knot.values(), *prev.values(), forces, points, dt)
     x = _blocks(knot, ("pos", "vel", "acc", "euler", "omega", "omega_dot"))
     xp = _blocks(prev, ("pos", "vel", "euler", "omega"))
     f, feet = rt.contact_parts(forces), rt.contact_parts(points)
     g = [float(v) for v in np.asarray(gravity, dtype=float)]
+    # Eq 6 as p(k) - p(k-1) - dt (s ṗ(k) + (1 - s) ṗ(k-1)), s the hold share.
+    share = _hold_share(integration)
+    moved = x["vel"] if share == 1.0 else rt.scale(0.5, rt.add(x["vel"], xp["vel"]))
     res = {
         "eq1": rt.sub(x["acc"], net_acceleration(f, mass, g)),
         "eq3": rt.sub(rt.sub(x["vel"], xp["vel"]), rt.scale(dt, x["acc"])),
-        "eq6": rt.sub(rt.sub(x["pos"], xp["pos"]), rt.scale(dt, x["vel"])),
+        "eq6": rt.sub(rt.sub(x["pos"], xp["pos"]), rt.scale(dt, moved)),
     }
     if "euler" in x:
         inertia_w = world_inertia(rt.rotation_parts(xp["euler"]), rt.constant_matrix(inertia))
@@ -127,18 +155,19 @@ def shooting_step(state, forces, euler_rate, points, dt, mass, inertia, gravity)
         # becomes the constant I_body (cross products commute with rotations). The moment
         # uses p(k) × ΣF = (p(k-1) + dt ṗ(k-1) + dt² g) × ΣF, since the ΣF/m part of p(k) is
         # parallel to ΣF. Both rewrites are exact and shorten the Hessian graphs.
-        implicit, _ = _body_moment_residual(xp, f, feet, omega_dot, dt, g, inertia)  # Eq 2
+        implicit, _ = _body_moment_residual(xp, f, feet, omega_dot, dt, g, inertia,
+                                            1.0)                                 # Eq 2
         out.update(euler=euler, omega=omega, omega_dot=omega_dot, implicit=implicit)
     return {name: rt.vector(v, symbolic) for name, v in out.items()}
 
 
-def _body_moment_residual(xp, f, feet, omega_dot, dt, g, inertia):
-    """Eq 2 premultiplied by R(α(k-1))ᵀ, and the lever p(k-1) + dt ṗ(k-1) + dt² g it uses.
+def _body_moment_residual(xp, f, feet, omega_dot, dt, g, inertia, share):
+    """Eq 2 premultiplied by R(α(k-1))ᵀ, and the lever p(k-1) + dt ṗ(k-1) + s dt² g it uses.
 
-    In body axes I_w becomes the constant I_body; p(k) × ΣF = lever × ΣF because the ΣF/m
-    part of p(k) is parallel to ΣF.
+    In body axes I_w becomes the constant I_body; p(k) × ΣF = lever × ΣF because the
+    s dt² ΣF/m part of p(k) is parallel to ΣF (s: the integration's hold share).
     """
-    lever = rt.add(rt.add(xp["pos"], rt.scale(dt, xp["vel"])), rt.scale(dt**2, g))
+    lever = rt.add(rt.add(xp["pos"], rt.scale(dt, xp["vel"])), rt.scale(share * dt**2, g))
     moment = rt.sub(contact_moment(f, feet), rt.cross(lever, force_sum(f)))
     rot_t = rt.transpose(rt.rotation_parts(xp["euler"]))
     inertia_b = rt.constant_matrix(inertia)
@@ -149,7 +178,8 @@ def _body_moment_residual(xp, f, feet, omega_dot, dt, g, inertia):
     return implicit, lever
 
 
-def attitude_step(state, forces, euler_next, points, dt, mass, inertia, gravity):
+def attitude_step(state, forces, euler_next, points, dt, mass, inertia, gravity,
+                  integration=SEMI_IMPLICIT):
     """The condensed transition with α(k) as the control, and what the legs read.
 
     The same equations as `shooting_step` with α(k) (`euler_next`) as the control instead of
@@ -157,9 +187,9 @@ def attitude_step(state, forces, euler_next, points, dt, mass, inertia, gravity)
     which keeps the derivatives of the rows on it short. Also returns, for the legs' rows of
     knot k, the contact forces in its body axes (`forces_body`, R(α(k))ᵀ f_i) and the
     contact offsets from the CoM in its body axes (`offsets`, R(α(k))ᵀ (foot_i - p(k)),
-    written R(α(k))ᵀ (foot_i - lever - dt² Σ_j f_j / m) with lever = p(k-1) + dt ṗ(k-1)
-    + dt² g: linear in the forces). Returns pos, euler, vel, omega, acc, omega_dot, implicit
-    (3), forces_body and offsets (3 C each) of knot k.
+    written R(α(k))ᵀ (foot_i - lever - s dt² Σ_j f_j / m) with lever = p(k-1) + dt ṗ(k-1)
+    + s dt² g, s the hold share of `integration`: linear in the forces). Returns pos, euler,
+    vel, omega, acc, omega_dot, implicit (3), forces_body and offsets (3 C each) of knot k.
     """
     symbolic = rt.is_symbolic(*state.values(), forces, euler_next, points, dt)
     xp = _blocks(state, ("pos", "vel", "euler", "omega"))
@@ -167,15 +197,17 @@ def attitude_step(state, forces, euler_next, points, dt, mass, inertia, gravity)
     g = [float(v) for v in np.asarray(gravity, dtype=float)]
     euler = rt.parts(euler_next)
     rot_t = rt.transpose(rt.rotation_parts(euler))
+    share = _hold_share(integration)
     acc = net_acceleration(f, mass, g)                                           # Eq 1
     vel = rt.add(xp["vel"], rt.scale(dt, acc))                                   # Eq 3
-    pos = rt.add(xp["pos"], rt.scale(dt, vel))                                   # Eq 6
+    pos = rt.add(rt.add(xp["pos"], rt.scale(dt, xp["vel"])),
+                 rt.scale(share * dt**2, acc))                                   # Eq 6
     rate = [(a - a_p) / dt for a, a_p in zip(euler, xp["euler"])]                # Eq 7
     omega = rt.matvec(rt.euler_rate_inverse_parts(euler), rate)                  # Eq 5
     omega_dot = [(w - w_p) / dt for w, w_p in zip(omega, xp["omega"])]           # Eq 4
     # Eq 2 in the body axes of knot k-1 with p(k) × ΣF = lever × ΣF, as in shooting_step.
-    implicit, lever = _body_moment_residual(xp, f, feet, omega_dot, dt, g, inertia)
-    com = rt.add(lever, rt.scale(dt**2 / mass, force_sum(f)))                    # p(k)
+    implicit, lever = _body_moment_residual(xp, f, feet, omega_dot, dt, g, inertia, share)
+    com = rt.add(lever, rt.scale(share * dt**2 / mass, force_sum(f)))            # p(k)
     offsets = [c for foot in feet for c in rt.matvec(rot_t, rt.sub(foot, com))]
     forces_body = [c for fi in f for c in rt.matvec(rot_t, fi)]
     out = dict(pos=pos, euler=euler, vel=vel, omega=omega, acc=acc, omega_dot=omega_dot,
@@ -195,7 +227,8 @@ class SrbModel:
       step(pos, euler, vel, omega, force, euler_rate, feet, dt)
            -> (pos+, euler+, vel+, omega+, acc+, omega_dot+, implicit (3))   shooting form
       attitude_step(pos, euler, vel, omega, force, euler_to, feet, dt) -> the same with
-           α(k) the control, and knot k's body-frame forces and contact offsets
+           α(k) the control and ZERO_ORDER_HOLD positions, and knot k's body-frame forces
+           and contact offsets (the kinodynamic form)
     Without attitude (`attitude=False`, the seed's xyz variant) Eqs 2, 4, 5, 7 are dropped,
     `residual` has 9 rows and `step` maps (pos, vel, force, feet, dt) -> (pos+, vel+, acc+).
     """
@@ -247,7 +280,8 @@ class SrbModel:
         if self.attitude:
             # The kinodynamic form's step (attitude_step).
             euler_to = ca.SX.sym("euler_to", 3)
-            nxt = attitude_step(state, force, euler_to, feet, dt, **body)
+            nxt = attitude_step(state, force, euler_to, feet, dt, **body,
+                                integration=ZERO_ORDER_HOLD)
             outs = outs + ("forces_body", "offsets")
             inputs = {**state, "force": force, "euler_to": euler_to, "feet": feet, "dt": dt}
             self.attitude_step = ca.Function(

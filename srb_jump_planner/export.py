@@ -137,7 +137,10 @@ def c_header_text(plan, prefix="SRB_JUMP_PLAN"):
         f"/* time step of the flight phase; each phase's step is in {low}_phase_dt */",
         f"#define {up}_DT {dbl(plan.dt)}", f"#define {up}_STAND_HEIGHT {dbl(plan.stand_height)}",
         f"#define {up}_MASS {dbl(plan.mass)}",
-        f"#define {up}_DURATION {dbl(plan.t[-1])}", "",
+        f"#define {up}_DURATION {dbl(plan.t[-1])}",
+        "/* 1: knot states are those of the forces held over each step (zero-order hold);",
+        "   0: the seed's semi-implicit Euler, knot velocities are interval means */",
+        f"#define {up}_ZERO_ORDER_HOLD {int(plan.integration == 'zero_order_hold')}", "",
     ]
     for i, name in enumerate(plan.contact_names):
         lines.append(f"#define {up}_CONTACT_{_c_name(name)} {i}")

@@ -69,13 +69,17 @@ def _of_contact(stacked, i):
     return stacked[3 * i:3 * i + 3]
 
 
-def normal_force(robot, force, in_contact):
-    """Unilateral normal force with the motors' upper bound (contact.normal_force)."""
+def normal_force(robot, force, in_contact, usable=1.0):
+    """Unilateral normal force with the motors' upper bound (contact.normal_force).
+
+    usable: the share of max_normal_force the plan may use (the rest is the controller's).
+    """
     rows = [ct.normal_force(_of_contact(force, i))
             for i in range(robot.n_contacts) if in_contact[i]]
     if not rows:
         return []
-    return [_rows("normal_force", ca.vertcat(*rows), *ct.normal_bound(robot.max_normal_force))]
+    bound = robot.max_normal_force if usable == 1.0 else usable * robot.max_normal_force
+    return [_rows("normal_force", ca.vertcat(*rows), *ct.normal_bound(bound))]
 
 
 def friction_pyramid(robot, force, in_contact):
@@ -87,29 +91,30 @@ def friction_pyramid(robot, force, in_contact):
     return [_rows("friction", ca.vertcat(*rows), *ct.FRICTION)]
 
 
-def rolling_force(robot, force, in_contact, heading):
+def rolling_force(robot, force, in_contact, heading, usable=1.0):
     """Wheel torque limit on each wheel in stance (contact.rolling_force).
 
     The rolling direction is the stance heading (a parameter), which keeps the row linear.
-    Point feet have no such limit (friction only).
+    Point feet have no such limit (friction only). usable: as for `normal_force`.
     """
     rows = [ct.rolling_force(_of_contact(force, i), heading)
             for i in robot.rolling_contacts if in_contact[i]]
     if not rows:
         return []
-    return [_rows("rolling_force", ca.vertcat(*rows),
-                  *ct.rolling_force_bound(robot.max_rolling_force))]
+    bound = robot.max_rolling_force if usable == 1.0 else usable * robot.max_rolling_force
+    return [_rows("rolling_force", ca.vertcat(*rows), *ct.rolling_force_bound(bound))]
 
 
-def force_families(robot, force, in_contact, heading, schedule_rows=True):
+def force_families(robot, force, in_contact, heading, schedule_rows=True, usable=1.0):
     """All constraint families on one knot's forces, in a fixed order.
 
-    schedule_rows=False when the force comes from `scheduled_force` (schedule structural).
+    schedule_rows=False when the force comes from `scheduled_force` (schedule structural);
+    usable: the share of the force limits the plan may use (`normal_force`).
     """
     schedule = contact_schedule(robot, force, in_contact) if schedule_rows else []
-    return (schedule + normal_force(robot, force, in_contact)
+    return (schedule + normal_force(robot, force, in_contact, usable)
             + friction_pyramid(robot, force, in_contact)
-            + rolling_force(robot, force, in_contact, heading))
+            + rolling_force(robot, force, in_contact, heading, usable))
 
 
 # ---- contact points -----------------------------------------------------------------------
@@ -307,17 +312,17 @@ def joint_range_bound(legs, margin):
                  np.concatenate([leg.upper for leg in legs]) - margin)
 
 
-def joint_torque(legs, spans, joints, force_body, rot, in_contact):
-    """Motor torques within their limits: |τ_j(q, Rᵀ f)| <= limit_j, per stance contact.
+def joint_torque(legs, spans, joints, force_body, rot, in_contact, usable=1.0):
+    """Motor torques within their limits: |τ_j(q, Rᵀ f)| <= usable limit_j, per stance contact.
 
     force_body: the stance contacts' forces Rᵀ f in the body frame, stacked (3 per stance
-    contact). Rows are τ_j / limit_j in [-1, 1] (kinematics.joint_torques of the ground force
-    at the contact point), on the scale of the other rows.
+    contact). Rows are τ_j / limit_j in [-usable, usable] (kinematics.joint_torques of the
+    ground force at the contact point), on the scale of the other rows.
     """
     ratios = joint_torque_ratios(legs, spans, joints, force_body, rot, in_contact)
     if ratios is None:
         return []
-    return [_rows("joint_torque", ratios, -1.0, 1.0)]
+    return [_rows("joint_torque", ratios, -usable, usable)]
 
 
 def joint_torque_ratios(legs, spans, joints, force_body, rot, in_contact):

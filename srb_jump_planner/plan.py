@@ -20,6 +20,12 @@ Because of this scheme the velocity of knot k is the mean velocity over (t[k-1],
 flight the knots lie exactly on the ballistic parabola that leaves p(k_to) at t[k_to] with
 velocity ṗ(k_to) + g dt/2 (k_to = last push knot, dt the flight phase's step).
 
+A plan's `integration` names how its positions follow (`srb_jump_planner.dynamics`):
+"semi_implicit_euler" is the scheme above (the seed's; the default, and what a file without
+the key means); "zero_order_hold" replaces Eq 6 by p(k) = p(k-1) + dt(k) (ṗ(k-1) + ṗ(k)) / 2,
+exact for forces held over each interval, so knot states are the instantaneous ones and the
+take-off leaves p(k_to) with ṗ(k_to) itself (the kinodynamic formulation's plans).
+
 JSON keys (arrays are nested lists; N = number of knots, C = number of contacts):
 
     format          "srb_jump_plan/2" (written); "srb_jump_plan/1" files (no `joints`) load
@@ -29,6 +35,7 @@ JSON keys (arrays are nested lists; N = number of knots, C = number of contacts)
     gravity         [gx, gy, gz] m/s^2
     dt              time step of the flight phase [s] (each phase's step is in `phases`)
     stand_height    CoM height over the ground at rest [m]
+    integration     "semi_implicit_euler" | "zero_order_hold" (see above; absent: the first)
     t               (N+1) knot times [s], t[0] = 0 is the initial state
     position        (N+1)x3 CoM position [m]
     euler           (N+1)x3 ZYX angles [φ, θ, ψ] [rad]
@@ -94,6 +101,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .dynamics import INTEGRATIONS, SEMI_IMPLICIT
 from .planner_config import Weights
 from .safe_io import write_atomic
 from .schedule import PHASE_NAMES, PHASES, Phase, Schedule
@@ -176,9 +184,15 @@ class Takeoff:
     velocity: tuple             # velocity of the parabola through the flight knots [m/s]
 
     @classmethod
-    def of_knots(cls, t, position, velocity, knot, dt_flight, gravity):
-        """The take-off of knot arrays: it leaves p(k_to) with v(k_to) + g dt_flight / 2."""
-        v = np.asarray(velocity[knot]) + 0.5 * dt_flight * np.asarray(gravity, dtype=float)
+    def of_knots(cls, t, position, velocity, knot, dt_flight, gravity,
+                 integration=SEMI_IMPLICIT):
+        """The take-off of knot arrays: it leaves p(k_to) with v(k_to) + g dt_flight / 2.
+
+        With zero-order-hold integration knot velocities are instantaneous: v(k_to) itself.
+        """
+        v = np.asarray(velocity[knot], dtype=float)
+        if integration == SEMI_IMPLICIT:
+            v = v + 0.5 * dt_flight * np.asarray(gravity, dtype=float)
         return cls(knot=int(knot), time=float(t[knot]),
                    position=tuple(float(x) for x in position[knot]),
                    velocity=tuple(float(x) for x in v))
@@ -354,6 +368,7 @@ class JumpPlan:
     solver: SolverInfo = field(default_factory=SolverInfo)
     request: JumpRequest = field(default_factory=JumpRequest)
     joints: JointTrajectory = None              # None: no MJCF model, or not computed
+    integration: str = SEMI_IMPLICIT            # how the positions follow (dynamics)
     format: str = FORMAT
 
     @property
@@ -425,7 +440,7 @@ class JumpPlan:
             return self.takeoff
         knot = int(np.count_nonzero(self.phase_index == Phase.PUSH))
         return Takeoff.of_knots(self.t, self.position, self.velocity, knot, self.dt,
-                                self.gravity)
+                                self.gravity, self.integration)
 
     @property
     def rise(self):
@@ -461,7 +476,7 @@ class JumpPlan:
         """Plain JSON-ready dict (format srb_jump_plan/2)."""
         out = {"format": self.format, "plan_id": self.plan_id, "robot": self.robot.to_dict(),
                "gravity": self.gravity.tolist(), "dt": float(self.dt),
-               "stand_height": float(self.stand_height)}
+               "stand_height": float(self.stand_height), "integration": self.integration}
         for key in ("t", "position", "euler", "velocity", "omega", "acceleration", "omega_dot",
                     "forces", "in_contact", "foot_positions", "phase_index"):
             out[key] = np.asarray(getattr(self, key)).tolist()
@@ -855,4 +870,13 @@ def load_plan(plan, max_points=None, max_file_bytes=None):
         solver=_solver(d),
         request=_request(d),
         joints=None if fmt == FORMATS[0] else _joints(d, n),  # /1 has no joints
+        integration=_integration(d),
     )
+
+
+def _integration(d):
+    value = d.get("integration", SEMI_IMPLICIT)
+    if value not in INTEGRATIONS:
+        raise ValueError(f"plan: integration is {str(value)[:40]!r}, expected one of "
+                         f"{', '.join(INTEGRATIONS)}")
+    return value

@@ -114,7 +114,8 @@ class _BuiltNlp:
         if formulation == "kinodynamic":
             legs = dict(joint_margin=config.kinodynamic.joint_margin,
                         joint_rate_weight=config.kinodynamic.joint_rate_weight,
-                        reach_margin=config.kinodynamic.reach_margin)
+                        reach_margin=config.kinodynamic.reach_margin,
+                        force_headroom=config.kinodynamic.force_headroom)
         self.transcription = TRANSCRIPTIONS[formulation](
             model, schedule.phase_index, schedule.in_contact, weights=weights,
             max_tilt=float(np.radians(config.max_tilt_deg)) if model.attitude else None,
@@ -358,7 +359,8 @@ def _make_plan(robot, spec, schedule, arrays, solver_info):
     forces, feet = arrays.forces, arrays.feet
     g_vec = robot.gravity_vector
     takeoff = Takeoff.of_knots(t, arrays.position, arrays.velocity,
-                               schedule.takeoff_knot, sched.dt(Phase.FLIGHT), g_vec)
+                               schedule.takeoff_knot, sched.dt(Phase.FLIGHT), g_vec,
+                               arrays.integration)
     flight_rise = float(takeoff.flight_rise(robot.g))
     apex = takeoff.height + flight_rise
     # Each phase starts where the one before ends; the last ends at the last knot.
@@ -395,7 +397,8 @@ def _make_plan(robot, spec, schedule, arrays, solver_info):
         acceleration=arrays.acceleration, omega_dot=arrays.omega_dot, forces=forces,
         in_contact=schedule.in_contact.copy(), foot_positions=feet,
         phase_index=schedule.phase_index.copy(), phases=phases, takeoff=takeoff,
-        metrics=metrics, solver=solver_info, request=spec.to_request())
+        metrics=metrics, solver=solver_info, request=spec.to_request(),
+        integration=arrays.integration)
     # The NLP's joint angles where it has them. The inverse kinematics of an SRB plan (about
     # 20 ms) is left to the outputs that carry joints (files, topics, libraries).
     return plan if arrays.joints is None else attach_joints(plan, robot, q=arrays.joints)

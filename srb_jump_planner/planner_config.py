@@ -57,6 +57,7 @@ class KinodynamicSettings:
     joint_margin: float         # [rad] kept off each joint stop of the MJCF ranges
     joint_rate_weight: float    # [s^2/rad^2] cost on joint speeds where a leg is in the air
     reach_margin: float         # [m] each face of the robot's reach box moved out
+    force_headroom: float       # [-] share of the force and torque limits left to tracking
     acceptable_tol: float       # [-] fatrop's acceptable KKT error (tol_acceptable)
     acceptable_iter: int        # [-] iterations in a row within it to stop there
 
@@ -143,6 +144,8 @@ def validate_planner_config(cfg):
                                  "kinodynamic.joint_rate_weight", 0.0, 1e6),
         reach_margin=number(cfg.kinodynamic.reach_margin, "kinodynamic.reach_margin", 0.0,
                             1.0),
+        force_headroom=number(cfg.kinodynamic.force_headroom, "kinodynamic.force_headroom",
+                              0.0, 0.5),
         acceptable_tol=number(cfg.kinodynamic.acceptable_tol, "kinodynamic.acceptable_tol",
                               1e-14, 1e-2),
         acceptable_iter=integer(cfg.kinodynamic.acceptable_iter,

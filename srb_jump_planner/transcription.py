@@ -30,6 +30,7 @@ import numpy as np
 
 from . import contact as ct
 from . import formulation as fm
+from .dynamics import SEMI_IMPLICIT, ZERO_ORDER_HOLD
 from .errors import ConfigError, InfeasibleError
 from .kinematics import base_from_com, joint_spans, leg_kinematics, stand_joints
 from .layout import (
@@ -75,6 +76,7 @@ class KnotArrays:
     # (N+1, n_joints) leg joint angles [rad], knot 0 the initial posture; contacts in order,
     # each leg's joints in kinematics.LegKinematics.joint_names order (kinodynamic form only)
     joints: np.ndarray = None
+    integration: str = SEMI_IMPLICIT    # how the positions follow (dynamics)
 
 
 class Transcription:
@@ -82,6 +84,8 @@ class Transcription:
 
     name = ""
     n_joints = 0    # leg joint angles per knot (the kinodynamic form's)
+    integration = SEMI_IMPLICIT     # Eq 6 of the model's step (dynamics)
+    usable = 1.0    # share of the force limits the plan may use (the kinodynamic form's)
 
     def __init__(self, model, phase_index, in_contact, weights=None, max_tilt=None,
                  rolling_weight=0.0):
@@ -148,7 +152,7 @@ class Transcription:
             values["joints"] = values["joints"].reshape(self.n + 1, self.n_joints)
         for name in ("forces", "feet"):
             values[name] = values[name].reshape(self.n, self.c, 3)
-        return KnotArrays(**values)
+        return KnotArrays(**values, integration=self.integration)
 
     def add(self, rows):
         """Append constraint rows (a list of formulation.Rows) in order."""
@@ -234,8 +238,11 @@ class Transcription:
         schedule: its reference.ContactSchedule; reference: its ReferenceMotion; initial: the
         InitialState.
         """
-        # The ballistic take-off speed is half a flight step of gravity below the knot mean.
+        # The ballistic take-off speed is half a flight step of gravity below the knot mean
+        # (semi-implicit Euler); with held forces the knot velocity is the take-off's.
         dt_flight = float(schedule.dt[min(self.takeoff_knot, self.n - 1)])
+        if self.integration == ZERO_ORDER_HOLD:
+            dt_flight = 0.0
         gp = self.gpar.join(init_pos=initial.position,
                             init_euler=initial.euler, init_vel=initial.velocity,
                             init_omega=initial.omega,
@@ -450,7 +457,8 @@ class CondensedTranscription(Transcription):
             forces.append(uk["force"])
             nxt_knot = {"force": uk["force"], "acc": acc}
             self.add(fm.force_families(self.robot, uk["force"], contact,
-                                       self._rolling_heading(k, xk, uk), schedule_rows=False))
+                                       self._rolling_heading(k, xk, uk), schedule_rows=False,
+                                       usable=self.usable))
             if "roll_speed" in uk:
                 self.add(fm.rolling_speed_bound(self.robot, uk["roll_speed"]))
                 self.cost += fm.rolling_cost(uk["roll_speed"], self.rolling_weight)
@@ -550,17 +558,19 @@ class KinodynamicTranscription(CondensedTranscription):
     """
 
     name = "kinodynamic"
+    integration = ZERO_ORDER_HOLD   # SrbModel.attitude_step
     _array_names = CondensedTranscription._array_names + ("joints",)
 
     def __init__(self, model, phase_index, in_contact, weights=None, max_tilt=None,
                  rolling_weight=0.0, joint_margin=0.05, joint_rate_weight=1e-3, legs=None,
-                 reach_margin=0.0):
+                 reach_margin=0.0, force_headroom=0.0):
         """Build the NLP as CondensedTranscription does, plus the legs.
 
         joint_margin [rad] off each joint stop, joint_rate_weight [s^2/rad^2] on q̇ where a
         leg is in the air, legs: the robot's LegKinematics (default
         kinematics.leg_kinematics of the model's robot), reach_margin [m] widening each face
-        of the reach box.
+        of the reach box, force_headroom [-] the share of the normal-force, wheel-torque and
+        motor-torque limits the plan leaves to the tracking controller.
         """
         if not model.attitude:
             raise ConfigError("model", "the kinodynamic formulation needs the srb model")
@@ -573,6 +583,8 @@ class KinodynamicTranscription(CondensedTranscription):
         self.joint_margin = float(joint_margin)
         self.joint_rate_weight = float(joint_rate_weight)
         self.reach_margin = float(reach_margin)
+        self.force_headroom = float(force_headroom)
+        self.usable = 1.0 - self.force_headroom
         in_plane = [i for i in robot.rolling_contacts if self.legs[i].in_plane]
         self.axle = tuple(in_plane) if len(in_plane) >= 2 else ()
         self.free_wheels = tuple(i for i in robot.rolling_contacts if i not in self.axle)
@@ -735,7 +747,8 @@ class KinodynamicTranscription(CondensedTranscription):
         q = uk["joints"]
         self._joints.append(q)
         rot = rotation_zyx(nxt["euler"])
-        rows = fm.joint_torque(self.legs, self.spans, q, uk["force_body"], rot, contact)
+        rows = fm.joint_torque(self.legs, self.spans, q, uk["force_body"], rot, contact,
+                               self.usable)
         self.add(rows)
         self._torque_ratios.append(self._per_joint(rows[0].expr, contact) if rows else None)
         # The final rest state (p, α at rest at N) holds knots N-1 and N in one pose: at N
@@ -929,14 +942,15 @@ class KinodynamicTranscription(CondensedTranscription):
         ratios = np.abs(np.array(self.leg_loads(w, p)))
         joints = self.knot_arrays(w, p).joints[1:]
         lower, upper = fm.joint_range_bound(self.legs, self.joint_margin)
-        return bool(ratios.max() > torque or np.any(joints < lower + angle)
+        return bool(ratios.max() > torque * self.usable or np.any(joints < lower + angle)
                     or np.any(joints > upper - angle))
 
     def limit_violations(self, w, p, tol=1e-3):
         """Joint limits a solution exceeds, worst first.
 
-        Each (excess, joint, what, value, bound, knot): excess the torque over its limit
-        relative to it, or the angle beyond the range [rad].
+        Each (excess, joint, what, value, bound, knot): excess the torque over what the plan
+        may use of its limit (the limit less force_headroom), relative to that, or the angle
+        beyond the range [rad].
         """
         ratios = np.array(self.leg_loads(w, p)).reshape(self.n + 1, self.n_joints)
         joints = self.knot_arrays(w, p).joints
@@ -946,9 +960,10 @@ class KinodynamicTranscription(CondensedTranscription):
         out = []
         for k in range(1, self.n + 1):
             for j, name in enumerate(names):
-                r = abs(ratios[k, j])
+                r = abs(ratios[k, j]) / self.usable
                 if r > 1.0 + tol:
-                    out.append((r - 1.0, name, "torque", r * limits[j], limits[j], k))
+                    out.append((r - 1.0, name, "torque", r * self.usable * limits[j],
+                                self.usable * limits[j], k))
                 if joints[k, j] < lower[j] - tol:
                     out.append((lower[j] - joints[k, j], name, "angle", joints[k, j],
                                 lower[j], k))
@@ -987,7 +1002,9 @@ class KinodynamicTranscription(CondensedTranscription):
         else:
             where = f"{phase.label} t = {schedule.t[k]:.3f} s"
         if what == "torque":
-            return f"{joint} torque {value:.1f} N·m > {bound:.1f} N·m at {where}"
+            share = (f" ({self.usable:.0%} of its {bound / self.usable:.1f} N·m limit; "
+                     "kinodynamic.force_headroom)" if self.force_headroom else "")
+            return f"{joint} torque {value:.1f} N·m > {bound:.1f} N·m{share} at {where}"
         side = "<" if value < bound else ">"
         return (f"{joint} angle {value:.3f} rad {side} {bound:.3f} rad (its range less the "
                 f"{self.joint_margin:g} rad margin) at {where}")

@@ -14,6 +14,7 @@ from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Point, Vector3
 from srb_jump_msgs.msg import JumpTrajectory, JumpTrajectoryPoint
 
+from srb_jump_planner.dynamics import INTEGRATIONS, SEMI_IMPLICIT
 from srb_jump_planner.plan import (
     MAX_JOINTS,
     JointTrajectory,
@@ -90,6 +91,7 @@ def plan_to_msg(plan, stamp=None):
     for name in ("height", "forward", "lateral", "yaw"):
         setattr(msg, name, float(getattr(request, name) or 0.0))
     solver = plan.solver
+    msg.integration = str(plan.integration)
     msg.solver = str(solver.name or "")
     msg.formulation = str(solver.formulation or "")
     msg.solver_status = str(solver.status or "")
@@ -167,7 +169,16 @@ def msg_to_plan(msg):
                             forward=float(msg.forward), lateral=float(msg.lateral),
                             yaw=float(msg.yaw), stand_height=float(msg.stand_height)),
         joints=joints,
+        integration=_integration_of(msg),
     )
+
+
+def _integration_of(msg):
+    value = str(msg.integration) or SEMI_IMPLICIT
+    if value not in INTEGRATIONS:
+        raise ValueError(f"trajectory {msg.plan_id!r}: integration {value[:40]!r} is not one "
+                         f"of {', '.join(INTEGRATIONS)}")
+    return value
 
 
 def _joints_of(msg, pts):

@@ -231,3 +231,90 @@ def test_the_kinodynamic_formulation_needs_the_srb_model():
         load_planner_config().with_(kinodynamic=dataclasses.replace(
             load_planner_config().kinodynamic, joint_margin=-0.1))
     assert err.value.field == "kinodynamic.joint_margin"
+
+
+# ---- held forces: the knots are the continuous motion of the plan's own forces --------------
+
+@pytest.mark.parametrize("name, request_", [("wheel_biped", "forward"),
+                                            ("quadruped", "forward")])
+def test_the_knots_are_the_motion_of_the_forces_held_over_each_step(name, request_):
+    plan, _ = solved(name, request_)
+    assert plan.integration == "zero_order_hold"
+    # Forces held constant over each step, integrated exactly from the initial state.
+    g = np.asarray(plan.gravity)
+    p, v = plan.position[0].copy(), plan.velocity[0].copy()
+    worst = 0.0
+    for k in range(1, plan.n_knots + 1):
+        dt = plan.t[k] - plan.t[k - 1]
+        a = plan.forces[k - 1].sum(axis=0) / plan.mass + g
+        p, v = p + dt * v + 0.5 * dt * dt * a, v + dt * a
+        worst = max(worst, np.abs(p - plan.position[k]).max())
+    assert worst < 1e-6
+    # The take-off is the last push knot's own state, and the flight knots its parabola.
+    k_to = plan.takeoff_state.knot
+    assert np.allclose(plan.takeoff_state.velocity, plan.velocity[k_to], atol=1e-12)
+    flight = np.nonzero(plan.phase_index == Phase.FLIGHT)[0] + 1
+    tau = plan.t[flight] - plan.t[k_to]
+    parabola = (plan.position[k_to][None] + tau[:, None] * plan.velocity[k_to][None]
+                + 0.5 * tau[:, None] ** 2 * g[None])
+    assert np.abs(parabola - plan.position[flight]).max() < 1e-6
+    # And the apex the plan reports is that parabola's.
+    vz = plan.velocity[k_to, 2]
+    assert plan.metrics.apex_height == pytest.approx(plan.position[k_to, 2]
+                                                     + vz * vz / (2 * np.linalg.norm(g)),
+                                                     abs=1e-9)
+
+
+def test_the_gate_checks_each_plan_by_its_own_integration():
+    from sim_bridge.plan_gate import seed_residuals as gate_residuals
+    plan, _ = solved("wheel_biped", "forward")
+    held = np.abs(gate_residuals(plan)["eq6"]).max()
+    as_seed = np.abs(gate_residuals(dataclasses.replace(
+        plan, integration="semi_implicit_euler"))["eq6"]).max()
+    assert held < 1e-7
+    # Read as the seed's scheme the push is dt^2 a / 2 off per step: millimetres.
+    assert as_seed > 1e-3
+
+
+def test_an_unknown_integration_is_refused_naming_the_field():
+    from srb_jump_planner.plan import load_plan
+    plan, _ = solved("wheel_biped", "vertical")
+    data = plan.to_dict()
+    assert load_plan(data).integration == "zero_order_hold"
+    data["integration"] = "runge_kutta"
+    with pytest.raises(ValueError, match="integration"):
+        load_plan(data)
+
+
+def test_force_headroom_keeps_forces_and_torques_below_the_limits():
+    name = "wheel_biped"
+    base = JumpPlanner(load_robot(name), config(), formulation="kinodynamic",
+                       build_default=False)
+    roomy = JumpPlanner(load_robot(name), config().with_(kinodynamic=dataclasses.replace(
+        config().kinodynamic, force_headroom=0.2)), formulation="kinodynamic",
+        build_default=False)
+    spec = base.create_spec(height=0.20, forward=0.30)
+    r = load_robot(name)
+    peaks = []
+    for p in (base, roomy):
+        plan = p.solve(spec)
+        assert plan.metrics.rise == pytest.approx(0.20, abs=1e-6)
+        peaks.append(plan.forces[..., 2].max())
+        legs = leg_kinematics(r)
+        q = plan.joints.position
+        names = plan.joints.names
+        ratio = 0.0
+        for k in range(1, plan.n_knots + 1):
+            rot = rotation_zyx(plan.euler[k])
+            for i, leg in enumerate(legs):
+                if not plan.in_contact[k - 1, i]:
+                    continue
+                cols = [names.index(n) for n in leg.joint_names]
+                tau = leg.joint_torques(q[k, cols], rot.T @ plan.forces[k - 1, i], rot)
+                ratio = max(ratio, float(np.max(np.abs(np.asarray(tau).ravel())
+                                                / leg.torque_limits)))
+        limit = 1.0 - (0.2 if p is roomy else 0.0)
+        assert ratio <= limit + 1e-6
+        assert peaks[-1] <= limit * r.max_normal_force + 1e-6
+    # This jump needs the full normal force without headroom; with it the plan stays lower.
+    assert peaks[1] < peaks[0] - 1.0

@@ -82,3 +82,24 @@ def test_markers_cover_the_path_and_the_stance_forces(plan):
     arrows = [m for m in markers if m.ns.startswith("force_")]
     stance_forces = int((np.linalg.norm(plan.forces, axis=2) >= 1e-3).sum())
     assert len(arrows) == stance_forces > 0
+
+
+def test_the_integration_travels_and_decides_the_rise(plan):
+    import dataclasses
+    assert plan_to_msg(plan).integration == "semi_implicit_euler"
+    held = dataclasses.replace(plan, integration="zero_order_hold", metrics=None,
+                               takeoff=None)
+    msg = plan_to_msg(held)
+    back = msg_to_plan(msg)
+    assert msg.integration == "zero_order_hold" and back.integration == "zero_order_hold"
+    # Read as held forces, the take-off leaves at the knot velocity, not half a step later.
+    g = np.linalg.norm(plan.gravity)
+    k = back.takeoff_state.knot
+    assert back.takeoff_state.velocity[2] == pytest.approx(plan.velocity[k, 2])
+    assert plan.takeoff.velocity[2] == pytest.approx(plan.velocity[k, 2] - 0.5 * plan.dt * g)
+    # An empty field is the seed's scheme (messages of older senders); a wrong one is refused.
+    msg.integration = ""
+    assert msg_to_plan(msg).integration == "semi_implicit_euler"
+    msg.integration = "euler"
+    with pytest.raises(ValueError, match="integration"):
+        msg_to_plan(msg)

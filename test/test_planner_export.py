@@ -67,7 +67,9 @@ def test_golden_file_loads_into_typed_records_and_writes_its_keys_back():
     # The golden file is a srb_jump_plan/1 file: it is written back as /2, without joints.
     assert data["format"] == "srb_jump_plan/1" and p.joints is None
     assert out["format"] == FORMAT and out["joints"] is None
-    new = ("metrics", "format", "joints")
+    # Without the key, a plan is the seed's semi-implicit Euler.
+    assert "integration" not in data and out["integration"] == "semi_implicit_euler"
+    new = ("metrics", "format", "joints", "integration")
     assert {k: v for k, v in out.items() if k not in new} == \
         {k: v for k, v in data.items() if k not in new}
 

@@ -123,6 +123,9 @@ def seed_residuals(p, inertia_body, mass):
     g = np.asarray(p.gravity)
     # Each knot's own time step (the phases have their own dt), from the plan's knot times.
     steps = np.diff(p.t)
+    # Eq 6: the seed's p(k) = p(k-1) + dt v(k), or with held forces the mean of v(k-1), v(k).
+    v = np.asarray(p.velocity)
+    moved = v[1:] if p.integration == "semi_implicit_euler" else 0.5 * (v[1:] + v[:-1])
     out = {k: 0.0 for k in ("eq1", "eq2", "eq3", "eq4", "eq5_7", "eq6")}
     for k in range(1, p.n_knots + 1):
         dt = steps[k - 1]
@@ -140,7 +143,7 @@ def seed_residuals(p, inertia_body, mass):
             "eq3": p.velocity[k] - p.velocity[k - 1] - dt * acc,
             "eq4": p.omega[k] - p.omega[k - 1] - dt * wd,
             "eq5_7": p.euler[k] - p.euler[k - 1] - dt * euler_rates(p.euler[k], p.omega[k]),
-            "eq6": p.position[k] - p.position[k - 1] - dt * p.velocity[k],
+            "eq6": p.position[k] - p.position[k - 1] - dt * moved[k - 1],
         }
         for name, r in res.items():
             out[name] = max(out[name], float(np.abs(r).max()))

@@ -189,3 +189,31 @@ def test_wheels_roll_with_the_planned_contact_points_during_the_push(front_plan)
     assert np.ptp(planned) > 0.04  # the plan rolls the wheels back, then under the body
     assert max(travel) > 0.03
     assert max(errors) < 0.02
+
+
+@functools.lru_cache(maxsize=None)
+def _held_force_plan(height, forward):
+    from srb_jump_planner.planner import JumpPlanner
+    from srb_jump_planner.planner_config import load_planner_config
+    from srb_jump_planner.robot import load_robot
+    planner = JumpPlanner(load_robot("wheel_biped"), load_planner_config(),
+                          formulation="kinodynamic", build_default=False)
+    return planner.solve(planner.create_spec(height=height, forward=forward))
+
+
+def test_a_held_force_push_ends_on_the_planned_apex():
+    """A kinodynamic (zero-order-hold) plan of a high long jump: the push is released where
+    the measured CoM's apex reaches the plan's, up to push.apex_release_window past take-off.
+    At the take-off knot alone the legs' own dynamics leave it about 6 % short."""
+    from sim_bridge.config import load_sim_config
+    plan = _held_force_plan(0.25, 0.30)
+    assert plan.integration == "zero_order_hold"
+    on_apex = run_jump(plan, settle_time=0.5)
+    at_knot = run_jump(plan, settle_time=0.5,
+                       config=load_sim_config().with_("push", apex_release_window=0.0))
+    assert not on_apex.fell and not at_knot.fell
+    assert abs(on_apex.apex_error_rel) <= 0.05, on_apex.apex_error_rel
+    assert at_knot.apex_error_rel < -0.05, at_knot.apex_error_rel
+    # A low backward jump overshoots if pushed to its take-off knot; it is released early.
+    low_back = run_jump(_held_force_plan(0.05, -0.25), settle_time=0.5)
+    assert not low_back.fell and abs(low_back.apex_error) <= 0.005, low_back.apex_error

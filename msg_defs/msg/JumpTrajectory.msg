@@ -19,6 +19,10 @@ string[] contact_names
 # its own time step). dt is the flight phase's step [s].
 float64 dt
 float64 stand_height
+# How positions follow from velocities between knots: "semi_implicit_euler" (the seed's
+# p(k) = p(k-1) + dt v(k); empty means this) or "zero_order_hold" (p(k) = p(k-1) +
+# dt (v(k-1) + v(k)) / 2, exact for forces held over each step).
+string integration
 JumpTrajectoryPoint[] points
 
 # Phase boundaries [s since start]: push ends at lift-off, flight ends at touchdown.

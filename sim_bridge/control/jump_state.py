@@ -2,10 +2,11 @@
 
 import enum
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from srb_jump_planner.dynamics import SEMI_IMPLICIT
 from srb_jump_planner.rotation import rot_z
 from srb_jump_planner.schedule import PHASES, Phase
 
@@ -68,6 +69,7 @@ class JumpState:
     start_com: np.ndarray       # true CoM at the trigger
     h_land: float               # CoM height of the landing posture [m]
     max_z: float                # highest true CoM so far [m]
+    apex_z: float | None = None  # the plan's apex (world) where the push may end on it [m]
     wall0: float = field(default_factory=time.perf_counter)
     log: list = field(default_factory=list)
     err2: list = field(default_factory=list)
@@ -95,25 +97,37 @@ class JumpState:
         """
         yaw0 = float(meas.euler[2])
         t_push_end = plan.phase_end(Phase.PUSH)
-        # The plan's flight is the parabola through its knots (semi-implicit Euler), which
+        # A semi-implicit Euler plan's flight is the parabola through its knots, which
         # leaves the last push knot slower by g dt/2 than the end-of-interval velocity that
         # continuous physics reaches under the same force. Releasing the push early by tau,
-        # with (F_z/m) tau = g dt/2, lifts off onto that parabola.
-        k_last = plan.knot_index(t_push_end - 0.5 * plan.dt)
-        a_push = float(plan.forces[k_last, :, 2].sum()) / plan.mass
-        if a_push > 0:
-            g = float(np.linalg.norm(plan.gravity))
-            t_push_end -= min(0.5 * plan.dt, 0.5 * plan.dt * g / a_push)
+        # with (F_z/m) tau = g dt/2, lifts off onto that parabola. A zero-order-hold plan's
+        # knots are the continuous states of its held forces: it is released at its knot.
+        g = float(np.linalg.norm(plan.gravity))
+        origin_z = meas.com[2] - plan.position[0, 2]
+        apex_z = None
+        if plan.integration == SEMI_IMPLICIT:
+            k_last = plan.knot_index(t_push_end - 0.5 * plan.dt)
+            a_push = float(plan.forces[k_last, :, 2].sum()) / plan.mass
+            if a_push > 0:
+                t_push_end -= min(0.5 * plan.dt, 0.5 * plan.dt * g / a_push)
+        else:
+            takeoff = plan.takeoff_state
+            apex_z = float(origin_z + takeoff.height + takeoff.flight_rise(g))
         t_td_plan = plan.phase_start(Phase.LANDING)
         # Landing posture: the plan's CoM height at touchdown (legs long, little motion in
         # flight, so the base keeps its attitude), plus the configured extension.
         z_td = plan.knot_state(t_td_plan)[0][2]
         h_land = float(np.clip(z_td + landing_extension, min_height, max_height))
         return cls(plan=plan, mass=mass, t0=now, yaw0=yaw0, rz=rot_z(yaw0),
-                   origin=np.array([meas.com[0], meas.com[1],
-                                    meas.com[2] - plan.position[0, 2]]),
+                   origin=np.array([meas.com[0], meas.com[1], origin_z]),
                    t_push_end=t_push_end, t_td_plan=t_td_plan, start_com=truth.com.copy(),
-                   h_land=h_land, max_z=float(truth.com[2]))
+                   h_land=h_land, max_z=float(truth.com[2]), apex_z=apex_z)
+
+    def held_reference(self, tp):
+        """The reference past the push's end at tp: its last forces held, the CoM moved on."""
+        ref = self.reference(np.nextafter(self.t_push_end, -np.inf))
+        s = tp - self.t_push_end
+        return replace(ref, p=ref.p + s * ref.v + 0.5 * s * s * ref.a, v=ref.v + s * ref.a)
 
     def reference(self, tp):
         """Plan reference at plan time tp (since the trigger)."""

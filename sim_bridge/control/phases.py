@@ -17,12 +17,15 @@ from sim_bridge.control.jump_state import Mode
 from srb_jump_planner.rotation import attitude_error
 
 
-def track_plan(ctx, stance, tick, tp):
-    """Contact-force QP on the plan at plan time tp: the push, and the landing's stance."""
+def track_plan(ctx, stance, tick, tp, ref=None):
+    """Contact-force QP on the plan at plan time tp: the push, and the landing's stance.
+
+    ref: the PlanReference to track instead of the plan's at tp.
+    """
     j = tick.jump
     pc = ctx.push
     s = tick.meas
-    ref = j.reference(tp)
+    ref = j.reference(tp) if ref is None else ref
     # desired CoM acceleration and angular acceleration
     a_des = ref.a + np.multiply(pc.kp_pos, ref.p - s.com) + np.multiply(pc.kd_pos, ref.v - s.vcom)
     e_rot = attitude_error(ref.euler, s.euler)
@@ -61,11 +64,35 @@ class Push(JumpPhase):
         """One tick of the push, or the lift-off (the flight acts in this tick)."""
         j = tick.jump
         tp = tick.time - j.t0
+        # A held-force plan's push ends on the measured apex within the window around its
+        # take-off: early once the CoM would reach the planned apex, late (the last push
+        # forces held on) while it would not.
+        window = ctx.push.apex_release_window if j.apex_z is not None else 0.0
+        if tp >= j.t_push_end - window and window > 0:
+            if self._apex_reached(tick):
+                return self._liftoff(tick)
+            if tp >= j.t_push_end:
+                if tp >= j.t_push_end + window:
+                    return self._liftoff(tick)
+                return track_plan(ctx, self.stance, tick, tp, ref=j.held_reference(tp))
         if tp >= j.t_push_end:
-            j.liftoff = tick.time
-            j.liftoff_z = float(tick.truth.com[2])
-            return Command(mode=Mode.FLIGHT)
+            return self._liftoff(tick)
         return track_plan(ctx, self.stance, tick, tp)
+
+    @staticmethod
+    def _liftoff(tick):
+        j = tick.jump
+        j.liftoff = tick.time
+        j.liftoff_z = float(tick.truth.com[2])
+        return Command(mode=Mode.FLIGHT)
+
+    @staticmethod
+    def _apex_reached(tick):
+        """Whether the measured CoM's ballistic apex reaches the plan's."""
+        j = tick.jump
+        vz = float(tick.meas.vcom[2])
+        g = float(np.linalg.norm(j.plan.gravity))
+        return vz > 0 and float(tick.meas.com[2]) + vz * vz / (2 * g) >= j.apex_z
 
 
 class Flight(JumpPhase):
