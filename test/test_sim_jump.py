@@ -202,9 +202,12 @@ def _held_force_plan(height, forward):
 
 
 def test_a_held_force_push_ends_on_the_planned_apex():
-    """A kinodynamic (zero-order-hold) plan of a high long jump: the push is released where
-    the measured CoM's apex reaches the plan's, up to push.apex_release_window past take-off.
-    At the take-off knot alone the legs' own dynamics leave it about 6 % short."""
+    """A held-force plan's push ends where the measured CoM's apex reaches the plan's.
+
+    A kinodynamic (zero-order-hold) plan of a high long jump, released up to
+    push.apex_release_window past take-off. At the take-off knot alone the legs' own dynamics
+    leave it about 6 % short.
+    """
     from sim_bridge.config import load_sim_config
     plan = _held_force_plan(0.25, 0.30)
     assert plan.integration == "zero_order_hold"
