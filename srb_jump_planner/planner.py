@@ -243,6 +243,9 @@ class JumpPlanner:
         built_before = self._key(spec) in self._built
         nlp = self.prepare(spec)
         tr = nlp.transcription
+        refusal = tr.request_refusal(spec)
+        if refusal is not None:
+            raise refusal
         schedule = make_schedule(self.robot, spec)
         reference = reference_motion(self.robot, spec, schedule)
         # The jump starts at rest in the reference's first pose.

@@ -145,6 +145,10 @@ class Transcription:
     _array_names = ("position", "euler", "velocity", "omega", "acceleration", "omega_dot",
                     "forces", "feet")
 
+    def request_refusal(self, spec):
+        """InfeasibleError for a request this NLP's robot model cannot make (None: none)."""
+        return None
+
     def knot_arrays(self, w, p):
         """The KnotArrays of decision vector `w` under parameters `p`."""
         values = {name: np.array(v) for name, v in zip(self._array_names, self.extract(w, p))}
@@ -537,6 +541,8 @@ class CondensedTranscription(Transcription):
 # Torque bound of the limits probe (relaxed_bounds), in units of each motor's limit: finite,
 # since fatrop drops a row whose bounds are both infinite and must see the same rows.
 RELAXED_TORQUE = 100.0
+# Largest |lateral| [m] an axle's robot is planned for (round-off of a zero request).
+LATERAL_TOLERANCE = 1e-6
 
 
 class KinodynamicTranscription(CondensedTranscription):
@@ -921,6 +927,22 @@ class KinodynamicTranscription(CondensedTranscription):
         return np.concatenate(parts + [x[-1]])
 
     # ---- limits of a solution ------------------------------------------------------------
+
+    def request_refusal(self, spec):
+        """A sideways jump of wheels on one axle: refused, naming the legs.
+
+        Wheels whose legs have no abduction roll only along the heading with the body level
+        over them (the axle rows): a differential drive, whose CoM cannot move sideways in
+        stance without turning, so no push gives it a lateral take-off speed.
+        """
+        if not self.axle or abs(spec.lateral) <= LATERAL_TOLERANCE:
+            return None
+        legs = ", ".join(self.robot.contact_names[i] for i in self.axle)
+        return InfeasibleError(
+            "lateral", f"{spec.lateral:+.3f} m: the wheels {legs} roll only along the heading "
+            "(their legs have no abduction joint) with the body level over them, so the push "
+            "cannot move the CoM sideways without turning; allowed lateral is 0 m (turn with "
+            "yaw, then jump forward)", bound=0.0)
 
     def relaxed_bounds(self, widen=1.0):
         """(lbg, ubg, lbx, ubx) with the joint limits relaxed.

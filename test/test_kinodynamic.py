@@ -318,3 +318,16 @@ def test_force_headroom_keeps_forces_and_torques_below_the_limits():
         assert peaks[-1] <= limit * r.max_normal_force + 1e-6
     # This jump needs the full normal force without headroom; with it the plan stays lower.
     assert peaks[1] < peaks[0] - 1.0
+
+
+@pytest.mark.parametrize("lateral", [0.10, -0.15])
+def test_a_sideways_jump_of_wheels_on_one_axle_is_refused_naming_them(lateral):
+    p = planner("wheel_biped")
+    with pytest.raises(InfeasibleError, match="lateral") as info:
+        p.solve(p.create_spec(height=0.10, lateral=lateral))
+    assert info.value.field == "lateral" and info.value.bound == 0.0
+    assert "left_wheel, right_wheel" in str(info.value) and "abduction" in str(info.value)
+    # Legs with abduction (the quadruped's) jump sideways.
+    q = planner("quadruped")
+    plan = q.solve(q.create_spec(height=0.10, lateral=lateral))
+    assert plan.metrics.lateral == pytest.approx(lateral, abs=1e-6)
