@@ -9,8 +9,10 @@ reproduces the plan when, for every contact i in stance,
     contact_point_i(q, R) − c(q) = Rᵀ (foot_i − p)        (both in base axes)
 
 with contact_point_i the sphere's lowest point along world z (`kinematics.LegKinematics`).
-`joint_trajectory` solves that per knot (Gauss-Newton on MuJoCo's kinematics, within the joint
-ranges, each knot seeded from the one before, knot 0 from the stand posture), or takes the
+`joint_trajectory` solves that per knot (Gauss-Newton within the joint ranges, from the stand
+posture; all knots at once on the legs' kinematics with the whole-body CoM c(q) written from
+the model's masses, equal to MuJoCo's to round-off; knot by knot on MuJoCo's kinematics, each
+seeded from the one before, when some legs are in the air while others stand), or takes the
 NLP's joint angles when it has them:
 
 - knot 0 (the given initial state has no contact points in the plan) stands on the nominal
@@ -35,6 +37,7 @@ MuJoCo is imported only when a trajectory is computed.
 """
 
 import collections
+import functools
 import threading
 from dataclasses import replace
 
@@ -51,7 +54,7 @@ IK_ITERATIONS = 60      # Gauss-Newton steps per knot (a reachable knot takes 3.
 MAX_STEP = 0.3          # largest joint step of one iteration [rad]
 Z = np.array([0.0, 0.0, 1.0])
 
-__all__ = ["attach_joints", "joint_names", "joint_trajectory"]
+__all__ = ["attach_joints", "joint_names", "joint_trajectory", "prepare_joints"]
 
 
 def joint_names(robot):
@@ -59,6 +62,17 @@ def joint_names(robot):
     if robot.mj_model is None:
         return None
     return _robot_joints(robot).names
+
+
+def prepare_joints(robot):
+    """Read `robot`'s legs and build its inverse kinematics now (a server's start-up).
+
+    The first joint trajectory then does not pay for it. Nothing for a planning-only robot.
+    """
+    if robot.mj_model is not None:
+        rj = _robot_joints(robot)
+        with rj.lock:
+            rj._ik_terms  # noqa: B018 - builds the casadi Function
 
 
 def attach_joints(plan, robot, q=None):
@@ -156,6 +170,111 @@ class _RobotJoints:
             rows.append((jac - jac_com)[:, self.leg_dof])
         return np.vstack(rows)
 
+    # ---- inverse kinematics of all knots at once ------------------------------------------
+
+    def _mass_terms(self):
+        """The robot's mass as leg links carry it: (constant part, terms, total mass).
+
+        constant: Σ m_b c_b [kg m] of the bodies fixed to the base (base frame); terms: per
+        leg i {link: [(m_b, CoM of b in the link's frame)]} for the bodies a leg link carries.
+        """
+        import mujoco
+
+        m, d = self.model, self.data
+        d.qpos[:] = m.qpos0
+        d.qpos[0:3], d.qpos[3:7] = 0.0, [1.0, 0.0, 0.0, 0.0]
+        mujoco.mj_kinematics(m, d)
+        carrier = {m.body(link.name).id: (i, link.name)
+                   for i, chain in enumerate(self.chains) for link in chain.links}
+        constant = np.zeros(3)
+        terms = [collections.defaultdict(list) for _ in self.chains]
+        total = 0.0
+        for b in range(1, m.nbody):
+            a = b
+            while a not in carrier and a not in (self.base, 0):
+                a = int(m.body_parentid[a])
+            if a == 0 or m.body_mass[b] == 0.0:
+                continue        # not the robot's, or massless
+            mass = float(m.body_mass[b])
+            total += mass
+            if a in carrier:
+                i, name = carrier[a]
+                rot = d.xmat[a].reshape(3, 3)
+                terms[i][name].append((mass, rot.T @ (d.xipos[b] - d.xpos[a])))
+            else:
+                constant += mass * d.xipos[b]
+        return constant, terms, total
+
+    def com_expression(self, q):
+        """Whole-robot CoM in the base frame (base origin at 0) for symbolic leg joints q."""
+        import casadi as ca
+
+        constant, terms, total = self._mass_terms()
+        com = ca.DM(constant)
+        for i, chain in enumerate(self.chains):
+            frames = chain.link_frames(q[int(self.spans[i]):int(self.spans[i + 1])])
+            for name, bodies in terms[i].items():
+                pos, rot = frames[name]
+                for mass, offset in bodies:
+                    com = com + mass * (pos + rot @ ca.DM(offset))
+        return com / total
+
+    @functools.cached_property
+    def _ik_terms(self):
+        """The stance legs' residual and its Jacobian at one knot (casadi Function).
+
+        (q, R, target, on) -> (residual (3 C), d residual / dq (3 C x J)): target the contact
+        points from the CoM in base axes (3 C), on the stance flags (C, 1 or 0). The
+        whole-body CoM moves with every leg.
+        """
+        import casadi as ca
+
+        c = len(self.chains)
+        q = ca.SX.sym("q", self.n_legs)
+        rot = ca.SX.sym("R", 3, 3)
+        target = ca.SX.sym("target", 3 * c)
+        on = ca.SX.sym("on", c)
+        com = self.com_expression(q)
+        rows = []
+        for i, chain in enumerate(self.chains):
+            span = slice(int(self.spans[i]), int(self.spans[i + 1]))
+            point = chain.contact_point(q[span], rot)
+            rows.append(on[i] * (point - com - target[3 * i:3 * i + 3]))
+        res = ca.vertcat(*rows)
+        return ca.Function("whole_body_ik_terms", [q, rot, target, on],
+                           [res, ca.jacobian(res, q)])
+
+    def _solve_all(self, rots, targets, stance, seed):
+        """Leg joints (K, J) for K knots at once: `_solve` of every knot, from one seed.
+
+        rots (K, 3, 3) world from base; targets (K, C, 3) contact points from the CoM, world
+        axes; stance (K, C) flags; seed (J,). Knots without stance keep the seed. Projected
+        Gauss-Newton as `_solve`: a leg in the air keeps its angles, a joint on its stop that
+        the step pushes further is held there.
+        """
+        k, n = len(rots), self.n_legs
+        terms = self._ik_terms.map(k)
+        target_b = np.einsum("kji,kcj->kci", rots, targets).reshape(k, -1)  # Rᵀ per contact
+        args = (np.hstack(list(rots)), target_b.T, stance.T.astype(float))
+        legs = np.repeat(stance, np.diff(self.spans), axis=1)         # (K, J) joints that move
+        q = np.tile(np.clip(seed, self.lower, self.upper), (k, 1))
+        for _ in range(IK_ITERATIONS):
+            res, jac = terms(q.T, *args)
+            res = np.asarray(res).T                                      # (K, 3 C)
+            if np.max(np.abs(res)) < IK_TOLERANCE:
+                break
+            jac = np.asarray(jac).reshape(-1, k, n).transpose(1, 0, 2)   # (K, 3 C, J)
+            dq = _least_squares_step(jac, res, legs)
+            held = ((q <= self.lower) & (dq < 0)) | ((q >= self.upper) & (dq > 0))
+            again = held.any(axis=1)
+            if again.any():
+                dq[again] = _least_squares_step(jac, res, legs & ~held)[again]
+            dq = np.clip(dq, -MAX_STEP, MAX_STEP)
+            q = np.clip(q + dq, self.lower, self.upper)
+            if np.max(np.abs(dq)) < 1e-13:
+                break
+        return q
+
     def _solve(self, rot_quat, targets, stance, seed, wheels):
         """Leg joints putting the stance contacts at `targets` (C x 3) from the CoM."""
         q = np.clip(seed, self.lower, self.upper)
@@ -206,13 +325,18 @@ class _RobotJoints:
                                  f"(the leg joints {list(self.names[:self.n_legs])})")
             source = "nlp"
         else:
-            q_legs = np.zeros((n + 1, self.n_legs))
             seed = self._stand_seed(float(plan.position[0, 2]))
-            for k in range(n + 1):
-                on = np.flatnonzero(stance[k])
-                if on.size:
-                    seed = self._solve(quats[k], targets[k], on, seed, zero_wheels)
-                q_legs[k] = seed
+            if (stance.all(axis=1) | ~stance.any(axis=1)).all():
+                # Every knot has all legs or none on the ground: all knots in one solve.
+                q_legs = self._solve_all(np.asarray(rots), targets, stance, seed)
+            else:
+                # A leg in the air keeps its angles of the knot before: knot by knot.
+                q_legs = np.zeros((n + 1, self.n_legs))
+                for k in range(n + 1):
+                    on = np.flatnonzero(stance[k])
+                    if on.size:
+                        seed = self._solve(quats[k], targets[k], on, seed, zero_wheels)
+                    q_legs[k] = seed
             _blend_flight(q_legs, stance.any(axis=1), plan.t)
             source = "ik"
         # Forward pass: contact error, wheel axes and the legs' turn about them.
@@ -294,6 +418,16 @@ class _RobotJoints:
             effort[on, self.n_legs + w] = self.legs[i].radius * np.einsum(
                 "kj,kj->k", tangential[on], plan.forces[knot[on], i])
         return effort
+
+
+def _least_squares_step(jac, res, free):
+    """Per knot the step dq of the `free` joints that best cancels `res` (K, J).
+
+    jac (K, R, J), res (K, R), free (K, J) booleans; the others do not move.
+    """
+    jm = jac * free[:, None, :]
+    lhs = np.einsum("kri,krj->kij", jm, jm) + 1e-12 * np.eye(jac.shape[2])
+    return -np.linalg.solve(lhs, np.einsum("kri,kr->ki", jm, res)[..., None])[..., 0]
 
 
 def _cross_z(a):

@@ -173,8 +173,15 @@ class LegKinematics:
 
     def _chain(self, q):
         """Origin, orientation and hinge axes (columns) of the contact body, base frame."""
+        frames, axes = self._walk(q)
+        pos, rot = frames[-1]
+        return pos, rot, ca.horzcat(*axes)
+
+    def _walk(self, q):
+        """(origin, orientation) of every link (base frame) and the hinge axes, symbolic."""
         pos, rot = ca.SX.zeros(3), ca.SX.eye(3)
         axes = [None] * self.n_joints
+        frames = []
         for link in self.links:
             pos = pos + rot @ ca.DM(link.pos)
             rot = rot @ ca.DM(_quat_matrix(link.quat))
@@ -184,7 +191,13 @@ class LegKinematics:
                 axes[j] = rot @ ca.DM(hinge.axis)
                 rot = rot @ _hinge_matrix(hinge.axis, q[j] - hinge.ref)
                 pos = anchor - rot @ ca.DM(hinge.anchor)  # the anchor stays where it is
-        return pos, rot, ca.horzcat(*axes)
+            frames.append((pos, rot))
+        return frames, axes
+
+    def link_frames(self, q):
+        """{link name: (origin, orientation)} in the base frame, for symbolic q (n)."""
+        frames, _ = self._walk(q)
+        return {link.name: frame for link, frame in zip(self.links, frames)}
 
     @cached_property
     def _functions(self):

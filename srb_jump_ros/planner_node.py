@@ -25,7 +25,7 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from srb_jump_planner.errors import ConfigError
-from srb_jump_planner.joint_plan import attach_joints
+from srb_jump_planner.joint_plan import attach_joints, prepare_joints
 from srb_jump_planner.planner import JumpPlanner
 from srb_jump_planner.planner_config import FORMULATIONS, SOLVERS, load_planner_config
 from srb_jump_planner.resources import config_path
@@ -72,6 +72,7 @@ class PlannerNode(Node):
         robot = self.robot = load_robot(used["robot"])
         finalize(self, PARAMS, used)
         self.planner = JumpPlanner(robot, config)
+        prepare_joints(robot)   # the first answer's joint trajectory is not slower
         self.service = self.make_service(self.planner, config)
         self.config = config  # the config the planner in service was built with
         self.wanted = config  # the config the parameters ask for (built on the next tick)

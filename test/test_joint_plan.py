@@ -404,3 +404,47 @@ def test_c_headers_hold_the_joint_arrays(tmp_path):
     with pytest.raises(ValueError, match="the same joints in every plan"):
         export.c_library_header_text([p, dataclasses.replace(p, joints=None)],
                                      [[0.1, 0.3, 0.0], [0.1, 0.3, 0.0]], [1, 1, 1])
+
+
+# ---- the inverse kinematics of all knots at once ---------------------------------------------
+
+@pytest.mark.parametrize("robot_name", ["wheel_biped", "quadruped"])
+def test_the_whole_body_com_of_the_legs_is_mujocos(robot_name):
+    import casadi as ca
+
+    from srb_jump_planner.joint_plan import _robot_joints
+    rj = _robot_joints(robot(robot_name))
+    q = ca.SX.sym("q", rj.n_legs)
+    com = ca.Function("com", [q], [rj.com_expression(q)])
+    lo = np.where(np.isfinite(rj.lower), rj.lower, -np.pi)
+    hi = np.where(np.isfinite(rj.upper), rj.upper, np.pi)
+    data = mujoco.MjData(rj.model)
+    base = rj.model.body("base").id
+    for s in np.random.default_rng(3).random((6, rj.n_legs)):
+        qq = lo + s * (hi - lo)
+        data.qpos[:] = rj.model.qpos0
+        data.qpos[0:3], data.qpos[3:7] = 0.0, [1.0, 0.0, 0.0, 0.0]
+        data.qpos[rj.leg_qpos] = qq
+        mujoco.mj_kinematics(rj.model, data)
+        mujoco.mj_comPos(rj.model, data)
+        assert np.abs(np.asarray(com(qq)).ravel() - data.subtree_com[base]).max() < 1e-12
+
+
+@pytest.mark.parametrize("robot_name, jump", [("wheel_biped", "forward"), ("wheel_biped", "turn"),
+                                              ("quadruped", "forward")])
+def test_all_knots_at_once_give_the_knot_by_knot_angles(robot_name, jump):
+    from srb_jump_planner.joint_plan import _robot_joints
+    rob = robot(robot_name)
+    p = planned(robot_name, jump)
+    rj = _robot_joints(rob)
+    stance = np.vstack([p.in_contact[:1], p.in_contact])
+    feet = np.concatenate([rj._initial_stance(p)[None], p.foot_positions])
+    targets = feet - p.position[:, None, :]
+    rots = np.array([rotation_zyx(e) for e in p.euler], dtype=float)
+    seed = rj._stand_seed(float(p.position[0, 2]))
+    at_once = rj._solve_all(rots, targets, stance, seed)
+    q = seed
+    for k in np.flatnonzero(stance.any(axis=1)):
+        q = rj._solve(euler_zyx_to_quat(p.euler[k]), targets[k], np.flatnonzero(stance[k]), q,
+                      np.zeros(len(rj.wheels)))
+        assert np.abs(at_once[k] - q).max() < 1e-8, k

@@ -124,10 +124,17 @@ class JumpState:
                    h_land=h_land, max_z=float(truth.com[2]), apex_z=apex_z)
 
     def held_reference(self, tp):
-        """The reference past the push's end at tp: its last forces held, the CoM moved on."""
+        """The reference past the push's end at tp: the last vertical push held on.
+
+        The CoM moves on at the take-off's horizontal velocity (the flight's distance is the
+        plan's) while the last vertical force is held.
+        """
         ref = self.reference(np.nextafter(self.t_push_end, -np.inf))
         s = tp - self.t_push_end
-        return replace(ref, p=ref.p + s * ref.v + 0.5 * s * s * ref.a, v=ref.v + s * ref.a)
+        vertical = np.array([0.0, 0.0, 1.0])
+        a = ref.a * vertical
+        return replace(ref, p=ref.p + s * ref.v + 0.5 * s * s * a, v=ref.v + s * a, a=a,
+                       f=ref.f * vertical)
 
     def reference(self, tp):
         """Plan reference at plan time tp (since the trigger)."""
