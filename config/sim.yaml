@@ -80,8 +80,10 @@ landing:
   handover_time: 0.05             # [s] fade from the tracking torques to the balance's
   # Pitch off the plan beyond this hands over to the balance early [rad]: the wheel balance
   # catches a heavy or hard landing better than the tracking. Below ~0.1 fast landings are
-  # handed over while still moving, which the balance does not take well.
-  max_pitch_error: 0.15
+  # handed over while still moving, which the balance does not take well; at 0.15 long jumps
+  # at the envelope's edge (0.20 m up, 0.40 m forward) fell in 5 of 50 perturbed runs, at 0.20
+  # in none (bench/edge_sweep.py), the benchmarked grids unchanged.
+  max_pitch_error: 0.20
   leg_kp: 150.0                   # softer legs absorb the impact (joint impedance)
   leg_kd: 5.0
   duration: 0.4                   # [s] of impedance before the normal stance gains return
