@@ -167,10 +167,20 @@ def ros_domain_module():
         yield domain
 
 
+def _child_env(domain):
+    env = dict(os.environ)
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(domain),
+               PYTHONUNBUFFERED="1")
+    return env
+
+
 @pytest.fixture
 def ros_env(ros_domain):
     """Environment for a child ROS process: loopback discovery, this test's domain."""
-    env = dict(os.environ)
-    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(ros_domain),
-               PYTHONUNBUFFERED="1")
-    return env
+    return _child_env(ros_domain)
+
+
+@pytest.fixture(scope="module")
+def ros_env_module(ros_domain_module):
+    """Environment for a child ROS process that a module's tests share (its module domain)."""
+    return _child_env(ros_domain_module)

@@ -17,27 +17,79 @@ RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 
 
 @contextlib.contextmanager
-def running_system(ros_env, ros_domain, tmp_path, node_args=()):
-    """planner_node and sim_node (with `node_args`) and a client node, ready for a plan."""
+def running_nodes(ros_env, logs, node_args=()):
+    """planner_node and sim_node (with `node_args`) in processes of their own."""
     with ros_process(["-m", "srb_jump_ros.planner_node", *node_args], ros_env,
-                     tmp_path / "planner.log") as planner, \
+                     logs / "planner.log") as planner, \
             ros_process(["-m", "srb_jump_ros.sim_node", *node_args], ros_env,
-                        tmp_path / "sim.log") as sim, \
-            ros_node("e2e_client", ros_domain) as (node, executor):
+                        logs / "sim.log") as sim:
+        yield dict(planner=planner, sim=sim, logs=logs)
+
+
+class LogSince:
+    """A node's log from a point on: what this test's actions made it write."""
+
+    def __init__(self, path):
+        self.path = path
+        self.start = path.stat().st_size if path.exists() else 0
+
+    def read_text(self):
+        with open(self.path, "rb") as log:
+            log.seek(self.start)
+            return log.read().decode(errors="replace")
+
+
+@contextlib.contextmanager
+def client_of(nodes, ros_domain):
+    """A client node of this test, with the nodes standing ready for a plan."""
+    planner, sim, logs = nodes["planner"], nodes["sim"], nodes["logs"]
+    assert planner.poll() is None and sim.poll() is None, (logs / "sim.log").read_text()
+    with ros_node("e2e_client", ros_domain) as (node, executor):
         status, results = [], []
         node.create_subscription(SimStatus, "/sim/status", status.append, 50)
         node.create_subscription(JumpResult, "/jump_result", results.append, RELIABLE)
         trigger = node.create_publisher(Empty, "/jump_trigger", RELIABLE)
         assert spin_until(executor, lambda: status and trigger.get_subscription_count() > 0,
-                          60, sim), (tmp_path / "sim.log").read_text()
+                          60, sim), (logs / "sim.log").read_text()
         yield dict(node=node, executor=executor, status=status, results=results,
-                   trigger=trigger, planner=planner, sim=sim, logs=tmp_path,
+                   trigger=trigger, planner=planner, sim=sim, logs=logs,
                    golden=Path(__file__).with_name("golden") / "default_vertical_plan.json")
 
 
+def stand_at_the_start(system, stand_height):
+    """Back to how sim_node starts: standing at the origin, at its default height, unarmed."""
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    node, ex, sim, status = (system[k] for k in ("node", "executor", "sim", "status"))
+    params = AsyncParameterClient(node, "sim_node")
+    assert spin_until(ex, params.services_are_ready, 30, sim)
+    future = params.set_parameters([Parameter("stand_height", value=stand_height)])
+    assert spin_until(ex, future.done, 30, sim) and future.result().results[0].successful
+    reset = node.create_client(Trigger, "/sim/reset")
+    assert call_service(ex, reset, Trigger.Request(), 20, sim).success
+    node.destroy_client(reset)
+    assert spin_until(ex, lambda: status[-1].mode == "STANDING" and not status[-1].armed_plan_id
+                      and abs(status[-1].stand_height - stand_height) < 1e-9, 30, sim)
+    status.clear()
+    assert spin_until(ex, lambda: status, 10, sim)
+
+
+@pytest.fixture(scope="module")
+def nodes(ros_env_module, tmp_path_factory):
+    """One planner_node and sim_node for the module's wheel biped tests."""
+    with running_nodes(ros_env_module, tmp_path_factory.mktemp("e2e")) as running:
+        yield running
+
+
 @pytest.fixture
-def system(ros_env, ros_domain, tmp_path):
-    with running_system(ros_env, ros_domain, tmp_path) as running:
+def system(nodes, ros_domain_module):
+    """The shared nodes as they start, a client of this test, and the nodes' logs from now on."""
+    from srb_jump_planner.robot import load_robot
+
+    with client_of(nodes, ros_domain_module) as running:
+        stand_at_the_start(running, load_robot("wheel_biped").stand_height.default)
+        running["sim_log"] = LogSince(running["logs"] / "sim.log")
         yield running
 
 
@@ -48,7 +100,7 @@ def test_trigger_without_a_plan_does_nothing_harmful(system):
     spin_until(ex, lambda: time.monotonic() > t_end, 3.0)
     assert status[-1].mode == "STANDING" and not system["results"]
     assert system["sim"].poll() is None
-    assert "no armed plan" in (system["logs"] / "sim.log").read_text()
+    assert "no armed plan" in system["sim_log"].read_text()
 
 
 def test_plan_trigger_jump_result(system):
@@ -88,7 +140,7 @@ def test_stand_height_and_reset(system):
     t_end = time.monotonic() + 1.0
     spin_until(ex, lambda: time.monotonic() > t_end, 2.0)
     assert abs(status[-1].stand_height - 0.20) < 1e-9
-    assert "stand_height rejected" in (system["logs"] / "sim.log").read_text()
+    assert "stand_height rejected" in system["sim_log"].read_text()
     client = node.create_client(Trigger, "/sim/reset")
     answer = call_service(ex, client, Trigger.Request(), 20, system["sim"])
     assert answer.success and status and system["sim"].poll() is None
@@ -106,7 +158,7 @@ def test_plans_for_another_robot_or_with_bad_content_are_rejected(system):
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
     pub = node.create_publisher(JumpTrajectory, "/jump_trajectory", latched)
     assert spin_until(ex, lambda: pub.get_subscription_count() > 0, 10)
-    sim_log = system["logs"] / "sim.log"
+    sim_log = system["sim_log"]
 
     other = plan_to_msg(golden)
     other.robot, other.plan_id = "quadruped", "other-robot"
@@ -127,12 +179,13 @@ def test_plans_for_another_robot_or_with_bad_content_are_rejected(system):
     assert spin_until(ex, lambda: status[-1].armed_plan_id == good.plan_id, 10)
 
 
-def test_command_line_call_and_trigger(system, ros_env, tmp_path):
+def test_command_line_call_and_trigger(system, ros_env_module, tmp_path):
     import json
     import subprocess
     import sys
 
     ex, results = system["executor"], system["results"]
+    ros_env = ros_env_module
     cli = [sys.executable, "-m", "srb_jump_apps.cli"]
     out = tmp_path / "called_plan.json"
     call = subprocess.run(cli + ["call", "--height", "0.08", "--out", str(out)], env=ros_env,
@@ -161,8 +214,8 @@ def test_command_line_call_and_trigger(system, ros_env, tmp_path):
 
 @pytest.fixture
 def quadruped_system(ros_env, ros_domain, tmp_path):
-    with running_system(ros_env, ros_domain, tmp_path,
-                        ["--ros-args", "-p", "robot:=quadruped"]) as running:
+    with running_nodes(ros_env, tmp_path, ["--ros-args", "-p", "robot:=quadruped"]) as nodes, \
+            client_of(nodes, ros_domain) as running:
         yield running
 
 

@@ -65,27 +65,65 @@ class Remote:
         return self.log.read_text() if self.log.exists() else ""
 
 
+# One planner_node and one sim_node serve the module's tests; each test gets a client node of
+# its own and starts from the nodes' start-up values (set back if a test before changed them).
+PLANNER_DEFAULTS = (("formulation", "condensed"), ("solver", "fatrop"), ("time_limit_s", 2.0))
+SIM_DEFAULTS = (("real_time_factor", 1.0), ("publish_rate", 100.0), ("status_rate", 10.0),
+                ("rearm", True))
+
+
+@pytest.fixture(scope="module")
+def planner_node(ros_env_module, tmp_path_factory):
+    log = tmp_path_factory.mktemp("planner_node") / "planner_node.log"
+    with ros_process(PLANNER, ros_env_module, log) as proc:
+        yield proc, log
+
+
+@pytest.fixture(scope="module")
+def sim_node(ros_env_module, tmp_path_factory):
+    log = tmp_path_factory.mktemp("sim_node") / "sim_node.log"
+    with ros_process(SIM, ros_env_module, log) as proc:
+        yield proc, log
+
+
+def restore(remote, defaults):
+    """Set back every parameter of `defaults` that differs (in order: fatrop needs condensed)."""
+    for name, value in defaults:
+        if remote.get(name) != [value]:
+            result = remote.set(name, value)
+            assert result.successful, (name, value, result.reason)
+    assert remote.get(*(name for name, _ in defaults)) == [value for _, value in defaults]
+
+
 @pytest.fixture
-def planner(ros_env, ros_domain, tmp_path):
-    log = tmp_path / "planner_node.log"
-    with ros_process(PLANNER, ros_env, log) as proc, \
-            ros_node("params_test_planner_client", ros_domain) as (node, executor):
+def planner(planner_node, ros_domain_module):
+    proc, log = planner_node
+    with ros_node("params_test_planner_client", ros_domain_module) as (node, executor):
         remote = Remote("planner_node", proc, log, node, executor)
         remote.ready()
+        restore(remote, PLANNER_DEFAULTS)
         remote.client = node.create_client(PlanJump, "/plan_jump")
         yield remote
 
 
 @pytest.fixture
-def sim(ros_env, ros_domain, tmp_path):
-    log = tmp_path / "sim_node.log"
-    with ros_process(SIM, ros_env, log) as proc, \
-            ros_node("params_test_sim_client", ros_domain) as (node, executor):
+def sim(sim_node, ros_domain_module):
+    from srb_jump_planner.robot import load_robot
+
+    proc, log = sim_node
+    with ros_node("params_test_sim_client", ros_domain_module) as (node, executor):
         remote = Remote("sim_node", proc, log, node, executor)
         remote.ready()
         remote.status = []
         node.create_subscription(SimStatus, "/sim/status", remote.status.append, 50)
-        assert spin_until(executor, lambda: remote.status, 30, proc), remote.text()
+        stand = load_robot("wheel_biped").stand_height.default
+        restore(remote, SIM_DEFAULTS + (("stand_height", stand),))
+        reset = node.create_client(Trigger, "/sim/reset")
+        assert call_service(executor, reset, Trigger.Request(), 20, proc).success
+        node.destroy_client(reset)
+        assert spin_until(executor, lambda: remote.status and remote.status[-1].mode ==
+                          "STANDING" and remote.status[-1].stand_height == pytest.approx(stand)
+                          and not remote.status[-1].armed_plan_id, 30, proc), remote.text()
         yield remote
 
 
@@ -363,8 +401,8 @@ def ros2_cli(env):
     return [str(ros2)], env
 
 
-def test_ros2_param_get_and_set(planner, ros_env):
-    ros2, env = ros2_cli(ros_env)
+def test_ros2_param_get_and_set(planner, ros_env_module):
+    ros2, env = ros2_cli(ros_env_module)
 
     def param(*args):
         # Without a daemon every call spins its whole --spin-time for discovery: a short one,

@@ -39,11 +39,19 @@ def seed_residuals(plan):
             (("eq1", eq1), ("eq3", eq3), ("eq6", eq6), ("eq7", eq7))}
 
 
+@pytest.fixture(scope="module")
+def planner_node(ros_env_module, tmp_path_factory):
+    """One planner_node for the module's tests: each test is a request or more to it."""
+    log = tmp_path_factory.mktemp("planner_node") / "planner_node.log"
+    with ros_process(NODE, ros_env_module, log) as proc:
+        yield proc, log
+
+
 @pytest.fixture
-def planner(ros_env, ros_domain, tmp_path):
-    log = tmp_path / "planner_node.log"
-    with ros_process(NODE, ros_env, log) as proc, \
-            ros_node("planner_test_client", ros_domain) as (node, executor):
+def planner(planner_node, ros_domain_module):
+    proc, log = planner_node
+    assert proc.poll() is None, log.read_text()
+    with ros_node("planner_test_client", ros_domain_module) as (node, executor):
         # The QoS the README asks of a client: keep-last 10 loses requests of a burst of 20
         # in its own writer when the machine is loaded.
         client = node.create_client(PlanJump, "/plan_jump", qos_profile=plan_client_qos())
