@@ -115,6 +115,8 @@ class RawWriter:
         rmw.rmw_publish_serialized_message.argtypes = [ctypes.c_void_p, ctypes.POINTER(_Bytes),
                                                        ctypes.c_void_p]
         rmw.rmw_destroy_publisher.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+        rmw.rmw_publisher_count_matched_subscriptions.argtypes = [
+            ctypes.c_void_p, ctypes.POINTER(ctypes.c_size_t)]
         self.rmw_node = rcl.rcl_node_get_rmw_handle(node.handle.pointer)
         # keep last, reliable, volatile, automatic liveliness; avoid: the topic name as given
         qos = _Qos(history=1, depth=depth, reliability=1, durability=2, liveliness=1,
@@ -131,6 +133,23 @@ class RawWriter:
         sample = _Bytes(ctypes.cast(buffer, ctypes.c_void_p), len(data), len(data))
         if self.rmw.rmw_publish_serialized_message(self.handle, ctypes.byref(sample), None):
             raise RuntimeError(f"the writer refused a {len(data)}-byte sample")
+
+    def matched(self):
+        """Number of DDS readers this writer has matched."""
+        count = ctypes.c_size_t(0)
+        if self.rmw.rmw_publisher_count_matched_subscriptions(self.handle, ctypes.byref(count)):
+            raise RuntimeError("rmw_publisher_count_matched_subscriptions failed")
+        return count.value
+
+    def wait_matched(self, timeout=10.0):
+        """Wait until the writer has matched a reader (the server's), plus a moment for the
+        reader to match it back; the writer is not in the rcl graph to wait for."""
+        deadline = time.monotonic() + timeout
+        while not self.matched():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"no reader matched the raw writer in {timeout} s")
+            time.sleep(0.01)
+        time.sleep(0.05)
 
     def close(self):
         """Destroy the writer (before its node)."""
@@ -285,7 +304,7 @@ def fuzz_services(node, services, rows, n=SAMPLES, seed=0):
     """Send `n` samples to the request topic of each (name, type, valid request)."""
     for i, (name, srv_type, request) in enumerate(services):
         with request_writer(node, srv_type, name) as writer:
-            time.sleep(0.5)  # discovery: the writer is not in the rcl graph to wait for
+            writer.wait_matched()
             samples = corpus(serialize_message(request), n, seed=seed + i)
             sent, unsendable, seconds = send(writer.publish, samples)
             bad = len(undecodable(sent, srv_type.Request))
@@ -306,7 +325,7 @@ def fuzz_parameter_services(node, node_name, rows, seed=0):
     rnd = random.Random(seed)
     for name, srv_type, _ in services[:-1]:
         with request_writer(node, srv_type, name) as writer:
-            time.sleep(0.5)
+            writer.wait_matched()
             samples = [BAD] + [not_cdr(rnd) for _ in range(NOT_CDR)]
             sent, unsendable, seconds = send(writer.publish, samples)
             rows.append((name + " (request, no CDR)", len(samples), len(sent), len(unsendable),
@@ -324,11 +343,12 @@ def invalid_parameter_requests(executor, node, node_name, proc, log):
                            (SetParametersAtomically, "set_parameters_atomically")):
         client = node.create_client(srv_type, f"/{node_name}/{name}")
         assert spin_until(executor, client.service_is_ready, 20, proc)
-        client.call_async(srv_type.Request(parameters=no_such_type))
-        wait(executor, 1.0)  # no answer comes: rclpy's handler raised ValueError
-        node.destroy_client(client)
+        future = client.call_async(srv_type.Request(parameters=no_such_type))
+        # No answer comes: rclpy's handler raised ValueError, and the node logs the refusal.
         assert spin_until(executor, lambda name=name: f"{name} rejected: its handler failed: "
                           "ValueError" in log.read_text(), 30, proc), log.read_text()[-3000:]
+        assert not future.done()
+        node.destroy_client(client)
 
 
 def get_parameter(executor, node, node_name, name, proc, timeout=20):
@@ -532,9 +552,8 @@ def test_sim_node_survives_any_bytes_on_every_input_and_still_jumps(sim):
     # Services: /sim/reset and the parameter services. First, that the raw writer reaches a
     # server at all: a valid request through it resets the simulation.
     with request_writer(node, Trigger, "/sim/reset") as writer:
-        time.sleep(0.5)
-        wait(ex, 1.0)
-        assert fresh_status(sim).sim_time > 0.5
+        writer.wait_matched()
+        assert spin_until(ex, lambda: fresh_status(sim).sim_time > 0.5, 10, proc)
         writer.publish(serialize_message(Trigger.Request()))
         assert spin_until(ex, lambda: sim["status"][-1].sim_time < 0.5, 5, proc), \
             "a request from the raw writer did not reach /sim/reset"
@@ -546,7 +565,7 @@ def test_sim_node_survives_any_bytes_on_every_input_and_still_jumps(sim):
     from rcl_interfaces.srv import GetParameters
 
     with request_writer(node, GetParameters, "/sim_node/get_parameters") as writer:
-        time.sleep(0.5)
+        writer.wait_matched()
         writer.publish(BAD + (1 << 20).to_bytes(4, "little"))  # 2**20 names, no bytes for them
         wait(ex, 1.0)
     invalid_parameter_requests(ex, node, "sim_node", proc, log)
@@ -629,7 +648,7 @@ def test_planner_node_survives_any_bytes_on_its_services_and_still_plans(ros_env
         assert spin_until(ex, client.service_is_ready, 120, proc), log.read_text()
         # The raw writer reaches the server: a valid request from it is planned and published.
         with request_writer(node, PlanJump, "/plan_jump") as writer:
-            time.sleep(0.5)
+            writer.wait_matched()
             writer.publish(serialize_message(PlanJump.Request(height=0.05)))
             assert spin_until(ex, lambda: published, 60, proc), log.read_text()
         # An unknown jump type: a request that decodes is refused at once, not solved.
