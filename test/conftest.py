@@ -19,6 +19,11 @@ from pathlib import Path
 
 import pytest
 
+try:
+    from _pytest.nodeid import NodeId
+except ImportError:  # pytest < 9: the node id is `_nodeid`, which pytest-xdist sets
+    NodeId = None
+
 TEST_DIR = Path(__file__).resolve().parent
 ROOT = TEST_DIR.parent
 
@@ -85,11 +90,31 @@ def pytest_collection_modifyitems(config, items):
             f"in test/conftest.py"), stacklevel=2)
     if config.pluginmanager.hasplugin("xdist"):
         for item in items:
-            if _shares_a_module_fixture(item):
-                # --dist loadgroup: tests that share one stay on one worker, built once.
+            # --dist loadgroup: tests that share a module fixture stay on one worker, built
+            # once. So do all the tests of a unit module: they share the planners and plans
+            # their module (or test_planner_support) caches per process, and each worker
+            # that runs one of them would build its NLPs again (about 1-2 s each).
+            if group_of(item.path) == "unit" or _shares_a_module_fixture(item):
                 item.add_marker(pytest.mark.xdist_group(item.path.stem))
     rank = {name: n for n, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.stem, len(rank)))  # stable
+
+
+class _GroupIds:
+    """--dist loadgroup under pytest >= 9: the group in the node id the controller sees.
+
+    pytest-xdist's worker appends "@group" to `item._nodeid`, and the controller schedules by
+    the node ids the worker reports. pytest >= 9 keeps the node id in `item._id` instead, so
+    without this every test was a scope of its own: a module fixture was built once per
+    worker that ran one of its tests.
+    """
+
+    @pytest.hookimpl(trylast=True)  # after the worker has named the groups
+    def pytest_collection_modifyitems(self, items):
+        for item in items:
+            suffixed = getattr(item, "_nodeid", None)
+            if isinstance(suffixed, str) and suffixed != item.nodeid:
+                item._id = NodeId.parse(suffixed)
 
 
 def _shares_a_module_fixture(item):
@@ -143,6 +168,8 @@ _process_domain = contextlib.ExitStack()
 
 
 def pytest_configure(config):
+    if hasattr(config, "workerinput") and NodeId is not None:
+        config.pluginmanager.register(_GroupIds(), "srb_jump_group_ids")
     if hasattr(config, "workerinput") or config.getoption("dist", "no") == "no":
         # A ROS process that a test starts without a domain of its own lands in this
         # process's domain, not in domain 0 with every other run.

@@ -142,8 +142,11 @@ class RawWriter:
         return count.value
 
     def wait_matched(self, timeout=10.0):
-        """Wait until the writer has matched a reader (the server's), plus a moment for the
-        reader to match it back; the writer is not in the rcl graph to wait for."""
+        """Wait until the writer has matched a reader (the server's).
+
+        The writer is not in the rcl graph to wait for; after the match, a moment more for
+        the reader to match it back.
+        """
         deadline = time.monotonic() + timeout
         while not self.matched():
             if time.monotonic() > deadline:

@@ -29,10 +29,17 @@ CASES = [("wheel_biped", r) for r in REQUESTS] + [("quadruped", r) for r in
                                                     ("vertical", "forward", "turn")]
 
 
+# The time limit is the service's bound on a request (tested in test_service and
+# test_planner_formulations); here it only must not decide the outcome: under the parallel
+# test run a solve can take three times as long as alone (a 2.3 s refusal missed the 2 s limit).
+TIME_LIMIT_S = 60.0
+
+
 @functools.cache
 def config():
     """The shipped config with fatrop alone: a plan here is fatrop's, never the fallback's."""
-    return load_planner_config().with_(solver="fatrop", fallback_solver=None)
+    return load_planner_config().with_(solver="fatrop", fallback_solver=None,
+                                       time_limit_s=TIME_LIMIT_S)
 
 
 @functools.cache
