@@ -32,6 +32,25 @@ def srb_jump(*args, timeout=300):
                           cwd=ROOT, timeout=timeout)
 
 
+@pytest.fixture
+def srb_jump_here(capfd, monkeypatch):
+    """`srb-jump args...` as its main() in this process (output from the file descriptors).
+
+    For the refusals, which are about the checks, not the process: each command also runs
+    as a process of its own in a test of this file.
+    """
+    from srb_jump_apps import cli
+
+    monkeypatch.chdir(ROOT)
+
+    def run(*args):
+        capfd.readouterr()
+        code = cli.main([str(a) for a in args])
+        out, err = capfd.readouterr()
+        return subprocess.CompletedProcess(["srb-jump", *map(str, args)], code, out, err)
+    return run
+
+
 def one_line_error(out, *words):
     """Exit 2 with one line on stderr holding `words`, nothing on stdout, no traceback."""
     assert out.returncode == 2, (out.returncode, out.stdout[-500:], out.stderr[-2000:])
@@ -305,7 +324,8 @@ BAD_PLAN_OUTPUTS = {
 
 
 @pytest.mark.parametrize("case", list(BAD_PLAN_OUTPUTS))
-def test_plan_refuses_a_bad_output_before_loading_anything(tmp_path, request, case):
+def test_plan_refuses_a_bad_output_before_loading_anything(tmp_path, request, case,
+                                                          srb_jump_here):
     args, words = BAD_PLAN_OUTPUTS[case]
     places = {"tmp": str(tmp_path)}
     if "{ro}" in words:
@@ -316,7 +336,7 @@ def test_plan_refuses_a_bad_output_before_loading_anything(tmp_path, request, ca
     before = sorted(os.listdir(tmp_path))
     t0 = time.perf_counter()
     # An unknown robot too: the output error comes first, so it was checked before any work.
-    out = srb_jump("plan", "--robot", "nope", "--out", tmp_path / "keep.json", *args)
+    out = srb_jump_here("plan", "--robot", "nope", "--out", tmp_path / "keep.json", *args)
     one_line_error(out, words.format(**places), "nothing was written")
     assert time.perf_counter() - t0 < 30
     assert sorted(os.listdir(tmp_path)) == before
@@ -348,14 +368,14 @@ def test_sim_writes_through_a_symlink_and_a_device(tmp_path, null_device):
     (("--video", "{tmp}/v/"), "--video: cannot write {tmp}/v/: the path ends in '/'"),
     (("--out", "{tmp}/missing/r.json"), "folder {tmp}/missing does not exist"),
 ])
-def test_sim_refuses_a_bad_output_before_reading_the_plan(tmp_path, args, words):
-    out = srb_jump("sim", "--plan", tmp_path / "no_such_plan.json",
+def test_sim_refuses_a_bad_output_before_reading_the_plan(tmp_path, args, words, srb_jump_here):
+    out = srb_jump_here("sim", "--plan", tmp_path / "no_such_plan.json",
                    *[a.format(tmp=tmp_path) for a in args])
     one_line_error(out, words.format(tmp=tmp_path))
 
 
-def test_sim_refuses_a_read_only_folder(readonly_dir, tmp_path):
-    out = srb_jump("sim", "--plan", tmp_path / "no_such_plan.json", "--out",
+def test_sim_refuses_a_read_only_folder(readonly_dir, tmp_path, srb_jump_here):
+    out = srb_jump_here("sim", "--plan", tmp_path / "no_such_plan.json", "--out",
                    readonly_dir / "r.json")
     one_line_error(out, f"folder {readonly_dir} is not writable")
 
@@ -379,7 +399,8 @@ def test_library_through_a_symlink_keeps_the_link(tmp_path):
     ("full", "--out: cannot write {path}: folder {parent} has 0 KiB free"),
     ("missing", "--out: cannot write {path}: folder {parent} does not exist"),
 ])
-def test_library_refuses_a_bad_folder_before_loading_anything(tmp_path, request, where, words):
+def test_library_refuses_a_bad_folder_before_loading_anything(tmp_path, request, where, words,
+                                                              srb_jump_here):
     if where == "device":
         path = request.getfixturevalue("null_device")
     elif where == "read_only":
@@ -388,7 +409,7 @@ def test_library_refuses_a_bad_folder_before_loading_anything(tmp_path, request,
         path = request.getfixturevalue("full_dir") / "lib"
     else:
         path = tmp_path / "missing" / "lib"
-    out = srb_jump("library", "--robot", "nope", "--out", path)
+    out = srb_jump_here("library", "--robot", "nope", "--out", path)
     one_line_error(out, words.format(path=path, parent=path.parent))
 
 
@@ -398,14 +419,17 @@ def test_library_refuses_a_bad_folder_before_loading_anything(tmp_path, request,
     ("read_only", "--out: cannot write {path}: folder {parent} is not writable"),
     ("full", "--out: cannot write {path}: folder {parent} has 0 KiB free"),
 ])
-def test_sweep_refuses_a_bad_folder_before_loading_anything(request, where, words):
+def test_sweep_refuses_a_bad_folder_before_loading_anything(request, where, words,
+                                                            srb_jump_here):
     if where == "device":
         path = request.getfixturevalue("null_device")
     elif where == "read_only":
         path = request.getfixturevalue("readonly_dir") / "sweep"
     else:
         path = request.getfixturevalue("full_dir") / "sweep"
-    out = srb_jump("sweep", "--robot", "nope", "--out", path)
+    # The device case as the command runs it, the others in this process.
+    run = srb_jump if where == "device" else srb_jump_here
+    out = run("sweep", "--robot", "nope", "--out", path)
     one_line_error(out, words.format(path=path, parent=path.parent))
 
 
