@@ -6,7 +6,6 @@ straight to a bag with rosbags, so the analysis is tested without DDS too.
 
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -332,13 +331,10 @@ def record_scenario(ros_env, tmp_path):
 
 
 @pytest.fixture(scope="module")
-def recorded(tmp_path_factory):
-    # One recording for the tests below (ros_domain is function-scoped): a domain of its own.
-    domain = 1 + (os.getpid() * 11 + 57) % 100
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
+def recorded(ros_env_module, tmp_path_factory):
+    # One recording for the tests below, in a domain held for the module.
     tmp = tmp_path_factory.mktemp("recorded")
-    return record_scenario(env, tmp)
+    return record_scenario(ros_env_module, tmp)
 
 
 def test_recording_has_every_message_intact(recorded):

@@ -260,9 +260,9 @@ def check_cut_bag(bag, kill_ns, epoch, recover_with_cli=True, sent=None):
 
 
 @pytest.fixture(scope="module")
-def session(tmp_path_factory):
-    # A domain of this module's own (ros_domain is function-scoped).
-    env = ros_env(1 + (os.getpid() * 11 + 71) % 100)
+def session(ros_domain_module, tmp_path_factory):
+    # A domain held for this module's tests.
+    env = ros_env(ros_domain_module)
     tmp = tmp_path_factory.mktemp("crash")
     with live_session(env, tmp / "publisher.log") as epoch:
         yield env, epoch, tmp
