@@ -90,12 +90,17 @@ def pytest_collection_modifyitems(config, items):
             f"in test/conftest.py"), stacklevel=2)
     if config.pluginmanager.hasplugin("xdist"):
         for item in items:
-            # --dist loadgroup: tests that share a module fixture stay on one worker, built
-            # once. So do all the tests of a unit module: they share the planners and plans
-            # their module (or test_planner_support) caches per process, and each worker
-            # that runs one of them would build its NLPs again (about 1-2 s each).
-            if group_of(item.path) == "unit" or _shares_a_module_fixture(item):
+            # --dist loadgroup: tests that share module fixtures stay on one worker, which
+            # builds them once; tests of one module that share none (say, those of a
+            # planner_node and those of a sim_node) may run on two. All the tests of a unit
+            # module share a worker: they share the planners and plans their module (or
+            # test_planner_support) caches per process, and each worker that ran one of them
+            # would build its NLPs again (about 1-2 s each).
+            shared = _module_fixtures(item)
+            if group_of(item.path) == "unit":
                 item.add_marker(pytest.mark.xdist_group(item.path.stem))
+            elif shared:
+                item.add_marker(pytest.mark.xdist_group(f"{item.path.stem}:{'+'.join(shared)}"))
     rank = {name: n for n, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.stem, len(rank)))  # stable
 
@@ -117,12 +122,13 @@ class _GroupIds:
                 item._id = NodeId.parse(suffixed)
 
 
-def _shares_a_module_fixture(item):
+def _module_fixtures(item):
+    """The names of the class-, module- or package-scoped fixtures `item` uses (sorted)."""
     info = getattr(item, "_fixtureinfo", None)
     if info is None:
-        return False
-    return any(defs[-1].scope in ("class", "module", "package")
-               for name in info.names_closure if (defs := info.name2fixturedefs.get(name)))
+        return []
+    return sorted(name for name in info.names_closure if (defs := info.name2fixturedefs.get(
+        name)) and defs[-1].scope in ("class", "module", "package"))
 
 
 class DomainPool:

@@ -75,6 +75,33 @@ def stand_at_the_start(system, stand_height):
     assert spin_until(ex, lambda: status, 10, sim)
 
 
+@pytest.fixture
+def quadruped_system(ros_env, ros_domain, tmp_path):
+    with running_nodes(ros_env, tmp_path, ["--ros-args", "-p", "robot:=quadruped"]) as nodes, \
+            client_of(nodes, ros_domain) as running:
+        yield running
+
+
+def test_the_quadruped_through_both_nodes(quadruped_system):
+    s = quadruped_system
+    node, ex, status, results = s["node"], s["executor"], s["status"], s["results"]
+    assert status[-1].stand_height == pytest.approx(0.27)  # the quadruped's default stand
+    client = node.create_client(PlanJump, "/plan_jump")
+    response = call_service(ex, client, PlanJump.Request(height=0.10, forward=0.20), 60,
+                            s["planner"])
+    assert response.success, response.message
+    traj = response.trajectory
+    assert traj.robot == "quadruped" and len(traj.contact_names) == 4
+    assert spin_until(ex, lambda: status[-1].armed_plan_id == traj.plan_id, 30, s["sim"]), \
+        (s["logs"] / "sim.log").read_text()
+    s["trigger"].publish(Empty())
+    assert spin_until(ex, lambda: results, 60, s["sim"]), (s["logs"] / "sim.log").read_text()
+    r = results[0]
+    assert r.plan_id == traj.plan_id and r.success and not r.fell
+    assert r.landing_error < 0.03
+    assert max(r.max_abs_pitch, r.max_abs_roll) < 0.175
+
+
 @pytest.fixture(scope="module")
 def nodes(ros_env_module, tmp_path_factory):
     """One planner_node and sim_node for the module's wheel biped tests."""
@@ -210,30 +237,3 @@ def test_command_line_call_and_trigger(system, ros_env_module, tmp_path):
     assert trig.returncode == 0, trig.stderr
     assert spin_until(ex, lambda: results, 60, system["sim"])
     assert results[0].plan_id == plan["plan_id"] and results[0].success
-
-
-@pytest.fixture
-def quadruped_system(ros_env, ros_domain, tmp_path):
-    with running_nodes(ros_env, tmp_path, ["--ros-args", "-p", "robot:=quadruped"]) as nodes, \
-            client_of(nodes, ros_domain) as running:
-        yield running
-
-
-def test_the_quadruped_through_both_nodes(quadruped_system):
-    s = quadruped_system
-    node, ex, status, results = s["node"], s["executor"], s["status"], s["results"]
-    assert status[-1].stand_height == pytest.approx(0.27)  # the quadruped's default stand
-    client = node.create_client(PlanJump, "/plan_jump")
-    response = call_service(ex, client, PlanJump.Request(height=0.10, forward=0.20), 60,
-                            s["planner"])
-    assert response.success, response.message
-    traj = response.trajectory
-    assert traj.robot == "quadruped" and len(traj.contact_names) == 4
-    assert spin_until(ex, lambda: status[-1].armed_plan_id == traj.plan_id, 30, s["sim"]), \
-        (s["logs"] / "sim.log").read_text()
-    s["trigger"].publish(Empty())
-    assert spin_until(ex, lambda: results, 60, s["sim"]), (s["logs"] / "sim.log").read_text()
-    r = results[0]
-    assert r.plan_id == traj.plan_id and r.success and not r.fell
-    assert r.landing_error < 0.03
-    assert max(r.max_abs_pitch, r.max_abs_roll) < 0.175

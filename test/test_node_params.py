@@ -249,6 +249,44 @@ def test_planner_start_up_overrides_are_used_and_bad_ones_stop_it(ros_env, ros_d
             assert word in run.stderr, (bad, run.stderr)
 
 
+# ------------------------------------------------------------------- upstream ros2 param
+def ros2_cli(env):
+    """The venv's `ros2` and its environment, or skip when ros2cli is not installed there."""
+    ros2 = ROOT / ".venv" / "bin" / "ros2"
+    probe = subprocess.run([sys.executable, "-c", "import ros2cli, ros2param"],
+                           capture_output=True, text=True)
+    if not ros2.exists() or probe.returncode != 0:
+        pytest.skip("the upstream ros2 CLI is not installed in .venv "
+                    "(../shared/ros2cli/install.sh .venv installs it)")
+    env = dict(env)
+    env.setdefault("AMENT_PREFIX_PATH", str(ROOT / ".venv"))
+    return [str(ros2)], env
+
+
+def test_ros2_param_get_and_set(planner, ros_env_module):
+    ros2, env = ros2_cli(ros_env_module)
+
+    def param(*args):
+        # Without a daemon every call spins its whole --spin-time for discovery: a short one,
+        # once more while the node is not found yet.
+        for _ in range(10):
+            run = subprocess.run(ros2 + ["param", *args, "--no-daemon", "--spin-time", "2"],
+                                 env=env, capture_output=True, text=True, timeout=60)
+            out = run.stdout + run.stderr
+            if "Node not found" not in out:
+                return out
+        return out
+
+    assert "String value is: fatrop" in param("get", "/planner_node", "solver")
+    out = param("set", "/planner_node", "solver", "bogus")
+    assert "Setting parameter failed" in out and "ipopt" in out and "fatrop" in out, out
+    assert "Setting parameter failed" in param("set", "/planner_node", "robot", "quadruped")
+    assert "Set parameter successful" in param("set", "/planner_node", "solver", "ipopt")
+    assert "String value is: ipopt" in param("get", "/planner_node", "solver")
+    assert spin_until(planner.executor, lambda: plan(
+        planner, height=0.10, dry_run=True).trajectory.solver == "ipopt", 30, planner.proc)
+
+
 # ---------------------------------------------------------------------------- sim_node
 def test_sim_reports_and_describes_its_parameters(sim):
     stand, config, rtf, perturb = sim.get("stand_height", "config", "real_time_factor",
@@ -385,41 +423,3 @@ def test_jump_result_reaches_a_late_subscriber(sim):
     infos = sim.node.get_publishers_info_by_topic("/jump_result")
     assert [i.qos_profile.durability for i in infos] == [DurabilityPolicy.TRANSIENT_LOCAL]
     assert infos[0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
-
-
-# ------------------------------------------------------------------- upstream ros2 param
-def ros2_cli(env):
-    """The venv's `ros2` and its environment, or skip when ros2cli is not installed there."""
-    ros2 = ROOT / ".venv" / "bin" / "ros2"
-    probe = subprocess.run([sys.executable, "-c", "import ros2cli, ros2param"],
-                           capture_output=True, text=True)
-    if not ros2.exists() or probe.returncode != 0:
-        pytest.skip("the upstream ros2 CLI is not installed in .venv "
-                    "(../shared/ros2cli/install.sh .venv installs it)")
-    env = dict(env)
-    env.setdefault("AMENT_PREFIX_PATH", str(ROOT / ".venv"))
-    return [str(ros2)], env
-
-
-def test_ros2_param_get_and_set(planner, ros_env_module):
-    ros2, env = ros2_cli(ros_env_module)
-
-    def param(*args):
-        # Without a daemon every call spins its whole --spin-time for discovery: a short one,
-        # once more while the node is not found yet.
-        for _ in range(10):
-            run = subprocess.run(ros2 + ["param", *args, "--no-daemon", "--spin-time", "2"],
-                                 env=env, capture_output=True, text=True, timeout=60)
-            out = run.stdout + run.stderr
-            if "Node not found" not in out:
-                return out
-        return out
-
-    assert "String value is: fatrop" in param("get", "/planner_node", "solver")
-    out = param("set", "/planner_node", "solver", "bogus")
-    assert "Setting parameter failed" in out and "ipopt" in out and "fatrop" in out, out
-    assert "Setting parameter failed" in param("set", "/planner_node", "robot", "quadruped")
-    assert "Set parameter successful" in param("set", "/planner_node", "solver", "ipopt")
-    assert "String value is: ipopt" in param("get", "/planner_node", "solver")
-    assert spin_until(planner.executor, lambda: plan(
-        planner, height=0.10, dry_run=True).trajectory.solver == "ipopt", 30, planner.proc)

@@ -14,6 +14,7 @@ import importlib.util
 import os
 import pty
 import re
+import select
 import signal
 import subprocess
 import sys
@@ -183,9 +184,17 @@ def test_ros2_launch_plans_jumps_records_and_stops_cleanly_on_ctrl_c(cli_env, tm
 
         hz = subprocess.Popen([str(ROS2), "topic", "hz", "/odom"], env=cli_env,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        time.sleep(5.0)
+        # It prints the average rate about once a second; stopped after the second print.
+        lines, deadline = [], time.monotonic() + 20.0
+        while time.monotonic() < deadline and hz.poll() is None:
+            ready, _, _ = select.select([hz.stdout], [], [], 0.5)
+            if ready:
+                lines.append(hz.stdout.readline())
+                if sum("average rate" in line for line in lines) >= 2:
+                    break
         hz.send_signal(signal.SIGINT)
-        out, _ = hz.communicate(timeout=15)
+        rest, _ = hz.communicate(timeout=15)
+        out = "".join(lines) + rest
         rates = [float(r) for r in re.findall(r"average rate: ([0-9.]+)", out)]
         # sim_node's publish_rate is 100 Hz at a real-time factor of 1 (loaded CI: lower).
         assert rates and 20.0 < rates[-1] < 150.0, out
