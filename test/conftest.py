@@ -51,12 +51,16 @@ _FILES = {
 }
 GROUPS = {name: group for group, names in _FILES.items() for name in names}
 
-# Started first, longest first (about 30..130 s each): under pytest-xdist no long file is left
-# running alone at the end. Only the order changes.
+# Started first, longest first (the test groups that run on one worker, about 20..100 s of
+# wall time each under make test): under pytest-xdist no long one is left running alone at
+# the end. Only the order changes.
 LONGEST_FIRST = (
-    "test_sweep_orphans", "test_node_params", "test_sweep", "test_ros2_cli", "test_service_load",
-    "test_e2e", "test_cdr_fuzz", "test_bag_crash", "test_plan_gate", "test_outputs",
-    "test_planner_node", "test_planner_cli", "test_sim_cli", "test_bag", "test_quadruped",
+    "test_sweep_orphans", "test_quadruped", "test_sweep", "test_node_params",
+    "test_planner_formulations", "test_e2e", "test_kinodynamic", "test_cdr_fuzz", "test_sim_cli",
+    "test_plan_gate", "test_ros2_cli", "test_outputs", "test_bag", "test_readme_client",
+    "test_planner_cache", "test_service", "test_planner_cli", "test_sim_jump", "test_library",
+    "test_planner_node", "test_planner_rolling", "test_sim_balance", "test_input_limits",
+    "test_bag_crash", "test_service_load",
 )
 
 # The helpers in test/ (and test modules that others import) import from any group's folder.
