@@ -78,6 +78,19 @@ def group_of(path):
     return GROUPS.get(path.stem)
 
 
+def pytest_ignore_collect(collection_path, config):
+    """`-m unit` (or sim, ros) alone: files of another group are not even imported.
+
+    They would be deselected after their import (rclpy, MuJoCo, ...: about 2 s of CPU in each
+    pytest-xdist worker); the tests selected are the same.
+    """
+    group = group_of(collection_path) if collection_path.suffix == ".py" else None
+    wanted = (config.getoption("markexpr", "") or "").strip()
+    if group and wanted in GROUP_NAMES and group != wanted:
+        return True
+    return None
+
+
 @pytest.hookimpl(tryfirst=True)  # before -m deselects and before pytest-xdist reads the marks
 def pytest_collection_modifyitems(config, items):
     unknown = set()
