@@ -141,18 +141,20 @@ class RawWriter:
             raise RuntimeError("rmw_publisher_count_matched_subscriptions failed")
         return count.value
 
-    def wait_matched(self, timeout=10.0):
-        """Wait until the writer has matched a reader (the server's).
+    def wait_matched(self, settle=0.1, timeout=10.0):
+        """Wait until the writer has matched a reader (the server's), then `settle` seconds.
 
-        The writer is not in the rcl graph to wait for; after the match, a moment more for
-        the reader to match it back.
+        The writer is not in the rcl graph to wait for. The reader matches the writer about
+        when the writer matches the reader; `settle` is the margin for that (a sample a
+        volatile reader gets before it has matched the writer is lost). Where one sample must
+        arrive, the margin is the 0.5 s the whole wait used to be.
         """
         deadline = time.monotonic() + timeout
         while not self.matched():
             if time.monotonic() > deadline:
                 raise AssertionError(f"no reader matched the raw writer in {timeout} s")
             time.sleep(0.01)
-        time.sleep(0.05)
+        time.sleep(settle)
 
     def close(self):
         """Destroy the writer (before its node)."""
@@ -555,7 +557,7 @@ def test_sim_node_survives_any_bytes_on_every_input_and_still_jumps(sim):
     # Services: /sim/reset and the parameter services. First, that the raw writer reaches a
     # server at all: a valid request through it resets the simulation.
     with request_writer(node, Trigger, "/sim/reset") as writer:
-        writer.wait_matched()
+        writer.wait_matched(settle=0.5)
         assert spin_until(ex, lambda: fresh_status(sim).sim_time > 0.5, 10, proc)
         writer.publish(serialize_message(Trigger.Request()))
         assert spin_until(ex, lambda: sim["status"][-1].sim_time < 0.5, 5, proc), \
@@ -651,7 +653,7 @@ def test_planner_node_survives_any_bytes_on_its_services_and_still_plans(ros_env
         assert spin_until(ex, client.service_is_ready, 120, proc), log.read_text()
         # The raw writer reaches the server: a valid request from it is planned and published.
         with request_writer(node, PlanJump, "/plan_jump") as writer:
-            writer.wait_matched()
+            writer.wait_matched(settle=0.5)
             writer.publish(serialize_message(PlanJump.Request(height=0.05)))
             assert spin_until(ex, lambda: published, 60, proc), log.read_text()
         # An unknown jump type: a request that decodes is refused at once, not solved.
