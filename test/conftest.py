@@ -79,7 +79,7 @@ def group_of(path):
 
 
 def pytest_ignore_collect(collection_path, config):
-    """`-m unit` (or sim, ros) alone: files of another group are not even imported.
+    """`-m unit` (or sim, ros, timing) alone: files without such tests are not even imported.
 
     They would be deselected after their import (rclpy, MuJoCo, ...: about 2 s of CPU in each
     pytest-xdist worker); the tests selected are the same.
@@ -87,6 +87,9 @@ def pytest_ignore_collect(collection_path, config):
     group = group_of(collection_path) if collection_path.suffix == ".py" else None
     wanted = (config.getoption("markexpr", "") or "").strip()
     if group and wanted in GROUP_NAMES and group != wanted:
+        return True
+    # `-m timing` alone (the second pass of make test): only the files that mark a test so.
+    if group and wanted == "timing" and "mark.timing" not in collection_path.read_text():
         return True
     return None
 
