@@ -5,7 +5,10 @@ PYTHON := $(VENV)/bin/python
 # Parallel tests (pytest-xdist). More workers than cores pay: the ROS tests mostly wait.
 # --dist loadgroup keeps the tests that share a module fixture on one worker (test/conftest.py).
 JOBS   ?= 3
-PYTEST := $(PYTHON) -m pytest -q -ra -n $(JOBS) --dist loadgroup --no-loadscope-reorder
+# The unit tests only compute: one worker per core (a third one builds the shared NLPs again).
+FAST_JOBS ?= 2
+XDIST  := --dist loadgroup --no-loadscope-reorder
+PYTEST := $(PYTHON) -m pytest -q -ra -n $(JOBS) $(XDIST)
 # DDS stays on this machine; every test holds a ROS domain of its own (test/conftest.py).
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export MUJOCO_GL ?= egl
@@ -24,7 +27,7 @@ test: setup
 	$(PYTHON) -m pytest -q -ra -m timing test && exit $$status
 
 test-fast: setup
-	$(PYTEST) -m unit test
+	$(PYTHON) -m pytest -q -ra -n $(FAST_JOBS) $(XDIST) -m unit test
 
 test-sim: setup
 	$(PYTEST) -m sim test
