@@ -19,6 +19,11 @@ from pathlib import Path
 
 import pytest
 
+try:
+    from _pytest.nodeid import NodeId
+except ImportError:  # pytest < 9: the node id is `_nodeid`, which pytest-xdist sets
+    NodeId = None
+
 TEST_DIR = Path(__file__).resolve().parent
 ROOT = TEST_DIR.parent
 
@@ -46,12 +51,16 @@ _FILES = {
 }
 GROUPS = {name: group for group, names in _FILES.items() for name in names}
 
-# Started first, longest first (about 30..130 s each): under pytest-xdist no long file is left
-# running alone at the end. Only the order changes.
+# Started first, longest first (the test groups that run on one worker, about 20..100 s of
+# wall time each under make test): under pytest-xdist no long one is left running alone at
+# the end. Only the order changes.
 LONGEST_FIRST = (
-    "test_sweep_orphans", "test_node_params", "test_sweep", "test_ros2_cli", "test_service_load",
-    "test_e2e", "test_cdr_fuzz", "test_bag_crash", "test_plan_gate", "test_outputs",
-    "test_planner_node", "test_planner_cli", "test_sim_cli", "test_bag", "test_quadruped",
+    "test_sweep_orphans", "test_quadruped", "test_sweep", "test_node_params",
+    "test_planner_formulations", "test_e2e", "test_kinodynamic", "test_cdr_fuzz", "test_sim_cli",
+    "test_plan_gate", "test_ros2_cli", "test_outputs", "test_bag", "test_readme_client",
+    "test_planner_cache", "test_service", "test_planner_cli", "test_sim_jump", "test_library",
+    "test_planner_node", "test_planner_rolling", "test_sim_balance", "test_input_limits",
+    "test_bag_crash", "test_service_load",
 )
 
 # The helpers in test/ (and test modules that others import) import from any group's folder.
@@ -67,6 +76,22 @@ def group_of(path):
     if path.parent.name in GROUP_NAMES and path.parent.parent == TEST_DIR:
         return path.parent.name
     return GROUPS.get(path.stem)
+
+
+def pytest_ignore_collect(collection_path, config):
+    """`-m unit` (or sim, ros, timing) alone: files without such tests are not even imported.
+
+    They would be deselected after their import (rclpy, MuJoCo, ...: about 2 s of CPU in each
+    pytest-xdist worker); the tests selected are the same.
+    """
+    group = group_of(collection_path) if collection_path.suffix == ".py" else None
+    wanted = (config.getoption("markexpr", "") or "").strip()
+    if group and wanted in GROUP_NAMES and group != wanted:
+        return True
+    # `-m timing` alone (the second pass of make test): only the files that mark a test so.
+    if group and wanted == "timing" and "mark.timing" not in collection_path.read_text():
+        return True
+    return None
 
 
 @pytest.hookimpl(tryfirst=True)  # before -m deselects and before pytest-xdist reads the marks
@@ -85,19 +110,45 @@ def pytest_collection_modifyitems(config, items):
             f"in test/conftest.py"), stacklevel=2)
     if config.pluginmanager.hasplugin("xdist"):
         for item in items:
-            if _shares_a_module_fixture(item):
-                # --dist loadgroup: tests that share one stay on one worker, built once.
+            # --dist loadgroup: tests that share module fixtures stay on one worker, which
+            # builds them once; tests of one module that share none (say, those of a
+            # planner_node and those of a sim_node) may run on two. All the tests of a unit
+            # module share a worker: they share the planners and plans their module (or
+            # test_planner_support) caches per process, and each worker that ran one of them
+            # would build its NLPs again (about 1-2 s each).
+            shared = _module_fixtures(item)
+            if group_of(item.path) == "unit":
                 item.add_marker(pytest.mark.xdist_group(item.path.stem))
+            elif shared:
+                item.add_marker(pytest.mark.xdist_group(f"{item.path.stem}:{'+'.join(shared)}"))
     rank = {name: n for n, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.stem, len(rank)))  # stable
 
 
-def _shares_a_module_fixture(item):
+class _GroupIds:
+    """--dist loadgroup under pytest >= 9: the group in the node id the controller sees.
+
+    pytest-xdist's worker appends "@group" to `item._nodeid`, and the controller schedules by
+    the node ids the worker reports. pytest >= 9 keeps the node id in `item._id` instead, so
+    without this every test was a scope of its own: a module fixture was built once per
+    worker that ran one of its tests.
+    """
+
+    @pytest.hookimpl(trylast=True)  # after the worker has named the groups
+    def pytest_collection_modifyitems(self, items):
+        for item in items:
+            suffixed = getattr(item, "_nodeid", None)
+            if isinstance(suffixed, str) and suffixed != item.nodeid:
+                item._id = NodeId.parse(suffixed)
+
+
+def _module_fixtures(item):
+    """The names of the class-, module- or package-scoped fixtures `item` uses (sorted)."""
     info = getattr(item, "_fixtureinfo", None)
     if info is None:
-        return False
-    return any(defs[-1].scope in ("class", "module", "package")
-               for name in info.names_closure if (defs := info.name2fixturedefs.get(name)))
+        return []
+    return sorted(name for name in info.names_closure if (defs := info.name2fixturedefs.get(
+        name)) and defs[-1].scope in ("class", "module", "package"))
 
 
 class DomainPool:
@@ -143,6 +194,8 @@ _process_domain = contextlib.ExitStack()
 
 
 def pytest_configure(config):
+    if hasattr(config, "workerinput") and NodeId is not None:
+        config.pluginmanager.register(_GroupIds(), "srb_jump_group_ids")
     if hasattr(config, "workerinput") or config.getoption("dist", "no") == "no":
         # A ROS process that a test starts without a domain of its own lands in this
         # process's domain, not in domain 0 with every other run.
@@ -167,10 +220,20 @@ def ros_domain_module():
         yield domain
 
 
+def _child_env(domain):
+    env = dict(os.environ)
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(domain),
+               PYTHONUNBUFFERED="1")
+    return env
+
+
 @pytest.fixture
 def ros_env(ros_domain):
     """Environment for a child ROS process: loopback discovery, this test's domain."""
-    env = dict(os.environ)
-    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(ros_domain),
-               PYTHONUNBUFFERED="1")
-    return env
+    return _child_env(ros_domain)
+
+
+@pytest.fixture(scope="module")
+def ros_env_module(ros_domain_module):
+    """Environment for a child ROS process that a module's tests share (its module domain)."""
+    return _child_env(ros_domain_module)

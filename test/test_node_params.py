@@ -65,27 +65,65 @@ class Remote:
         return self.log.read_text() if self.log.exists() else ""
 
 
+# One planner_node and one sim_node serve the module's tests; each test gets a client node of
+# its own and starts from the nodes' start-up values (set back if a test before changed them).
+PLANNER_DEFAULTS = (("formulation", "condensed"), ("solver", "fatrop"), ("time_limit_s", 2.0))
+SIM_DEFAULTS = (("real_time_factor", 1.0), ("publish_rate", 100.0), ("status_rate", 10.0),
+                ("rearm", True))
+
+
+@pytest.fixture(scope="module")
+def planner_node(ros_env_module, tmp_path_factory):
+    log = tmp_path_factory.mktemp("planner_node") / "planner_node.log"
+    with ros_process(PLANNER, ros_env_module, log) as proc:
+        yield proc, log
+
+
+@pytest.fixture(scope="module")
+def sim_node(ros_env_module, tmp_path_factory):
+    log = tmp_path_factory.mktemp("sim_node") / "sim_node.log"
+    with ros_process(SIM, ros_env_module, log) as proc:
+        yield proc, log
+
+
+def restore(remote, defaults):
+    """Set back every parameter of `defaults` that differs (in order: fatrop needs condensed)."""
+    for name, value in defaults:
+        if remote.get(name) != [value]:
+            result = remote.set(name, value)
+            assert result.successful, (name, value, result.reason)
+    assert remote.get(*(name for name, _ in defaults)) == [value for _, value in defaults]
+
+
 @pytest.fixture
-def planner(ros_env, ros_domain, tmp_path):
-    log = tmp_path / "planner_node.log"
-    with ros_process(PLANNER, ros_env, log) as proc, \
-            ros_node("params_test_planner_client", ros_domain) as (node, executor):
+def planner(planner_node, ros_domain_module):
+    proc, log = planner_node
+    with ros_node("params_test_planner_client", ros_domain_module) as (node, executor):
         remote = Remote("planner_node", proc, log, node, executor)
         remote.ready()
+        restore(remote, PLANNER_DEFAULTS)
         remote.client = node.create_client(PlanJump, "/plan_jump")
         yield remote
 
 
 @pytest.fixture
-def sim(ros_env, ros_domain, tmp_path):
-    log = tmp_path / "sim_node.log"
-    with ros_process(SIM, ros_env, log) as proc, \
-            ros_node("params_test_sim_client", ros_domain) as (node, executor):
+def sim(sim_node, ros_domain_module):
+    from srb_jump_planner.robot import load_robot
+
+    proc, log = sim_node
+    with ros_node("params_test_sim_client", ros_domain_module) as (node, executor):
         remote = Remote("sim_node", proc, log, node, executor)
         remote.ready()
         remote.status = []
         node.create_subscription(SimStatus, "/sim/status", remote.status.append, 50)
-        assert spin_until(executor, lambda: remote.status, 30, proc), remote.text()
+        stand = load_robot("wheel_biped").stand_height.default
+        restore(remote, SIM_DEFAULTS + (("stand_height", stand),))
+        reset = node.create_client(Trigger, "/sim/reset")
+        assert call_service(executor, reset, Trigger.Request(), 20, proc).success
+        node.destroy_client(reset)
+        assert spin_until(executor, lambda: remote.status and remote.status[-1].mode ==
+                          "STANDING" and remote.status[-1].stand_height == pytest.approx(stand)
+                          and not remote.status[-1].armed_plan_id, 30, proc), remote.text()
         yield remote
 
 
@@ -209,6 +247,44 @@ def test_planner_start_up_overrides_are_used_and_bad_ones_stop_it(ros_env, ros_d
         assert "Traceback" not in run.stderr
         for word in words:
             assert word in run.stderr, (bad, run.stderr)
+
+
+# ------------------------------------------------------------------- upstream ros2 param
+def ros2_cli(env):
+    """The venv's `ros2` and its environment, or skip when ros2cli is not installed there."""
+    ros2 = ROOT / ".venv" / "bin" / "ros2"
+    probe = subprocess.run([sys.executable, "-c", "import ros2cli, ros2param"],
+                           capture_output=True, text=True)
+    if not ros2.exists() or probe.returncode != 0:
+        pytest.skip("the upstream ros2 CLI is not installed in .venv "
+                    "(../shared/ros2cli/install.sh .venv installs it)")
+    env = dict(env)
+    env.setdefault("AMENT_PREFIX_PATH", str(ROOT / ".venv"))
+    return [str(ros2)], env
+
+
+def test_ros2_param_get_and_set(planner, ros_env_module):
+    ros2, env = ros2_cli(ros_env_module)
+
+    def param(*args):
+        # Without a daemon every call spins its whole --spin-time for discovery: a short one,
+        # once more while the node is not found yet.
+        for _ in range(10):
+            run = subprocess.run(ros2 + ["param", *args, "--no-daemon", "--spin-time", "2"],
+                                 env=env, capture_output=True, text=True, timeout=60)
+            out = run.stdout + run.stderr
+            if "Node not found" not in out:
+                return out
+        return out
+
+    assert "String value is: fatrop" in param("get", "/planner_node", "solver")
+    out = param("set", "/planner_node", "solver", "bogus")
+    assert "Setting parameter failed" in out and "ipopt" in out and "fatrop" in out, out
+    assert "Setting parameter failed" in param("set", "/planner_node", "robot", "quadruped")
+    assert "Set parameter successful" in param("set", "/planner_node", "solver", "ipopt")
+    assert "String value is: ipopt" in param("get", "/planner_node", "solver")
+    assert spin_until(planner.executor, lambda: plan(
+        planner, height=0.10, dry_run=True).trajectory.solver == "ipopt", 30, planner.proc)
 
 
 # ---------------------------------------------------------------------------- sim_node
@@ -347,41 +423,3 @@ def test_jump_result_reaches_a_late_subscriber(sim):
     infos = sim.node.get_publishers_info_by_topic("/jump_result")
     assert [i.qos_profile.durability for i in infos] == [DurabilityPolicy.TRANSIENT_LOCAL]
     assert infos[0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
-
-
-# ------------------------------------------------------------------- upstream ros2 param
-def ros2_cli(env):
-    """The venv's `ros2` and its environment, or skip when ros2cli is not installed there."""
-    ros2 = ROOT / ".venv" / "bin" / "ros2"
-    probe = subprocess.run([sys.executable, "-c", "import ros2cli, ros2param"],
-                           capture_output=True, text=True)
-    if not ros2.exists() or probe.returncode != 0:
-        pytest.skip("the upstream ros2 CLI is not installed in .venv "
-                    "(../shared/ros2cli/install.sh .venv installs it)")
-    env = dict(env)
-    env.setdefault("AMENT_PREFIX_PATH", str(ROOT / ".venv"))
-    return [str(ros2)], env
-
-
-def test_ros2_param_get_and_set(planner, ros_env):
-    ros2, env = ros2_cli(ros_env)
-
-    def param(*args):
-        # Without a daemon every call spins its whole --spin-time for discovery: a short one,
-        # once more while the node is not found yet.
-        for _ in range(10):
-            run = subprocess.run(ros2 + ["param", *args, "--no-daemon", "--spin-time", "2"],
-                                 env=env, capture_output=True, text=True, timeout=60)
-            out = run.stdout + run.stderr
-            if "Node not found" not in out:
-                return out
-        return out
-
-    assert "String value is: fatrop" in param("get", "/planner_node", "solver")
-    out = param("set", "/planner_node", "solver", "bogus")
-    assert "Setting parameter failed" in out and "ipopt" in out and "fatrop" in out, out
-    assert "Setting parameter failed" in param("set", "/planner_node", "robot", "quadruped")
-    assert "Set parameter successful" in param("set", "/planner_node", "solver", "ipopt")
-    assert "String value is: ipopt" in param("get", "/planner_node", "solver")
-    assert spin_until(planner.executor, lambda: plan(
-        planner, height=0.10, dry_run=True).trajectory.solver == "ipopt", 30, planner.proc)
