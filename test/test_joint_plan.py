@@ -8,14 +8,12 @@ import csv
 import dataclasses
 import functools
 import json
-import shutil
-import subprocess
 
 import mujoco
 import numpy as np
 import pytest
 from reference_plan import reference_plan
-from test_planner_support import DEFAULT, FORWARD, TURN, plan
+from test_planner_support import DEFAULT, FORWARD, TURN, plan, run_c_program
 
 from srb_jump_planner import export
 from srb_jump_planner.joint_plan import attach_joints, joint_names, joint_trajectory
@@ -358,9 +356,6 @@ def test_bad_joint_blocks_and_messages_name_the_field():
 
 
 def test_c_headers_hold_the_joint_arrays(tmp_path):
-    gcc = shutil.which("gcc")
-    if gcc is None:
-        pytest.fail("gcc is required to check the exported C header")
     p = planned("quadruped", "forward")
     joints = p.joints
     export.write_c_header(p, tmp_path / "plan.h")
@@ -368,8 +363,7 @@ def test_c_headers_hold_the_joint_arrays(tmp_path):
                                            [[0.10, 0.30, 0.0], [0.08, 0.0, 1.57]],
                                            [0.02, 0.1, 0.5])
     (tmp_path / "lib.h").write_text(library)
-    main = tmp_path / "main.c"
-    main.write_text(
+    lines = run_c_program(
         '#include <stdio.h>\n#include "plan.h"\n#include "lib.h"\n'
         "int main(void) {\n"
         "  int k, j;\n"
@@ -381,14 +375,7 @@ def test_c_headers_hold_the_joint_arrays(tmp_path):
         "             srb_jump_plan_joint_velocity[k][j], srb_jump_plan_joint_effort[k][j]);\n"
         '  printf("%.17g %s\\n", srb_jump_library_joint_effort[1][3][2],\n'
         "         srb_jump_library_joint_names[SRB_JUMP_LIBRARY_JOINT_FRONT_LEFT_HIP]);\n"
-        "  return 0;\n}\n")
-    exe = tmp_path / "main"
-    build = subprocess.run([gcc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic",
-                            "-o", str(exe), str(main)], capture_output=True, text=True,
-                           cwd=tmp_path)
-    assert build.returncode == 0, build.stderr
-    lines = subprocess.run([str(exe)], capture_output=True, text=True,
-                           check=True).stdout.splitlines()
+        "  return 0;\n}\n", tmp_path).splitlines()
     n_joints, n_library, name = lines[0].split()
     assert int(n_joints) == int(n_library) == 12 and name == "rear_right_knee"
     values = np.array([[float(v) for v in line.split()] for line in lines[1:-1]])

@@ -101,6 +101,22 @@ def test_forward_kinematics_of_the_joint_angles_gives_the_contact_points(name, r
         assert point == pytest.approx([nominal[0], nominal[1], 0.0], abs=1e-6)
 
 
+def worst_torque_ratio(plan, joints, robot):
+    """Largest |τ_j| / limit_j over the stance knots, τ = Jᵀf of the plan's forces.
+
+    joints: (N+1, J_legs) leg angles in leg order (the NLP's KnotArrays.joints).
+    """
+    legs = leg_kinematics(robot)
+    spans = joint_spans(legs)
+    worst = 0.0
+    for i, leg in enumerate(legs):
+        for k in stance_knots(plan, i):
+            rot = rotation_zyx(plan.euler[k])
+            tau = leg.joint_torques(joints[k, spans[i]], rot.T @ plan.forces[k - 1, i], rot)
+            worst = max(worst, float(np.max(np.abs(tau) / leg.torque_limits)))
+    return worst
+
+
 @pytest.mark.parametrize("name, request_", CASES)
 def test_joint_torques_and_angles_stay_within_the_motor_limits(name, request_):
     plan, arrays = solved(name, request_)
@@ -108,16 +124,10 @@ def test_joint_torques_and_angles_stay_within_the_motor_limits(name, request_):
     legs = leg_kinematics(r)
     spans = joint_spans(legs)
     margin = config().kinodynamic.joint_margin
-    worst = 0.0
     for i, leg in enumerate(legs):
-        for k in stance_knots(plan, i):
-            rot = rotation_zyx(arrays.euler[k])
-            tau = leg.joint_torques(arrays.joints[k, spans[i]], rot.T @ plan.forces[k - 1, i],
-                                    rot)
-            worst = max(worst, np.max(np.abs(tau) / leg.torque_limits))
         q = arrays.joints[1:, spans[i]]
         assert np.all(q >= leg.lower + margin - 1e-6) and np.all(q <= leg.upper - margin + 1e-6)
-    assert 0.1 < worst <= 1.0 + 1e-6
+    assert 0.1 < worst_torque_ratio(plan, arrays.joints, r) <= 1.0 + 1e-6
 
 
 @pytest.mark.parametrize("request_", ["turn", "half_turn"])
@@ -197,16 +207,7 @@ def test_a_jump_that_presses_on_a_motor_limit_plans_within_it():
     spec = p.create_spec(height=0.20, forward=0.30)
     plan = p.solve(spec)
     arrays = p.prepare(spec).last_arrays
-    legs = leg_kinematics(robot)
-    spans = joint_spans(legs)
-    worst = 0.0
-    for i, leg in enumerate(legs):
-        for k in stance_knots(plan, i):
-            rot = rotation_zyx(arrays.euler[k])
-            tau = leg.joint_torques(arrays.joints[k, spans[i]], rot.T @ plan.forces[k - 1, i],
-                                    rot)
-            worst = max(worst, np.max(np.abs(tau) / leg.torque_limits))
-    assert 0.99 < worst <= 1.0 + 1e-6
+    assert 0.99 < worst_torque_ratio(plan, arrays.joints, robot) <= 1.0 + 1e-6
 
 
 def test_fatrop_detects_the_stages_with_their_own_sizes():
@@ -307,21 +308,9 @@ def test_force_headroom_keeps_forces_and_torques_below_the_limits():
         plan = p.solve(spec)
         assert plan.metrics.rise == pytest.approx(0.20, abs=1e-6)
         peaks.append(plan.forces[..., 2].max())
-        legs = leg_kinematics(r)
-        q = plan.joints.position
-        names = plan.joints.names
-        ratio = 0.0
-        for k in range(1, plan.n_knots + 1):
-            rot = rotation_zyx(plan.euler[k])
-            for i, leg in enumerate(legs):
-                if not plan.in_contact[k - 1, i]:
-                    continue
-                cols = [names.index(n) for n in leg.joint_names]
-                tau = leg.joint_torques(q[k, cols], rot.T @ plan.forces[k - 1, i], rot)
-                ratio = max(ratio, float(np.max(np.abs(np.asarray(tau).ravel())
-                                                / leg.torque_limits)))
+        joints = p.prepare(spec).last_arrays.joints
         limit = 1.0 - (0.2 if p is roomy else 0.0)
-        assert ratio <= limit + 1e-6
+        assert worst_torque_ratio(plan, joints, r) <= limit + 1e-6
         assert peaks[-1] <= limit * r.max_normal_force + 1e-6
     # This jump needs the full normal force without headroom; with it the plan stays lower.
     assert peaks[1] < peaks[0] - 1.0

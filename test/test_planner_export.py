@@ -2,13 +2,11 @@
 
 import csv
 import json
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
-from test_planner_support import DEFAULT, TURN, plan
+from test_planner_support import DEFAULT, TURN, plan, run_c_program
 
 from srb_jump_planner import export
 from srb_jump_planner.plan import (
@@ -121,13 +119,9 @@ def test_csv_has_one_row_per_knot(tmp_path):
 
 
 def test_c_header_compiles_and_holds_the_sizes(tmp_path):
-    gcc = shutil.which("gcc")
-    if gcc is None:
-        pytest.fail("gcc is required to check the exported C header")
     p = plan(DEFAULT)
     export.write_c_header(p, tmp_path / "plan.h")
-    main = tmp_path / "main.c"
-    main.write_text(
+    out = run_c_program(
         '#include <stdio.h>\n#include "plan.h"\n'
         "int main(void) {\n"
         '  printf("%d %d %d %.17g %.17g %.17g %d %d\\n", SRB_JUMP_PLAN_N_KNOTS,\n'
@@ -136,13 +130,7 @@ def test_c_header_compiles_and_holds_the_sizes(tmp_path):
         "         srb_jump_plan_forces[0][SRB_JUMP_PLAN_CONTACT_RIGHT_WHEEL][2],\n"
         "         (int)srb_jump_plan_phase_index[SRB_JUMP_PLAN_N_KNOTS - 1],\n"
         "         (int)(sizeof srb_jump_plan_forces / sizeof(double)));\n"
-        "  return 0;\n}\n")
-    exe = tmp_path / "main"
-    build = subprocess.run([gcc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic",
-                            "-o", str(exe), str(main)], capture_output=True, text=True,
-                           cwd=tmp_path)
-    assert build.returncode == 0, build.stderr
-    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
+        "  return 0;\n}\n", tmp_path).split()
     n, c = p.n_knots, p.n_contacts
     assert int(out[0]) == n and int(out[1]) == c and int(out[2]) == n + 1
     assert float(out[3]) == p.dt

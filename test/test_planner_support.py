@@ -6,6 +6,8 @@ and solved plans instead of building its own. No tests live here.
 
 import dataclasses
 import functools
+import shutil
+import subprocess
 
 import numpy as np
 
@@ -148,3 +150,22 @@ def seed_residuals(p, inertia_body, mass):
         for name, r in res.items():
             out[name] = max(out[name], float(np.abs(r).max()))
     return out
+
+
+def run_c_program(source, folder):
+    """Compile `source` (C99, every warning an error) in `folder` and run it: its stdout.
+
+    The headers it includes are expected in `folder`. A machine without gcc fails the test.
+    """
+    import pytest
+
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        pytest.fail("gcc is required to check the exported C header")
+    main, exe = folder / "main.c", folder / "main"
+    main.write_text(source)
+    build = subprocess.run([gcc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic",
+                            "-o", str(exe), str(main)], capture_output=True, text=True,
+                           cwd=folder)
+    assert build.returncode == 0, build.stderr
+    return subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
