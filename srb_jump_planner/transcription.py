@@ -23,6 +23,7 @@ Numbers come in as typed records too: the guess and the tracking reference as a
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 from types import SimpleNamespace
 
 import casadi as ca
@@ -162,12 +163,13 @@ class Transcription:
         """Append constraint rows (a list of formulation.Rows) in order."""
         self.g_rows.extend(rows)
 
-    @property
+    @cached_property
     def nlp(self):
         """The casadi NLP dict {x, p, f, g}.
 
         Common subexpressions are merged first: the per-knot rotation matrices appear in
-        several constraint families, and merging them shortens the derivative graphs.
+        several constraint families, and merging them shortens the derivative graphs. Merged
+        once: the solver and its fallback are built from the same dict.
         """
         return {"x": self.w, "p": self.p, "f": ca.cse(self.cost), "g": ca.cse(self.g)}
 
