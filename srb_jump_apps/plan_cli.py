@@ -128,6 +128,8 @@ def run(args):
             lateral=args.lateral, yaw=args.yaw, stand_height=args.stand_height,
             push_duration=args.push_duration, flight_duration=args.flight_duration,
             landing_duration=args.landing_duration)
+        # The first plan of its kind on this machine compiles its NLP (compiled_nlp).
+        planner.prepare(spec)
         plan = planner.solve(spec, repeat=args.repeat)
         plan = attach_joints(plan, robot)   # the files carry the joints
         first_request = time.perf_counter() - t0

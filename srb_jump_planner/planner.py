@@ -15,9 +15,11 @@ import uuid
 import casadi as ca
 import numpy as np
 
+from . import compiled_nlp
 from .dynamics import SrbModel
 from .errors import InfeasibleError, SolverError
 from .joint_plan import attach_joints
+from .kinematics import leg_kinematics
 from .plan import JumpPlan, PhaseSpan, PlanMetrics, PlanRobot, SolverInfo, Takeoff
 from .reference import make_schedule, reference_motion
 from .schedule import PHASES, Phase
@@ -102,13 +104,18 @@ def solver_options(config, solver, equality, deadline=None, formulation=None):
 
 
 class _BuiltNlp:
-    """One transcription with its solver Function and the last solution.
+    """One transcription with its solver Functions and the last solution.
 
-    last: None, or the last solution's x and lam_g (for warm starts); last_arrays: its
-    KnotArrays (with the joint angles of a kinodynamic plan).
+    The solvers evaluate the NLP's compiled functions when the cache holds them
+    (compiled_nlp; `compiled` is then the cache entry's folder), else CasADi's interpreted
+    ones, compiled into the cache on the way when `compile_missing`, the mode is "auto" and
+    a C compiler is present (`progress(message)` hears about it). last: None, or the last
+    solution's x and lam_g (for warm starts); last_arrays: its KnotArrays (with the joint
+    angles of a kinodynamic plan).
     """
 
-    def __init__(self, model, config, solver, formulation, schedule, weights):
+    def __init__(self, model, config, solver, formulation, schedule, weights, progress=None,
+                 compile_missing=True):
         t0 = time.perf_counter()
         legs = {}
         if formulation == "kinodynamic":
@@ -116,35 +123,102 @@ class _BuiltNlp:
                         joint_rate_weight=config.kinodynamic.joint_rate_weight,
                         reach_margin=config.kinodynamic.reach_margin,
                         force_headroom=config.kinodynamic.force_headroom)
-        self.transcription = TRANSCRIPTIONS[formulation](
-            model, schedule.phase_index, schedule.in_contact, weights=weights,
-            max_tilt=float(np.radians(config.max_tilt_deg)) if model.attitude else None,
-            rolling_weight=config.rolling_weight, **legs)
-        tr = self.transcription
-        self.deadline = Deadline(tr.w.shape[0], tr.g.shape[0], tr.p.shape[0])
-        self.solver = self._build(config, solver)
+        settings = dict(max_tilt=float(np.radians(config.max_tilt_deg)) if model.attitude
+                        else None, rolling_weight=config.rolling_weight, **legs)
         # The fallback is built now too: a request that needs it must not pay for a build.
         fallback = config.fallback_solver
-        self.fallback = self._build(config, fallback) if fallback not in (None, solver) \
-            else None
+        names = [solver] + ([fallback] if fallback not in (None, solver) else [])
+        self.compiled = None
+        key, entry, mode = None, None, compiled_nlp.mode()
+        if mode != "off":
+            key = compiled_nlp.nlp_key(
+                model.robot, _legs_fingerprint(model.robot),
+                dict(formulation=formulation, attitude=model.attitude,
+                     phase_index=np.asarray(schedule.phase_index).tolist(),
+                     in_contact=np.asarray(schedule.in_contact).tolist(),
+                     weights=weights.as_tuple() if weights is not None else None,
+                     expand=bool(config.expand), **settings),
+                names, compiled_nlp.compiler() or "")
+            entry = compiled_nlp.load(key, names, model.robot, model)
+        if entry is None:
+            self.transcription = TRANSCRIPTIONS[formulation](
+                model, schedule.phase_index, schedule.in_contact, weights=weights, **settings)
+        else:
+            self.transcription = entry.transcription
+        tr = self.transcription
+        self.deadline = Deadline(tr.sizes["w"], tr.sizes["g"], tr.sizes["p"])
+        if entry is None:
+            solvers = {name: self._build(config, name) for name in names}
+            if mode == "auto" and compile_missing and self._compilable(names, progress):
+                entry = self._compile(key, solvers, names, model, progress)
+        if entry is not None:
+            solvers = {name: self._load(config, name, entry.libraries[name]) for name in names}
+            self.compiled = entry.folder
+        self.solver = solvers[solver]
+        self.fallback = solvers.get(fallback) if len(names) > 1 else None
         self.setup_time_s = time.perf_counter() - t0
         self.last = None
         self.last_arrays = None
 
+    def _options(self, config, solver):
+        tr = self.transcription
+        return solver_options(config, solver, tr.equality, self.deadline, tr.name)
+
     def _build(self, config, solver):
         tr = self.transcription
         return ca.nlpsol(f"jump_{tr.name}_{solver}", solver, tr.nlp,
-                         solver_options(config, solver, tr.equality, self.deadline, tr.name))
+                         self._options(config, solver))
+
+    def _load(self, config, solver, library):
+        """The solver on the compiled functions of `library`.
+
+        fatrop gets the stage structure the interpreted NLP had
+        (`Transcription.stage_structure`).
+        """
+        tr = self.transcription
+        options = {**self._options(config, solver), "expand": False}
+        if solver == "fatrop":
+            options.update(structure_detection="manual", **tr.stage_structure)
+        return ca.nlpsol(f"jump_{tr.name}_{solver}", solver, str(library), options)
+
+    def _compilable(self, names, progress):
+        if compiled_nlp.compiler() is None:
+            (progress or compiled_nlp.warn)(
+                "no C compiler found (cc, gcc or $CC): the NLP stays interpreted")
+            return False
+        # fatrop on compiled functions needs the stages given; the seed's NLP has none.
+        return "fatrop" not in names or self.transcription.stage_structure is not None
+
+    def _compile(self, key, solvers, names, model, progress):
+        tr = self.transcription
+        say = progress or compiled_nlp.warn
+        say(f"compiling the {tr.name} jump NLP ({' + '.join(names)}, "
+            f"{tr.sizes['w']} variables) for this machine, once: about a minute; later "
+            f"runs load it from {compiled_nlp.cache_dir()}")
+        t0 = time.perf_counter()
+        if compiled_nlp.compile_nlp(key, tr, solvers, names[0], say) is None:
+            return None
+        entry = compiled_nlp.load(key, names, model.robot, model)
+        if entry is not None:
+            say(f"compiled in {time.perf_counter() - t0:.0f} s")
+        return entry
 
     @property
     def n_variables(self):
         """Number of decision variables."""
-        return int(self.transcription.w.shape[0])
+        return self.transcription.sizes["w"]
 
     @property
     def n_constraints(self):
         """Number of constraint rows."""
-        return int(self.transcription.g.shape[0])
+        return self.transcription.sizes["g"]
+
+
+def _legs_fingerprint(robot):
+    """The numbers of a robot's leg kinematics ("" without an MJCF model)."""
+    if getattr(robot, "mj_model", None) is None:
+        return ""
+    return repr(leg_kinematics(robot))
 
 
 class JumpPlanner:
@@ -159,8 +233,16 @@ class JumpPlanner:
     """
 
     def __init__(self, robot, config, solver=None, formulation=None, model=None,
-                 build_default=True):
-        """Create the planner and build the NLP of the default vertical jump."""
+                 build_default=True, progress=None, compile=True):
+        """Create the planner and build the NLP of the default vertical jump.
+
+        compile: whether `prepare` compiles an NLP the cache of compiled NLPs does not hold
+        yet (compiled_nlp; about a minute, once per machine). A request never waits for a
+        compile: `solve` builds what it lacks interpreted. progress(message): where a
+        compile is reported (default: stderr).
+        """
+        self.progress = progress
+        self.compile = bool(compile)
         solver = config.solver if solver is None else solver
         formulation = config.formulation if formulation is None else formulation
         model = config.model if model is None else model
@@ -184,8 +266,11 @@ class JumpPlanner:
         """Validated JumpSpec for this planner's robot and config (see JumpSpec.create)."""
         return JumpSpec.create(self.robot, self.config, **kwargs)
 
-    def prepare(self, spec):
+    def prepare(self, spec, compile=None):
         """Build (or fetch) the NLP for `spec`; returns it.
+
+        compile: compile it into the cache if it is not there (default: the planner's
+        `compile`).
 
         The cost weights are baked into the NLP as constants (faster solves than weights as
         parameters), so a request with other weights than the config's builds once more.
@@ -200,7 +285,8 @@ class JumpPlanner:
             self._built.popitem(last=False)
         schedule = make_schedule(self.robot, spec)
         self._built[key] = _BuiltNlp(self.model, self.config, self.solver_name,
-                                     self.formulation, schedule, spec.weights)
+                                     self.formulation, schedule, spec.weights, self.progress,
+                                     self.compile if compile is None else compile)
         return self._built[key]
 
     @staticmethod
@@ -241,7 +327,7 @@ class JumpPlanner:
         if not isinstance(spec, JumpSpec):
             raise TypeError("spec must be a JumpSpec (use JumpSpec.create)")
         built_before = self._key(spec) in self._built
-        nlp = self.prepare(spec)
+        nlp = self.prepare(spec, compile=False)
         tr = nlp.transcription
         refusal = tr.request_refusal(spec)
         if refusal is not None:

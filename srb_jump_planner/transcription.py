@@ -80,6 +80,21 @@ class KnotArrays:
     integration: str = SEMI_IMPLICIT    # how the positions follow (dynamics)
 
 
+def _symbolic(value, depth=0):
+    """Whether a value is or holds a CasADi expression (SX/MX)."""
+    if isinstance(value, (ca.SX, ca.MX)):
+        return True
+    if depth > 3:
+        return False
+    if isinstance(value, dict):
+        return any(_symbolic(v, depth + 1) for v in value.values())
+    if isinstance(value, (list, tuple)):
+        return any(_symbolic(v, depth + 1) for v in value)
+    if isinstance(value, SimpleNamespace):
+        return any(_symbolic(v, depth + 1) for v in vars(value).values())
+    return _symbolic(value.expr, depth + 1) if isinstance(value, fm.Rows) else False
+
+
 class Transcription:
     """Common part: parameters, row collection, result extraction."""
 
@@ -136,8 +151,15 @@ class Transcription:
         self.lbg = np.concatenate([r.lb for r in self.g_rows])
         self.ubg = np.concatenate([r.ub for r in self.g_rows])
         self.equality = [e for r in self.g_rows for e in r.equality]
+        # (family, first row, end) per row block, so that row_indices needs no expressions.
+        self.row_spans, start = [], 0
         for r in self.g_rows:
-            self.families[r.family] = self.families.get(r.family, 0) + r.expr.shape[0]
+            n = r.expr.shape[0]
+            self.families[r.family] = self.families.get(r.family, 0) + n
+            self.row_spans.append((r.family, start, start + n))
+            start += n
+        self.sizes = {"w": int(self.w.shape[0]), "g": int(self.g.shape[0]),
+                      "p": int(self.p.shape[0])}
         out = self._knot_arrays
         self.extract = ca.Function("extract", [self.w, self.p],
                                    [ca.horzcat(*out[k]).T for k in self._array_names],
@@ -230,13 +252,37 @@ class Transcription:
 
     def row_indices(self, family):
         """Indices into g of the rows of one constraint family."""
-        out, start = [], 0
-        for r in self.g_rows:
-            n = r.expr.shape[0]
-            if r.family == family:
-                out.extend(range(start, start + n))
-            start += n
+        out = [i for name, start, end in self.row_spans if name == family
+               for i in range(start, end)]
         return np.array(out, dtype=int)
+
+    def runtime_copy(self):
+        """This transcription without its expressions: what solving and reading plans need.
+
+        The layouts, bounds, row spans and the numeric Functions (`extract`, `leg_loads`)
+        stay; the symbols (w, p, g, the cost, the rows' expressions) go, so that the copy
+        pickles small (compiled_nlp caches it beside the NLP's compiled functions).
+        """
+        copy = object.__new__(type(self))
+        copy.__dict__.update({k: v for k, v in vars(self).items() if not _symbolic(v)})
+        return copy
+
+    @property
+    def stage_structure(self):
+        """The stage sizes {N, nx, nu, ng} (lists of N+1) fatrop needs for a compiled NLP.
+
+        None for a transcription without stages (the seed's). The rows are in stage order:
+        stage k's gap (x_k+1 - f(x_k, u_k)), then the rows on (x_k, u_k); stage N's rows
+        on x_N last.
+        """
+        starts = getattr(self, "_stage_rows_start", None)
+        if starts is None:
+            return None
+        ends = [start for start in starts[1:]] + [self.sizes["g"]]
+        gaps = [self.xlays[k + 1].size for k in range(self.n)] + [0]
+        return {"N": self.n, "nx": [lay.size for lay in self.xlays],
+                "nu": [lay.size for lay in self.ulays] + [0],
+                "ng": [end - start - gap for start, end, gap in zip(starts, ends, gaps)]}
 
     def pack_params(self, spec, schedule, reference, initial):
         """Numeric parameter vector for one request.
@@ -421,7 +467,11 @@ class CondensedTranscription(Transcription):
         if self.n_wheels:
             self.add(fm.final_wheels(last["wheels"]))
 
+    def _n_rows(self):
+        return sum(r.expr.shape[0] for r in self.g_rows)
+
     def _build(self):
+        self._stage_rows_start = []
         self.modes = [self.wheel_modes(k) for k in range(self.n)]
         # One layout per knot: fatrop takes stages of different sizes.
         self.xlays = [self._state_layout(k) for k in range(self.n + 1)]
@@ -453,6 +503,7 @@ class CondensedTranscription(Transcription):
                 omega_dot, rate_res = None, None
                 nxt = dict(pos=pos, vel=vel, **extra)
             # Stage k: gap first, then rows on (x_k, u_k) only.
+            self._stage_rows_start.append(self._n_rows())
             size = self.xlays[k + 1].size
             gap = xs[k + 1] - self.xlays[k + 1].join(**nxt)
             self.add([fm.Rows("dynamics", gap, np.zeros(size), np.zeros(size))])
@@ -482,6 +533,7 @@ class CondensedTranscription(Transcription):
             accs.append(acc)
             omega_dots.append(omega_dot if omega_dot is not None else ca.SX.zeros(3))
         last = states[self.n]
+        self._stage_rows_start.append(self._n_rows())
         self._state_rows(self.n, last)
         self.add(fm.final_rest_state(last, self.gp["goal_pos"], self.gp["goal_euler"]))
         self._final_rows(last)

@@ -71,7 +71,8 @@ class PlannerNode(Node):
         config = config.with_(**{name: used[name] for name in LIVE})
         robot = self.robot = load_robot(used["robot"])
         finalize(self, PARAMS, used)
-        self.planner = JumpPlanner(robot, config)
+        # The first start on a machine compiles the NLP (compiled_nlp), with progress here.
+        self.planner = JumpPlanner(robot, config, progress=self.get_logger().info)
         prepare_joints(robot)   # the first answer's joint trajectory is not slower
         self.service = self.make_service(self.planner, config)
         self.config = config  # the config the planner in service was built with
@@ -118,7 +119,8 @@ class PlannerNode(Node):
         if all(getattr(wanted, n) == getattr(config, n) for n in LIVE):
             return
         try:
-            planner = JumpPlanner(self.robot, wanted)
+            # No compile while serving: an NLP the cache lacks runs interpreted.
+            planner = JumpPlanner(self.robot, wanted, compile=False)
         except Exception as exc:  # noqa: BLE001 - keep serving with the old planner
             self.get_logger().error(f"{wanted.solver}/{wanted.formulation} could not be built "
                                     f"({exc}); keeping {config.solver}/{config.formulation}")

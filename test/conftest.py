@@ -1,9 +1,10 @@
 """Shared fixtures and the test groups.
 
 Every test file is in one group, a marker: `unit` (the planner core; no MuJoCo simulation, no
-ROS process; fast), `sim` (the MuJoCo simulation, sweeps, `srb-jump sim`) or `ros` (ROS nodes,
-rclpy, DDS). A file's group is its folder (test/unit, test/sim, test/ros), else its entry in
-GROUPS, so `pytest -m unit` selects the same tests wherever the files are.
+ROS process; fast), `sim` (the MuJoCo simulation, sweeps, `srb-jump sim`, and the compiled
+NLP, whose tests run the C compiler) or `ros` (ROS nodes, rclpy, DDS). A file's group is its
+folder (test/unit, test/sim, test/ros), else its entry in GROUPS, so `pytest -m unit` selects
+the same tests wherever the files are.
 
 Every ROS process of a test runs on loopback in a ROS domain that no other test holds at the
 same time, in this run (pytest-xdist workers included) or in another run on this machine.
@@ -41,6 +42,7 @@ _FILES = {
         "test_custom_robot", "test_outputs", "test_plan_gate", "test_quadruped",
         "test_sim_balance", "test_sim_cli", "test_sim_jump", "test_sim_model", "test_sweep",
         "test_sweep_orphans",
+        "test_compiled_nlp",    # not a simulation, but as slow: it runs the C compiler
     ),
     "ros": (
         "test_bag", "test_bag_crash", "test_cdr_fuzz", "test_e2e", "test_joint_trajectory_topic",
@@ -68,6 +70,9 @@ sys.path[:0] = [str(TEST_DIR), *(str(TEST_DIR / group) for group in GROUP_NAMES)
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("MUJOCO_GL", "egl")
+# The interpreted NLP everywhere (child processes included): a compile takes about a minute
+# per NLP; test_compiled_nlp.py tests the compiled one in a cache folder of its own.
+os.environ["SRB_JUMP_COMPILED_NLP"] = "off"
 
 
 def group_of(path):
