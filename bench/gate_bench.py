@@ -26,6 +26,11 @@ from srb_jump_planner.planner import JumpPlanner  # noqa: E402
 from srb_jump_planner.planner_config import load_planner_config  # noqa: E402
 from srb_jump_planner.robot import load_robot  # noqa: E402
 
+# The interpreted NLP, as the figures in RESULTS.md were measured: these benchmarks build
+# NLPs of many settings, and each would compile once (bench/compiled_bench.py measures
+# the compiled one).
+os.environ.setdefault("SRB_JUMP_COMPILED_NLP", "off")
+
 REQUESTS = [dict(height=h, forward=f) for h in (0.08, 0.14, 0.20) for f in (0.0, 0.15, 0.30)] + [
     dict(height=0.10, yaw=1.57), dict(height=0.08, lateral=0.10), dict(height=0.10, forward=-0.2)]
 

@@ -13,6 +13,7 @@ iterations and the ratio kinodynamic / condensed, and per robot the median of th
 """
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -27,6 +28,11 @@ from srb_jump_planner.errors import InfeasibleError, SolverError  # noqa: E402
 from srb_jump_planner.planner import JumpPlanner  # noqa: E402
 from srb_jump_planner.planner_config import load_planner_config  # noqa: E402
 from srb_jump_planner.robot import load_robot  # noqa: E402
+
+# The interpreted NLP, as the figures in RESULTS.md were measured: these benchmarks build
+# NLPs of many settings, and each would compile once (bench/compiled_bench.py measures
+# the compiled one).
+os.environ.setdefault("SRB_JUMP_COMPILED_NLP", "off")
 
 FORMULATIONS = ("condensed", "kinodynamic")
 FLOOR = 2.0   # kinodynamic / condensed, median hot solve time

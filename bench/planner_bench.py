@@ -40,6 +40,11 @@ from srb_jump_planner.planner import JumpPlanner  # noqa: E402
 from srb_jump_planner.planner_config import load_planner_config  # noqa: E402
 from srb_jump_planner.robot import load_robot  # noqa: E402
 
+# The interpreted NLP, as the figures in RESULTS.md were measured: these benchmarks build
+# NLPs of many settings, and each would compile once (bench/compiled_bench.py measures
+# the compiled one).
+os.environ.setdefault("SRB_JUMP_COMPILED_NLP", "off")
+
 COMBOS = (("fatrop", "condensed"), ("ipopt", "condensed"), ("ipopt", "seed"))
 KNOT_SCALES = (0.5, 1.0, 2.0, 4.0)   # of the config's knots: N = 25, 50, 100, 200 by default
 RESULTS = ROOT / "bench" / "RESULTS.md"

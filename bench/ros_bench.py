@@ -283,7 +283,9 @@ def main(argv=None):
     parser.add_argument("--write", action="store_true",
                         help=f"rewrite the '{SECTION}' section of bench/RESULTS.md")
     args = parser.parse_args(argv)
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    # The interpreted NLP, as recorded; bench/compiled_bench.py measures the compiled one.
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               SRB_JUMP_COMPILED_NLP=os.environ.get("SRB_JUMP_COMPILED_NLP", "off"))
     env.setdefault("ROS_DOMAIN_ID", "44")
     os.environ.update(env)
     import rclpy

@@ -54,6 +54,7 @@ Counterfactuals (each changes one thing; the tables are printed the same way):
 """
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -74,6 +75,11 @@ from srb_jump_planner.planner import JumpPlanner  # noqa: E402
 from srb_jump_planner.planner_config import FORMULATIONS, load_planner_config  # noqa: E402
 from srb_jump_planner.robot import load_robot  # noqa: E402
 from srb_jump_planner.rotation import rotation_zyx  # noqa: E402
+
+# The interpreted NLP, as the figures in RESULTS.md were measured: these benchmarks build
+# NLPs of many settings, and each would compile once (bench/compiled_bench.py measures
+# the compiled one).
+os.environ.setdefault("SRB_JUMP_COMPILED_NLP", "off")
 
 # (robot, stand height [m] or None for the robot's default, height [m], forward [m])
 CASES = [
