@@ -44,7 +44,9 @@ READY = {"planner_node": "[planner_node]: ready", "sim_node": "[sim_node]: ready
 @pytest.fixture
 def cli_env(ros_env, tmp_path):
     """A fresh shell's environment: nothing of ROS but this test's domain and loopback."""
-    keep = ("HOME", "LANG", "ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "PYTHONUNBUFFERED")
+    # SRB_JUMP_COMPILED_NLP: the tests' interpreted NLP (test/conftest.py), not a compile.
+    keep = ("HOME", "LANG", "ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "PYTHONUNBUFFERED",
+            "SRB_JUMP_COMPILED_NLP")
     env = {k: ros_env[k] for k in keep if k in ros_env}
     env.update(PATH="/usr/bin:/bin", ROS_LOG_DIR=str(tmp_path / "ros_log"))
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
