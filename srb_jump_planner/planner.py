@@ -151,14 +151,26 @@ class _BuiltNlp:
             solvers = {name: self._build(config, name) for name in names}
             if mode == "auto" and compile_missing and self._compilable(names, progress):
                 entry = self._compile(key, solvers, names, model, progress)
+        self._fallback_library = None
         if entry is not None:
-            solvers = {name: self._load(config, name, entry.libraries[name]) for name in names}
+            # A compiled fallback loads in tens of milliseconds: on its first use.
+            solvers = {solver: self._load(config, solver, entry.libraries[solver])}
+            if len(names) > 1:
+                self._fallback_library = (config, fallback, entry.libraries[fallback])
             self.compiled = entry.folder
         self.solver = solvers[solver]
-        self.fallback = solvers.get(fallback) if len(names) > 1 else None
+        self._fallback = solvers.get(fallback) if len(names) > 1 else None
         self.setup_time_s = time.perf_counter() - t0
         self.last = None
         self.last_arrays = None
+
+    @property
+    def fallback(self):
+        """The fallback solver's Function (None: no fallback)."""
+        if self._fallback is None and self._fallback_library is not None:
+            self._fallback = self._load(*self._fallback_library)
+            self._fallback_library = None
+        return self._fallback
 
     def _options(self, config, solver):
         tr = self.transcription
