@@ -57,6 +57,9 @@ push:
   # reaches the plan's apex, so that an overshooting push does not carry on [s]. 0 releases
   # at the take-off knot only. Semi-implicit plans keep their early release (JumpState).
   apex_release_window: 0.03
+  # Solver of the force QP: daqp (dual active set, exact, ~10x faster here) or osqp
+  # (operator splitting to 1e-5; the forces differ from daqp's by its tolerance).
+  qp_solver: osqp
 
 flight:
   # Legs go to the posture of the plan's touchdown, re-solved for the current base pitch so

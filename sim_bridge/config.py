@@ -13,6 +13,7 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
+from sim_bridge.control.force_qp import SOLVERS as QP_SOLVERS
 from sim_bridge.plan_gate import EQUATIONS, GateLimits
 from srb_jump_planner.resources import config_path
 from srb_jump_planner.safe_io import load_yaml, short
@@ -57,6 +58,7 @@ class PushConfig:
     hip_pitch_kp: float
     hip_pitch_kd: float
     apex_release_window: float
+    qp_solver: str              # the force QP's solver, one of force_qp.SOLVERS
 
 
 @dataclass(frozen=True)
@@ -128,6 +130,9 @@ class ResultConfig:
     apex_tolerance_min: float
     landing_tolerance: float
 
+
+# Text values: the names a key allows.
+_CHOICES = {"push.qp_solver": QP_SOLVERS}
 
 _SECTIONS = {"balance": BalanceConfig, "push": PushConfig, "flight": FlightConfig,
              "landing": LandingConfig, "stance": StanceConfig, "fall": FallConfig,
@@ -206,7 +211,7 @@ def _frozen(value, kind):
     """A checked YAML value as a field of type `kind`: lists become tuples of floats."""
     if isinstance(value, list):
         return tuple(float(v) for v in value)
-    if isinstance(value, bool):
+    if isinstance(value, (bool, str)):
         return value
     return int(value) if kind in (int, "int") else float(value)
 
@@ -216,6 +221,12 @@ def _checked(base, value, where):
     if isinstance(base, bool):
         if not isinstance(value, bool):
             raise ValueError(f"sim config: {where} must be true or false")
+        return value
+    if isinstance(base, str):
+        allowed = _CHOICES.get(where, ())
+        if not isinstance(value, str) or (allowed and value not in allowed):
+            raise ValueError(f"sim config: {where}={short(value)} is not one of "
+                             f"{', '.join(allowed)}")
         return value
     if isinstance(base, list):
         if not isinstance(value, (list, tuple)) or len(value) != len(base):

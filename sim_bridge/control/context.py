@@ -56,7 +56,7 @@ class ControlContext:
         # The wheels' force limit along the heading is the one the planner and the gate use.
         f_roll = [robot.max_rolling_force if c.rolls else np.inf for c in robot.contacts]
         qp = ForceQP(robot.n_contacts, robot.friction, robot.max_normal_force, f_roll,
-                     pc.w_force, pc.w_torque, pc.w_plan)
+                     pc.w_force, pc.w_torque, pc.w_plan, solver=pc.qp_solver)
         rng = robot.stand_height
         return cls(model=model, data=rm.data, rm=rm, robot=robot, qp=qp,
                    ctrl_mass=robot.mass, ctrl_inertia=robot.inertia_matrix, n_sub=n_sub,

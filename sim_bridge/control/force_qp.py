@@ -1,17 +1,98 @@
-"""The contact-force QP (OSQP): forces that best produce a desired wrench about the CoM."""
+"""The contact-force QP: forces that best produce a desired wrench about the CoM.
+
+Two solvers: DAQP (the default, a dual active-set method: exact on these few variables, about
+10x faster than OSQP here) and OSQP (operator splitting, to its tolerance). Both keep one
+workspace for the run and get new numbers every tick. bench/qp_bench.py compares them and
+other dense solvers on the QPs of recorded jumps.
+"""
 
 import time
 
 import numpy as np
-import osqp
 import scipy.sparse as sp
 
 from srb_jump_planner import contact as ct
-from srb_jump_planner.rotation import skew
 
 # Constraint rows of contact i start at ROWS_PER_CONTACT i: friction pyramid, normal force,
 # rolling force.
 FRICTION_ROWS, NORMAL_ROW, ROLLING_ROW, ROWS_PER_CONTACT = slice(0, 4), 4, 5, 6
+SOLVERS = ("daqp", "osqp")
+
+
+class OsqpSolver:
+    """OSQP with a fixed sparsity pattern: only the values of P, q, A, l, u change."""
+
+    name = "osqp"
+
+    def __init__(self, a_dense, lo, up):
+        import osqp
+
+        nv = a_dense.shape[1]
+        # CSC order of the upper triangle of P (column-major) and of A's non-zeros.
+        cols, rws = [], []
+        for j in range(nv):
+            for i in range(j + 1):
+                rws.append(i)
+                cols.append(j)
+        self.p_order = (np.array(rws), np.array(cols))
+        a_mat = sp.csc_matrix(a_dense)
+        a_coo = a_mat.tocoo()
+        order = np.lexsort((a_coo.row, a_coo.col))
+        self.a_order = (a_coo.row[order], a_coo.col[order])
+        self.solver = osqp.OSQP()
+        self.solver.setup(P=sp.csc_matrix(np.triu(np.ones((nv, nv)))), q=np.zeros(nv),
+                          A=a_mat, l=lo, u=up, verbose=False, eps_abs=1e-5, eps_rel=1e-5,
+                          polishing=False, warm_starting=True, max_iter=400,
+                          adaptive_rho=True)
+
+    def solve(self, p, q, a, lo, up):
+        """(x or None, status text) of the QP min x'Px/2 + q'x, lo <= A x <= up."""
+        self.solver.update(Px=p[self.p_order], q=q, Ax=a[self.a_order], l=lo, u=up)
+        res = self.solver.solve(raise_error=False)
+        return res.x, res.info.status
+
+
+class DaqpSolver:
+    """DAQP on the dense problem; rows with equal bounds are equalities (a swing contact)."""
+
+    name = "daqp"
+    STATUS = {1: "solved", 2: "solved (soft constraints violated)", -1: "infeasible",
+              -2: "cycling", -3: "unbounded", -4: "iteration limit", -5: "not convex",
+              -6: "initial working set overdetermined"}
+
+    def __init__(self, a_dense, lo, up):
+        import daqp
+
+        nv = a_dense.shape[1]
+        self.model = daqp.Model()
+        self.model.setup(np.eye(nv), np.zeros(nv), a_dense.copy(), up.copy(), lo.copy(),
+                         self._sense(lo, up))
+        self._bounds = (lo, up)
+
+    @staticmethod
+    def _sense(lo, up):
+        return np.where(lo == up, 5, 0).astype(np.int32)
+
+    def solve(self, p, q, a, lo, up):
+        """(x or None, status text) of the QP min x'Px/2 + q'x, lo <= A x <= up."""
+        if lo is not self._bounds[0] or up is not self._bounds[1]:
+            # The bounds are cached per contact pattern (ForceQP.bounds): an identity check
+            # tells a new pattern, and its equality rows.
+            self._bounds = (lo, up)
+            self.model.update(H=p, f=q, A=a, bupper=up, blower=lo, sense=self._sense(lo, up))
+        else:
+            self.model.update(H=p, f=q, A=a)
+        x, _, flag, _ = self.model.solve()
+        return (x if flag > 0 else None), self.STATUS.get(flag, f"exit flag {flag}")
+
+
+def make_solver(name, a_dense, lo, up):
+    """The QP solver `name` (one of SOLVERS) set up on the constraint rows' pattern."""
+    if name == "daqp":
+        return DaqpSolver(a_dense, lo, up)
+    if name == "osqp":
+        return OsqpSolver(a_dense, lo, up)
+    raise ValueError(f"force QP: solver '{name}' is not one of {', '.join(SOLVERS)}")
 
 
 class ForceQP:
@@ -24,9 +105,12 @@ class ForceQP:
 
     The constraint rows are the kernel's expressions evaluated on unit forces: each is linear
     in f, so its value on the j-th unit force is its coefficient of f_j.
+    solver: "daqp" or "osqp" (`SOLVERS`).
     """
 
-    def __init__(self, n_contacts, mu, f_max, f_roll, w_force, w_torque, w_plan):
+    def __init__(self, n_contacts, mu, f_max, f_roll, w_force, w_torque, w_plan, solver="daqp"):
+        if solver not in SOLVERS:
+            raise ValueError(f"force QP: solver '{solver}' is not one of {', '.join(SOLVERS)}")
         self.c = n_contacts
         self.mu, self.f_max = mu, f_max
         self.f_roll = np.broadcast_to(np.asarray(f_roll, dtype=float), (n_contacts,)).copy()
@@ -36,6 +120,19 @@ class ForceQP:
         # Wrench of the forces: their sum (constant here) and their moments (set per tick).
         self.wrench_map = np.zeros((6, nv))
         self.wrench_map[0:3] = np.tile(np.eye(3), n_contacts)
+        # The moment rows are the skew matrices of the lever arms r_i, side by side:
+        # wrench_map[3 + a, 3 i + b] = sign * r_i[component].
+        rows, cols, comp, sign = [], [], [], []
+        for i in range(n_contacts):
+            for a, b, k, s in ((0, 1, 2, -1.0), (0, 2, 1, 1.0), (1, 0, 2, 1.0),
+                               (1, 2, 0, -1.0), (2, 0, 1, -1.0), (2, 1, 0, 1.0)):
+                rows.append(3 + a)
+                cols.append(3 * i + b)
+                comp.append(3 * i + k)
+                sign.append(s)
+        self._moment_at = (np.array(rows), np.array(cols))
+        self._moment_of = np.array(comp)
+        self._moment_sign = np.array(sign)
         self.plan_hessian = w_plan * np.eye(nv)
         # unit[i, a, j]: component a of contact i's force when f is the j-th unit vector.
         unit = np.eye(nv).reshape(n_contacts, 3, nv)
@@ -45,50 +142,43 @@ class ForceQP:
         rows[:, NORMAL_ROW] = ct.normal_force(self.unit)
         rows[:, ROLLING_ROW] = ct.rolling_force(self.unit, (1.0, 1.0))  # pattern; set per tick
         self.a_dense = rows.reshape(ROWS_PER_CONTACT * n_contacts, nv)
-        self.a_mat = sp.csc_matrix(self.a_dense)
         self.rolling_rows = self.a_dense[ROLLING_ROW::ROWS_PER_CONTACT]  # a view
-        p0 = sp.csc_matrix(np.triu(np.ones((nv, nv))))
-        self.p_triu_idx = np.triu_indices(nv)
-        # CSC order of the upper triangle: column-major.
-        cols, rws = [], []
-        for j in range(nv):
-            for i in range(j + 1):
-                rws.append(i)
-                cols.append(j)
-        self.p_order = (np.array(rws), np.array(cols))
-        # CSC order of A's non-zeros.
-        a_coo = self.a_mat.tocoo()
-        order = np.lexsort((a_coo.row, a_coo.col))
-        self.a_order = (a_coo.row[order], a_coo.col[order])
+        # Where the rolling rows hold the heading's x and y components.
+        c = np.arange(n_contacts)
+        self._rolling_x = (ROLLING_ROW + ROWS_PER_CONTACT * c, 3 * c)
+        self._rolling_y = (ROLLING_ROW + ROWS_PER_CONTACT * c, 3 * c + 1)
         n_rows = self.a_dense.shape[0]
         self.no_bounds = (np.full(n_rows, -np.inf), np.zeros(n_rows))
         self._bounds = {}
-        self.solver = osqp.OSQP()
-        self.solver.setup(P=p0, q=np.zeros(nv), A=self.a_mat, l=self.no_bounds[0],
-                          u=self.no_bounds[1],
-                          verbose=False, eps_abs=1e-5, eps_rel=1e-5, polishing=False,
-                          warm_starting=True, max_iter=400, adaptive_rho=True)
+        self._amat = self.wrench_map.copy()
+        self.solver = make_solver(solver, self.a_dense, *self.no_bounds)
         self.last_us = 0.0
         self.last_status = ""
 
-    def solve(self, r_list, b, f_plan, in_contact, psi, f_min):
-        """Forces (C x 3) that best produce the wrench b = [force; torque about the CoM]."""
-        amat = self.wrench_map.copy()
-        for i, r in enumerate(r_list):
-            amat[3:6, 3 * i:3 * i + 3] = skew(r)
+    def problem(self, r_list, b, f_plan, in_contact, psi, f_min):
+        """(P, q, A, l, u) of the tick: min f'Pf/2 + q'f, l <= A f <= u (dense, P symmetric).
+
+        A is this object's `a_dense` (its rolling rows set to the heading psi); l and u are
+        shared per contact pattern (`bounds`): read them, do not change them.
+        """
+        amat = self._amat
+        amat[self._moment_at] = self._moment_sign * np.ravel(r_list)[self._moment_of]
         aw = amat.T * self.w
         p = 2.0 * (aw @ amat + self.plan_hessian)
         q = -2.0 * (aw @ b + self.w_plan * f_plan.reshape(-1))
         # The rolling direction is the measured heading: its row is set per tick.
-        self.rolling_rows[:] = ct.rolling_force(self.unit, ct.heading(psi))
+        hx, hy = ct.heading(psi)
+        self.a_dense[self._rolling_x] = hx
+        self.a_dense[self._rolling_y] = hy
         lo, up = self.bounds(in_contact, f_min)
+        return p, q, self.a_dense, lo, up
+
+    def solve(self, r_list, b, f_plan, in_contact, psi, f_min):
+        """Forces (C x 3) that best produce the wrench b = [force; torque about the CoM]."""
+        p, q, a, lo, up = self.problem(r_list, b, f_plan, in_contact, psi, f_min)
         t0 = time.perf_counter()
-        self.solver.update(Px=p[self.p_order], q=q,
-                           Ax=self.a_dense[self.a_order], l=lo, u=up)
-        res = self.solver.solve(raise_error=False)
+        x, self.last_status = self.solver.solve(p, q, a, lo, up)
         self.last_us = (time.perf_counter() - t0) * 1e6
-        self.last_status = res.info.status
-        x = res.x
         if x is None or not np.all(np.isfinite(x)):
             x = f_plan.reshape(-1)
         return np.asarray(x).reshape(self.c, 3)
