@@ -59,7 +59,7 @@ push:
   apex_release_window: 0.03
   # Solver of the force QP: daqp (dual active set, exact, ~10x faster here) or osqp
   # (operator splitting to 1e-5; the forces differ from daqp's by its tolerance).
-  qp_solver: osqp
+  qp_solver: daqp
 
 flight:
   # Legs go to the posture of the plan's touchdown, re-solved for the current base pitch so
