@@ -12,6 +12,8 @@ of rows) with `+ - * /` only, so one text serves both: `parts` and `vector`/`mat
 at the edges. The quaternion helpers are numeric only (MuJoCo state and messages).
 """
 
+import math
+
 import casadi as ca
 import numpy as np
 
@@ -274,3 +276,40 @@ def skew(v):
 def wrap_angle(a):
     """Angle(s) wrapped to [-π, π)."""
     return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+# ---- one value at a time, per control tick ------------------------------------------------
+# The functions above on one vector, with the math module on floats: the same numbers, without
+# the per-call cost of NumPy's scalar machinery (a few microseconds each at 1 kHz).
+
+def quat_to_euler_zyx_single(q):
+    """`quat_to_euler_zyx` of one unit quaternion (w, x, y, z) -> array (3,)."""
+    w, x, y, z = (float(c) for c in q)
+    sp = 2 * (w * y - z * x)
+    return np.array([math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
+                     math.asin(min(1.0, max(-1.0, sp))),
+                     math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))])
+
+
+def _quat_single(e):
+    """`euler_zyx_to_quat` of one set of ZYX angles, as a tuple of floats."""
+    r, p, y = (float(a) / 2 for a in e)
+    cr, sr = math.cos(r), math.sin(r)
+    cp, sp = math.cos(p), math.sin(p)
+    cy, sy = math.cos(y), math.sin(y)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
+def attitude_error_single(euler_des, euler):
+    """`attitude_error` of one pair of ZYX angle sets -> array (3,)."""
+    a = _quat_single(euler_des)
+    w, x, y, z = _quat_single(euler)
+    b = (w, -x, -y, -z)
+    e = (a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+         a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+         a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+         a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0])
+    if e[0] < 0:
+        return np.array([-2.0 * e[1], -2.0 * e[2], -2.0 * e[3]])
+    return np.array([2.0 * e[1], 2.0 * e[2], 2.0 * e[3]])

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from srb_jump_planner.rotation import quat_to_euler_zyx
+from srb_jump_planner.rotation import quat_to_euler_zyx_single
 
 
 @dataclass
@@ -49,36 +49,49 @@ class Estimator:
         self.rm = robot_model
         self.noise = noise
         self.rng = rng
+        n = len(robot_model.joint_qpos)
+        # One draw per tick of every noise term, in the order they were drawn one by one
+        # (the same numbers: the generator's normals are a plain sequence), each scaled by its
+        # standard deviation: angular momentum, base rate, base velocity, joint positions,
+        # joint velocities, base attitude, CoM, CoM velocity.
+        sizes = (3, 3, 3, n, n, 3, 3, 3)
+        sigma = (0.01 * noise * 0.1, 0.01 * noise, 0.005 * noise, 0.0005 * noise,
+                 0.01 * noise, 0.002 * noise, 0.001 * noise, 0.005 * noise)
+        self._sigma = np.repeat(sigma, sizes)
+        self._cuts = np.cumsum(sizes)[:-1]
+        self._dq = np.zeros(3)
+        self._quat = np.zeros(4)
 
     def update(self, model, data):
         """(Measurement, Truth) of the current state."""
-        rm, noise = self.rm, self.noise
+        rm = self.rm
+        b = rm.base_body
         mujoco.mj_subtreeVel(model, data)
         qpos = data.qpos.copy()
         qvel = data.qvel.copy()
-        com = data.subtree_com[rm.base_body].copy()
-        vcom = data.subtree_linvel[rm.base_body].copy()
-        angmom = data.subtree_angmom[rm.base_body].copy()
-        n_joints = len(rm.joint_qpos)
-        if noise > 0:
-            rn = self.rng.normal
-            angmom += rn(0, 0.01 * noise * 0.1, 3)
-            qvel[3:6] += rn(0, 0.01 * noise, 3)
-            qvel[0:3] += rn(0, 0.005 * noise, 3)
-            qpos[rm.joint_qpos] += rn(0, 0.0005 * noise, n_joints)
-            qvel[rm.joint_dof] += rn(0, 0.01 * noise, n_joints)
-            dq = rn(0, 0.002 * noise, 3)
-            quat = qpos[3:7].copy()
+        com = data.subtree_com[b].copy()
+        vcom = data.subtree_linvel[b].copy()
+        angmom = data.subtree_angmom[b].copy()
+        rot = data.xmat[b].reshape(3, 3).copy()
+        true_euler = quat_to_euler_zyx_single(data.qpos[3:7])
+        truth = Truth(com=com.copy(), vcom=vcom.copy(), euler=true_euler,
+                      omega=rot @ data.qvel[3:6])
+        euler = true_euler
+        if self.noise > 0:
+            d_mom, d_rate, d_vel, d_q, d_v, dq, d_com, d_vcom = np.split(
+                self.rng.normal(0.0, self._sigma), self._cuts)
+            angmom += d_mom
+            qvel[3:6] += d_rate
+            qvel[0:3] += d_vel
+            qpos[rm.joint_qpos] += d_q
+            qvel[rm.joint_dof] += d_v
+            quat = self._quat
+            quat[:] = qpos[3:7]
             mujoco.mju_quatIntegrate(quat, dq, 1.0)
             qpos[3:7] = quat
-            com += rn(0, 0.001 * noise, 3)
-            vcom += rn(0, 0.005 * noise, 3)
-        rot = data.xmat[rm.base_body].reshape(3, 3).copy()
-        true_euler = quat_to_euler_zyx(data.qpos[3:7])
-        truth = Truth(com=data.subtree_com[rm.base_body].copy(),
-                      vcom=data.subtree_linvel[rm.base_body].copy(),
-                      euler=true_euler, omega=rot @ data.qvel[3:6])
+            com += d_com
+            vcom += d_vcom
+            euler = quat_to_euler_zyx_single(quat)
         meas = Measurement(qpos=qpos, qvel=qvel, com=com, vcom=vcom, angmom=angmom,
-                           euler=quat_to_euler_zyx(qpos[3:7]) if noise > 0 else true_euler,
-                           omega=rot @ qvel[3:6], rot=rot)
+                           euler=euler, omega=rot @ qvel[3:6], rot=rot)
         return meas, truth
