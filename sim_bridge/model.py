@@ -92,6 +92,8 @@ class RobotModel:
         self.contact_geoms = [leg.geom for leg in self.legs]
         self.contact_bodies = [leg.body for leg in self.legs]
         self.radii = np.array([leg.radius for leg in self.legs])
+        # Each contact point is its sphere's lowest point: the body origin less its radius.
+        self._contact_drop = np.array([[0.0, 0.0, leg.radius] for leg in self.legs])
         # Actuated joints in actuator order: the order of every torque vector.
         joints = [int(m.actuator_trnid[a, 0]) for a in range(m.nu)]
         self.joint_names = [m.joint(j).name for j in joints]
@@ -134,7 +136,9 @@ class RobotModel:
 
     def contact_points(self, data=None):
         """World contact points (C x 3) of the current state."""
-        return self.kin.contact_points(self.data if data is None else data)
+        # Kinematics.contact_points, on all contacts at once (the same numbers).
+        d = self.data if data is None else data
+        return d.xpos[self.contact_bodies] - self._contact_drop
 
     def composite_inertia(self, data=None):
         """Total mass and composite inertia about the CoM (world frame) of the current state."""

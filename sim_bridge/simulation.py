@@ -102,6 +102,7 @@ class Simulation:
         self.last_log = []
         self.rng = np.random.default_rng(self.perturb.seed)
         self.estimator = Estimator(self.rm, self.perturb.noise, self.rng)
+        self._tau_min = -self.rm.ctrl_limit
         self._gate = None
         self.reset(self.default_height)
 
@@ -194,9 +195,8 @@ class Simulation:
         """One control tick: estimate, control, then physics for control_dt."""
         self._estimate()
         self._control()
-        self.data.ctrl[self.rm.act] = self.tau
-        for _ in range(self.n_sub):
-            mujoco.mj_step(self.model, self.data)
+        self.data.ctrl[:] = self.tau  # actuator order
+        mujoco.mj_step(self.model, self.data, self.n_sub)
 
     def step_for(self, seconds):
         """Advance `seconds` of simulated time."""
@@ -289,7 +289,8 @@ class Simulation:
         step = self.cfg.balance.height_rate * self.n_sub * self.model.opt.timestep
         h = self.setpoint.height
         h += min(step, max(-step, self.stand_height - h))
-        self.setpoint = replace(self.setpoint, height=h)
+        if h != self.setpoint.height:
+            self.setpoint = replace(self.setpoint, height=h)
         if self.mode in (Mode.STANDING, Mode.ARMED):
             self._arm_queued()
             self._apply(self.stance.balance(self._tick()))
@@ -301,7 +302,8 @@ class Simulation:
                 self._apply(cmd)
         if self.jump is not None:
             self._record()
-        self.tau = np.clip(self.tau, -self.rm.ctrl_limit, self.rm.ctrl_limit)
+        # np.clip's values, without its per-call overhead
+        self.tau = np.minimum(np.maximum(self.tau, self._tau_min), self.rm.ctrl_limit)
 
     def _tick(self):
         return Tick(time=self.time, meas=self.meas, truth=self.truth, setpoint=self.setpoint,

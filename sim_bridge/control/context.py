@@ -74,18 +74,19 @@ class ControlContext:
         """Ground reaction force on each contact now (world frame, N), keyed by contact name."""
         names, rm, data = self.robot.contact_names, self.rm, self.data
         out = {name: np.zeros(3) for name in names}
+        if not data.ncon:
+            return out
         f6 = np.zeros(6)
         floor = rm.floor_geom
-        for i in range(data.ncon):
-            con = data.contact[i]
-            geoms = (con.geom1, con.geom2)
-            if floor not in geoms:
-                continue
+        contacts = data.contact
+        geom, frame = contacts.geom, contacts.frame
+        for i in np.flatnonzero((geom == floor).any(axis=1)):
+            g1, g2 = int(geom[i, 0]), int(geom[i, 1])
             for k, g in enumerate(rm.contact_geoms):
-                if g in geoms:
+                if g == g1 or g == g2:
                     mujoco.mj_contactForce(self.model, data, i, f6)
-                    f = con.frame.reshape(3, 3).T @ f6[:3]
-                    if con.geom1 == g:  # force is on geom2 from geom1; we want on the contact
+                    f = frame[i].reshape(3, 3).T @ f6[:3]
+                    if g1 == g:  # force is on geom2 from geom1; we want on the contact
                         f = -f
                     out[names[k]] += f
         return out

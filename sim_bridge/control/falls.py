@@ -14,8 +14,6 @@ class FallDetector:
         tilt = self.cfg.max_tilt_flight if in_flight else self.cfg.max_tilt
         if abs(euler[0]) > tilt or abs(euler[1]) > tilt:
             return f"tilt roll={euler[0]:.2f} pitch={euler[1]:.2f} rad"
-        for i in range(data.ncon):
-            con = data.contact[i]
-            if self.base_geom in (con.geom1, con.geom2):
-                return "base touched the ground"
+        if data.ncon and (data.contact.geom == self.base_geom).any():
+            return "base touched the ground"
         return ""
