@@ -70,6 +70,18 @@ class Perturbation:
                 "noise": self.noise, "seed": self.seed}
 
 
+def fast_index(idx):
+    """`idx` (increasing integers) as a slice where it is a contiguous range, else as it is.
+
+    Indexing with a slice gives the same elements as with the integers, as a view and without
+    the cost of fancy indexing (about 1-3 us a time at 1 kHz).
+    """
+    idx = np.asarray(idx)
+    if idx.ndim == 1 and len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
+
+
 class RobotModel:
     """MuJoCo model of a robot description, with named indices and stand postures."""
 

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from sim_bridge.model import fast_index
 from srb_jump_planner.rotation import quat_to_euler_zyx_single
 
 
@@ -57,9 +58,12 @@ class Estimator:
         sizes = (3, 3, 3, n, n, 3, 3, 3)
         sigma = (0.01 * noise * 0.1, 0.01 * noise, 0.005 * noise, 0.0005 * noise,
                  0.01 * noise, 0.002 * noise, 0.001 * noise, 0.005 * noise)
+        # normal(0, s) is s times the standard normal: the same numbers, drawn in one call.
         self._sigma = np.repeat(sigma, sizes)
-        self._cuts = np.cumsum(sizes)[:-1]
-        self._dq = np.zeros(3)
+        ends = np.cumsum(sizes)
+        self._parts = [slice(int(a), int(b)) for a, b in zip(ends - sizes, ends)]
+        self._joint_qpos = fast_index(robot_model.joint_qpos)
+        self._joint_dof = fast_index(robot_model.joint_dof)
         self._quat = np.zeros(4)
 
     def update(self, model, data):
@@ -78,13 +82,14 @@ class Estimator:
                       omega=rot @ data.qvel[3:6])
         euler = true_euler
         if self.noise > 0:
-            d_mom, d_rate, d_vel, d_q, d_v, dq, d_com, d_vcom = np.split(
-                self.rng.normal(0.0, self._sigma), self._cuts)
+            z = self.rng.standard_normal(len(self._sigma))
+            z *= self._sigma
+            d_mom, d_rate, d_vel, d_q, d_v, dq, d_com, d_vcom = (z[p] for p in self._parts)
             angmom += d_mom
             qvel[3:6] += d_rate
             qvel[0:3] += d_vel
-            qpos[rm.joint_qpos] += d_q
-            qvel[rm.joint_dof] += d_v
+            qpos[self._joint_qpos] += d_q
+            qvel[self._joint_dof] += d_v
             quat = self._quat
             quat[:] = qpos[3:7]
             mujoco.mju_quatIntegrate(quat, dq, 1.0)

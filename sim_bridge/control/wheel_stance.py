@@ -6,6 +6,7 @@ import scipy.linalg
 
 from sim_bridge.control.context import Command
 from sim_bridge.control.stance import StanceController
+from sim_bridge.model import fast_index
 from srb_jump_planner.rotation import rot_z
 
 
@@ -27,6 +28,17 @@ class WheelStance(StanceController):
             np.full(len(leg.joints), -1.0 if c.nominal[1] > 0 else 1.0)
             for leg, c in zip(self.rm.legs, ctx.robot.contacts)])
         self._max_height = ctx.robot.leg_extension - 0.01
+        # Per-tick work: index views, preallocated state, the last gain and stand looked up.
+        nv = ctx.model.nv
+        self._x = np.zeros(2 * nv)              # LQR state [dq; dv]
+        self._dq = self._x[:nv]
+        self._wheel_qpos = fast_index(self.rm.wheel_qpos)
+        self._leg_qpos = fast_index(self.rm.leg_qpos)
+        self._leg_dof = fast_index(self.rm.leg_dof)
+        self._leg_act = fast_index(self.rm.leg_act)
+        self._wheel_act = fast_index(self.rm.wheel_act)
+        self._last_gains = (None, None)
+        self._last_stand = (None, None)
 
     # ---- standing --------------------------------------------------------------------
     def _leg_static_torque(self, qpos):
@@ -45,6 +57,19 @@ class WheelStance(StanceController):
 
     def gains(self, h):
         """LQR gain on the wheels (and the stand posture) for stand height h, cached per cm."""
+        if h == self._last_gains[0]:
+            return self._last_gains[1]
+        out = self._gains(h)
+        self._last_gains = (h, out)
+        return out
+
+    def _stand_legs(self, h, pitch):
+        """Leg joints of the stand (rm.stand), the last one kept: h holds for many ticks."""
+        if self._last_stand[0] != (h, pitch):
+            self._last_stand = ((h, pitch), self.rm.stand(h, pitch)[0])
+        return self._last_stand[1]
+
+    def _gains(self, h):
         ctx, rm = self.ctx, self.rm
         key = round(h * 100) / 100
         key = min(max(key, ctx.height_range[0]), ctx.height_range[1])
@@ -91,14 +116,14 @@ class WheelStance(StanceController):
         # d q_leg / d h for the roll correction
         h2 = min(key + 0.01, self._max_height)
         dqdh = (rm.stand(h2)[0] - q_legs) / (h2 - key)
-        out = {"K": kfull, "tau0": tau0, "q0": q0, "dqdh": dqdh,
+        out = {"K": kfull, "minus_K": -kfull, "tau0": tau0, "q0": q0, "dqdh": dqdh,
                "eig": float(np.max(np.abs(np.linalg.eigvals(ar - br @ k))))}
         self._gain_cache[key] = out
         return out
 
     def balance(self, tick, leg_kp=None, leg_kd=None, height=None, pitch_ref=0.0):
         """Wheel LQR for pitch, position, yaw; leg PD for height and roll."""
-        rm, sp = self.rm, tick.setpoint
+        sp = tick.setpoint
         bc = self.ctx.balance
         s = tick.meas
         m = self.ctx.model
@@ -109,36 +134,35 @@ class WheelStance(StanceController):
         key = (h, pitch_ref, sp.yaw_ref)
         if self._ref_cache[0] != key:
             # reference posture at the origin, and the CoM's offset from the base origin
-            q0 = rm.stand_qpos(h, yaw=sp.yaw_ref, pitch=pitch_ref, balanced=True)
+            q0 = self.rm.stand_qpos(h, yaw=sp.yaw_ref, pitch=pitch_ref, balanced=True)
             self._ref_cache = (key, q0, rot_z(sp.yaw_ref).T,
                                np.array([np.cos(sp.yaw_ref), np.sin(sp.yaw_ref)]))
         _, q0, rzt, heading = self._ref_cache
-        along = float(heading @ (sp.x_ref - s.com[:2]))
-        target_xy = s.com[:2] + along * heading
+        com_xy = s.com[:2]
+        along = float(heading @ (sp.x_ref - com_xy))
         qref = q0.copy()
-        qref[0:2] += target_xy
+        qref[0:2] += com_xy + along * heading
         # keep the wheel angles as measured (no cost on them)
-        qref[rm.wheel_qpos] = s.qpos[rm.wheel_qpos]
-        dq = np.zeros(nv)
+        qref[self._wheel_qpos] = s.qpos[self._wheel_qpos]
+        x, dq = self._x, self._dq
         mujoco.mj_differentiatePos(m, dq, 1.0, qref, s.qpos)
         # Position error from the CoM (the reference places the CoM at x_ref).
         dq[0:3] = rzt @ dq[0:3]
-        dv = s.qvel.copy()
-        dv[0:3] = rzt @ dv[0:3]
-        x = np.concatenate([dq, dv])
-        u_w = -g["K"] @ x
+        x[nv:] = s.qvel
+        x[nv:nv + 3] = rzt @ s.qvel[0:3]
+        u_w = g["minus_K"] @ x
         # legs
         roll, roll_rate = s.euler[0], s.omega @ s.rot[:, 0]
         dl = bc.roll_kp * roll + bc.roll_kd * roll_rate
         dl = min(0.03, max(-0.03, float(dl)))
-        qleg = s.qpos[rm.leg_qpos]
-        vleg = s.qvel[rm.leg_dof]
-        target = rm.stand(h, pitch_ref)[0] + self._roll_sign * g["dqdh"] * dl
+        qleg = s.qpos[self._leg_qpos]
+        vleg = s.qvel[self._leg_dof]
+        target = self._stand_legs(h, pitch_ref) + self._roll_sign * g["dqdh"] * dl
         kp = bc.leg_kp if leg_kp is None else leg_kp
         kd = bc.leg_kd if leg_kd is None else leg_kd
         tau = np.zeros(m.nu)
-        tau[rm.leg_act] = g["tau0"] - kp * (qleg - target) - kd * vleg
-        tau[rm.wheel_act] = u_w
+        tau[self._leg_act] = g["tau0"] - kp * (qleg - target) - kd * vleg
+        tau[self._wheel_act] = u_w
         return Command(tau=tau)
 
     # ---- tracking a stance of the plan -------------------------------------------------
