@@ -19,6 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import mujoco
 import numpy as np
 from machine import cpu_model
 
@@ -60,6 +61,60 @@ def bench_stand():
                          "fell": sim.mode == Mode.FALLEN,
                          "max_pitch_after_1s_deg": float(np.degrees(worst)),
                          "rtf": 10.0 / wall})
+    return rows
+
+
+def bare_steps(model, qpos, qvel, ctrl, n, restart=100):
+    """Wall time [s] of n bare mj_step calls on `model` from a state, restarted every `restart`.
+
+    The controls are held, so the state is put back every `restart` steps (0.1 s at 1 ms):
+    the physics stays that of a standing robot.
+    """
+    d = mujoco.MjData(model)
+    t = 0.0
+    done = 0
+    while done < n:
+        d.qpos[:], d.qvel[:], d.ctrl[:] = qpos, qvel, ctrl
+        mujoco.mj_forward(model, d)
+        k = min(restart, n - done)
+        t0 = time.perf_counter()
+        for _ in range(k):
+            mujoco.mj_step(model, d)
+        t += time.perf_counter() - t0
+        done += k
+    return t
+
+
+def bench_speed(rounds=3, seconds=2.0):
+    """Real-time factor of the simulator against bare mj_step on the same model, one run.
+
+    Per robot: standing with sensor noise (the balance every tick; the quadruped's force QP
+    every tick), and a whole jump (stand 0.3 s, push, flight, landing, 1 s settling). Each is
+    timed `rounds` times alternating with bare mj_step on the same model from the same
+    standing state, and the best of each kept: other processes on the machine slow a run,
+    they never speed one up, so the ratio of the bests is the one least biased by them.
+    """
+    rows = []
+    for robot, jump in (("wheel_biped", dict(height=0.10, forward=0.20)),
+                        ("quadruped", dict(height=0.10, forward=0.30))):
+        plan, source = planner_or_reference_plan(robot=robot, **jump)
+        stand, bare, jumps = [], [], []
+        n = int(round(seconds * 1000))
+        for _ in range(rounds):
+            sim = Simulation(robot=robot, perturb="noise=1.0,seed=1")
+            sim.step_for(0.3)
+            q, v, u = sim.data.qpos.copy(), sim.data.qvel.copy(), sim.data.ctrl.copy()
+            steps = int(round(seconds / sim.model.opt.timestep))
+            t0 = time.perf_counter()
+            sim.step_for(seconds)
+            stand.append(seconds / (time.perf_counter() - t0))
+            bare.append(seconds / bare_steps(sim.model, q, v, u, steps))
+            res = run_jump(plan, perturb="noise=1.0,seed=1", stand_time=0.3, settle_time=1.0,
+                           keep_log=False)
+            jumps.append(res.real_time_factor)
+        rows.append({"robot": robot, "jump": ", ".join(f"{k} {v:g}" for k, v in jump.items()),
+                     "plan_source": source, "stand_rtf": max(stand), "jump_rtf": max(jumps),
+                     "bare_rtf": max(bare), "n": n})
     return rows
 
 
@@ -111,9 +166,20 @@ def _fmt(x, digits=3):
     return str(x)
 
 
-def floors(stand, jumps, sweep):
+SPEED_FLOOR = 0.15   # simulator RTF over bare mj_step's on the same model, same run
+
+
+def floors(stand, jumps, sweep, speed=()):
     """Summary table: each floor against what was measured."""
     rows = []
+    for r in speed:
+        worst = min(r["stand_rtf"], r["jump_rtf"]) / r["bare_rtf"]
+        rows.append((f"{r['robot']}: real-time factor >= {SPEED_FLOOR}x bare mj_step's "
+                     f"(same model, same run), standing and jumping",
+                     f"{r['stand_rtf']:.1f} / {r['jump_rtf']:.1f} vs {r['bare_rtf']:.0f}: "
+                     f"{r['stand_rtf'] / r['bare_rtf']:.3f}x / "
+                     f"{r['jump_rtf'] / r['bare_rtf']:.3f}x",
+                     worst >= SPEED_FLOOR))
     if stand:
         worst = max(r["max_pitch_after_1s_deg"] for r in stand)
         fell = any(r["fell"] for r in stand)
@@ -160,7 +226,7 @@ def floors(stand, jumps, sweep):
     return out + [""]
 
 
-def report(stand, jumps, sweep, sweep_fwd=()):
+def report(stand, jumps, sweep, sweep_fwd=(), speed=()):
     """Markdown report."""
     nproc, cpu = machine()
     try:
@@ -175,7 +241,23 @@ def report(stand, jumps, sweep, sweep_fwd=()):
            "(`planner:<solver>`). Real-time factors are wall-clock and drop when other "
            "processes share the two cores. Tests: `python -m pytest test/test_sim*.py` "
            "(about 30 s).", ""]
-    out += floors(stand, jumps, sweep)
+    out += floors(stand, jumps, sweep, speed)
+    if speed:
+        out += ["### Speed against bare MuJoCo", "",
+                "Real-time factor (simulated over wall time) of the simulator (estimator, "
+                "controller, force QP every tick where the robot uses it, physics) and of bare "
+                "`mj_step` on the same model from the same standing state (controls held, the "
+                "state put back every 0.1 s), timed alternately in one run, best of 3 each. "
+                "Standing 2 s with sensor noise; the jump is a whole `run_jump` (0.3 s stand, "
+                "push, flight, landing, 1 s settling).", "",
+                "| robot | jump | bare mj_step RTF | standing RTF (ratio) | jump RTF (ratio) |",
+                "|---|---|---|---|---|"]
+        for r in speed:
+            out.append(f"| {r['robot']} | {r['jump']} ({r['plan_source']}) | "
+                       f"{r['bare_rtf']:.0f} | {r['stand_rtf']:.1f} "
+                       f"({r['stand_rtf'] / r['bare_rtf']:.3f}) | {r['jump_rtf']:.1f} "
+                       f"({r['jump_rtf'] / r['bare_rtf']:.3f}) |")
+        out.append("")
     if stand:
         out += ["### Standing 10 s", "",
                 "| stand height [m] | perturbation | fell | max abs pitch after 1 s [deg] | RTF |",
@@ -261,19 +343,21 @@ def write_section(text, path=ROOT / "bench" / "RESULTS.md"):
 def main(argv=None):
     """Entry point."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", choices=("stand", "jumps", "sweep"))
+    parser.add_argument("--only", choices=("stand", "jumps", "sweep", "speed"))
     parser.add_argument("--sweep-n", type=int, default=20)
     parser.add_argument("--write", action="store_true", help="update bench/RESULTS.md")
     parser.add_argument("--json", help="also dump the raw rows to this file")
     args = parser.parse_args(argv)
+    speed = bench_speed() if args.only in (None, "speed") else []
     stand = bench_stand() if args.only in (None, "stand") else []
     jumps = bench_jumps() if args.only in (None, "jumps") else []
     sweep = bench_sweep(args.sweep_n) if args.only in (None, "sweep") else []
     sweep_fwd = bench_sweep(10, seed=1, forward=0.18) if args.only in (None, "sweep") else []
-    text = report(stand, jumps, sweep, sweep_fwd)
+    text = report(stand, jumps, sweep, sweep_fwd, speed)
     print(text)
     if args.json:
-        rows = {"stand": stand, "jumps": jumps, "sweep": sweep, "sweep_forward": sweep_fwd}
+        rows = {"speed": speed, "stand": stand, "jumps": jumps, "sweep": sweep,
+                "sweep_forward": sweep_fwd}
         Path(args.json).write_text(json.dumps(rows, indent=1, default=float))
     if args.write:
         write_section(text)

@@ -284,7 +284,7 @@ def wrap_angle(a):
 
 def quat_to_euler_zyx_single(q):
     """`quat_to_euler_zyx` of one unit quaternion (w, x, y, z) -> array (3,)."""
-    w, x, y, z = (float(c) for c in q)
+    w, x, y, z = q.tolist() if isinstance(q, np.ndarray) else (float(c) for c in q)
     sp = 2 * (w * y - z * x)
     return np.array([math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
                      math.asin(min(1.0, max(-1.0, sp))),

@@ -133,7 +133,8 @@ def reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=0.18, dt=0.00
     }
 
 
-def planner_or_reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=None):
+def planner_or_reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=None,
+                              robot="wheel_biped"):
     """(plan JSON object, source): the real planner's plan if it solves, else the reference.
 
     source names where the plan came from: "planner:<solver>" or "reference". The planner's
@@ -146,8 +147,8 @@ def planner_or_reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=No
     except ImportError as exc:
         warnings.warn(f"planner not importable ({exc}); using the reference plan", stacklevel=2)
         return reference_plan(height=height, forward=forward, yaw=yaw,
-                              stand_height=stand_height or 0.18), "reference"
-    robot, config = load_robot("wheel_biped"), load_planner_config()
+                              stand_height=stand_height or 0.18, robot=robot), "reference"
+    robot_name, robot, config = robot, load_robot(robot), load_planner_config()
     kw = {"height": height, "forward": forward, "yaw": yaw}
     if stand_height is not None:
         kw["stand_height"] = stand_height
@@ -163,4 +164,5 @@ def planner_or_reference_plan(height=0.10, forward=0.0, yaw=0.0, stand_height=No
     warnings.warn(f"planner failed ({'; '.join(errors)}); using the reference plan",
                   stacklevel=2)
     return reference_plan(height=height, forward=forward, yaw=yaw,
-                          stand_height=stand_height or 0.18), "reference"
+                          stand_height=stand_height or robot.stand_height.default,
+                          robot=robot_name), "reference"

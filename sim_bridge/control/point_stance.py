@@ -36,7 +36,8 @@ import numpy as np
 
 from sim_bridge.control.context import Command
 from sim_bridge.control.stance import StanceController
-from srb_jump_planner.rotation import attitude_error, rotation_zyx
+from sim_bridge.model import fast_index
+from srb_jump_planner.rotation import attitude_error_single, rotation_zyx
 
 
 def smooth_step(s):
@@ -77,6 +78,20 @@ class PointStance(StanceController):
         self._t_prev = None
         self._seen = None                   # the measurement observed last
         self._dt = ctx.dt
+        # Per-tick work on all legs at once: each leg's joints as slices of the legs' block.
+        rm = self.rm
+        self._leg_dof = fast_index(rm.leg_dof)
+        self._leg_act = fast_index(rm.leg_act)
+        self._leg_qpos = fast_index(rm.leg_qpos)
+        spans = np.cumsum([0] + [len(leg.dof) for leg in rm.legs])
+        self._leg_span = [slice(int(a), int(b)) for a, b in zip(spans[:-1], spans[1:])]
+        self._leg_cols = [fast_index(leg.dof) for leg in rm.legs]
+        self._leg_of_dof = np.repeat(np.arange(len(rm.legs)), np.diff(spans))
+        self._jtf = np.zeros(int(spans[-1]))
+        n = len(rm.legs)
+        self._share = None                  # the standing force share, per mass and gravity
+        self._all_down = np.ones(n, bool)
+        self._points = None                 # the feet at the measured state, once per tick
 
     # ---- the controller's model at the measured state ----------------------------------
     def _observe(self, tick):
@@ -104,6 +119,7 @@ class PointStance(StanceController):
         self.com = d.subtree_com[self.rm.base_body].copy()
         self.vcom = d.subtree_linvel[self.rm.base_body].copy()
         self.down = np.array([f[2] > 0.0 for f in self.ctx.contact_forces().values()])
+        self._points = None                 # the feet of this state (`_leg_torques`)
         # Accelerations: finite difference of the measured velocities, low-pass filtered,
         # restarted after a gap (a reset).
         if self._t_prev is None or abs(now - self._t_prev - self._dt) > 1e-9:
@@ -120,15 +136,19 @@ class PointStance(StanceController):
         A leg whose foot is in the air gets no inertia torques (M qdd would feed its own
         acceleration back into it): its force then drives the foot to the ground.
         """
-        d = self.data
+        d, jacp, jtf = self.data, self._jacp, self._jtf
+        if self._points is None:
+            self._points = self.rm.contact_points(d)
+        for i, leg in enumerate(self.rm.legs):
+            mujoco.mj_jac(self.model, d, jacp, None, self._points[i], leg.body)
+            jtf[self._leg_span[i]] = jacp[:, self._leg_cols[i]].T @ forces[i]
+        dof = self._leg_dof
+        legs = -jtf + self._bias[dof] - damping * tick.meas.qvel[dof]
+        if self.down.any():
+            inertia = self._mass_matrix[dof] @ self._qacc
+            legs = np.where(self.down[self._leg_of_dof], legs + inertia, legs)
         tau = np.zeros(self.ctx.model.nu)
-        for f, leg, down in zip(forces, self.rm.legs, self.down):
-            point = d.xpos[leg.body] - [0.0, 0.0, leg.radius]
-            mujoco.mj_jac(self.model, d, self._jacp, None, point, leg.body)
-            tau[leg.actuators] = -(self._jacp[:, leg.dof].T @ f) + self._bias[leg.dof] \
-                - damping * tick.meas.qvel[leg.dof]
-            if down:
-                tau[leg.actuators] += self._mass_matrix[leg.dof] @ self._qacc
+        tau[self._leg_act] = legs
         return tau
 
     def _joint_pd(self, tick, q_des):
@@ -150,13 +170,14 @@ class PointStance(StanceController):
         points = self.rm.contact_points(ctx.data)
         p_ref = np.array([sp.x_ref[0], sp.x_ref[1], float(np.mean(points[:, 2])) + h])
         a_des = np.multiply(sc.kp_pos, p_ref - self.com) - np.multiply(sc.kd_pos, self.vcom)
-        e_rot = attitude_error(np.array([0.0, pitch_ref, sp.yaw_ref]), s.euler)
+        e_rot = attitude_error_single((0.0, pitch_ref, sp.yaw_ref), s.euler)
         iw = s.rot @ ctx.ctrl_inertia @ s.rot.T
         wd_des = np.multiply(sc.kp_att, e_rot) - np.multiply(sc.kd_att, s.omega)
         b = np.concatenate([ctx.ctrl_mass * (a_des - self.gravity), iw @ wd_des])
         n = len(points)
-        share = np.tile(-self.gravity * ctx.ctrl_mass / n, (n, 1))
-        forces = ctx.qp.solve([p - self.com for p in points], b, share, np.ones(n, bool),
+        if self._share is None:
+            self._share = np.tile(-self.gravity * ctx.ctrl_mass / n, (n, 1))
+        forces = ctx.qp.solve(points - self.com, b, self._share, self._all_down,
                               s.euler[2], ctx.push.min_normal_force)
         return Command(tau=self._leg_torques(tick, forces, sc.joint_kd), forces=forces)
 
