@@ -103,6 +103,9 @@ class RobotModel:
         self.base_geom = m.geom("base").id
         self.contact_geoms = [leg.geom for leg in self.legs]
         self.contact_bodies = [leg.body for leg in self.legs]
+        # geom id -> its contact's index, -1 for the other geoms
+        self.contact_of_geom = np.full(m.ngeom, -1)
+        self.contact_of_geom[self.contact_geoms] = np.arange(len(self.contact_geoms))
         self.radii = np.array([leg.radius for leg in self.legs])
         # Each contact point is its sphere's lowest point: the body origin less its radius.
         self._contact_drop = np.array([[0.0, 0.0, leg.radius] for leg in self.legs])

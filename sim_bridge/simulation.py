@@ -337,7 +337,7 @@ class Simulation:
         self._weigh_ticks += 1
         if self._weigh_ticks % 10 or np.linalg.norm(self.meas.vcom) > 0.05:
             return
-        fz = sum(f[2] for f in self.contact_forces().values())
+        fz = sum(self.ctx.contact_force_array()[:, 2].tolist())
         if self.perturb.noise > 0:
             fz += self.rng.normal(0.0, 2.0 * self.perturb.noise)
         self._weight_samples += 1
@@ -358,7 +358,7 @@ class Simulation:
             if tp <= plan.duration:
                 j.err2.append(float(np.sum((true_com - ref.p) ** 2)))
         if self.log_enabled:
-            f = np.array(list(self.contact_forces().values()))
+            f = self.ctx.contact_force_array()
             j.log.append((tp, self.mode.value, *true_com, *ref.p, e[1], ref.euler[1], e[2],
                           ref.euler[2], f[:, 2].sum(), ref.f[:, 2].sum(), f[:, 0].sum(),
                           ref.f[:, 0].sum()))

@@ -72,23 +72,52 @@ class ControlContext:
 
     def contact_forces(self):
         """Ground reaction force on each contact now (world frame, N), keyed by contact name."""
-        names, rm, data = self.robot.contact_names, self.rm, self.data
-        out = {name: np.zeros(3) for name in names}
+        return dict(zip(self.robot.contact_names, self.contact_force_array()))
+
+    def contact_force_array(self):
+        """Ground reaction forces on the contacts now (C x 3, contact order, world frame, N).
+
+        MuJoCo's mj_contactForce on every contact of a wheel or foot with the floor at once:
+        the contact-frame force decoded from the constraint forces (pyramidal cone: the
+        normal is the sum of the edge forces, each tangent the difference of its pair times
+        its friction; elliptic: as they are), turned to the world frame, on the wheel or foot.
+        """
+        rm, data = self.rm, self.data
+        out = np.zeros((len(rm.contact_geoms), 3))
         if not data.ncon:
             return out
-        f6 = np.zeros(6)
-        floor = rm.floor_geom
-        contacts = data.contact
-        geom, frame = contacts.geom, contacts.frame
-        for i in np.flatnonzero((geom == floor).any(axis=1)):
-            g1, g2 = int(geom[i, 0]), int(geom[i, 1])
-            for k, g in enumerate(rm.contact_geoms):
-                if g == g1 or g == g2:
-                    mujoco.mj_contactForce(self.model, data, i, f6)
-                    f = frame[i].reshape(3, 3).T @ f6[:3]
-                    if g1 == g:  # force is on geom2 from geom1; we want on the contact
-                        f = -f
-                    out[names[k]] += f
+        con = data.contact
+        geom = con.geom
+        on_floor = geom == rm.floor_geom
+        other = np.where(on_floor[:, 0], geom[:, 1], geom[:, 0])
+        which = rm.contact_of_geom[other]
+        adr = con.efc_address
+        rows = np.flatnonzero(on_floor.any(axis=1) & (which >= 0) & (adr >= 0))
+        if not len(rows):
+            return out
+        dim = con.dim[rows]
+        efc = data.efc_force
+        if self.model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and np.all(dim == 3):
+            p = efc[adr[rows, None] + np.arange(4)]
+            mu = con.friction[rows]
+            local = np.stack([p[:, 0] + p[:, 1] + p[:, 2] + p[:, 3],
+                              (p[:, 0] - p[:, 1]) * mu[:, 0], (p[:, 2] - p[:, 3]) * mu[:, 1]],
+                             axis=1)
+        elif self.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and np.all(dim >= 3):
+            local = efc[adr[rows, None] + np.arange(3)]
+        else:  # other contact dimensions: MuJoCo's own decoding, one contact at a time
+            f6 = np.zeros(6)
+            local = np.empty((len(rows), 3))
+            for n, i in enumerate(rows):
+                mujoco.mj_contactForce(self.model, data, int(i), f6)
+                local[n] = f6[:3]
+        frame = con.frame[rows].reshape(-1, 3, 3)
+        # frame^T @ local per contact; the force is on geom2 from geom1: on the wheel or foot
+        # it is the opposite where that is geom1.
+        world = (frame[:, 0] * local[:, 0:1] + frame[:, 1] * local[:, 1:2]
+                 + frame[:, 2] * local[:, 2:3])
+        world[on_floor[rows, 1]] *= -1.0
+        np.add.at(out, which[rows], world)
         return out
 
 

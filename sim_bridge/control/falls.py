@@ -14,6 +14,6 @@ class FallDetector:
         tilt = self.cfg.max_tilt_flight if in_flight else self.cfg.max_tilt
         if abs(euler[0]) > tilt or abs(euler[1]) > tilt:
             return f"tilt roll={euler[0]:.2f} pitch={euler[1]:.2f} rad"
-        if data.ncon and (data.contact.geom == self.base_geom).any():
+        if data.ncon and self.base_geom in data.contact.geom.ravel().tolist():
             return "base touched the ground"
         return ""

@@ -104,7 +104,7 @@ class Flight(JumpPhase):
         """Total normal force above the threshold, at least 30 ms after lift-off."""
         if tick.time - tick.jump.liftoff < 0.03:
             return False
-        fz = sum(f[2] for f in ctx.contact_forces().values())
+        fz = sum(ctx.contact_force_array()[:, 2].tolist())
         return fz > ctx.landing.touchdown_force
 
     def step(self, ctx, tick):

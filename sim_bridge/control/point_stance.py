@@ -118,7 +118,7 @@ class PointStance(StanceController):
         mujoco.mj_subtreeVel(m, d)
         self.com = d.subtree_com[self.rm.base_body].copy()
         self.vcom = d.subtree_linvel[self.rm.base_body].copy()
-        self.down = np.array([f[2] > 0.0 for f in self.ctx.contact_forces().values()])
+        self.down = self.ctx.contact_force_array()[:, 2] > 0.0
         self._points = None                 # the feet of this state (`_leg_torques`)
         # Accelerations: finite difference of the measured velocities, low-pass filtered,
         # restarted after a gap (a reset).
