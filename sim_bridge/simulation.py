@@ -103,6 +103,8 @@ class Simulation:
         self.rng = np.random.default_rng(self.perturb.seed)
         self.estimator = Estimator(self.rm, self.perturb.noise, self.rng)
         self._tau_min = -self.rm.ctrl_limit
+        # stand height change per tick at the rate limit [m]
+        self._height_step = self.cfg.balance.height_rate * self.n_sub * self.model.opt.timestep
         self._gate = None
         self.reset(self.default_height)
 
@@ -286,7 +288,7 @@ class Simulation:
             self.tau = np.zeros(self.model.nu)
             return
         # rate-limited stand height
-        step = self.cfg.balance.height_rate * self.n_sub * self.model.opt.timestep
+        step = self._height_step
         h = self.setpoint.height
         h += min(step, max(-step, self.stand_height - h))
         if h != self.setpoint.height:

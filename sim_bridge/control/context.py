@@ -5,7 +5,7 @@ beliefs); `Tick` is one control tick's inputs; a `Command` is what a phase or a 
 controller returns, and the `Simulation` applies it. Nothing here holds the `Simulation`.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -46,6 +46,7 @@ class ControlContext:
     landing: LandingConfig
     stance: StanceConfig
     settle: SettleConfig
+    _f6: np.ndarray = field(default_factory=lambda: np.zeros(6), repr=False, compare=False)
 
     @classmethod
     def build(cls, robot, cfg: SimConfig, rm):
@@ -77,48 +78,37 @@ class ControlContext:
     def contact_force_array(self):
         """Ground reaction forces on the contacts now (C x 3, contact order, world frame, N).
 
-        MuJoCo's mj_contactForce on every contact of a wheel or foot with the floor at once:
-        the contact-frame force decoded from the constraint forces (pyramidal cone: the
-        normal is the sum of the edge forces, each tangent the difference of its pair times
-        its friction; elliptic: as they are), turned to the world frame, on the wheel or foot.
+        mj_contactForce on every contact of a wheel or foot with the floor, turned to the
+        world frame (frame^T f) and onto the wheel or foot. Floats, not small arrays: a
+        handful of contacts per tick costs less that way.
         """
         rm, data = self.rm, self.data
-        out = np.zeros((len(rm.contact_geoms), 3))
-        if not data.ncon:
-            return out
-        con = data.contact
-        geom = con.geom
-        on_floor = geom == rm.floor_geom
-        other = np.where(on_floor[:, 0], geom[:, 1], geom[:, 0])
-        which = rm.contact_of_geom[other]
-        adr = con.efc_address
-        rows = np.flatnonzero(on_floor.any(axis=1) & (which >= 0) & (adr >= 0))
-        if not len(rows):
-            return out
-        dim = con.dim[rows]
-        efc = data.efc_force
-        if self.model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL and np.all(dim == 3):
-            p = efc[adr[rows, None] + np.arange(4)]
-            mu = con.friction[rows]
-            local = np.stack([p[:, 0] + p[:, 1] + p[:, 2] + p[:, 3],
-                              (p[:, 0] - p[:, 1]) * mu[:, 0], (p[:, 2] - p[:, 3]) * mu[:, 1]],
-                             axis=1)
-        elif self.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and np.all(dim >= 3):
-            local = efc[adr[rows, None] + np.arange(3)]
-        else:  # other contact dimensions: MuJoCo's own decoding, one contact at a time
-            f6 = np.zeros(6)
-            local = np.empty((len(rows), 3))
-            for n, i in enumerate(rows):
-                mujoco.mj_contactForce(self.model, data, int(i), f6)
-                local[n] = f6[:3]
-        frame = con.frame[rows].reshape(-1, 3, 3)
-        # frame^T @ local per contact; the force is on geom2 from geom1: on the wheel or foot
-        # it is the opposite where that is geom1.
-        world = (frame[:, 0] * local[:, 0:1] + frame[:, 1] * local[:, 1:2]
-                 + frame[:, 2] * local[:, 2:3])
-        world[on_floor[rows, 1]] *= -1.0
-        np.add.at(out, which[rows], world)
-        return out
+        out = [[0.0, 0.0, 0.0] for _ in rm.contact_geoms]
+        ncon = data.ncon
+        if ncon:
+            con = data.contact
+            floor, which, f6 = rm.floor_geom, rm.contact_of_geom, self._f6
+            frames = None
+            for i, (g1, g2) in enumerate(con.geom.tolist()):
+                if g1 == floor:
+                    k, sign = which[g2], 1.0
+                elif g2 == floor:   # the force is on geom2 from geom1: on the wheel, opposite
+                    k, sign = which[g1], -1.0
+                else:
+                    continue
+                if k < 0:
+                    continue
+                if frames is None:
+                    frames = con.frame.tolist()
+                mujoco.mj_contactForce(self.model, data, i, f6)
+                f0, f1, f2 = f6[0:3].tolist()
+                r = frames[i]
+                acc = out[k]
+                # r.reshape(3, 3).T @ f, component by component in matmul's order
+                acc[0] += sign * (r[0] * f0 + r[3] * f1 + r[6] * f2)
+                acc[1] += sign * (r[1] * f0 + r[4] * f1 + r[7] * f2)
+                acc[2] += sign * (r[2] * f0 + r[5] * f1 + r[8] * f2)
+        return np.array(out)
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,7 @@ workspace for the run and get new numbers every tick. bench/qp_bench.py compares
 other dense solvers on the QPs of recorded jumps.
 """
 
+import math
 import time
 
 import numpy as np
@@ -167,9 +168,9 @@ class ForceQP:
         p = 2.0 * (aw @ amat + self.plan_hessian)
         q = -2.0 * (aw @ b + self.w_plan * f_plan.reshape(-1))
         # The rolling direction is the measured heading: its row is set per tick.
-        hx, hy = ct.heading(psi)
-        self.a_dense[self._rolling_x] = hx
-        self.a_dense[self._rolling_y] = hy
+        psi = float(psi)
+        self.a_dense[self._rolling_x] = math.cos(psi)   # ct.heading(psi), per tick
+        self.a_dense[self._rolling_y] = math.sin(psi)
         lo, up = self.bounds(in_contact, f_min)
         return p, q, self.a_dense, lo, up
 
@@ -188,10 +189,14 @@ class ForceQP:
 
         Made once per contact pattern and f_min: a jump uses a handful of them.
         """
-        key = (tuple(bool(on) for on in in_contact), f_min)
-        cached = self._bounds.get(key)
+        if isinstance(in_contact, np.ndarray) and in_contact.dtype == bool:
+            flags = in_contact.tobytes()
+        else:
+            flags = bytes(bool(on) for on in in_contact)
+        cached = self._bounds.get((flags, f_min))
         if cached is not None:
             return cached
+        key = (tuple(bool(on) for on in in_contact), f_min)
         lo = self.no_bounds[0].reshape(self.c, ROWS_PER_CONTACT).copy()
         up = self.no_bounds[1].reshape(self.c, ROWS_PER_CONTACT).copy()
         normal = ct.normal_bound(self.f_max, f_min)
@@ -206,5 +211,5 @@ class ForceQP:
         lo, up = lo.ravel(), up.ravel()
         if len(self._bounds) >= 64:  # f_min varies: keep the cache small
             self._bounds.clear()
-        self._bounds[key] = (lo, up)
+        self._bounds[(flags, f_min)] = (lo, up)
         return lo, up

@@ -88,6 +88,7 @@ class JumpState:
     settle_time: float | None = None
     settle_count: int = 0
     stance_data: object = None  # the stance controller's own data of this jump (or None)
+    _last_reference: tuple = field(default=None, repr=False, compare=False)
 
     @classmethod
     def start(cls, plan, meas, truth, now, mass, landing_extension, min_height, max_height):
@@ -137,7 +138,19 @@ class JumpState:
                        f=ref.f * vertical)
 
     def reference(self, tp):
-        """Plan reference at plan time tp (since the trigger)."""
+        """Plan reference at plan time tp (since the trigger); read it, do not change it.
+
+        The last one is kept: a tick asks for the same time more than once (the phase, the
+        log).
+        """
+        last = self._last_reference
+        if last is not None and last[0] == tp:
+            return last[1]
+        ref = self._reference(tp)
+        self._last_reference = (tp, ref)
+        return ref
+
+    def _reference(self, tp):
         plan, rz = self.plan, self.rz
         p, e, v, w = plan.knot_state(tp)
         k = plan.knot_index(tp)

@@ -14,7 +14,7 @@ import numpy as np
 from sim_bridge.control.context import Command
 from sim_bridge.control.evaluation import is_settled
 from sim_bridge.control.jump_state import Mode
-from srb_jump_planner.rotation import attitude_error
+from srb_jump_planner.rotation import attitude_error_single
 
 
 def track_plan(ctx, stance, tick, tp, ref=None):
@@ -26,17 +26,22 @@ def track_plan(ctx, stance, tick, tp, ref=None):
     pc = ctx.push
     s = tick.meas
     ref = j.reference(tp) if ref is None else ref
-    # desired CoM acceleration and angular acceleration
-    a_des = ref.a + np.multiply(pc.kp_pos, ref.p - s.com) + np.multiply(pc.kd_pos, ref.v - s.vcom)
-    e_rot = attitude_error(ref.euler, s.euler)
+    # desired CoM acceleration and angular acceleration (on floats: 3-vectors cost less so)
+    m = j.mass
+    g = j.plan.gravity.tolist()
+    b = np.empty(6)
+    b[:3] = [m * (a + kp * (p - c) + kd * (v - vc) - gi) for a, kp, p, c, kd, v, vc, gi in zip(
+        ref.a.tolist(), pc.kp_pos, ref.p.tolist(), s.com.tolist(), pc.kd_pos, ref.v.tolist(),
+        s.vcom.tolist(), g)]
+    e_rot = attitude_error_single(ref.euler, s.euler).tolist()
     iw = s.rot @ ctx.ctrl_inertia @ s.rot.T
     # Damp the centroidal angular momentum (legs included), so that the robot leaves the
     # ground with the planned spin and not the legs' extension momentum.
-    w_eff = np.linalg.solve(iw, s.angmom)
-    wd_des = ref.wd + np.multiply(pc.kp_att, e_rot) + np.multiply(pc.kd_att, ref.w - w_eff)
-    b = np.concatenate([j.mass * (a_des - j.plan.gravity), iw @ wd_des])
+    w_eff = np.linalg.solve(iw, s.angmom).tolist()
+    b[3:] = iw @ np.array([wd + kp * e + kd * (w - we) for wd, kp, e, kd, w, we in zip(
+        ref.wd.tolist(), pc.kp_att, e_rot, pc.kd_att, ref.w.tolist(), w_eff)])
     points = ctx.rm.contact_points(ctx.data)
-    forces = ctx.qp.solve([p - s.com for p in points], b, ref.f, ref.contact, s.euler[2],
+    forces = ctx.qp.solve(points - s.com, b, ref.f, ref.contact, s.euler[2],
                           pc.min_normal_force)
     j.qp_us.append(ctx.qp.last_us)
     return Command(tau=stance.contact_torques(tick, forces, points, ref), forces=forces)

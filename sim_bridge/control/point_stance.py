@@ -67,6 +67,7 @@ class PointStance(StanceController):
         self.data = mujoco.MjData(self.model)
         nv = self.model.nv
         self.gravity = self.model.opt.gravity.copy()
+        self._g = self.gravity.tolist()
         self.com = np.zeros(3)              # the model's CoM at the measured state [m]
         self.vcom = np.zeros(3)             # its velocity [m/s]
         self.down = np.zeros(len(self.rm.legs), dtype=bool)   # feet on the ground
@@ -168,13 +169,17 @@ class PointStance(StanceController):
         s = tick.meas
         h = sp.height if height is None else height
         points = self.rm.contact_points(ctx.data)
-        p_ref = np.array([sp.x_ref[0], sp.x_ref[1], float(np.mean(points[:, 2])) + h])
-        a_des = np.multiply(sc.kp_pos, p_ref - self.com) - np.multiply(sc.kd_pos, self.vcom)
-        e_rot = attitude_error_single((0.0, pitch_ref, sp.yaw_ref), s.euler)
-        iw = s.rot @ ctx.ctrl_inertia @ s.rot.T
-        wd_des = np.multiply(sc.kp_att, e_rot) - np.multiply(sc.kd_att, s.omega)
-        b = np.concatenate([ctx.ctrl_mass * (a_des - self.gravity), iw @ wd_des])
         n = len(points)
+        # On floats: 3-vectors cost less so.
+        p_ref = (float(sp.x_ref[0]), float(sp.x_ref[1]), sum(points[:, 2].tolist()) / n + h)
+        m = ctx.ctrl_mass
+        b = np.empty(6)
+        b[:3] = [m * (kp * (p - c) - kd * v - g) for kp, p, c, kd, v, g in zip(
+            sc.kp_pos, p_ref, self.com.tolist(), sc.kd_pos, self.vcom.tolist(), self._g)]
+        e_rot = attitude_error_single((0.0, pitch_ref, sp.yaw_ref), s.euler).tolist()
+        iw = s.rot @ ctx.ctrl_inertia @ s.rot.T
+        b[3:] = iw @ np.array([kp * e - kd * w for kp, e, kd, w in zip(
+            sc.kp_att, e_rot, sc.kd_att, s.omega.tolist())])
         if self._share is None:
             self._share = np.tile(-self.gravity * ctx.ctrl_mass / n, (n, 1))
         forces = ctx.qp.solve(points - self.com, b, self._share, self._all_down,

@@ -10,6 +10,21 @@ from sim_bridge.model import fast_index
 from srb_jump_planner.rotation import rot_z
 
 
+def null_direction(rows):
+    """A vector spanning the null space of `rows` (2 x 3 of rank 2: their cross product).
+
+    Any scale and sign: the rolling term divides it by its own forward displacement. Other
+    shapes, or rows nearly parallel, take the SVD's last right singular vector.
+    """
+    if rows.shape == (2, 3):
+        (a0, a1, a2), (b0, b1, b2) = rows.tolist()
+        n = np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+        scale = (a0 * a0 + a1 * a1 + a2 * a2) * (b0 * b0 + b1 * b1 + b2 * b2)
+        if float(n @ n) > 1e-12 * scale:
+            return n
+    return np.linalg.svd(rows)[2][-1]
+
+
 class WheelStance(StanceController):
     """Balance on the wheels (pitch, heading position, yaw); legs hold height and roll.
 
@@ -39,6 +54,10 @@ class WheelStance(StanceController):
         self._wheel_act = fast_index(self.rm.wheel_act)
         self._last_gains = (None, None)
         self._last_stand = (None, None)
+        # Each leg's joints and motors with its wheel's, and its hip motor.
+        self._leg_cols = [np.append(leg.dof, leg.wheel_dof) for leg in self.rm.legs]
+        self._leg_acts = [np.append(leg.actuators, leg.wheel_actuator) for leg in self.rm.legs]
+        self._hips = [leg.actuators[0] for leg in self.rm.legs]
 
     # ---- standing --------------------------------------------------------------------
     def _leg_static_torque(self, qpos):
@@ -195,14 +214,12 @@ class WheelStance(StanceController):
         target = mid + lean * heading
         for i, leg in enumerate(rm.legs):
             mujoco.mj_jac(m, d, jacp, None, points[i], leg.body)
-            cols = np.append(leg.dof, leg.wheel_dof)
-            acts = np.append(leg.actuators, leg.wheel_actuator)
+            cols, acts = self._leg_cols[i], self._leg_acts[i]
             jl = jacp[:, cols]
             tau[acts] = -(jl.T @ forces[i])
             # Rolling null space of the leg's in-plane contact Jacobian.
             jp = jl[[0, 2]] if abs(heading[0]) > 0.7 else jl[[1, 2]]
-            _, _, vt = np.linalg.svd(jp)
-            n = vt[-1]
+            n = null_direction(jp)
             # wheel-centre displacement per unit motion along n (relative to the base)
             mujoco.mj_jac(m, d, jc, None, d.xpos[leg.body], leg.body)
             dx_dn = heading @ (jc[:, cols] @ n)
@@ -216,7 +233,7 @@ class WheelStance(StanceController):
         # the rigid-body attitude the contact forces control.
         hip = pc.hip_pitch_kp * (s.euler[1] - ref.euler[1]) \
             + pc.hip_pitch_kd * (s.pitch_rate - ref_pitch_rate)
-        tau[[leg.actuators[0] for leg in rm.legs]] += hip
+        tau[self._hips] += hip
         return tau
 
     # ---- flight ---------------------------------------------------------------------------
