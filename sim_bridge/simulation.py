@@ -350,7 +350,6 @@ class Simulation:
         j = self.jump
         tp = self.time - j.t0
         plan = j.plan
-        ref = j.reference(tp)
         e = self.truth.euler
         j.max_pitch = max(j.max_pitch, abs(e[1]))
         j.max_roll = max(j.max_roll, abs(e[0]))
@@ -358,8 +357,9 @@ class Simulation:
         if self.mode in (Mode.PUSH, Mode.FLIGHT):
             j.max_z = max(j.max_z, float(true_com[2]))
             if tp <= plan.duration:
-                j.err2.append(float(np.sum((true_com - ref.p) ** 2)))
+                j.err2.append(float(np.sum((true_com - j.reference(tp).p) ** 2)))
         if self.log_enabled:
+            ref = j.reference(tp)
             f = self.ctx.contact_force_array()
             j.log.append((tp, self.mode.value, *true_com, *ref.p, e[1], ref.euler[1], e[2],
                           ref.euler[2], f[:, 2].sum(), ref.f[:, 2].sum(), f[:, 0].sum(),

@@ -89,6 +89,7 @@ class JumpState:
     settle_count: int = 0
     stance_data: object = None  # the stance controller's own data of this jump (or None)
     _last_reference: tuple = field(default=None, repr=False, compare=False)
+    _world: object = field(default=None, repr=False, compare=False)
 
     @classmethod
     def start(cls, plan, meas, truth, now, mass, landing_extension, min_height, max_height):
@@ -151,13 +152,46 @@ class JumpState:
         return ref
 
     def _reference(self, tp):
-        plan, rz = self.plan, self.rz
-        p, e, v, w = plan.knot_state(tp)
+        # The plan's knot_state and knot_index on its arrays turned into the trigger's frame
+        # once (`_world`): per tick one interpolation of one stacked row, and row look-ups.
+        plan, world = self.plan, self._world
+        if world is None:
+            world = self._world = _WorldPlan.of(self)
+        t = plan.t
+        tt = min(max(float(tp), world.t0), world.t1)
+        k = min(max(int(np.searchsorted(t, tt, side="right")) - 1, 0), len(t) - 2)
+        a = (tt - world.t[k]) / (world.t[k + 1] - world.t[k])
+        s = (1 - a) * world.states[k] + a * world.states[k + 1]
         k = plan.knot_index(tp)
         return PlanReference(
-            p=self.origin + rz @ p, v=rz @ v, w=rz @ w,
-            euler=np.array([e[0], e[1], e[2] + self.yaw0]),
-            a=rz @ plan.acceleration[k], wd=rz @ plan.omega_dot[k],
-            f=plan.forces[k] @ rz.T, contact=plan.in_contact[k],
-            feet=(plan.foot_positions[k] @ rz.T) + self.origin * [1, 1, 0],
-            phase=Phase(int(plan.phase_index[k])))
+            p=s[0:3], euler=s[3:6], v=s[6:9], w=s[9:12], a=world.acceleration[k],
+            wd=world.omega_dot[k], f=world.forces[k], contact=plan.in_contact[k],
+            feet=world.feet[k], phase=world.phases[k])
+
+
+@dataclass(frozen=True)
+class _WorldPlan:
+    """A jump's plan in the world frame of its trigger (`JumpState.reference` reads it)."""
+
+    t: list                     # knot times [s]
+    t0: float
+    t1: float
+    states: np.ndarray          # per knot [p, euler, v, w] (N + 1, 12)
+    acceleration: np.ndarray    # per interval (N, 3)
+    omega_dot: np.ndarray
+    forces: np.ndarray          # (N, C, 3)
+    feet: np.ndarray            # (N, C, 3)
+    phases: list                # Phase per interval
+
+    @classmethod
+    def of(cls, jump):
+        """The plan of `jump` turned by its heading and moved to its origin."""
+        plan, rz = jump.plan, jump.rz
+        euler = plan.euler + [0.0, 0.0, jump.yaw0]
+        states = np.hstack([jump.origin + plan.position @ rz.T, euler, plan.velocity @ rz.T,
+                            plan.omega @ rz.T])
+        return cls(t=plan.t.tolist(), t0=float(plan.t[0]), t1=float(plan.t[-1]),
+                   states=states, acceleration=plan.acceleration @ rz.T,
+                   omega_dot=plan.omega_dot @ rz.T, forces=plan.forces @ rz.T,
+                   feet=plan.foot_positions @ rz.T + jump.origin * [1, 1, 0],
+                   phases=[Phase(int(i)) for i in plan.phase_index])
