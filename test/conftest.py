@@ -39,7 +39,8 @@ _FILES = {
     ),
     "sim": (
         "test_custom_robot", "test_outputs", "test_plan_gate", "test_quadruped",
-        "test_sim_balance", "test_sim_cli", "test_sim_jump", "test_sim_model", "test_sweep",
+        "test_sim_balance", "test_sim_cli", "test_sim_jump", "test_sim_model", "test_sim_speed",
+        "test_sweep",
         "test_sweep_orphans",
     ),
     "ros": (

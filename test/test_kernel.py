@@ -224,9 +224,13 @@ def test_quaternion_helpers():
         axis = 0.5 * np.array([rot[2, 1] - rot[1, 2], rot[0, 2] - rot[2, 0],
                                rot[1, 0] - rot[0, 1]])
         np.testing.assert_allclose(small, axis, atol=1e-8)
-    # The controllers use the one definition.
-    assert phases.attitude_error is rt.attitude_error
-    assert point_stance.attitude_error is rt.attitude_error
+    # The controllers use the one definition, in its form for one value (the same numbers).
+    assert phases.attitude_error_single is rt.attitude_error_single
+    assert point_stance.attitude_error_single is rt.attitude_error_single
+    for a in e:
+        d = rng.normal(size=3) * 0.1
+        np.testing.assert_array_equal(rt.attitude_error_single(a + d, a),
+                                      rt.attitude_error(a + d, a))
 
 
 # ---- real plans obey the kernel, and the consumers are the kernel --------------------------

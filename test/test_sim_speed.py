@@ -1,0 +1,316 @@
+"""The simulator's fast per-tick paths against the slow, obvious computations they replace.
+
+Each fast path (contact forces of all contacts at once, the estimator's one noise draw, the
+legs' torques of all legs at once, the jump reference from the plan turned once, the rolling
+null space, the single-value rotations) is checked on states of real runs against a plain
+re-statement of what it computes; the DAQP force QP against OSQP's forces.
+"""
+
+import copy
+
+import mujoco
+import numpy as np
+import pytest
+from reference_plan import reference_plan
+
+from sim_bridge.config import load_sim_config
+from sim_bridge.control.estimator import Estimator
+from sim_bridge.control.force_qp import SOLVERS, ForceQP, make_solver
+from sim_bridge.control.jump_state import PlanReference
+from sim_bridge.control.wheel_stance import null_direction
+from sim_bridge.simulation import Mode, Simulation
+from srb_jump_planner import rotation as rt
+from srb_jump_planner.plan import load_plan
+from srb_jump_planner.robot import load_robot
+from srb_jump_planner.schedule import Phase
+
+ROBOTS = ("wheel_biped", "quadruped")
+
+
+def contact_forces_one_by_one(ctx):
+    """Every contact's force with mj_contactForce, one MuJoCo contact at a time."""
+    rm, data = ctx.rm, ctx.data
+    out = np.zeros((len(rm.contact_geoms), 3))
+    f6 = np.zeros(6)
+    for i in range(data.ncon):
+        con = data.contact[i]
+        if rm.floor_geom not in (con.geom1, con.geom2):
+            continue
+        for k, g in enumerate(rm.contact_geoms):
+            if g in (con.geom1, con.geom2):
+                mujoco.mj_contactForce(ctx.model, data, i, f6)
+                f = con.frame.reshape(3, 3).T @ f6[:3]
+                out[k] += -f if con.geom1 == g else f
+    return out
+
+
+def runs(robot, ticks=600):
+    """A tilted, noisy standing start of `robot`, tick by tick (the simulation after each)."""
+    sim = Simulation(robot=robot, perturb="noise=1.0,tilt=0.05,seed=4")
+    for _ in range(ticks):
+        sim.step()
+        yield sim
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_contact_forces_of_all_contacts_are_mj_contact_force_one_by_one(robot):
+    seen = 0
+    for sim in runs(robot):
+        np.testing.assert_array_equal(sim.ctx.contact_force_array(),
+                                      contact_forces_one_by_one(sim.ctx))
+        seen += sim.data.ncon > 0
+        forces = sim.contact_forces()
+        assert list(forces) == sim.contact_names
+    assert seen > 500
+
+
+def estimate_draw_by_draw(rm, noise, rng, data):
+    """The estimator's measurement with each noise term drawn on its own, as written first."""
+    qpos, qvel = data.qpos.copy(), data.qvel.copy()
+    b = rm.base_body
+    com, vcom = data.subtree_com[b].copy(), data.subtree_linvel[b].copy()
+    angmom = data.subtree_angmom[b].copy()
+    n = len(rm.joint_qpos)
+    rn = rng.normal
+    angmom += rn(0, 0.01 * noise * 0.1, 3)
+    qvel[3:6] += rn(0, 0.01 * noise, 3)
+    qvel[0:3] += rn(0, 0.005 * noise, 3)
+    qpos[rm.joint_qpos] += rn(0, 0.0005 * noise, n)
+    qvel[rm.joint_dof] += rn(0, 0.01 * noise, n)
+    dq = rn(0, 0.002 * noise, 3)
+    quat = qpos[3:7].copy()
+    mujoco.mju_quatIntegrate(quat, dq, 1.0)
+    qpos[3:7] = quat
+    com += rn(0, 0.001 * noise, 3)
+    vcom += rn(0, 0.005 * noise, 3)
+    return qpos, qvel, com, vcom, angmom, rt.quat_to_euler_zyx(qpos[3:7])
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_estimator_draws_the_same_noise_in_one_call(robot):
+    sims = runs(robot, 200)
+    first = next(sims)
+    fast = Estimator(first.rm, 1.0, np.random.default_rng(7))
+    slow_rng = np.random.default_rng(7)
+    for sim in sims:
+        meas, truth = fast.update(sim.model, sim.data)
+        qpos, qvel, com, vcom, angmom, euler = estimate_draw_by_draw(sim.rm, 1.0, slow_rng,
+                                                                     sim.data)
+        for got, want in ((meas.qpos, qpos), (meas.qvel, qvel), (meas.com, com),
+                          (meas.vcom, vcom), (meas.angmom, angmom), (meas.euler, euler)):
+            np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(truth.euler, rt.quat_to_euler_zyx(sim.data.qpos[3:7]))
+        np.testing.assert_array_equal(truth.com, sim.data.subtree_com[sim.rm.base_body])
+
+
+def test_single_value_rotations_are_the_array_functions():
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        np.testing.assert_array_equal(rt.quat_to_euler_zyx_single(q), rt.quat_to_euler_zyx(q))
+        e1 = rng.uniform(-3.0, 3.0, 3)
+        e2 = e1 + rng.normal(size=3) * rng.choice([1e-3, 0.1, 2.0])
+        np.testing.assert_array_equal(rt.attitude_error_single(e1, e2),
+                                      rt.attitude_error(e1, e2))
+
+
+def leg_torques_leg_by_leg(stance, tick, forces, damping):
+    """PointStance's leg torques computed leg by leg, as written first."""
+    d = stance.data
+    tau = np.zeros(stance.ctx.model.nu)
+    jacp = np.zeros((3, stance.model.nv))
+    for f, leg, down in zip(forces, stance.rm.legs, stance.down):
+        point = d.xpos[leg.body] - [0.0, 0.0, leg.radius]
+        mujoco.mj_jac(stance.model, d, jacp, None, point, leg.body)
+        tau[leg.actuators] = -(jacp[:, leg.dof].T @ f) + stance._bias[leg.dof] \
+            - damping * tick.meas.qvel[leg.dof]
+        if down:
+            tau[leg.actuators] += stance._mass_matrix[leg.dof] @ stance._qacc
+    return tau
+
+
+def test_point_stance_leg_torques_of_all_legs_are_leg_by_leg():
+    rng = np.random.default_rng(5)
+    lifted = 0
+    for n, sim in enumerate(runs("quadruped", 400)):
+        tick = sim._tick()
+        stance = sim.stance
+        stance._observe(tick)
+        if n % 50 == 0:  # a lifted foot leaves out its inertia torques
+            stance.down = rng.random(len(stance.down)) < 0.5
+            lifted += 1
+        forces = rng.normal(size=(4, 3)) * 30.0
+        for damping in (0.0, 0.3):
+            np.testing.assert_allclose(stance._leg_torques(tick, forces, damping),
+                                       leg_torques_leg_by_leg(stance, tick, forces, damping),
+                                       rtol=1e-12, atol=1e-12)
+    assert lifted >= 8
+
+
+def reference_from_knots(jump, tp):
+    """The plan reference at tp from the plan's own knot interpolation, turned per call."""
+    plan, rz = jump.plan, jump.rz
+    p, e, v, w = plan.knot_state(tp)
+    k = plan.knot_index(tp)
+    return PlanReference(
+        p=jump.origin + rz @ p, v=rz @ v, w=rz @ w,
+        euler=np.array([e[0], e[1], e[2] + jump.yaw0]),
+        a=rz @ plan.acceleration[k], wd=rz @ plan.omega_dot[k],
+        f=plan.forces[k] @ rz.T, contact=plan.in_contact[k],
+        feet=(plan.foot_positions[k] @ rz.T) + jump.origin * [1, 1, 0],
+        phase=Phase(int(plan.phase_index[k])))
+
+
+def test_jump_reference_is_the_plan_turned_into_the_trigger_frame():
+    plan = load_plan(reference_plan(height=0.10, yaw=0.8))
+    sim = Simulation(stand_height=plan.stand_height, perturb="tilt=0.02,seed=1")
+    sim.arm(plan)
+    sim.step_for(0.3)
+    assert sim.trigger()
+    jump = sim.jump
+    for tp in np.concatenate([np.linspace(-0.01, plan.duration + 0.02, 701), plan.t]):
+        got, want = jump.reference(tp), reference_from_knots(jump, tp)
+        assert jump.reference(tp) is got   # kept for the tick
+        for name in ("p", "v", "w", "euler", "a", "wd", "f", "feet"):
+            np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=1e-12,
+                                       atol=1e-12, err_msg=name)
+        np.testing.assert_array_equal(got.contact, want.contact)
+        assert got.phase == want.phase
+
+
+def test_rolling_null_direction_spans_the_svd_null_space():
+    rng = np.random.default_rng(9)
+    for _ in range(500):
+        rows = rng.normal(size=(2, 3))
+        n = null_direction(rows)
+        svd = np.linalg.svd(rows)[2][-1]
+        np.testing.assert_allclose(rows @ n, 0.0, atol=1e-12 * np.linalg.norm(n))
+        unit = n / np.linalg.norm(n)
+        assert abs(abs(unit @ svd) - 1.0) < 1e-12
+    # Parallel rows and other shapes: the SVD's vector.
+    parallel = np.array([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0]])
+    np.testing.assert_allclose(parallel @ null_direction(parallel), 0.0, atol=1e-12)
+    wide = rng.normal(size=(2, 4))
+    np.testing.assert_allclose(wide @ null_direction(wide), 0.0, atol=1e-12)
+
+
+def random_qps(contacts, count, seed):
+    """Force QPs of the kind the controllers pose: lever arms, wrenches, contact patterns."""
+    rng = np.random.default_rng(seed)
+    r = load_robot("wheel_biped" if contacts == 2 else "quadruped")
+    weight = r.mass * r.g
+    for _ in range(count):
+        points = rng.normal(size=(contacts, 3)) * [0.15, 0.15, 0.05] - [0.0, 0.0, 0.2]
+        on = rng.random(contacts) < 0.85
+        if not on.any():
+            on[0] = True
+        b = np.concatenate([[rng.normal() * 20, rng.normal() * 20, weight * rng.uniform(0.3, 3)],
+                            rng.normal(size=3) * 3.0])
+        share = np.tile([0.0, 0.0, weight / contacts], (contacts, 1)) * on[:, None]
+        yield points, b, share, on, rng.uniform(-np.pi, np.pi)
+
+
+def osqp_to_convergence(p, q, a, lo, up):
+    """The QP solved by a fresh OSQP to 1e-10, polished: a slow reference to compare with."""
+    import osqp
+    import scipy.sparse as sparse
+
+    solver = osqp.OSQP()
+    solver.setup(P=sparse.csc_matrix(np.triu(p)), q=q, A=sparse.csc_matrix(a), l=lo, u=up,
+                 verbose=False, eps_abs=1e-10, eps_rel=1e-10, polishing=True,
+                 max_iter=200000)
+    res = solver.solve(raise_error=False)
+    assert res.info.status == "solved", res.info.status
+    return res.x
+
+
+@pytest.mark.parametrize("contacts", [2, 4])
+def test_daqp_forces_are_the_exact_solution(contacts):
+    r = load_robot("wheel_biped" if contacts == 2 else "quadruped")
+    f_roll = r.max_rolling_force if contacts == 2 else np.inf
+    qp = ForceQP(contacts, r.friction, r.max_normal_force, f_roll, 1.0, 20.0, 0.002,
+                 solver="daqp")
+    for points, b, share, on, psi in random_qps(contacts, 200, contacts):
+        f = qp.solve(points, b, share, on, psi, 2.0)
+        assert qp.last_status == "solved"
+        p, q, a, lo, up = qp.problem(points, b, share, on, psi, 2.0)
+        rows = a @ f.ravel()
+        assert np.all(rows >= lo - 1e-6) and np.all(rows <= up + 1e-6)
+        assert np.all(np.abs(f[~on]) < 1e-9)   # no force in swing
+        # OSQP's 1e-10 is on its scaled problem: its forces come within a few mN, and DAQP's
+        # cost is never above its.
+        exact = osqp_to_convergence(p, q, a, lo, up)
+        np.testing.assert_allclose(f.ravel(), exact, atol=5e-3)
+        cost = [0.5 * x @ p @ x + q @ x for x in (f.ravel(), exact)]
+        assert cost[0] <= cost[1] + 1e-10 * abs(cost[1])
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_daqp_forces_are_the_simulators_osqp_forces_in_a_run(robot, monkeypatch):
+    """The QPs of a real run, solved in order by both (OSQP warm started, as in the loop).
+
+    The wheel biped's push (its QP runs in the push and landing), the quadruped's tilted
+    start (its QP runs every tick).
+    """
+    recorded = []
+    problem = ForceQP.problem
+
+    def record(self, *args):
+        out = problem(self, *args)
+        recorded.append(tuple(x.copy() for x in out))
+        return out
+
+    monkeypatch.setattr(ForceQP, "problem", record)
+    if robot == "wheel_biped":
+        plan = reference_plan(height=0.10, forward=0.10)
+        sim = Simulation(robot=robot, stand_height=plan["stand_height"])
+        sim.arm(plan)
+        sim.step_for(0.2)
+        sim.trigger()
+        while sim.mode == Mode.PUSH:
+            sim.step()
+    else:
+        Simulation(robot=robot, perturb="tilt=0.05,noise=1.0,seed=2").step_for(0.4)
+    monkeypatch.setattr(ForceQP, "problem", problem)
+    assert len(recorded) > 100
+    a0, lo0, up0 = recorded[0][2], recorded[0][3], recorded[0][4]
+    solvers = {name: make_solver(name, a0, lo0, up0) for name in SOLVERS}
+    worst, scale = 0.0, 0.0
+    for p, q, a, lo, up in recorded:
+        x = {name: s.solve(p, q, a, lo, up)[0] for name, s in solvers.items()}
+        worst = max(worst, float(np.max(np.abs(x["daqp"] - x["osqp"]))))
+        scale = max(scale, float(np.max(np.abs(x["daqp"]))))
+    # OSQP stops at 1e-5 (scaled): within a fraction of a percent of the largest force.
+    assert worst < 2e-3 * scale
+
+
+def test_qp_solver_is_a_checked_config_choice():
+    cfg = load_sim_config()
+    assert cfg.push.qp_solver == "daqp"
+    assert cfg.with_("push", qp_solver="osqp").push.qp_solver == "osqp"
+    with pytest.raises(ValueError, match="push.qp_solver.*daqp, osqp"):
+        cfg.with_("push", qp_solver="cvxopt")
+    with pytest.raises(ValueError, match="not one of daqp, osqp"):
+        ForceQP(2, 0.8, 100.0, 10.0, 1.0, 1.0, 1e-3, solver="cvxopt")
+
+
+def test_a_jump_on_osqp_and_on_daqp_lands_alike():
+    plan = reference_plan(height=0.10, forward=0.10)
+    results = {}
+    for name in SOLVERS:
+        cfg = load_sim_config().with_("push", qp_solver=name)
+        sim = Simulation(stand_height=plan["stand_height"], config=cfg)
+        sim.arm(copy.deepcopy(plan))
+        sim.step_for(0.3)
+        sim.trigger()
+        for _ in range(3000):
+            sim.step()
+            if sim.results:
+                break
+        assert sim.mode == Mode.STANDING
+        results[name] = sim.results.popleft()
+    a, b = results["daqp"], results["osqp"]
+    assert a.success and b.success
+    assert a.achieved_apex == pytest.approx(b.achieved_apex, rel=2e-3)
+    assert a.landing_error == pytest.approx(b.landing_error, abs=1e-3)
