@@ -5,7 +5,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from sim_bridge.model import fast_index
+from sim_bridge.control import kernels
 from srb_jump_planner.rotation import quat_to_euler_zyx_single
 
 
@@ -60,11 +60,8 @@ class Estimator:
                  0.01 * noise, 0.002 * noise, 0.001 * noise, 0.005 * noise)
         # normal(0, s) is s times the standard normal: the same numbers, drawn in one call.
         self._sigma = np.repeat(sigma, sizes)
-        ends = np.cumsum(sizes)
-        self._parts = [slice(int(a), int(b)) for a, b in zip(ends - sizes, ends)]
-        self._joint_qpos = fast_index(robot_model.joint_qpos)
-        self._joint_dof = fast_index(robot_model.joint_dof)
-        self._quat = np.zeros(4)
+        self._joint_qpos_i = np.asarray(robot_model.joint_qpos, dtype=np.int64)
+        self._joint_dof_i = np.asarray(robot_model.joint_dof, dtype=np.int64)
 
     def update(self, model, data):
         """(Measurement, Truth) of the current state."""
@@ -84,19 +81,9 @@ class Estimator:
         if self.noise > 0:
             z = self.rng.standard_normal(len(self._sigma))
             z *= self._sigma
-            d_mom, d_rate, d_vel, d_q, d_v, dq, d_com, d_vcom = (z[p] for p in self._parts)
-            angmom += d_mom
-            qvel[3:6] += d_rate
-            qvel[0:3] += d_vel
-            qpos[self._joint_qpos] += d_q
-            qvel[self._joint_dof] += d_v
-            quat = self._quat
-            quat[:] = qpos[3:7]
-            mujoco.mju_quatIntegrate(quat, dq, 1.0)
-            qpos[3:7] = quat
-            com += d_com
-            vcom += d_vcom
-            euler = quat_to_euler_zyx_single(quat)
+            kernels.add_noise(z, angmom, qpos, qvel, com, vcom, self._joint_qpos_i,
+                              self._joint_dof_i)
+            euler = quat_to_euler_zyx_single(qpos[3:7])
         meas = Measurement(qpos=qpos, qvel=qvel, com=com, vcom=vcom, angmom=angmom,
                            euler=euler, omega=rot @ qvel[3:6], rot=rot)
         return meas, truth

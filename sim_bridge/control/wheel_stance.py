@@ -4,6 +4,7 @@ import mujoco
 import numpy as np
 import scipy.linalg
 
+from sim_bridge.control import kernels
 from sim_bridge.control.context import Command
 from sim_bridge.control.stance import StanceController
 from sim_bridge.model import fast_index
@@ -58,6 +59,19 @@ class WheelStance(StanceController):
         self._leg_cols = [np.append(leg.dof, leg.wheel_dof) for leg in self.rm.legs]
         self._leg_acts = [np.append(leg.actuators, leg.wheel_actuator) for leg in self.rm.legs]
         self._hips = [leg.actuators[0] for leg in self.rm.legs]
+        m, rm = ctx.model, self.rm
+        hinges = range(1, m.njnt)   # joint 0 is the base's free joint (RobotModel)
+        self._ints = {name: np.asarray(v, dtype=np.int64) for name, v in (
+            ("wheel_qpos", rm.wheel_qpos), ("leg_qpos", rm.leg_qpos), ("leg_dof", rm.leg_dof),
+            ("leg_act", rm.leg_act), ("wheel_act", rm.wheel_act),
+            ("hinge_qpos", [m.jnt_qposadr[j] for j in hinges]),
+            ("hinge_dof", [m.jnt_dofadr[j] for j in hinges]))}
+        kinds = mujoco.mjtJoint
+        if int(m.jnt_type[0]) != int(kinds.mjJNT_FREE) or any(
+                int(m.jnt_type[j]) not in (int(kinds.mjJNT_HINGE), int(kinds.mjJNT_SLIDE))
+                for j in hinges):
+            raise ValueError(f"robot '{ctx.robot.name}': the wheel balance needs a free base "
+                             f"joint first and hinge or slide joints after it")
 
     # ---- standing --------------------------------------------------------------------
     def _leg_static_torque(self, qpos):
@@ -136,6 +150,7 @@ class WheelStance(StanceController):
         h2 = min(key + 0.01, self._max_height)
         dqdh = (rm.stand(h2)[0] - q_legs) / (h2 - key)
         out = {"K": kfull, "minus_K": -kfull, "tau0": tau0, "q0": q0, "dqdh": dqdh,
+               "roll_gain": self._roll_sign * dqdh,
                "eig": float(np.max(np.abs(np.linalg.eigvals(ar - br @ k))))}
         self._gain_cache[key] = out
         return out
@@ -146,7 +161,6 @@ class WheelStance(StanceController):
         bc = self.ctx.balance
         s = tick.meas
         m = self.ctx.model
-        nv = m.nv
         h = sp.height if height is None else height
         g = self.gains(h)
         # Regulate the position along the heading only; the wheels cannot move sideways.
@@ -157,31 +171,19 @@ class WheelStance(StanceController):
             self._ref_cache = (key, q0, rot_z(sp.yaw_ref).T,
                                np.array([np.cos(sp.yaw_ref), np.sin(sp.yaw_ref)]))
         _, q0, rzt, heading = self._ref_cache
-        com_xy = s.com[:2]
-        along = float(heading @ (sp.x_ref - com_xy))
-        qref = q0.copy()
-        qref[0:2] += com_xy + along * heading
-        # keep the wheel angles as measured (no cost on them)
-        qref[self._wheel_qpos] = s.qpos[self._wheel_qpos]
-        x, dq = self._x, self._dq
-        mujoco.mj_differentiatePos(m, dq, 1.0, qref, s.qpos)
-        # Position error from the CoM (the reference places the CoM at x_ref).
-        dq[0:3] = rzt @ dq[0:3]
-        x[nv:] = s.qvel
-        x[nv:nv + 3] = rzt @ s.qvel[0:3]
-        u_w = g["minus_K"] @ x
-        # legs
-        roll, roll_rate = s.euler[0], s.omega @ s.rot[:, 0]
-        dl = bc.roll_kp * roll + bc.roll_kd * roll_rate
-        dl = min(0.03, max(-0.03, float(dl)))
-        qleg = s.qpos[self._leg_qpos]
-        vleg = s.qvel[self._leg_dof]
-        target = self._stand_legs(h, pitch_ref) + self._roll_sign * g["dqdh"] * dl
         kp = bc.leg_kp if leg_kp is None else leg_kp
         kd = bc.leg_kd if leg_kd is None else leg_kd
-        tau = np.zeros(m.nu)
-        tau[self._leg_act] = g["tau0"] - kp * (qleg - target) - kd * vleg
-        tau[self._wheel_act] = u_w
+        tau = np.empty(m.nu)
+        # Wheels: LQR on the posture error (the reference places the CoM at x_ref, the wheel
+        # angles as measured, position errors in the heading frame); legs: PD to the stand,
+        # a roll correction through their length (kernels.wheel_balance).
+        kernels.wheel_balance(
+            tau, self._x, q0, s.com, sp.x_ref, heading, rzt, s.qpos, s.qvel,
+            float(s.euler[0]), s.omega, s.rot, g["minus_K"], self._ints["wheel_qpos"],
+            self._ints["hinge_qpos"], self._ints["hinge_dof"], self._ints["leg_qpos"],
+            self._ints["leg_dof"], self._ints["leg_act"], self._ints["wheel_act"],
+            self._stand_legs(h, pitch_ref), g["roll_gain"], g["tau0"], float(bc.roll_kp),
+            float(bc.roll_kd), float(kp), float(kd))
         return Command(tau=tau)
 
     # ---- tracking a stance of the plan -------------------------------------------------

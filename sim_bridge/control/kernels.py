@@ -1,0 +1,193 @@
+"""Compiled inner loops of the control tick: the estimator's noise and the wheel balance.
+
+At 1 kHz the controllers' Python costs more than MuJoCo's physics, in a few hundred small
+NumPy operations per tick. These kernels do those operations in one call each, compiled by
+numba (LLVM, shipped in its wheel: no system compiler) and cached next to this file. Without
+numba, or with SRB_JUMP_COMPILED=0 in the environment, the same functions run as plain
+Python (`COMPILED` says which): the results agree to round-off (tests compare both).
+
+MuJoCo's mj_differentiatePos and mju_quatIntegrate are restated here for the joints of these
+robots (one free joint, then hinges and slides), as MuJoCo writes them.
+"""
+
+import math
+import os
+
+import numpy as np
+
+try:
+    if os.environ.get("SRB_JUMP_COMPILED", "1") == "0":
+        raise ImportError("SRB_JUMP_COMPILED=0")
+    import numba
+
+    def _jit(fn):
+        return numba.njit(cache=True, nogil=True)(fn)
+
+    COMPILED = True
+except ImportError:
+    def _jit(fn):
+        return fn
+
+    COMPILED = False
+
+MINVAL = 1e-15   # mjMINVAL
+
+
+def plain(fn):
+    """The interpreted function of a kernel (itself without numba)."""
+    return getattr(fn, "py_func", fn)
+
+
+@_jit
+def _normalize3(v):
+    """mju_normalize3: v scaled to unit length in place, its norm returned."""
+    norm = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    if norm < MINVAL:
+        v[0] = 1.0
+        v[1] = 0.0
+        v[2] = 0.0
+    else:
+        inv = 1.0 / norm
+        v[0] *= inv
+        v[1] *= inv
+        v[2] *= inv
+    return norm
+
+
+@_jit
+def _mul_quat(a, b, out):
+    """mju_mulQuat: out = a * b (w, x, y, z)."""
+    w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
+    x = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
+    y = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
+    z = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
+    out[0] = w
+    out[1] = x
+    out[2] = y
+    out[3] = z
+
+
+@_jit
+def quat_integrate(quat, vel):
+    """mju_quatIntegrate(quat, vel, 1.0): quat turned by the rotation vector vel, in place."""
+    axis = np.empty(3)
+    axis[0] = vel[0]
+    axis[1] = vel[1]
+    axis[2] = vel[2]
+    angle = _normalize3(axis)
+    # mju_axisAngle2Quat
+    qrot = np.empty(4)
+    if angle == 0.0:
+        qrot[0] = 1.0
+        qrot[1] = 0.0
+        qrot[2] = 0.0
+        qrot[3] = 0.0
+    else:
+        s = math.sin(angle * 0.5)
+        qrot[0] = math.cos(angle * 0.5)
+        qrot[1] = axis[0] * s
+        qrot[2] = axis[1] * s
+        qrot[3] = axis[2] * s
+    # mju_normalize4
+    norm = math.sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2]
+                     + quat[3] * quat[3])
+    if norm < MINVAL:
+        quat[0] = 1.0
+        quat[1] = 0.0
+        quat[2] = 0.0
+        quat[3] = 0.0
+    elif abs(norm - 1.0) > MINVAL:
+        inv = 1.0 / norm
+        for i in range(4):
+            quat[i] *= inv
+    _mul_quat(quat, qrot, quat)
+
+
+@_jit
+def differentiate_pos(qvel, qpos1, qpos2, hinge_qpos, hinge_dof):
+    """mj_differentiatePos(qvel, 1.0, qpos1, qpos2) for a free joint at 0 and hinges/slides."""
+    for i in range(3):
+        qvel[i] = qpos2[i] - qpos1[i]
+    # mju_subQuat(qvel + 3, qpos2 + 3, qpos1 + 3): qpos1 * quat(qvel) = qpos2
+    neg = np.empty(4)
+    neg[0] = qpos1[3]
+    neg[1] = -qpos1[4]
+    neg[2] = -qpos1[5]
+    neg[3] = -qpos1[6]
+    dif = np.empty(4)
+    _mul_quat(neg, qpos2[3:7], dif)
+    axis = np.empty(3)
+    axis[0] = dif[1]
+    axis[1] = dif[2]
+    axis[2] = dif[3]
+    speed = 2.0 * math.atan2(_normalize3(axis), dif[0])   # mju_quat2Vel, dt 1
+    if speed > math.pi:
+        speed -= 2.0 * math.pi
+    for i in range(3):
+        qvel[3 + i] = axis[i] * speed
+    for j in range(hinge_qpos.shape[0]):
+        qvel[hinge_dof[j]] = qpos2[hinge_qpos[j]] - qpos1[hinge_qpos[j]]
+
+
+@_jit
+def add_noise(z, angmom, qpos, qvel, com, vcom, joint_qpos, joint_dof):
+    """The estimator's noise (z, scaled) added in its order; the base attitude turned."""
+    n = joint_qpos.shape[0]
+    for i in range(3):
+        angmom[i] += z[i]
+    for i in range(3):
+        qvel[3 + i] += z[3 + i]
+    for i in range(3):
+        qvel[i] += z[6 + i]
+    for i in range(n):
+        qpos[joint_qpos[i]] += z[9 + i]
+    for i in range(n):
+        qvel[joint_dof[i]] += z[9 + n + i]
+    k = 9 + 2 * n
+    quat = qpos[3:7].copy()
+    quat_integrate(quat, z[k:k + 3])
+    qpos[3:7] = quat
+    for i in range(3):
+        com[i] += z[k + 3 + i]
+    for i in range(3):
+        vcom[i] += z[k + 6 + i]
+
+
+@_jit
+def wheel_balance(tau, x, q0, com, x_ref, heading, rzt, qpos, qvel, roll, omega, rot,
+                  minus_k, wheel_qpos, hinge_qpos, hinge_dof, leg_qpos, leg_dof, leg_act,
+                  wheel_act, stand_legs, roll_gain, tau0, roll_kp, roll_kd, kp, kd):
+    """WheelStance.balance's numbers: wheel LQR on the posture error, leg PD with roll.
+
+    tau (out, zeroed here) and x (the LQR state, scratch) are filled; the rest is read.
+    """
+    nv = qvel.shape[0]
+    along = heading[0] * (x_ref[0] - com[0]) + heading[1] * (x_ref[1] - com[1])
+    qref = q0.copy()
+    qref[0] += com[0] + along * heading[0]
+    qref[1] += com[1] + along * heading[1]
+    for w in wheel_qpos:
+        qref[w] = qpos[w]
+    dq = x[:nv]
+    differentiate_pos(dq, qref, qpos, hinge_qpos, hinge_dof)
+    # position and velocity errors in the heading frame
+    p0, p1, p2 = dq[0], dq[1], dq[2]
+    for i in range(3):
+        dq[i] = rzt[i, 0] * p0 + rzt[i, 1] * p1 + rzt[i, 2] * p2
+    for i in range(nv):
+        x[nv + i] = qvel[i]
+    for i in range(3):
+        x[nv + i] = rzt[i, 0] * qvel[0] + rzt[i, 1] * qvel[1] + rzt[i, 2] * qvel[2]
+    for i in range(tau.shape[0]):
+        tau[i] = 0.0
+    for r in range(minus_k.shape[0]):
+        acc = 0.0
+        for c in range(minus_k.shape[1]):
+            acc += minus_k[r, c] * x[c]
+        tau[wheel_act[r]] = acc
+    roll_rate = omega[0] * rot[0, 0] + omega[1] * rot[1, 0] + omega[2] * rot[2, 0]
+    dl = roll_kp * roll + roll_kd * roll_rate
+    dl = min(0.03, max(-0.03, dl))
+    for i in range(leg_act.shape[0]):
+        target = stand_legs[i] + roll_gain[i] * dl
+        tau[leg_act[i]] = tau0[i] - kp * (qpos[leg_qpos[i]] - target) - kd * qvel[leg_dof[i]]
