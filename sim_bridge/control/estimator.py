@@ -6,7 +6,6 @@ import mujoco
 import numpy as np
 
 from sim_bridge.control import kernels
-from srb_jump_planner.rotation import quat_to_euler_zyx_single
 
 
 @dataclass
@@ -60,30 +59,29 @@ class Estimator:
                  0.01 * noise, 0.002 * noise, 0.001 * noise, 0.005 * noise)
         # normal(0, s) is s times the standard normal: the same numbers, drawn in one call.
         self._sigma = np.repeat(sigma, sizes)
+        self._no_noise = np.zeros(0)
+        model = robot_model.model
+        self._fields, self._size = kernels.estimate_layout(model.nq, model.nv)
         self._joint_qpos_i = np.asarray(robot_model.joint_qpos, dtype=np.int64)
         self._joint_dof_i = np.asarray(robot_model.joint_dof, dtype=np.int64)
 
     def update(self, model, data):
         """(Measurement, Truth) of the current state."""
-        rm = self.rm
-        b = rm.base_body
+        b = self.rm.base_body
         mujoco.mj_subtreeVel(model, data)
-        qpos = data.qpos.copy()
-        qvel = data.qvel.copy()
-        com = data.subtree_com[b].copy()
-        vcom = data.subtree_linvel[b].copy()
-        angmom = data.subtree_angmom[b].copy()
-        rot = data.xmat[b].reshape(3, 3).copy()
-        true_euler = quat_to_euler_zyx_single(data.qpos[3:7])
-        truth = Truth(com=com.copy(), vcom=vcom.copy(), euler=true_euler,
-                      omega=rot @ data.qvel[3:6])
-        euler = true_euler
+        z = self._no_noise
         if self.noise > 0:
             z = self.rng.standard_normal(len(self._sigma))
             z *= self._sigma
-            kernels.add_noise(z, angmom, qpos, qvel, com, vcom, self._joint_qpos_i,
-                              self._joint_dof_i)
-            euler = quat_to_euler_zyx_single(qpos[3:7])
-        meas = Measurement(qpos=qpos, qvel=qvel, com=com, vcom=vcom, angmom=angmom,
-                           euler=euler, omega=rot @ qvel[3:6], rot=rot)
+        # Copies of the state, the noise added, angles and rates: one array, fields as views.
+        out = kernels.estimate(data.qpos, data.qvel, data.subtree_com[b],
+                               data.subtree_linvel[b], data.subtree_angmom[b], data.xmat[b],
+                               z, self._joint_qpos_i, self._joint_dof_i, self._size)
+        f = self._fields
+        truth = Truth(com=out[f["true_com"]], vcom=out[f["true_vcom"]],
+                      euler=out[f["true_euler"]], omega=out[f["true_omega"]])
+        meas = Measurement(qpos=out[f["qpos"]], qvel=out[f["qvel"]], com=out[f["com"]],
+                           vcom=out[f["vcom"]], angmom=out[f["angmom"]],
+                           euler=out[f["euler"]], omega=out[f["omega"]],
+                           rot=out[f["rot"]].reshape(3, 3))
         return meas, truth

@@ -191,3 +191,65 @@ def wheel_balance(tau, x, q0, com, x_ref, heading, rzt, qpos, qvel, roll, omega,
     for i in range(leg_act.shape[0]):
         target = stand_legs[i] + roll_gain[i] * dl
         tau[leg_act[i]] = tau0[i] - kp * (qpos[leg_qpos[i]] - target) - kd * qvel[leg_dof[i]]
+
+
+@_jit
+def _euler_of_quat(q, out):
+    """quat_to_euler_zyx of one quaternion into out[0:3]."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    sp = 2 * (w * y - z * x)
+    out[0] = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    out[1] = math.asin(min(1.0, max(-1.0, sp)))
+    out[2] = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def estimate_layout(nq, nv):
+    """Slices of `estimate`'s output, by name: the measurement's and the truth's fields."""
+    sizes = (("qpos", nq), ("qvel", nv), ("com", 3), ("vcom", 3), ("angmom", 3),
+             ("euler", 3), ("omega", 3), ("rot", 9), ("true_com", 3), ("true_vcom", 3),
+             ("true_euler", 3), ("true_omega", 3))
+    out, start = {}, 0
+    for name, n in sizes:
+        out[name] = slice(start, start + n)
+        start += n
+    return out, start
+
+
+@_jit
+def estimate(qpos, qvel, com, vcom, angmom, xmat, z, joint_qpos, joint_dof, size):
+    """Estimator.update's numbers in one array (fields: `estimate_layout`).
+
+    The state as MuJoCo has it and as measured with the noise z (scaled; empty: none), with
+    the base's ZYX angles and angular velocity of each.
+    """
+    nq, nv = qpos.shape[0], qvel.shape[0]
+    out = np.empty(size)
+    mq = out[0:nq]
+    mv = out[nq:nq + nv]
+    k = nq + nv
+    mcom, mvcom, mmom = out[k:k + 3], out[k + 3:k + 6], out[k + 6:k + 9]
+    meuler, momega, rot = out[k + 9:k + 12], out[k + 12:k + 15], out[k + 15:k + 24]
+    tcom, tvcom = out[k + 24:k + 27], out[k + 27:k + 30]
+    teuler, tomega = out[k + 30:k + 33], out[k + 33:k + 36]
+    mq[:] = qpos
+    mv[:] = qvel
+    for i in range(3):
+        mcom[i] = com[i]
+        mvcom[i] = vcom[i]
+        mmom[i] = angmom[i]
+        tcom[i] = com[i]
+        tvcom[i] = vcom[i]
+    for i in range(9):
+        rot[i] = xmat[i]
+    _euler_of_quat(qpos[3:7], teuler)
+    for i in range(3):
+        tomega[i] = rot[3 * i] * qvel[3] + rot[3 * i + 1] * qvel[4] + rot[3 * i + 2] * qvel[5]
+    if z.shape[0]:
+        add_noise(z, mmom, mq, mv, mcom, mvcom, joint_qpos, joint_dof)
+        _euler_of_quat(mq[3:7], meuler)
+    else:
+        for i in range(3):
+            meuler[i] = teuler[i]
+    for i in range(3):
+        momega[i] = rot[3 * i] * mv[3] + rot[3 * i + 1] * mv[4] + rot[3 * i + 2] * mv[5]
+    return out
