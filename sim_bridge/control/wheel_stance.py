@@ -1,5 +1,7 @@
 """Stance control of wheel-legged robots: LQR on the wheels, rolling contacts, reaction wheels."""
 
+import math
+
 import mujoco
 import numpy as np
 import scipy.linalg
@@ -35,7 +37,7 @@ class WheelStance(StanceController):
     def __init__(self, ctx):
         super().__init__(ctx)
         self._gain_cache = {}
-        self._ref_cache = (None, None, None, None)
+        self._ref_cache = (None,)
         self._jacp = np.zeros((3, ctx.model.nv))
         self._jc = np.zeros((3, ctx.model.nv))
         self.g = float(np.linalg.norm(ctx.model.opt.gravity))
@@ -54,7 +56,8 @@ class WheelStance(StanceController):
         self._leg_act = fast_index(self.rm.leg_act)
         self._wheel_act = fast_index(self.rm.wheel_act)
         self._last_gains = (None, None)
-        self._last_stand = (None, None)
+        self._yaw_cache = (None, None, None)
+        self._seed = self.rm.kin.seed.copy()
         # Each leg's joints and motors with its wheel's, and its hip motor.
         self._leg_cols = [np.append(leg.dof, leg.wheel_dof) for leg in self.rm.legs]
         self._leg_acts = [np.append(leg.actuators, leg.wheel_actuator) for leg in self.rm.legs]
@@ -96,11 +99,28 @@ class WheelStance(StanceController):
         self._last_gains = (h, out)
         return out
 
-    def _stand_legs(self, h, pitch):
-        """Leg joints of the stand (rm.stand), the last one kept: h holds for many ticks."""
-        if self._last_stand[0] != (h, pitch):
-            self._last_stand = ((h, pitch), self.rm.stand(h, pitch)[0])
-        return self._last_stand[1]
+    def _reference_posture(self, h, pitch, yaw):
+        """(qpos, heading frame^T, heading, leg joints) of the balanced stand at the origin.
+
+        rm.stand_qpos(h, yaw=yaw, pitch=pitch, balanced=True) on floats (its numbers): in the
+        landing the pitch changes every tick.
+        """
+        q_legs, base_z, com_xy = self.rm.stand(h, pitch)
+        if self._yaw_cache[0] != yaw:
+            self._yaw_cache = (yaw, rot_z(yaw).T, np.array([math.cos(yaw), math.sin(yaw)]))
+        _, rzt, heading = self._yaw_cache
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        c0, c1 = float(com_xy[0]), float(com_xy[1])
+        q = self._seed.copy()
+        q[0] = 0.0 - (cy * c0 - sy * c1)
+        q[1] = 0.0 - (sy * c0 + cy * c1)
+        q[2] = base_z - 0.0005
+        # (cos yaw/2, 0, 0, sin yaw/2) * (cos pitch/2, 0, sin pitch/2, 0), as mju_mulQuat
+        a0, a3 = math.cos(yaw / 2), math.sin(yaw / 2)
+        b0, b2 = math.cos(pitch / 2), math.sin(pitch / 2)
+        q[3:7] = (a0 * b0, -(a3 * b2), a0 * b2, a3 * b0)
+        q[self._leg_qpos] = q_legs
+        return q, rzt, heading, q_legs
 
     def _gains(self, h):
         ctx, rm = self.ctx, self.rm
@@ -166,11 +186,8 @@ class WheelStance(StanceController):
         # Regulate the position along the heading only; the wheels cannot move sideways.
         key = (h, pitch_ref, sp.yaw_ref)
         if self._ref_cache[0] != key:
-            # reference posture at the origin, and the CoM's offset from the base origin
-            q0 = self.rm.stand_qpos(h, yaw=sp.yaw_ref, pitch=pitch_ref, balanced=True)
-            self._ref_cache = (key, q0, rot_z(sp.yaw_ref).T,
-                               np.array([np.cos(sp.yaw_ref), np.sin(sp.yaw_ref)]))
-        _, q0, rzt, heading = self._ref_cache
+            self._ref_cache = (key, *self._reference_posture(h, pitch_ref, sp.yaw_ref))
+        _, q0, rzt, heading, stand_legs = self._ref_cache
         kp = bc.leg_kp if leg_kp is None else leg_kp
         kd = bc.leg_kd if leg_kd is None else leg_kd
         tau = np.empty(m.nu)
@@ -182,7 +199,7 @@ class WheelStance(StanceController):
             float(s.euler[0]), s.omega, s.rot, g["minus_K"], self._ints["wheel_qpos"],
             self._ints["hinge_qpos"], self._ints["hinge_dof"], self._ints["leg_qpos"],
             self._ints["leg_dof"], self._ints["leg_act"], self._ints["wheel_act"],
-            self._stand_legs(h, pitch_ref), g["roll_gain"], g["tau0"], float(bc.roll_kp),
+            stand_legs, g["roll_gain"], g["tau0"], float(bc.roll_kp),
             float(bc.roll_kd), float(kp), float(kd))
         return Command(tau=tau)
 
