@@ -12,6 +12,7 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
+from sim_bridge.control import kernels
 from srb_jump_planner import contact as ct
 
 # Constraint rows of contact i start at ROWS_PER_CONTACT i: friction pyramid, normal force,
@@ -162,11 +163,10 @@ class ForceQP:
         A is this object's `a_dense` (its rolling rows set to the heading psi); l and u are
         shared per contact pattern (`bounds`): read them, do not change them.
         """
-        amat = self._amat
-        amat[self._moment_at] = self._moment_sign * np.ravel(r_list)[self._moment_of]
-        aw = amat.T * self.w
-        p = 2.0 * (aw @ amat + self.plan_hessian)
-        q = -2.0 * (aw @ b + self.w_plan * f_plan.reshape(-1))
+        p, q = kernels.qp_matrices(self._amat, np.asarray(r_list, dtype=float), self.w,
+                                   self.plan_hessian, np.asarray(b, dtype=float),
+                                   np.asarray(f_plan, dtype=float), float(self.w_plan),
+                                   *self._moment_at, self._moment_of, self._moment_sign)
         # The rolling direction is the measured heading: its row is set per tick.
         psi = float(psi)
         self.a_dense[self._rolling_x] = math.cos(psi)   # ct.heading(psi), per tick

@@ -253,3 +253,77 @@ def estimate(qpos, qvel, com, vcom, angmom, xmat, z, joint_qpos, joint_dof, size
     for i in range(3):
         momega[i] = rot[3 * i] * mv[3] + rot[3 * i + 1] * mv[4] + rot[3 * i + 2] * mv[5]
     return out
+
+
+@_jit
+def qp_matrices(amat, r, w, plan_hessian, b, f_plan, w_plan, moment_rows, moment_cols,
+                moment_of, moment_sign):
+    """ForceQP.problem's P and q: the lever arms r (C x 3) into the moment rows of amat.
+
+    P = 2 (amat^T W amat + plan_hessian), q = -2 (amat^T W b + w_plan f_plan).
+    """
+    rf = r.ravel()
+    for i in range(moment_rows.shape[0]):
+        amat[moment_rows[i], moment_cols[i]] = moment_sign[i] * rf[moment_of[i]]
+    aw = amat.T * w
+    p = 2.0 * (aw @ amat + plan_hessian)
+    q = -2.0 * (aw @ b + w_plan * f_plan.ravel())
+    return p, q
+
+
+@_jit
+def rolling_leg(tau, jacp, jc, cols, acts, force, heading, target, point, qvel, foot_kp,
+                foot_kd, rows_xz):
+    """One wheel leg of WheelStance.contact_torques: -J^T f, and the rolling term.
+
+    jacp, jc: the contact point's and the wheel centre's Jacobians (3 x nv); rows_xz: the
+    rolling plane (x-z when the heading is mostly along x, else y-z). Returns False (tau
+    left with -J^T f only) when the leg's in-plane Jacobian is not 2 x 3 of rank 2: the
+    caller takes the general null space then.
+    """
+    n_cols = cols.shape[0]
+    for a in range(n_cols):
+        acc = 0.0
+        for i in range(3):
+            acc += jacp[i, cols[a]] * force[i]
+        tau[acts[a]] = -acc
+    if n_cols != 3:
+        return False
+    r0 = 0 if rows_xz else 1
+    a0, a1, a2 = jacp[r0, cols[0]], jacp[r0, cols[1]], jacp[r0, cols[2]]
+    b0, b1, b2 = jacp[2, cols[0]], jacp[2, cols[1]], jacp[2, cols[2]]
+    n = np.empty(3)
+    n[0] = a1 * b2 - a2 * b1
+    n[1] = a2 * b0 - a0 * b2
+    n[2] = a0 * b1 - a1 * b0
+    scale = (a0 * a0 + a1 * a1 + a2 * a2) * (b0 * b0 + b1 * b1 + b2 * b2)
+    if n[0] * n[0] + n[1] * n[1] + n[2] * n[2] <= 1e-12 * scale:
+        return False
+    rolling_term(tau, jc, cols, acts, n, heading, target, point, qvel, foot_kp, foot_kd)
+    return True
+
+
+@_jit
+def rolling_term(tau, jc, cols, acts, n, heading, target, point, qvel, foot_kp, foot_kd):
+    """The rolling term of one wheel leg along its null direction n (any scale and sign)."""
+    dx_dn = 0.0
+    vel = 0.0
+    for i in range(3):
+        jn = 0.0
+        jv = 0.0
+        for a in range(cols.shape[0]):
+            jn += jc[i, cols[a]] * n[a]
+            jv += jc[i, cols[a]] * qvel[cols[a]]
+        dx_dn += heading[i] * jn
+        vel += heading[i] * jv
+    if abs(dx_dn) < 1e-6:
+        return
+    nn = 0.0
+    for a in range(n.shape[0]):
+        nn += (n[a] / dx_dn) * (n[a] / dx_dn)
+    err = 0.0
+    for i in range(3):
+        err += heading[i] * (target[i] - point[i])
+    gain = foot_kp * err - foot_kd * vel
+    for a in range(n.shape[0]):
+        tau[acts[a]] += ((n[a] / dx_dn) * gain) / nn

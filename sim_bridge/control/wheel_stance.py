@@ -59,8 +59,10 @@ class WheelStance(StanceController):
         self._yaw_cache = (None, None, None)
         self._seed = self.rm.kin.seed.copy()
         # Each leg's joints and motors with its wheel's, and its hip motor.
-        self._leg_cols = [np.append(leg.dof, leg.wheel_dof) for leg in self.rm.legs]
-        self._leg_acts = [np.append(leg.actuators, leg.wheel_actuator) for leg in self.rm.legs]
+        self._leg_cols = [np.append(leg.dof, leg.wheel_dof).astype(np.int64)
+                          for leg in self.rm.legs]
+        self._leg_acts = [np.append(leg.actuators, leg.wheel_actuator).astype(np.int64)
+                          for leg in self.rm.legs]
         self._hips = [leg.actuators[0] for leg in self.rm.legs]
         m, rm = ctx.model, self.rm
         hinges = range(1, m.njnt)   # joint 0 is the base's free joint (RobotModel)
@@ -231,16 +233,20 @@ class WheelStance(StanceController):
             + pc.foot_pitch_kd * (s.pitch_rate - ref_pitch_rate)
         lean = min(pc.foot_pitch_max, max(-pc.foot_pitch_max, float(lean)))
         target = mid + lean * heading
+        rows_xz = abs(heading[0]) > 0.7
         for i, leg in enumerate(rm.legs):
             mujoco.mj_jac(m, d, jacp, None, points[i], leg.body)
+            mujoco.mj_jac(m, d, jc, None, d.xpos[leg.body], leg.body)
             cols, acts = self._leg_cols[i], self._leg_acts[i]
+            # -J^T f and the rolling term along the null space of the leg's in-plane contact
+            # Jacobian (kernels.rolling_leg); the general null space where that is not 2 x 3.
+            if kernels.rolling_leg(tau, jacp, jc, cols, acts, forces[i], heading, target,
+                                   points[i], d.qvel, pc.foot_kp, pc.foot_kd, rows_xz):
+                continue
             jl = jacp[:, cols]
-            tau[acts] = -(jl.T @ forces[i])
-            # Rolling null space of the leg's in-plane contact Jacobian.
-            jp = jl[[0, 2]] if abs(heading[0]) > 0.7 else jl[[1, 2]]
+            jp = jl[[0, 2]] if rows_xz else jl[[1, 2]]
             n = null_direction(jp)
             # wheel-centre displacement per unit motion along n (relative to the base)
-            mujoco.mj_jac(m, d, jc, None, d.xpos[leg.body], leg.body)
             dx_dn = heading @ (jc[:, cols] @ n)
             if abs(dx_dn) < 1e-6:
                 continue
