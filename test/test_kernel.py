@@ -20,7 +20,7 @@ from test_planner_support import (
 )
 from test_planner_support import euler_rates as reference_euler_rates
 
-from sim_bridge.control import phases, point_stance
+from sim_bridge.control import kernels, phases, point_stance
 from sim_bridge.control.force_qp import FRICTION_ROWS, NORMAL_ROW, ROLLING_ROW, ForceQP
 from sim_bridge.plan_gate import seed_residuals
 from srb_jump_planner import contact as ct
@@ -224,13 +224,15 @@ def test_quaternion_helpers():
         axis = 0.5 * np.array([rot[2, 1] - rot[1, 2], rot[0, 2] - rot[2, 0],
                                rot[1, 0] - rot[0, 1]])
         np.testing.assert_allclose(small, axis, atol=1e-8)
-    # The controllers use the one definition, in its form for one value (the same numbers).
-    assert phases.attitude_error_single is rt.attitude_error_single
-    assert point_stance.attitude_error_single is rt.attitude_error_single
+    # The controllers use the one definition, in its forms for one value: the same numbers
+    # (compiled: to round-off).
+    assert phases.kernels is point_stance.kernels
     for a in e:
         d = rng.normal(size=3) * 0.1
-        np.testing.assert_array_equal(rt.attitude_error_single(a + d, a),
-                                      rt.attitude_error(a + d, a))
+        want = rt.attitude_error(a + d, a)
+        np.testing.assert_array_equal(rt.attitude_error_single(a + d, a), want)
+        np.testing.assert_array_equal(kernels.plain(kernels.attitude_error)(a + d, a), want)
+        np.testing.assert_allclose(kernels.attitude_error(a + d, a), want, rtol=0, atol=1e-15)
 
 
 # ---- real plans obey the kernel, and the consumers are the kernel --------------------------

@@ -327,3 +327,76 @@ def rolling_term(tau, jc, cols, acts, n, heading, target, point, qvel, foot_kp, 
     gain = foot_kp * err - foot_kd * vel
     for a in range(n.shape[0]):
         tau[acts[a]] += ((n[a] / dx_dn) * gain) / nn
+
+
+@_jit
+def _quat_of_euler(e):
+    """euler_zyx_to_quat of one set of ZYX angles."""
+    r, p, y = e[0] / 2, e[1] / 2, e[2] / 2
+    cr, sr = math.cos(r), math.sin(r)
+    cp, sp = math.cos(p), math.sin(p)
+    cy, sy = math.cos(y), math.sin(y)
+    q = np.empty(4)
+    q[0] = cr * cp * cy + sr * sp * sy
+    q[1] = sr * cp * cy - cr * sp * sy
+    q[2] = cr * sp * cy + sr * cp * sy
+    q[3] = cr * cp * sy - sr * sp * cy
+    return q
+
+
+@_jit
+def attitude_error(euler_des, euler):
+    """rotation.attitude_error of one pair of ZYX angle sets."""
+    a = _quat_of_euler(euler_des)
+    b = _quat_of_euler(euler)
+    b[1] = -b[1]
+    b[2] = -b[2]
+    b[3] = -b[3]
+    e = np.empty(4)
+    _mul_quat(a, b, e)
+    out = np.empty(3)
+    sign = -2.0 if e[0] < 0 else 2.0
+    for i in range(3):
+        out[i] = sign * e[1 + i]
+    return out
+
+
+@_jit
+def tracking_wrench(mass, gravity, a_ref, p_ref, v_ref, euler_ref, w_ref, wd_ref, com, vcom,
+                    euler, rot, angmom, inertia, kp_pos, kd_pos, kp_att, kd_att):
+    """track_plan's desired wrench b = [force; torque] on the CoM (6,).
+
+    m (a_ref + kp (p_ref - com) + kd (v_ref - vcom) - g), and I_w (wd_ref + kp e_att + kd
+    (w_ref - I_w^-1 L)) with the world inertia I_w = R I R^T and the centroidal momentum L.
+    """
+    b = np.empty(6)
+    for i in range(3):
+        b[i] = mass * (a_ref[i] + kp_pos[i] * (p_ref[i] - com[i])
+                       + kd_pos[i] * (v_ref[i] - vcom[i]) - gravity[i])
+    e = attitude_error(euler_ref, euler)
+    iw = rot @ inertia @ rot.T
+    w_eff = np.linalg.solve(iw, angmom)
+    wd = np.empty(3)
+    for i in range(3):
+        wd[i] = wd_ref[i] + kp_att[i] * e[i] + kd_att[i] * (w_ref[i] - w_eff[i])
+    b[3:] = iw @ wd
+    return b
+
+
+@_jit
+def standing_wrench(mass, gravity, p_ref, com, vcom, euler_ref, euler, rot, omega, inertia,
+                    kp_pos, kd_pos, kp_att, kd_att):
+    """PointStance.balance's desired wrench b (6,): a PD on the CoM and the attitude.
+
+    m (kp (p_ref - com) - kd vcom - g), and I_w (kp e_att - kd omega), I_w = R I R^T.
+    """
+    b = np.empty(6)
+    for i in range(3):
+        b[i] = mass * (kp_pos[i] * (p_ref[i] - com[i]) - kd_pos[i] * vcom[i] - gravity[i])
+    e = attitude_error(euler_ref, euler)
+    iw = rot @ inertia @ rot.T
+    wd = np.empty(3)
+    for i in range(3):
+        wd[i] = kp_att[i] * e[i] - kd_att[i] * omega[i]
+    b[3:] = iw @ wd
+    return b

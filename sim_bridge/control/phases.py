@@ -7,14 +7,22 @@ the tick to the new mode's phase. Push and the landing's first part track the pl
 with the force QP (`track_plan`); the stance controller turns forces into torques.
 """
 
+import functools
 from dataclasses import replace
 
 import numpy as np
 
+from sim_bridge.control import kernels
 from sim_bridge.control.context import Command
 from sim_bridge.control.evaluation import is_settled
 from sim_bridge.control.jump_state import Mode
-from srb_jump_planner.rotation import attitude_error_single
+
+
+@functools.lru_cache(maxsize=16)
+def _gains(section):
+    """(kp_pos, kd_pos, kp_att, kd_att) of a config section as arrays, made once each."""
+    return tuple(np.array(getattr(section, name), dtype=float)
+                 for name in ("kp_pos", "kd_pos", "kp_att", "kd_att"))
 
 
 def track_plan(ctx, stance, tick, tp, ref=None):
@@ -26,20 +34,14 @@ def track_plan(ctx, stance, tick, tp, ref=None):
     pc = ctx.push
     s = tick.meas
     ref = j.reference(tp) if ref is None else ref
-    # desired CoM acceleration and angular acceleration (on floats: 3-vectors cost less so)
-    m = j.mass
-    g = j.plan.gravity.tolist()
-    b = np.empty(6)
-    b[:3] = [m * (a + kp * (p - c) + kd * (v - vc) - gi) for a, kp, p, c, kd, v, vc, gi in zip(
-        ref.a.tolist(), pc.kp_pos, ref.p.tolist(), s.com.tolist(), pc.kd_pos, ref.v.tolist(),
-        s.vcom.tolist(), g)]
-    e_rot = attitude_error_single(ref.euler, s.euler).tolist()
-    iw = s.rot @ ctx.ctrl_inertia @ s.rot.T
-    # Damp the centroidal angular momentum (legs included), so that the robot leaves the
-    # ground with the planned spin and not the legs' extension momentum.
-    w_eff = np.linalg.solve(iw, s.angmom).tolist()
-    b[3:] = iw @ np.array([wd + kp * e + kd * (w - we) for wd, kp, e, kd, w, we in zip(
-        ref.wd.tolist(), pc.kp_att, e_rot, pc.kd_att, ref.w.tolist(), w_eff)])
+    # Desired CoM acceleration and angular acceleration, as the wrench on the CoM
+    # (kernels.tracking_wrench). The angular rate fed back is the centroidal momentum's
+    # (legs included), so that the robot leaves the ground with the planned spin and not the
+    # legs' extension momentum.
+    gains = _gains(pc)
+    b = kernels.tracking_wrench(float(j.mass), j.plan.gravity, ref.a, ref.p, ref.v, ref.euler,
+                                ref.w, ref.wd, s.com, s.vcom, s.euler, s.rot, s.angmom,
+                                ctx.ctrl_inertia, *gains)
     points = ctx.rm.contact_points(ctx.data)
     forces = ctx.qp.solve(points - s.com, b, ref.f, ref.contact, s.euler[2],
                           pc.min_normal_force)

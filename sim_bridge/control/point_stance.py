@@ -34,10 +34,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from sim_bridge.control import kernels
 from sim_bridge.control.context import Command
 from sim_bridge.control.stance import StanceController
 from sim_bridge.model import fast_index
-from srb_jump_planner.rotation import attitude_error_single, rotation_zyx
+from srb_jump_planner.rotation import rotation_zyx
 
 
 def smooth_step(s):
@@ -67,7 +68,9 @@ class PointStance(StanceController):
         self.data = mujoco.MjData(self.model)
         nv = self.model.nv
         self.gravity = self.model.opt.gravity.copy()
-        self._g = self.gravity.tolist()
+        sc = ctx.stance
+        self._gains = tuple(np.array(getattr(sc, name), dtype=float)
+                            for name in ("kp_pos", "kd_pos", "kp_att", "kd_att"))
         self.com = np.zeros(3)              # the model's CoM at the measured state [m]
         self.vcom = np.zeros(3)             # its velocity [m/s]
         self.down = np.zeros(len(self.rm.legs), dtype=bool)   # feet on the ground
@@ -172,14 +175,10 @@ class PointStance(StanceController):
         n = len(points)
         # On floats: 3-vectors cost less so.
         p_ref = (float(sp.x_ref[0]), float(sp.x_ref[1]), sum(points[:, 2].tolist()) / n + h)
-        m = ctx.ctrl_mass
-        b = np.empty(6)
-        b[:3] = [m * (kp * (p - c) - kd * v - g) for kp, p, c, kd, v, g in zip(
-            sc.kp_pos, p_ref, self.com.tolist(), sc.kd_pos, self.vcom.tolist(), self._g)]
-        e_rot = attitude_error_single((0.0, pitch_ref, sp.yaw_ref), s.euler).tolist()
-        iw = s.rot @ ctx.ctrl_inertia @ s.rot.T
-        b[3:] = iw @ np.array([kp * e - kd * w for kp, e, kd, w in zip(
-            sc.kp_att, e_rot, sc.kd_att, s.omega.tolist())])
+        b = kernels.standing_wrench(float(ctx.ctrl_mass), self.gravity, np.array(p_ref),
+                                    self.com, self.vcom,
+                                    np.array([0.0, float(pitch_ref), float(sp.yaw_ref)]),
+                                    s.euler, s.rot, s.omega, ctx.ctrl_inertia, *self._gains)
         if self._share is None:
             self._share = np.tile(-self.gravity * ctx.ctrl_mass / n, (n, 1))
         forces = ctx.qp.solve(points - self.com, b, self._share, self._all_down,
