@@ -109,6 +109,7 @@ class RobotModel:
         self.radii = np.array([leg.radius for leg in self.legs])
         # Each contact point is its sphere's lowest point: the body origin less its radius.
         self._contact_drop = np.array([[0.0, 0.0, leg.radius] for leg in self.legs])
+        self._contact_body_index = np.array(self.contact_bodies)
         # Actuated joints in actuator order: the order of every torque vector.
         joints = [int(m.actuator_trnid[a, 0]) for a in range(m.nu)]
         self.joint_names = [m.joint(j).name for j in joints]
@@ -153,7 +154,7 @@ class RobotModel:
         """World contact points (C x 3) of the current state."""
         # Kinematics.contact_points, on all contacts at once (the same numbers).
         d = self.data if data is None else data
-        return d.xpos[self.contact_bodies] - self._contact_drop
+        return d.xpos[self._contact_body_index] - self._contact_drop
 
     def composite_inertia(self, data=None):
         """Total mass and composite inertia about the CoM (world frame) of the current state."""

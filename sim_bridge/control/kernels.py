@@ -400,3 +400,39 @@ def standing_wrench(mass, gravity, p_ref, com, vcom, euler_ref, euler, rot, omeg
         wd[i] = kp_att[i] * e[i] - kd_att[i] * omega[i]
     b[3:] = iw @ wd
     return b
+
+
+@_jit
+def point_leg_torques(tau, jacs, forces, leg_dof, leg_of_dof, leg_act, bias, qvel, damping,
+                      mass_matrix, qacc, down):
+    """PointStance's leg torques: -J^T f + bias - damping qd (+ M qdd on a foot that is down).
+
+    jacs: each foot's Jacobian (C x 3 x nv); leg_dof, leg_of_dof, leg_act: per leg joint its
+    dof, its leg and its motor. tau (out) is zeroed first.
+    """
+    for i in range(tau.shape[0]):
+        tau[i] = 0.0
+    for k in range(leg_dof.shape[0]):
+        dof = leg_dof[k]
+        leg = leg_of_dof[k]
+        jtf = 0.0
+        for r in range(3):
+            jtf += jacs[leg, r, dof] * forces[leg, r]
+        t = -jtf + bias[dof] - damping * qvel[dof]
+        if down[leg]:
+            acc = 0.0
+            for c in range(qacc.shape[0]):
+                acc += mass_matrix[dof, c] * qacc[c]
+            t = t + acc
+        tau[leg_act[k]] = t
+
+
+@_jit
+def filter_acceleration(qacc, qvel, qvel_prev, dt, share, restart):
+    """The low-passed finite difference of the velocities (zero on a restart); keeps qvel."""
+    for i in range(qacc.shape[0]):
+        if restart:
+            qacc[i] = 0.0
+        else:
+            qacc[i] += share * ((qvel[i] - qvel_prev[i]) / dt - qacc[i])
+        qvel_prev[i] = qvel[i]

@@ -74,7 +74,6 @@ class PointStance(StanceController):
         self.com = np.zeros(3)              # the model's CoM at the measured state [m]
         self.vcom = np.zeros(3)             # its velocity [m/s]
         self.down = np.zeros(len(self.rm.legs), dtype=bool)   # feet on the ground
-        self._jacp = np.zeros((3, nv))
         self._mass_matrix = np.zeros((nv, nv))
         self._bias = np.zeros(nv)
         self._qacc = np.zeros(nv)
@@ -88,10 +87,10 @@ class PointStance(StanceController):
         self._leg_act = fast_index(rm.leg_act)
         self._leg_qpos = fast_index(rm.leg_qpos)
         spans = np.cumsum([0] + [len(leg.dof) for leg in rm.legs])
-        self._leg_span = [slice(int(a), int(b)) for a, b in zip(spans[:-1], spans[1:])]
-        self._leg_cols = [fast_index(leg.dof) for leg in rm.legs]
-        self._leg_of_dof = np.repeat(np.arange(len(rm.legs)), np.diff(spans))
-        self._jtf = np.zeros(int(spans[-1]))
+        self._leg_of_dof = np.repeat(np.arange(len(rm.legs)), np.diff(spans)).astype(np.int64)
+        self._ints_dof = np.asarray(rm.leg_dof, dtype=np.int64)
+        self._ints_act = np.asarray(rm.leg_act, dtype=np.int64)
+        self._jacs = np.zeros((len(rm.legs), 3, nv))
         n = len(rm.legs)
         self._share = None                  # the standing force share, per mass and gravity
         self._all_down = np.ones(n, bool)
@@ -126,12 +125,9 @@ class PointStance(StanceController):
         self._points = None                 # the feet of this state (`_leg_torques`)
         # Accelerations: finite difference of the measured velocities, low-pass filtered,
         # restarted after a gap (a reset).
-        if self._t_prev is None or abs(now - self._t_prev - self._dt) > 1e-9:
-            self._qacc[:] = 0.0
-        else:
-            raw = (s.qvel - self._qvel_prev) / self._dt
-            self._qacc += self.ctx.stance.accel_filter * (raw - self._qacc)
-        self._qvel_prev[:] = s.qvel
+        restart = self._t_prev is None or abs(now - self._t_prev - self._dt) > 1e-9
+        kernels.filter_acceleration(self._qacc, s.qvel, self._qvel_prev, float(self._dt),
+                                    float(self.ctx.stance.accel_filter), restart)
         self._t_prev = now
 
     def _leg_torques(self, tick, forces, damping=0.0):
@@ -140,19 +136,15 @@ class PointStance(StanceController):
         A leg whose foot is in the air gets no inertia torques (M qdd would feed its own
         acceleration back into it): its force then drives the foot to the ground.
         """
-        d, jacp, jtf = self.data, self._jacp, self._jtf
+        d, jacs = self.data, self._jacs
         if self._points is None:
             self._points = self.rm.contact_points(d)
         for i, leg in enumerate(self.rm.legs):
-            mujoco.mj_jac(self.model, d, jacp, None, self._points[i], leg.body)
-            jtf[self._leg_span[i]] = jacp[:, self._leg_cols[i]].T @ forces[i]
-        dof = self._leg_dof
-        legs = -jtf + self._bias[dof] - damping * tick.meas.qvel[dof]
-        if self.down.any():
-            inertia = self._mass_matrix[dof] @ self._qacc
-            legs = np.where(self.down[self._leg_of_dof], legs + inertia, legs)
-        tau = np.zeros(self.ctx.model.nu)
-        tau[self._leg_act] = legs
+            mujoco.mj_jac(self.model, d, jacs[i], None, self._points[i], leg.body)
+        tau = np.empty(self.ctx.model.nu)
+        kernels.point_leg_torques(tau, jacs, np.asarray(forces, dtype=float), self._ints_dof,
+                                  self._leg_of_dof, self._ints_act, self._bias, tick.meas.qvel,
+                                  float(damping), self._mass_matrix, self._qacc, self.down)
         return tau
 
     def _joint_pd(self, tick, q_des):
