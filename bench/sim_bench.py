@@ -118,6 +118,31 @@ def bench_speed(rounds=3, seconds=2.0):
     return rows
 
 
+def bench_speed_against(baseline, rounds):
+    """bench_speed of this tree and of `baseline`, each in processes of its own, alternating.
+
+    Rows of this tree with the baseline's figures under `base_*` keys.
+    """
+    runs = {"base": [], "this": []}
+    with tempfile.TemporaryDirectory(prefix="sim_speed_") as tmp:
+        for k in range(rounds):
+            for name, path in (("base", baseline), ("this", ROOT)):
+                out = Path(tmp) / f"{name}-{k}.json"
+                env = dict(os.environ, PYTHONPATH=str(path))
+                subprocess.run([sys.executable, str(Path(__file__).resolve()), "--only", "speed",
+                                "--rounds", "1", "--json", str(out)], env=env, check=True,
+                               cwd=tmp, capture_output=True)
+                runs[name].append(json.loads(out.read_text())["speed"])
+    rows = []
+    for i, row in enumerate(runs["this"][0]):
+        best = {key: max(r[i][key] for r in runs["this"]) for key in ("stand_rtf", "jump_rtf",
+                                                                     "bare_rtf")}
+        base = {f"base_{key}": max(r[i][key] for r in runs["base"])
+                for key in ("stand_rtf", "jump_rtf", "bare_rtf")}
+        rows.append({**row, **best, **base})
+    return rows
+
+
 def bench_jumps():
     """Vertical, forward and turn jumps (nominal)."""
     cases = [("vertical h=0.10", dict(height=0.10)),
@@ -250,13 +275,16 @@ def report(stand, jumps, sweep, sweep_fwd=(), speed=()):
                 "state put back every 0.1 s), timed alternately in one run, best of 3 each. "
                 "Standing 2 s with sensor noise; the jump is a whole `run_jump` (0.3 s stand, "
                 "push, flight, landing, 1 s settling).", "",
-                "| robot | jump | bare mj_step RTF | standing RTF (ratio) | jump RTF (ratio) |",
-                "|---|---|---|---|---|"]
+                "| robot | jump | code | bare mj_step RTF | standing RTF (ratio) | "
+                "jump RTF (ratio) |", "|---|---|---|---|---|---|"]
         for r in speed:
-            out.append(f"| {r['robot']} | {r['jump']} ({r['plan_source']}) | "
-                       f"{r['bare_rtf']:.0f} | {r['stand_rtf']:.1f} "
-                       f"({r['stand_rtf'] / r['bare_rtf']:.3f}) | {r['jump_rtf']:.1f} "
-                       f"({r['jump_rtf'] / r['bare_rtf']:.3f}) |")
+            codes = [("this", "")] + ([("baseline", "base_")] if "base_bare_rtf" in r else [])
+            for code, k in codes:
+                out.append(f"| {r['robot']} | {r['jump']} ({r['plan_source']}) | {code} | "
+                           f"{r[k + 'bare_rtf']:.0f} | {r[k + 'stand_rtf']:.1f} "
+                           f"({r[k + 'stand_rtf'] / r[k + 'bare_rtf']:.3f}) | "
+                           f"{r[k + 'jump_rtf']:.1f} "
+                           f"({r[k + 'jump_rtf'] / r[k + 'bare_rtf']:.3f}) |")
         out.append("")
     if stand:
         out += ["### Standing 10 s", "",
@@ -344,11 +372,18 @@ def main(argv=None):
     """Entry point."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", choices=("stand", "jumps", "sweep", "speed"))
+    parser.add_argument("--rounds", type=int, default=3, help="speed: best of this many")
+    parser.add_argument("--baseline", type=Path,
+                        help="speed: also time the simulator of this source tree (e.g. a "
+                             "`git archive` of an earlier commit), alternating with this one")
     parser.add_argument("--sweep-n", type=int, default=20)
     parser.add_argument("--write", action="store_true", help="update bench/RESULTS.md")
     parser.add_argument("--json", help="also dump the raw rows to this file")
     args = parser.parse_args(argv)
-    speed = bench_speed() if args.only in (None, "speed") else []
+    speed = []
+    if args.only in (None, "speed"):
+        speed = (bench_speed_against(args.baseline, args.rounds) if args.baseline
+                 else bench_speed(args.rounds))
     stand = bench_stand() if args.only in (None, "stand") else []
     jumps = bench_jumps() if args.only in (None, "jumps") else []
     sweep = bench_sweep(args.sweep_n) if args.only in (None, "sweep") else []
