@@ -61,27 +61,32 @@ class Estimator:
         self._sigma = np.repeat(sigma, sizes)
         self._no_noise = np.zeros(0)
         model = robot_model.model
-        self._fields, self._size = kernels.estimate_layout(model.nq, model.nv)
+        fields, self._size = kernels.estimate_layout(model.nq, model.nv)
+        self._slices = tuple(fields.values())
+        self._n_noise = len(self._sigma)
+        self._data = None
         self._joint_qpos_i = np.asarray(robot_model.joint_qpos, dtype=np.int64)
         self._joint_dof_i = np.asarray(robot_model.joint_dof, dtype=np.int64)
 
     def update(self, model, data):
         """(Measurement, Truth) of the current state."""
-        b = self.rm.base_body
+        if data is not self._data:
+            # MuJoCo's arrays of this state: views that stay valid as long as `data` lives.
+            b = self.rm.base_body
+            self._data = data
+            self._views = (data.qpos, data.qvel, data.subtree_com[b], data.subtree_linvel[b],
+                           data.subtree_angmom[b], data.xmat[b])
         mujoco.mj_subtreeVel(model, data)
         z = self._no_noise
         if self.noise > 0:
-            z = self.rng.standard_normal(len(self._sigma))
+            z = self.rng.standard_normal(self._n_noise)
             z *= self._sigma
         # Copies of the state, the noise added, angles and rates: one array, fields as views.
-        out = kernels.estimate(data.qpos, data.qvel, data.subtree_com[b],
-                               data.subtree_linvel[b], data.subtree_angmom[b], data.xmat[b],
-                               z, self._joint_qpos_i, self._joint_dof_i, self._size)
-        f = self._fields
-        truth = Truth(com=out[f["true_com"]], vcom=out[f["true_vcom"]],
-                      euler=out[f["true_euler"]], omega=out[f["true_omega"]])
-        meas = Measurement(qpos=out[f["qpos"]], qvel=out[f["qvel"]], com=out[f["com"]],
-                           vcom=out[f["vcom"]], angmom=out[f["angmom"]],
-                           euler=out[f["euler"]], omega=out[f["omega"]],
-                           rot=out[f["rot"]].reshape(3, 3))
+        out = kernels.estimate(*self._views, z, self._joint_qpos_i, self._joint_dof_i,
+                               self._size)
+        qpos, qvel, com, vcom, angmom, euler, omega, rot, t_com, t_vcom, t_euler, t_omega = (
+            out[s] for s in self._slices)
+        truth = Truth(com=t_com, vcom=t_vcom, euler=t_euler, omega=t_omega)
+        meas = Measurement(qpos=qpos, qvel=qvel, com=com, vcom=vcom, angmom=angmom,
+                           euler=euler, omega=omega, rot=rot.reshape(3, 3))
         return meas, truth

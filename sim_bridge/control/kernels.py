@@ -231,8 +231,10 @@ def estimate(qpos, qvel, com, vcom, angmom, xmat, z, joint_qpos, joint_dof, size
     meuler, momega, rot = out[k + 9:k + 12], out[k + 12:k + 15], out[k + 15:k + 24]
     tcom, tvcom = out[k + 24:k + 27], out[k + 27:k + 30]
     teuler, tomega = out[k + 30:k + 33], out[k + 33:k + 36]
-    mq[:] = qpos
-    mv[:] = qvel
+    for i in range(nq):
+        mq[i] = qpos[i]
+    for i in range(nv):
+        mv[i] = qvel[i]
     for i in range(3):
         mcom[i] = com[i]
         mvcom[i] = vcom[i]
