@@ -14,6 +14,7 @@ import pytest
 from reference_plan import reference_plan
 
 from sim_bridge.config import load_sim_config
+from sim_bridge.control import kernels
 from sim_bridge.control.estimator import Estimator
 from sim_bridge.control.force_qp import SOLVERS, ForceQP, make_solver
 from sim_bridge.control.jump_state import PlanReference
@@ -314,3 +315,151 @@ def test_a_jump_on_osqp_and_on_daqp_lands_alike():
     assert a.success and b.success
     assert a.achieved_apex == pytest.approx(b.achieved_apex, rel=2e-3)
     assert a.landing_error == pytest.approx(b.landing_error, abs=1e-3)
+
+
+# ---- the compiled kernels and their interpreted path ----------------------------------------
+
+def test_kernels_restate_mujocos_position_difference_and_quaternion_integration():
+    model = load_robot("wheel_biped").mj_model
+    hinges = range(1, model.njnt)
+    hinge_qpos = np.array([model.jnt_qposadr[j] for j in hinges])
+    hinge_dof = np.array([model.jnt_dofadr[j] for j in hinges])
+    rng = np.random.default_rng(11)
+    for fn in (kernels.differentiate_pos, kernels.plain(kernels.differentiate_pos)):
+        for _ in range(300):
+            q1 = rng.normal(size=model.nq)
+            q2 = q1 + rng.normal(size=model.nq) * rng.choice([1e-6, 0.1, 1.0])
+            for q in (q1, q2):
+                q[3:7] /= np.linalg.norm(q[3:7])
+            want, got = np.zeros(model.nv), np.zeros(model.nv)
+            mujoco.mj_differentiatePos(model, want, 1.0, q1, q2)
+            fn(got, q1, q2, hinge_qpos, hinge_dof)
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-14)
+    for fn in (kernels.quat_integrate, kernels.plain(kernels.quat_integrate)):
+        for _ in range(300):
+            quat = rng.normal(size=4)
+            quat /= np.linalg.norm(quat)
+            vel = rng.normal(size=3) * rng.choice([0.0, 1e-4, 0.5])
+            want, got = quat.copy(), quat.copy()
+            mujoco.mju_quatIntegrate(want, vel, 1.0)
+            fn(got, vel)
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)
+
+
+def kernel_cases(rng):
+    """(kernel, arguments) of every compiled kernel, on inputs of a real tick's shapes."""
+    nv, c = 12, 4
+    ints = np.arange
+    r3 = lambda: rng.normal(size=3)   # noqa: E731
+    rot = rt.rotation_zyx(rng.uniform(-0.3, 0.3, 3))
+    inertia = np.diag(rng.uniform(0.01, 0.1, 3))
+    quat = rng.normal(size=4)
+    quat /= np.linalg.norm(quat)
+    qpos = np.concatenate([r3(), quat, rng.normal(size=6)])
+    qvel = rng.normal(size=nv)
+    yield kernels.estimate, (qpos, qvel, r3(), r3(), r3(), rot.ravel().copy(),
+                             rng.normal(size=30) * 0.01, ints(7, 13), ints(6, 12),
+                             kernels.estimate_layout(13, 12)[1])
+    yield kernels.wheel_balance, (
+        np.zeros(6), np.zeros(2 * nv), qpos + rng.normal(size=13) * 0.01, r3(), r3()[:2],
+        np.array([1.0, 0.0]), rot.T.copy(), qpos, qvel, 0.01, r3(), rot,
+        rng.normal(size=(2, 2 * nv)), np.array([9, 12]), ints(7, 13), ints(6, 12),
+        np.array([7, 8, 10, 11]), np.array([6, 7, 9, 10]), np.array([0, 1, 3, 4]),
+        np.array([2, 5]), rng.normal(size=4), rng.normal(size=4), rng.normal(size=4),
+        0.5, 0.05, 30.0, 1.0)
+    amat = np.zeros((6, 3 * c))
+    amat[0:3] = np.tile(np.eye(3), c)
+    qp = ForceQP(c, 0.8, 200.0, np.inf, 1.0, 20.0, 0.002)
+    yield kernels.qp_matrices, (amat, rng.normal(size=(c, 3)), qp.w, qp.plan_hessian,
+                                rng.normal(size=6), rng.normal(size=(c, 3)), 0.002,
+                                *qp._moment_at, qp._moment_of, qp._moment_sign)
+    jacp, jc = rng.normal(size=(3, nv)), rng.normal(size=(3, nv))
+    yield kernels.rolling_leg, (np.zeros(6), jacp, jc, np.array([6, 7, 8]), np.array([0, 1, 2]),
+                                r3(), np.array([0.8, 0.6, 0.0]), r3(), r3(), qvel, 2e4, 200.0,
+                                True)
+    yield kernels.tracking_wrench, (12.0, np.array([0, 0, -9.81]), r3(), r3(), r3(),
+                                    r3() * 0.1, r3(), r3(), r3(), r3(), r3() * 0.1, rot, r3(),
+                                    inertia, r3(), r3(), r3(), r3())
+    yield kernels.standing_wrench, (12.0, np.array([0, 0, -9.81]), r3(), r3(), r3(),
+                                    r3() * 0.1, r3() * 0.1, rot, r3(), inertia, r3(), r3(),
+                                    r3(), r3())
+    yield kernels.point_leg_torques, (
+        np.zeros(c * 3), rng.normal(size=(c, 3, nv + 6)), rng.normal(size=(c, 3)),
+        ints(6, 18), np.repeat(ints(c), 3), ints(12), rng.normal(size=nv + 6),
+        rng.normal(size=nv + 6), 0.3, rng.normal(size=(nv + 6, nv + 6)),
+        rng.normal(size=nv + 6), np.array([True, False, True, True]))
+    yield kernels.filter_acceleration, (rng.normal(size=nv), rng.normal(size=nv),
+                                        rng.normal(size=nv), 0.001, 0.3, False)
+    yield kernels.attitude_error, (r3(), r3())
+
+
+def test_compiled_kernels_are_their_plain_python():
+    rng = np.random.default_rng(12)
+    seen = set()
+    for _ in range(20):
+        for fn, args in kernel_cases(rng):
+            outs = []
+            for f in (fn, kernels.plain(fn)):
+                copies = [copy.deepcopy(a) for a in args]
+                res = f(*copies)
+                outs.append((res, copies))
+            (res_c, args_c), (res_p, args_p) = outs
+            for a, b in zip(args_c, args_p):   # the arrays a kernel fills
+                if isinstance(a, np.ndarray):
+                    np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+            for a, b in zip(res_c if isinstance(res_c, tuple) else (res_c,),
+                            res_p if isinstance(res_p, tuple) else (res_p,)):
+                if a is None or isinstance(a, bool):   # the kernels that fill arrays
+                    assert a == b
+                else:
+                    np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+            seen.add(fn)
+    names = {name for name in dir(kernels) if hasattr(getattr(kernels, name), "py_func")
+             and not name.startswith("_")}
+    if kernels.COMPILED:
+        assert {getattr(kernels, n) for n in names} - {kernels.quat_integrate,
+                                                       kernels.differentiate_pos,
+                                                       kernels.add_noise,
+                                                       kernels.rolling_term} <= seen
+
+
+INTERPRETED_RUN = """
+import json, sys
+sys.path.insert(0, {test!r})
+from reference_plan import reference_plan
+from sim_bridge.control import kernels
+from sim_bridge.simulation import Simulation
+from sim_bridge.runner import run_jump
+assert kernels.COMPILED is {compiled}
+r = run_jump(reference_plan(height=0.10, forward=0.10), perturb="noise=1.0,tilt=0.02,seed=5",
+             stand_time=0.3, settle_time=0.2, keep_log=False)
+sim = Simulation(robot="quadruped", perturb="noise=1.0,tilt=0.03,seed=5")
+sim.step_for(0.3)
+print(json.dumps({{"apex": r.achieved_apex, "landing": r.landing_error, "success": r.success,
+                  "pitch": r.max_abs_pitch, "quadruped": sim.data.qpos.tolist()}}))
+"""
+
+
+def test_the_interpreted_path_gives_the_compiled_results():
+    """SRB_JUMP_COMPILED=0 runs the kernels as plain Python: the same jump to round-off."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    test_dir = str(Path(__file__).resolve().parent)
+    out = {}
+    for flag in ("0", "1"):
+        code = INTERPRETED_RUN.format(test=test_dir,
+                                      compiled=(flag == "1") and kernels.COMPILED)
+        env = dict(os.environ, SRB_JUMP_COMPILED=flag)
+        done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                              text=True, timeout=600)
+        assert done.returncode == 0, done.stderr[-2000:]
+        out[flag] = json.loads(done.stdout.strip().splitlines()[-1])
+    a, b = out["0"], out["1"]
+    assert a["success"] and a["success"] == b["success"]
+    for key in ("apex", "landing", "pitch"):
+        assert a[key] == pytest.approx(b[key], rel=1e-9, abs=1e-12), key
+    np.testing.assert_allclose(a["quadruped"], b["quadruped"], rtol=0, atol=1e-9)
