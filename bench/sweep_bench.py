@@ -52,6 +52,9 @@ RAY_TOLERANCE = 0.15
 # Bounded memory: the largest resident set over the second half of a worker's cases is at
 # most this share above the largest over its first half (a leak shows as steady growth).
 MEMORY_GROWTH_FLOOR = 0.05
+# Cases per second of one worker against the baseline tree's (--baseline), same run.
+THROUGHPUT_FLOOR = 2.5
+BASELINE_LABEL = "baseline"
 
 
 def env():
@@ -66,6 +69,16 @@ def sweep_cmd(options, out):
             "--quiet"]
 
 
+BASELINE = None   # a source tree whose sweeps run beside this one's (--baseline)
+
+
+def tree_env(tree):
+    """env() for a sweep of the source tree `tree` (None: this one), and its folder."""
+    if tree is None:
+        return env(), ROOT
+    return dict(env(), PYTHONPATH=str(tree)), Path(tree)
+
+
 def read_rows(out):
     rows = []
     for line in (Path(out) / "rows.jsonl").read_text().splitlines():
@@ -73,11 +86,15 @@ def read_rows(out):
     return rows
 
 
-def run_sweep(options, out, log):
-    """Run one sweep to its end; (rows, summary, whole run time [s])."""
+def run_sweep(options, out, log, tree=None):
+    """Run one sweep to its end; (rows, summary, whole run time [s]).
+
+    tree: the source tree to run it from (default this one).
+    """
     t0 = time.perf_counter()
-    proc = subprocess.run(sweep_cmd(options, out), capture_output=True, text=True, env=env(),
-                          cwd=ROOT)
+    run_env, cwd = tree_env(tree)
+    proc = subprocess.run(sweep_cmd(options, out), capture_output=True, text=True, env=run_env,
+                          cwd=cwd)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise RuntimeError(f"sweep failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
@@ -97,12 +114,16 @@ def scaling(work, samples, log, repeats=1):
     """
     options = [*MC, "--perturb-samples", str(samples), "--seed", "1"]
     runs = {}
+    variants = [("pool-1", ["--workers", "1"], None), ("pool-2", ["--workers", "2"], None),
+                ("ray-2", ["--ray", "local", "--workers", "2"], None)]
+    if BASELINE is not None:
+        variants += [("baseline-pool-1", ["--workers", "1"], BASELINE),
+                     ("baseline-pool-2", ["--workers", "2"], BASELINE)]
     for k in range(repeats):
-        for name, extra in (("pool-1", ["--workers", "1"]), ("pool-2", ["--workers", "2"]),
-                            ("ray-2", ["--ray", "local", "--workers", "2"])):
+        for name, extra, tree in variants:
             load = OtherLoad()
             start_load = loadavg()
-            rows, summary, wall = run_sweep(options + extra, work / f"{name}-{k}", log)
+            rows, summary, wall = run_sweep(options + extra, work / f"{name}-{k}", log, tree)
             runs.setdefault(name, []).append({
                 "rows": rows, "summary": summary, "wall_s": wall,
                 "throughput": running_throughput(rows),
@@ -292,6 +313,22 @@ def report(scale, big, figure, command, elapsed_s):
              f"other processes kept {p1['other_cores']:.2f} / {p2['other_cores']:.2f} / "
              f"{r2['other_cores']:.2f} / {big['other_cores']:.2f} cores busy meanwhile.")
     e = s["errors"]
+    per_worker = ["| code | workers | cases/s | cases/s per worker | successes |",
+                  "|---|---|---|---|---|"]
+    for name, code, workers in (("pool-1", "this", 1), ("pool-2", "this", 2),
+                                ("baseline-pool-1", BASELINE_LABEL, 1),
+                                ("baseline-pool-2", BASELINE_LABEL, 2)):
+        if name in scale:
+            r = scale[name]
+            per_worker.append(f"| {code} | {workers} | {r['throughput']:.3f} | "
+                              f"{r['throughput'] / workers:.3f} | {r['successes']}/{r['n']} |")
+    if "baseline-pool-1" in scale:
+        b1 = scale["baseline-pool-1"]["throughput"]
+        floors.insert(0, (f"Cases per second per worker >= {THROUGHPUT_FLOOR}x the baseline's "
+                          f"({BASELINE_LABEL}, same cases, same run, 1 worker)",
+                          f"{b1:.3f} -> {p1['throughput']:.3f} cases/s = "
+                          f"{p1['throughput'] / b1:.2f}x",
+                          p1["throughput"] >= THROUGHPUT_FLOOR * b1))
     out = [SECTION, "", machine_line(command) + f" Run time {elapsed_s / 60:.1f} min.", "",
            "Every sweep is `srb-jump sweep` run as its own process on Monte Carlo cases of a "
            "vertical and a 0.20 m forward jump (height 0.10 m, stand 0.18 m): mass x U(0.9, "
@@ -302,6 +339,8 @@ def report(scale, big, figure, command, elapsed_s):
            "start-up not); the rate from the first dispatch is given too.", "", loads, "",
            "| floor | measured | met |", "|---|---|---|"]
     out += [f"| {a} | {b} | {'yes' if ok else 'NO'} |" for a, b, ok in floors]
+    out += ["", "Throughput per worker (the scaling runs' cases, best of each):", "",
+            *per_worker]
     out += ["", f"### {c['cases']} perturbed jumps", "",
             f"**{_rate(s)} succeeded** (no fall, settled, apex within 15 %, touchdown within "
             f"5 cm). |apex error| median {100 * e['apex_error_rel_abs']['median']:.1f} %, "
@@ -337,7 +376,14 @@ def main(argv=None):
     parser.add_argument("--json", type=Path, help="also dump the raw numbers here")
     parser.add_argument("--repeats", type=int, default=3,
                         help="alternating runs of each scaling case, the best kept (default 3)")
+    parser.add_argument("--baseline", type=Path,
+                        help="a source tree (e.g. `git archive` of an earlier commit) whose "
+                             "1- and 2-worker sweeps run alternating with this one's")
+    parser.add_argument("--baseline-label", default="baseline",
+                        help="what to call the baseline in the report (e.g. its commit)")
     args = parser.parse_args(argv)
+    global BASELINE, BASELINE_LABEL
+    BASELINE, BASELINE_LABEL = args.baseline, args.baseline_label
     if args.write and args.quick:
         parser.error("--write records the full run; run it without --quick")
     import tempfile
