@@ -97,9 +97,14 @@ def test_estimator_draws_the_same_noise_in_one_call(robot):
         meas, truth = fast.update(sim.model, sim.data)
         qpos, qvel, com, vcom, angmom, euler = estimate_draw_by_draw(sim.rm, 1.0, slow_rng,
                                                                      sim.data)
-        for got, want in ((meas.qpos, qpos), (meas.qvel, qvel), (meas.com, com),
-                          (meas.vcom, vcom), (meas.angmom, angmom), (meas.euler, euler)):
+        # The same draws; the attitude's turn restated from MuJoCo's agrees to round-off.
+        for got, want in ((meas.qvel, qvel), (meas.com, com), (meas.vcom, vcom),
+                          (meas.angmom, angmom)):
             np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(np.delete(meas.qpos, np.s_[3:7]),
+                                      np.delete(qpos, np.s_[3:7]))
+        np.testing.assert_allclose(meas.qpos[3:7], qpos[3:7], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(meas.euler, euler, rtol=0, atol=1e-14)
         np.testing.assert_array_equal(truth.euler, rt.quat_to_euler_zyx(sim.data.qpos[3:7]))
         np.testing.assert_array_equal(truth.com, sim.data.subtree_com[sim.rm.base_body])
 
