@@ -1,5 +1,7 @@
 """State estimation: what the controller measures (with sensor noise) and the ground truth."""
 
+import math
+import operator
 from dataclasses import dataclass
 
 import mujoco
@@ -29,7 +31,8 @@ class Measurement:
     @property
     def heading(self):
         """Unit vector of the base's yaw in the ground plane (3,)."""
-        return np.array([np.cos(self.euler[2]), np.sin(self.euler[2]), 0.0])
+        yaw = float(self.euler[2])
+        return np.array([math.cos(yaw), math.sin(yaw), 0.0])
 
 
 @dataclass
@@ -62,7 +65,7 @@ class Estimator:
         self._no_noise = np.zeros(0)
         model = robot_model.model
         fields, self._size = kernels.estimate_layout(model.nq, model.nv)
-        self._slices = tuple(fields.values())
+        self._fields = operator.itemgetter(*fields.values())   # the views of one output
         self._n_noise = len(self._sigma)
         self._data = None
         self._joint_qpos_i = np.asarray(robot_model.joint_qpos, dtype=np.int64)
@@ -85,7 +88,7 @@ class Estimator:
         out = kernels.estimate(*self._views, z, self._joint_qpos_i, self._joint_dof_i,
                                self._size)
         qpos, qvel, com, vcom, angmom, euler, omega, rot, t_com, t_vcom, t_euler, t_omega = (
-            out[s] for s in self._slices)
+            self._fields(out))
         truth = Truth(com=t_com, vcom=t_vcom, euler=t_euler, omega=t_omega)
         meas = Measurement(qpos=qpos, qvel=qvel, com=com, vcom=vcom, angmom=angmom,
                            euler=euler, omega=omega, rot=rot.reshape(3, 3))

@@ -1,5 +1,6 @@
 """Modes of the simulated robot, the state of one jump and the plan reference at a time."""
 
+import bisect
 import enum
 import time
 from dataclasses import dataclass, field, replace
@@ -157,12 +158,14 @@ class JumpState:
         plan, world = self.plan, self._world
         if world is None:
             world = self._world = _WorldPlan.of(self)
-        t = plan.t
+        t = world.t
         tt = min(max(float(tp), world.t0), world.t1)
-        k = min(max(int(np.searchsorted(t, tt, side="right")) - 1, 0), len(t) - 2)
-        a = (tt - world.t[k]) / (world.t[k + 1] - world.t[k])
+        # np.searchsorted(t, tt, side="right") and (side="left", as plan.knot_index) on the
+        # sorted knot times
+        k = min(max(bisect.bisect_right(t, tt) - 1, 0), len(t) - 2)
+        a = (tt - t[k]) / (t[k + 1] - t[k])
         s = (1 - a) * world.states[k] + a * world.states[k + 1]
-        k = plan.knot_index(tp)
+        k = min(max(bisect.bisect_left(t, float(tp)) - 1, 0), len(t) - 2)
         return PlanReference(
             p=s[0:3], euler=s[3:6], v=s[6:9], w=s[9:12], a=world.acceleration[k],
             wd=world.omega_dot[k], f=world.forces[k], contact=plan.in_contact[k],

@@ -13,7 +13,7 @@ from dataclasses import replace
 import numpy as np
 
 from sim_bridge.control import kernels
-from sim_bridge.control.context import Command
+from sim_bridge.control.context import Command, Setpoint, Tick
 from sim_bridge.control.evaluation import is_settled
 from sim_bridge.control.jump_state import Mode
 
@@ -139,9 +139,12 @@ class Landing(JumpPhase):
         j = tick.jump
         lc = ctx.landing
         t_since = tick.time - j.touchdown
-        # The landing holds the stand height itself, not rate-limited.
-        setpoint = replace(tick.setpoint, height=tick.stand_height)
-        tick = replace(tick, setpoint=setpoint)
+        # The landing holds the stand height itself, not rate-limited. (The constructors, not
+        # dataclasses.replace: it inspects the fields on every call.)
+        sp = tick.setpoint
+        setpoint = Setpoint(x_ref=sp.x_ref, yaw_ref=sp.yaw_ref, height=tick.stand_height)
+        tick = Tick(time=tick.time, meas=tick.meas, truth=tick.truth, setpoint=setpoint,
+                    stand_height=tick.stand_height, jump=tick.jump)
         # The plan's landing stance (feet placed or rolling, forces braking the speed) is
         # tracked like the push; the balance takes over before its end, where it is at rest.
         t_track = lc.track_fraction * (j.plan.duration - j.t_td_plan)
@@ -156,7 +159,8 @@ class Landing(JumpPhase):
             j.td_pitch = float(tick.meas.euler[1])
             j.handover = tick.time
             j.tau_track = cmd.tau.copy()
-            return replace(cmd, setpoint=setpoint)
+            return Command(tau=cmd.tau, mode=cmd.mode, setpoint=setpoint, forces=cmd.forces,
+                           finished=cmd.finished)
         t_since_handover = tick.time - (j.handover if j.handover is not None else j.touchdown)
         # Fade from the last tracking torques to the balance: a step in leg torque at the
         # hand-over makes the robot hop.
@@ -182,8 +186,8 @@ class Landing(JumpPhase):
             j.settle_time = tick.time - sc.hold
         done = (j.settle_time is not None and t_since >= max(lc.duration, 0.5)) \
             or t_since > sc.window + 0.2
-        return replace(cmd, tau=tau, setpoint=setpoint, finished=done,
-                       mode=Mode.STANDING if done else None)
+        return Command(tau=tau, mode=Mode.STANDING if done else None, setpoint=setpoint,
+                       forces=cmd.forces, finished=done)
 
 
 PHASES = (Push, Flight, Landing)
