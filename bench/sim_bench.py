@@ -274,11 +274,15 @@ def report(stand, jumps, sweep, sweep_fwd=(), speed=()):
                 "`mj_step` on the same model from the same standing state (controls held, the "
                 "state put back every 0.1 s), timed alternately in one run, best of 3 each. "
                 "Standing 2 s with sensor noise; the jump is a whole `run_jump` (0.3 s stand, "
-                "push, flight, landing, 1 s settling).", "",
+                "push, flight, landing, 1 s settling, with the simulator's set-up: model, "
+                "plan gate, LQR gains). With a baseline (`--baseline`) its rows are the same "
+                "parts of that tree, timed alternately with this one, each in a process of "
+                "its own.", "",
                 "| robot | jump | code | bare mj_step RTF | standing RTF (ratio) | "
                 "jump RTF (ratio) |", "|---|---|---|---|---|---|"]
         for r in speed:
-            codes = [("this", "")] + ([("baseline", "base_")] if "base_bare_rtf" in r else [])
+            codes = [("this", "")] + ([(r["baseline_label"], "base_")]
+                                      if "base_bare_rtf" in r else [])
             for code, k in codes:
                 out.append(f"| {r['robot']} | {r['jump']} ({r['plan_source']}) | {code} | "
                            f"{r[k + 'bare_rtf']:.0f} | {r[k + 'stand_rtf']:.1f} "
@@ -376,6 +380,8 @@ def main(argv=None):
     parser.add_argument("--baseline", type=Path,
                         help="speed: also time the simulator of this source tree (e.g. a "
                              "`git archive` of an earlier commit), alternating with this one")
+    parser.add_argument("--baseline-label", default="baseline",
+                        help="what to call the baseline in the report (e.g. its commit)")
     parser.add_argument("--sweep-n", type=int, default=20)
     parser.add_argument("--write", action="store_true", help="update bench/RESULTS.md")
     parser.add_argument("--json", help="also dump the raw rows to this file")
@@ -388,6 +394,8 @@ def main(argv=None):
     jumps = bench_jumps() if args.only in (None, "jumps") else []
     sweep = bench_sweep(args.sweep_n) if args.only in (None, "sweep") else []
     sweep_fwd = bench_sweep(10, seed=1, forward=0.18) if args.only in (None, "sweep") else []
+    for row in speed:
+        row["baseline_label"] = args.baseline_label
     text = report(stand, jumps, sweep, sweep_fwd, speed)
     print(text)
     if args.json:
