@@ -99,6 +99,9 @@ def bench_speed(rounds=3, seconds=2.0):
                         ("quadruped", dict(height=0.10, forward=0.30))):
         plan, source = planner_or_reference_plan(robot=robot, **jump)
         stand, bare, jumps = [], [], []
+        # One jump first, untimed: the process's first use of each code path (imports, the
+        # compiled kernels' cache) is not the loop's speed.
+        run_jump(plan, stand_time=0.1, settle_time=0.0, keep_log=False)
         n = int(round(seconds * 1000))
         for _ in range(rounds):
             sim = Simulation(robot=robot, perturb="noise=1.0,seed=1")
@@ -275,7 +278,8 @@ def report(stand, jumps, sweep, sweep_fwd=(), speed=()):
                 "state put back every 0.1 s), timed alternately in one run, best of 3 each. "
                 "Standing 2 s with sensor noise; the jump is a whole `run_jump` (0.3 s stand, "
                 "push, flight, landing, 1 s settling, with the simulator's set-up: model, "
-                "plan gate, LQR gains). With a baseline (`--baseline`) its rows are the same "
+                "plan gate, LQR gains), after one untimed jump in the same process (its first "
+                "use of the code). With a baseline (`--baseline`) its rows are the same "
                 "parts of that tree, timed alternately with this one, each in a process of "
                 "its own.", "",
                 "| robot | jump | code | bare mj_step RTF | standing RTF (ratio) | "
