@@ -180,7 +180,7 @@ class ForceQP:
         t0 = time.perf_counter()
         x, self.last_status = self.solver.solve(p, q, a, lo, up)
         self.last_us = (time.perf_counter() - t0) * 1e6
-        if x is None or not math.isfinite(float(np.sum(x))):  # a NaN or inf anywhere
+        if x is None or not math.isfinite(float(x.sum())):  # a NaN or inf anywhere
             x = f_plan.reshape(-1)
         return np.asarray(x).reshape(self.c, 3)
 

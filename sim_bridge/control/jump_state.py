@@ -53,6 +53,7 @@ class PlanReference:
     contact: np.ndarray     # contact flags (C,)
     feet: np.ndarray        # contact points (C x 3) [m]
     phase: Phase            # the plan's phase at that time
+    feet_mid: np.ndarray | None = None  # the contact points' mean, where known (C x 3 -> 3)
 
 
 @dataclass
@@ -169,7 +170,7 @@ class JumpState:
         return PlanReference(
             p=s[0:3], euler=s[3:6], v=s[6:9], w=s[9:12], a=world.acceleration[k],
             wd=world.omega_dot[k], f=world.forces[k], contact=plan.in_contact[k],
-            feet=world.feet[k], phase=world.phases[k])
+            feet=world.feet[k], phase=world.phases[k], feet_mid=world.feet_mid[k])
 
 
 @dataclass(frozen=True)
@@ -184,6 +185,7 @@ class _WorldPlan:
     omega_dot: np.ndarray
     forces: np.ndarray          # (N, C, 3)
     feet: np.ndarray            # (N, C, 3)
+    feet_mid: np.ndarray        # their mean per interval (N, 3)
     phases: list                # Phase per interval
 
     @classmethod
@@ -191,10 +193,11 @@ class _WorldPlan:
         """The plan of `jump` turned by its heading and moved to its origin."""
         plan, rz = jump.plan, jump.rz
         euler = plan.euler + [0.0, 0.0, jump.yaw0]
+        feet = plan.foot_positions @ rz.T + jump.origin * [1, 1, 0]
         states = np.hstack([jump.origin + plan.position @ rz.T, euler, plan.velocity @ rz.T,
                             plan.omega @ rz.T])
         return cls(t=plan.t.tolist(), t0=float(plan.t[0]), t1=float(plan.t[-1]),
                    states=states, acceleration=plan.acceleration @ rz.T,
                    omega_dot=plan.omega_dot @ rz.T, forces=plan.forces @ rz.T,
-                   feet=plan.foot_positions @ rz.T + jump.origin * [1, 1, 0],
+                   feet=feet, feet_mid=np.array([f.mean(axis=0) for f in feet]),
                    phases=[Phase(int(i)) for i in plan.phase_index])

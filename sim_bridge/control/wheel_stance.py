@@ -222,7 +222,7 @@ class WheelStance(StanceController):
         # Wheel targets along the heading: the plan's feet midpoint. The wheels sit side by
         # side on the body's axle line (they cannot slide sideways), so a turning base rolls
         # them around the midpoint instead of holding them where the plan's point feet are.
-        mid = ref.feet.mean(axis=0)
+        mid = ref.feet_mid if ref.feet_mid is not None else ref.feet.mean(axis=0)
         if pc.foot_relative:
             # keep the plan's foot offset from the CoM (its lever arm), not its world position
             mid = s.com + (mid - ref.p)
