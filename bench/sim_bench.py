@@ -265,8 +265,8 @@ def report(stand, jumps, sweep, sweep_fwd=(), speed=()):
     out = ["## Simulator", "",
            f"`python bench/sim_bench.py` on {nproc} cores, {cpu}; commit {commit}; "
            f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}. MuJoCo 1 ms step, control "
-           "and contact-force QP (OSQP) every tick at 1 kHz. Plans from the planner "
-           "(`planner:<solver>`). Real-time factors are wall-clock and drop when other "
+           "and contact-force QP (DAQP, `push.qp_solver`) every tick at 1 kHz. Plans from the "
+           "planner (`planner:<solver>`). Real-time factors are wall-clock and drop when other "
            "processes share the two cores. Tests: `python -m pytest test/test_sim*.py` "
            "(about 30 s).", ""]
     out += floors(stand, jumps, sweep, speed)
