@@ -48,13 +48,8 @@ class WheelStance(StanceController):
         self._max_height = ctx.robot.leg_extension - 0.01
         # Per-tick work: index views, preallocated state, the last gain and stand looked up.
         nv = ctx.model.nv
-        self._x = np.zeros(2 * nv)              # LQR state [dq; dv]
-        self._dq = self._x[:nv]
-        self._wheel_qpos = fast_index(self.rm.wheel_qpos)
+        self._x = np.zeros(2 * nv)              # LQR state [dq; dv], scratch
         self._leg_qpos = fast_index(self.rm.leg_qpos)
-        self._leg_dof = fast_index(self.rm.leg_dof)
-        self._leg_act = fast_index(self.rm.leg_act)
-        self._wheel_act = fast_index(self.rm.wheel_act)
         self._last_gains = (None, None)
         self._yaw_cache = (None, None, None)
         self._seed = self.rm.kin.seed.copy()
