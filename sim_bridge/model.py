@@ -70,6 +70,18 @@ class Perturbation:
                 "noise": self.noise, "seed": self.seed}
 
 
+def fast_index(idx):
+    """`idx` (increasing integers) as a slice where it is a contiguous range, else as it is.
+
+    Indexing with a slice gives the same elements as with the integers, as a view and without
+    the cost of fancy indexing (about 1-3 us a time at 1 kHz).
+    """
+    idx = np.asarray(idx)
+    if idx.ndim == 1 and len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx
+
+
 class RobotModel:
     """MuJoCo model of a robot description, with named indices and stand postures."""
 
@@ -91,7 +103,13 @@ class RobotModel:
         self.base_geom = m.geom("base").id
         self.contact_geoms = [leg.geom for leg in self.legs]
         self.contact_bodies = [leg.body for leg in self.legs]
+        # geom id -> its contact's index, -1 for the other geoms
+        self.contact_of_geom = np.full(m.ngeom, -1)
+        self.contact_of_geom[self.contact_geoms] = np.arange(len(self.contact_geoms))
         self.radii = np.array([leg.radius for leg in self.legs])
+        # Each contact point is its sphere's lowest point: the body origin less its radius.
+        self._contact_drop = np.array([[0.0, 0.0, leg.radius] for leg in self.legs])
+        self._contact_body_index = np.array(self.contact_bodies)
         # Actuated joints in actuator order: the order of every torque vector.
         joints = [int(m.actuator_trnid[a, 0]) for a in range(m.nu)]
         self.joint_names = [m.joint(j).name for j in joints]
@@ -134,7 +152,9 @@ class RobotModel:
 
     def contact_points(self, data=None):
         """World contact points (C x 3) of the current state."""
-        return self.kin.contact_points(self.data if data is None else data)
+        # Kinematics.contact_points, on all contacts at once (the same numbers).
+        d = self.data if data is None else data
+        return d.xpos[self._contact_body_index] - self._contact_drop
 
     def composite_inertia(self, data=None):
         """Total mass and composite inertia about the CoM (world frame) of the current state."""

@@ -102,6 +102,9 @@ class Simulation:
         self.last_log = []
         self.rng = np.random.default_rng(self.perturb.seed)
         self.estimator = Estimator(self.rm, self.perturb.noise, self.rng)
+        self._tau_min = -self.rm.ctrl_limit
+        # stand height change per tick at the rate limit [m]
+        self._height_step = self.cfg.balance.height_rate * self.n_sub * self.model.opt.timestep
         self._gate = None
         self.reset(self.default_height)
 
@@ -194,9 +197,8 @@ class Simulation:
         """One control tick: estimate, control, then physics for control_dt."""
         self._estimate()
         self._control()
-        self.data.ctrl[self.rm.act] = self.tau
-        for _ in range(self.n_sub):
-            mujoco.mj_step(self.model, self.data)
+        self.data.ctrl[:] = self.tau  # actuator order
+        mujoco.mj_step(self.model, self.data, self.n_sub)
 
     def step_for(self, seconds):
         """Advance `seconds` of simulated time."""
@@ -286,10 +288,11 @@ class Simulation:
             self.tau = np.zeros(self.model.nu)
             return
         # rate-limited stand height
-        step = self.cfg.balance.height_rate * self.n_sub * self.model.opt.timestep
+        step = self._height_step
         h = self.setpoint.height
         h += min(step, max(-step, self.stand_height - h))
-        self.setpoint = replace(self.setpoint, height=h)
+        if h != self.setpoint.height:
+            self.setpoint = replace(self.setpoint, height=h)
         if self.mode in (Mode.STANDING, Mode.ARMED):
             self._arm_queued()
             self._apply(self.stance.balance(self._tick()))
@@ -301,7 +304,8 @@ class Simulation:
                 self._apply(cmd)
         if self.jump is not None:
             self._record()
-        self.tau = np.clip(self.tau, -self.rm.ctrl_limit, self.rm.ctrl_limit)
+        # np.clip's values, without its per-call overhead
+        self.tau = np.minimum(np.maximum(self.tau, self._tau_min), self.rm.ctrl_limit)
 
     def _tick(self):
         return Tick(time=self.time, meas=self.meas, truth=self.truth, setpoint=self.setpoint,
@@ -335,7 +339,7 @@ class Simulation:
         self._weigh_ticks += 1
         if self._weigh_ticks % 10 or np.linalg.norm(self.meas.vcom) > 0.05:
             return
-        fz = sum(f[2] for f in self.contact_forces().values())
+        fz = sum(self.ctx.contact_force_array()[:, 2].tolist())
         if self.perturb.noise > 0:
             fz += self.rng.normal(0.0, 2.0 * self.perturb.noise)
         self._weight_samples += 1
@@ -346,7 +350,6 @@ class Simulation:
         j = self.jump
         tp = self.time - j.t0
         plan = j.plan
-        ref = j.reference(tp)
         e = self.truth.euler
         j.max_pitch = max(j.max_pitch, abs(e[1]))
         j.max_roll = max(j.max_roll, abs(e[0]))
@@ -354,9 +357,10 @@ class Simulation:
         if self.mode in (Mode.PUSH, Mode.FLIGHT):
             j.max_z = max(j.max_z, float(true_com[2]))
             if tp <= plan.duration:
-                j.err2.append(float(np.sum((true_com - ref.p) ** 2)))
+                j.err2.append(float(np.sum((true_com - j.reference(tp).p) ** 2)))
         if self.log_enabled:
-            f = np.array(list(self.contact_forces().values()))
+            ref = j.reference(tp)
+            f = self.ctx.contact_force_array()
             j.log.append((tp, self.mode.value, *true_com, *ref.p, e[1], ref.euler[1], e[2],
                           ref.euler[2], f[:, 2].sum(), ref.f[:, 2].sum(), f[:, 0].sum(),
                           ref.f[:, 0].sum()))

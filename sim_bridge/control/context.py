@@ -5,7 +5,7 @@ beliefs); `Tick` is one control tick's inputs; a `Command` is what a phase or a 
 controller returns, and the `Simulation` applies it. Nothing here holds the `Simulation`.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -46,6 +46,7 @@ class ControlContext:
     landing: LandingConfig
     stance: StanceConfig
     settle: SettleConfig
+    _f6: np.ndarray = field(default_factory=lambda: np.zeros(6), repr=False, compare=False)
 
     @classmethod
     def build(cls, robot, cfg: SimConfig, rm):
@@ -56,7 +57,7 @@ class ControlContext:
         # The wheels' force limit along the heading is the one the planner and the gate use.
         f_roll = [robot.max_rolling_force if c.rolls else np.inf for c in robot.contacts]
         qp = ForceQP(robot.n_contacts, robot.friction, robot.max_normal_force, f_roll,
-                     pc.w_force, pc.w_torque, pc.w_plan)
+                     pc.w_force, pc.w_torque, pc.w_plan, solver=pc.qp_solver)
         rng = robot.stand_height
         return cls(model=model, data=rm.data, rm=rm, robot=robot, qp=qp,
                    ctrl_mass=robot.mass, ctrl_inertia=robot.inertia_matrix, n_sub=n_sub,
@@ -72,23 +73,42 @@ class ControlContext:
 
     def contact_forces(self):
         """Ground reaction force on each contact now (world frame, N), keyed by contact name."""
-        names, rm, data = self.robot.contact_names, self.rm, self.data
-        out = {name: np.zeros(3) for name in names}
-        f6 = np.zeros(6)
-        floor = rm.floor_geom
-        for i in range(data.ncon):
-            con = data.contact[i]
-            geoms = (con.geom1, con.geom2)
-            if floor not in geoms:
-                continue
-            for k, g in enumerate(rm.contact_geoms):
-                if g in geoms:
-                    mujoco.mj_contactForce(self.model, data, i, f6)
-                    f = con.frame.reshape(3, 3).T @ f6[:3]
-                    if con.geom1 == g:  # force is on geom2 from geom1; we want on the contact
-                        f = -f
-                    out[names[k]] += f
-        return out
+        return dict(zip(self.robot.contact_names, self.contact_force_array()))
+
+    def contact_force_array(self):
+        """Ground reaction forces on the contacts now (C x 3, contact order, world frame, N).
+
+        mj_contactForce on every contact of a wheel or foot with the floor, turned to the
+        world frame (frame^T f) and onto the wheel or foot. Floats, not small arrays: a
+        handful of contacts per tick costs less that way.
+        """
+        rm, data = self.rm, self.data
+        out = [[0.0, 0.0, 0.0] for _ in rm.contact_geoms]
+        ncon = data.ncon
+        if ncon:
+            con = data.contact
+            floor, which, f6 = rm.floor_geom, rm.contact_of_geom, self._f6
+            frames = None
+            for i, (g1, g2) in enumerate(con.geom.tolist()):
+                if g1 == floor:
+                    k, sign = which[g2], 1.0
+                elif g2 == floor:   # the force is on geom2 from geom1: on the wheel, opposite
+                    k, sign = which[g1], -1.0
+                else:
+                    continue
+                if k < 0:
+                    continue
+                if frames is None:
+                    frames = con.frame.tolist()
+                mujoco.mj_contactForce(self.model, data, i, f6)
+                f0, f1, f2 = f6[0:3].tolist()
+                r = frames[i]
+                acc = out[k]
+                # r.reshape(3, 3).T @ f, component by component in matmul's order
+                acc[0] += sign * (r[0] * f0 + r[3] * f1 + r[6] * f2)
+                acc[1] += sign * (r[1] * f0 + r[4] * f1 + r[7] * f2)
+                acc[2] += sign * (r[2] * f0 + r[5] * f1 + r[8] * f2)
+        return np.array(out)
 
 
 @dataclass(frozen=True)

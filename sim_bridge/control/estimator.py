@@ -1,11 +1,13 @@
 """State estimation: what the controller measures (with sensor noise) and the ground truth."""
 
+import math
+import operator
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from srb_jump_planner.rotation import quat_to_euler_zyx
+from sim_bridge.control import kernels
 
 
 @dataclass
@@ -29,7 +31,8 @@ class Measurement:
     @property
     def heading(self):
         """Unit vector of the base's yaw in the ground plane (3,)."""
-        return np.array([np.cos(self.euler[2]), np.sin(self.euler[2]), 0.0])
+        yaw = float(self.euler[2])
+        return np.array([math.cos(yaw), math.sin(yaw), 0.0])
 
 
 @dataclass
@@ -49,36 +52,44 @@ class Estimator:
         self.rm = robot_model
         self.noise = noise
         self.rng = rng
+        n = len(robot_model.joint_qpos)
+        # One draw per tick of every noise term, in the order they were drawn one by one
+        # (the same numbers: the generator's normals are a plain sequence), each scaled by its
+        # standard deviation: angular momentum, base rate, base velocity, joint positions,
+        # joint velocities, base attitude, CoM, CoM velocity.
+        sizes = (3, 3, 3, n, n, 3, 3, 3)
+        sigma = (0.01 * noise * 0.1, 0.01 * noise, 0.005 * noise, 0.0005 * noise,
+                 0.01 * noise, 0.002 * noise, 0.001 * noise, 0.005 * noise)
+        # normal(0, s) is s times the standard normal: the same numbers, drawn in one call.
+        self._sigma = np.repeat(sigma, sizes)
+        self._no_noise = np.zeros(0)
+        model = robot_model.model
+        fields, self._size = kernels.estimate_layout(model.nq, model.nv)
+        self._fields = operator.itemgetter(*fields.values())   # the views of one output
+        self._n_noise = len(self._sigma)
+        self._data = None
+        self._joint_qpos_i = np.asarray(robot_model.joint_qpos, dtype=np.int64)
+        self._joint_dof_i = np.asarray(robot_model.joint_dof, dtype=np.int64)
 
     def update(self, model, data):
         """(Measurement, Truth) of the current state."""
-        rm, noise = self.rm, self.noise
+        if data is not self._data:
+            # MuJoCo's arrays of this state: views that stay valid as long as `data` lives.
+            b = self.rm.base_body
+            self._data = data
+            self._views = (data.qpos, data.qvel, data.subtree_com[b], data.subtree_linvel[b],
+                           data.subtree_angmom[b], data.xmat[b])
         mujoco.mj_subtreeVel(model, data)
-        qpos = data.qpos.copy()
-        qvel = data.qvel.copy()
-        com = data.subtree_com[rm.base_body].copy()
-        vcom = data.subtree_linvel[rm.base_body].copy()
-        angmom = data.subtree_angmom[rm.base_body].copy()
-        n_joints = len(rm.joint_qpos)
-        if noise > 0:
-            rn = self.rng.normal
-            angmom += rn(0, 0.01 * noise * 0.1, 3)
-            qvel[3:6] += rn(0, 0.01 * noise, 3)
-            qvel[0:3] += rn(0, 0.005 * noise, 3)
-            qpos[rm.joint_qpos] += rn(0, 0.0005 * noise, n_joints)
-            qvel[rm.joint_dof] += rn(0, 0.01 * noise, n_joints)
-            dq = rn(0, 0.002 * noise, 3)
-            quat = qpos[3:7].copy()
-            mujoco.mju_quatIntegrate(quat, dq, 1.0)
-            qpos[3:7] = quat
-            com += rn(0, 0.001 * noise, 3)
-            vcom += rn(0, 0.005 * noise, 3)
-        rot = data.xmat[rm.base_body].reshape(3, 3).copy()
-        true_euler = quat_to_euler_zyx(data.qpos[3:7])
-        truth = Truth(com=data.subtree_com[rm.base_body].copy(),
-                      vcom=data.subtree_linvel[rm.base_body].copy(),
-                      euler=true_euler, omega=rot @ data.qvel[3:6])
+        z = self._no_noise
+        if self.noise > 0:
+            z = self.rng.standard_normal(self._n_noise)
+            z *= self._sigma
+        # Copies of the state, the noise added, angles and rates: one array, fields as views.
+        out = kernels.estimate(*self._views, z, self._joint_qpos_i, self._joint_dof_i,
+                               self._size)
+        qpos, qvel, com, vcom, angmom, euler, omega, rot, t_com, t_vcom, t_euler, t_omega = (
+            self._fields(out))
+        truth = Truth(com=t_com, vcom=t_vcom, euler=t_euler, omega=t_omega)
         meas = Measurement(qpos=qpos, qvel=qvel, com=com, vcom=vcom, angmom=angmom,
-                           euler=quat_to_euler_zyx(qpos[3:7]) if noise > 0 else true_euler,
-                           omega=rot @ qvel[3:6], rot=rot)
+                           euler=euler, omega=omega, rot=rot.reshape(3, 3))
         return meas, truth

@@ -1,5 +1,6 @@
 """Modes of the simulated robot, the state of one jump and the plan reference at a time."""
 
+import bisect
 import enum
 import time
 from dataclasses import dataclass, field, replace
@@ -52,6 +53,7 @@ class PlanReference:
     contact: np.ndarray     # contact flags (C,)
     feet: np.ndarray        # contact points (C x 3) [m]
     phase: Phase            # the plan's phase at that time
+    feet_mid: np.ndarray | None = None  # the contact points' mean, where known (C x 3 -> 3)
 
 
 @dataclass
@@ -88,6 +90,8 @@ class JumpState:
     settle_time: float | None = None
     settle_count: int = 0
     stance_data: object = None  # the stance controller's own data of this jump (or None)
+    _last_reference: tuple = field(default=None, repr=False, compare=False)
+    _world: object = field(default=None, repr=False, compare=False)
 
     @classmethod
     def start(cls, plan, meas, truth, now, mass, landing_extension, min_height, max_height):
@@ -137,14 +141,63 @@ class JumpState:
                        f=ref.f * vertical)
 
     def reference(self, tp):
-        """Plan reference at plan time tp (since the trigger)."""
-        plan, rz = self.plan, self.rz
-        p, e, v, w = plan.knot_state(tp)
-        k = plan.knot_index(tp)
+        """Plan reference at plan time tp (since the trigger); read it, do not change it.
+
+        The last one is kept: a tick asks for the same time more than once (the phase, the
+        log).
+        """
+        last = self._last_reference
+        if last is not None and last[0] == tp:
+            return last[1]
+        ref = self._reference(tp)
+        self._last_reference = (tp, ref)
+        return ref
+
+    def _reference(self, tp):
+        # The plan's knot_state and knot_index on its arrays turned into the trigger's frame
+        # once (`_world`): per tick one interpolation of one stacked row, and row look-ups.
+        plan, world = self.plan, self._world
+        if world is None:
+            world = self._world = _WorldPlan.of(self)
+        t = world.t
+        tt = min(max(float(tp), world.t0), world.t1)
+        # np.searchsorted(t, tt, side="right") and (side="left", as plan.knot_index) on the
+        # sorted knot times
+        k = min(max(bisect.bisect_right(t, tt) - 1, 0), len(t) - 2)
+        a = (tt - t[k]) / (t[k + 1] - t[k])
+        s = (1 - a) * world.states[k] + a * world.states[k + 1]
+        k = min(max(bisect.bisect_left(t, float(tp)) - 1, 0), len(t) - 2)
         return PlanReference(
-            p=self.origin + rz @ p, v=rz @ v, w=rz @ w,
-            euler=np.array([e[0], e[1], e[2] + self.yaw0]),
-            a=rz @ plan.acceleration[k], wd=rz @ plan.omega_dot[k],
-            f=plan.forces[k] @ rz.T, contact=plan.in_contact[k],
-            feet=(plan.foot_positions[k] @ rz.T) + self.origin * [1, 1, 0],
-            phase=Phase(int(plan.phase_index[k])))
+            p=s[0:3], euler=s[3:6], v=s[6:9], w=s[9:12], a=world.acceleration[k],
+            wd=world.omega_dot[k], f=world.forces[k], contact=plan.in_contact[k],
+            feet=world.feet[k], phase=world.phases[k], feet_mid=world.feet_mid[k])
+
+
+@dataclass(frozen=True)
+class _WorldPlan:
+    """A jump's plan in the world frame of its trigger (`JumpState.reference` reads it)."""
+
+    t: list                     # knot times [s]
+    t0: float
+    t1: float
+    states: np.ndarray          # per knot [p, euler, v, w] (N + 1, 12)
+    acceleration: np.ndarray    # per interval (N, 3)
+    omega_dot: np.ndarray
+    forces: np.ndarray          # (N, C, 3)
+    feet: np.ndarray            # (N, C, 3)
+    feet_mid: np.ndarray        # their mean per interval (N, 3)
+    phases: list                # Phase per interval
+
+    @classmethod
+    def of(cls, jump):
+        """The plan of `jump` turned by its heading and moved to its origin."""
+        plan, rz = jump.plan, jump.rz
+        euler = plan.euler + [0.0, 0.0, jump.yaw0]
+        feet = plan.foot_positions @ rz.T + jump.origin * [1, 1, 0]
+        states = np.hstack([jump.origin + plan.position @ rz.T, euler, plan.velocity @ rz.T,
+                            plan.omega @ rz.T])
+        return cls(t=plan.t.tolist(), t0=float(plan.t[0]), t1=float(plan.t[-1]),
+                   states=states, acceleration=plan.acceleration @ rz.T,
+                   omega_dot=plan.omega_dot @ rz.T, forces=plan.forces @ rz.T,
+                   feet=feet, feet_mid=np.array([f.mean(axis=0) for f in feet]),
+                   phases=[Phase(int(i)) for i in plan.phase_index])

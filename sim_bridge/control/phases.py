@@ -7,14 +7,22 @@ the tick to the new mode's phase. Push and the landing's first part track the pl
 with the force QP (`track_plan`); the stance controller turns forces into torques.
 """
 
+import functools
 from dataclasses import replace
 
 import numpy as np
 
-from sim_bridge.control.context import Command
+from sim_bridge.control import kernels
+from sim_bridge.control.context import Command, Setpoint, Tick
 from sim_bridge.control.evaluation import is_settled
 from sim_bridge.control.jump_state import Mode
-from srb_jump_planner.rotation import attitude_error
+
+
+@functools.lru_cache(maxsize=16)
+def _gains(section):
+    """(kp_pos, kd_pos, kp_att, kd_att) of a config section as arrays, made once each."""
+    return tuple(np.array(getattr(section, name), dtype=float)
+                 for name in ("kp_pos", "kd_pos", "kp_att", "kd_att"))
 
 
 def track_plan(ctx, stance, tick, tp, ref=None):
@@ -26,17 +34,16 @@ def track_plan(ctx, stance, tick, tp, ref=None):
     pc = ctx.push
     s = tick.meas
     ref = j.reference(tp) if ref is None else ref
-    # desired CoM acceleration and angular acceleration
-    a_des = ref.a + np.multiply(pc.kp_pos, ref.p - s.com) + np.multiply(pc.kd_pos, ref.v - s.vcom)
-    e_rot = attitude_error(ref.euler, s.euler)
-    iw = s.rot @ ctx.ctrl_inertia @ s.rot.T
-    # Damp the centroidal angular momentum (legs included), so that the robot leaves the
-    # ground with the planned spin and not the legs' extension momentum.
-    w_eff = np.linalg.solve(iw, s.angmom)
-    wd_des = ref.wd + np.multiply(pc.kp_att, e_rot) + np.multiply(pc.kd_att, ref.w - w_eff)
-    b = np.concatenate([j.mass * (a_des - j.plan.gravity), iw @ wd_des])
+    # Desired CoM acceleration and angular acceleration, as the wrench on the CoM
+    # (kernels.tracking_wrench). The angular rate fed back is the centroidal momentum's
+    # (legs included), so that the robot leaves the ground with the planned spin and not the
+    # legs' extension momentum.
+    gains = _gains(pc)
+    b = kernels.tracking_wrench(float(j.mass), j.plan.gravity, ref.a, ref.p, ref.v, ref.euler,
+                                ref.w, ref.wd, s.com, s.vcom, s.euler, s.rot, s.angmom,
+                                ctx.ctrl_inertia, *gains)
     points = ctx.rm.contact_points(ctx.data)
-    forces = ctx.qp.solve([p - s.com for p in points], b, ref.f, ref.contact, s.euler[2],
+    forces = ctx.qp.solve(points - s.com, b, ref.f, ref.contact, s.euler[2],
                           pc.min_normal_force)
     j.qp_us.append(ctx.qp.last_us)
     return Command(tau=stance.contact_torques(tick, forces, points, ref), forces=forces)
@@ -104,7 +111,7 @@ class Flight(JumpPhase):
         """Total normal force above the threshold, at least 30 ms after lift-off."""
         if tick.time - tick.jump.liftoff < 0.03:
             return False
-        fz = sum(f[2] for f in ctx.contact_forces().values())
+        fz = sum(ctx.contact_force_array()[:, 2].tolist())
         return fz > ctx.landing.touchdown_force
 
     def step(self, ctx, tick):
@@ -132,9 +139,12 @@ class Landing(JumpPhase):
         j = tick.jump
         lc = ctx.landing
         t_since = tick.time - j.touchdown
-        # The landing holds the stand height itself, not rate-limited.
-        setpoint = replace(tick.setpoint, height=tick.stand_height)
-        tick = replace(tick, setpoint=setpoint)
+        # The landing holds the stand height itself, not rate-limited. (The constructors, not
+        # dataclasses.replace: it inspects the fields on every call.)
+        sp = tick.setpoint
+        setpoint = Setpoint(x_ref=sp.x_ref, yaw_ref=sp.yaw_ref, height=tick.stand_height)
+        tick = Tick(time=tick.time, meas=tick.meas, truth=tick.truth, setpoint=setpoint,
+                    stand_height=tick.stand_height, jump=tick.jump)
         # The plan's landing stance (feet placed or rolling, forces braking the speed) is
         # tracked like the push; the balance takes over before its end, where it is at rest.
         t_track = lc.track_fraction * (j.plan.duration - j.t_td_plan)
@@ -149,7 +159,8 @@ class Landing(JumpPhase):
             j.td_pitch = float(tick.meas.euler[1])
             j.handover = tick.time
             j.tau_track = cmd.tau.copy()
-            return replace(cmd, setpoint=setpoint)
+            return Command(tau=cmd.tau, mode=cmd.mode, setpoint=setpoint, forces=cmd.forces,
+                           finished=cmd.finished)
         t_since_handover = tick.time - (j.handover if j.handover is not None else j.touchdown)
         # Fade from the last tracking torques to the balance: a step in leg torque at the
         # hand-over makes the robot hop.
@@ -175,8 +186,8 @@ class Landing(JumpPhase):
             j.settle_time = tick.time - sc.hold
         done = (j.settle_time is not None and t_since >= max(lc.duration, 0.5)) \
             or t_since > sc.window + 0.2
-        return replace(cmd, tau=tau, setpoint=setpoint, finished=done,
-                       mode=Mode.STANDING if done else None)
+        return Command(tau=tau, mode=Mode.STANDING if done else None, setpoint=setpoint,
+                       forces=cmd.forces, finished=done)
 
 
 PHASES = (Push, Flight, Landing)

@@ -34,9 +34,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from sim_bridge.control import kernels
 from sim_bridge.control.context import Command
 from sim_bridge.control.stance import StanceController
-from srb_jump_planner.rotation import attitude_error, rotation_zyx
+from sim_bridge.model import fast_index
+from srb_jump_planner.rotation import rotation_zyx
 
 
 def smooth_step(s):
@@ -66,10 +68,12 @@ class PointStance(StanceController):
         self.data = mujoco.MjData(self.model)
         nv = self.model.nv
         self.gravity = self.model.opt.gravity.copy()
+        sc = ctx.stance
+        self._gains = tuple(np.array(getattr(sc, name), dtype=float)
+                            for name in ("kp_pos", "kd_pos", "kp_att", "kd_att"))
         self.com = np.zeros(3)              # the model's CoM at the measured state [m]
         self.vcom = np.zeros(3)             # its velocity [m/s]
         self.down = np.zeros(len(self.rm.legs), dtype=bool)   # feet on the ground
-        self._jacp = np.zeros((3, nv))
         self._mass_matrix = np.zeros((nv, nv))
         self._bias = np.zeros(nv)
         self._qacc = np.zeros(nv)
@@ -77,6 +81,20 @@ class PointStance(StanceController):
         self._t_prev = None
         self._seen = None                   # the measurement observed last
         self._dt = ctx.dt
+        # Per-tick work on all legs at once: each leg's joints as slices of the legs' block.
+        rm = self.rm
+        self._leg_dof = fast_index(rm.leg_dof)
+        self._leg_act = fast_index(rm.leg_act)
+        self._leg_qpos = fast_index(rm.leg_qpos)
+        spans = np.cumsum([0] + [len(leg.dof) for leg in rm.legs])
+        self._leg_of_dof = np.repeat(np.arange(len(rm.legs)), np.diff(spans)).astype(np.int64)
+        self._ints_dof = np.asarray(rm.leg_dof, dtype=np.int64)
+        self._ints_act = np.asarray(rm.leg_act, dtype=np.int64)
+        self._jacs = np.zeros((len(rm.legs), 3, nv))
+        n = len(rm.legs)
+        self._share = None                  # the standing force share, per mass and gravity
+        self._all_down = np.ones(n, bool)
+        self._points = None                 # the feet at the measured state, once per tick
 
     # ---- the controller's model at the measured state ----------------------------------
     def _observe(self, tick):
@@ -103,15 +121,13 @@ class PointStance(StanceController):
         mujoco.mj_subtreeVel(m, d)
         self.com = d.subtree_com[self.rm.base_body].copy()
         self.vcom = d.subtree_linvel[self.rm.base_body].copy()
-        self.down = np.array([f[2] > 0.0 for f in self.ctx.contact_forces().values()])
+        self.down = self.ctx.contact_force_array()[:, 2] > 0.0
+        self._points = None                 # the feet of this state (`_leg_torques`)
         # Accelerations: finite difference of the measured velocities, low-pass filtered,
         # restarted after a gap (a reset).
-        if self._t_prev is None or abs(now - self._t_prev - self._dt) > 1e-9:
-            self._qacc[:] = 0.0
-        else:
-            raw = (s.qvel - self._qvel_prev) / self._dt
-            self._qacc += self.ctx.stance.accel_filter * (raw - self._qacc)
-        self._qvel_prev[:] = s.qvel
+        restart = self._t_prev is None or abs(now - self._t_prev - self._dt) > 1e-9
+        kernels.filter_acceleration(self._qacc, s.qvel, self._qvel_prev, float(self._dt),
+                                    float(self.ctx.stance.accel_filter), restart)
         self._t_prev = now
 
     def _leg_torques(self, tick, forces, damping=0.0):
@@ -120,15 +136,15 @@ class PointStance(StanceController):
         A leg whose foot is in the air gets no inertia torques (M qdd would feed its own
         acceleration back into it): its force then drives the foot to the ground.
         """
-        d = self.data
-        tau = np.zeros(self.ctx.model.nu)
-        for f, leg, down in zip(forces, self.rm.legs, self.down):
-            point = d.xpos[leg.body] - [0.0, 0.0, leg.radius]
-            mujoco.mj_jac(self.model, d, self._jacp, None, point, leg.body)
-            tau[leg.actuators] = -(self._jacp[:, leg.dof].T @ f) + self._bias[leg.dof] \
-                - damping * tick.meas.qvel[leg.dof]
-            if down:
-                tau[leg.actuators] += self._mass_matrix[leg.dof] @ self._qacc
+        d, jacs = self.data, self._jacs
+        if self._points is None:
+            self._points = self.rm.contact_points(d)
+        for i, leg in enumerate(self.rm.legs):
+            mujoco.mj_jac(self.model, d, jacs[i], None, self._points[i], leg.body)
+        tau = np.empty(self.ctx.model.nu)
+        kernels.point_leg_torques(tau, jacs, np.asarray(forces, dtype=float), self._ints_dof,
+                                  self._leg_of_dof, self._ints_act, self._bias, tick.meas.qvel,
+                                  float(damping), self._mass_matrix, self._qacc, self.down)
         return tau
 
     def _joint_pd(self, tick, q_des):
@@ -148,15 +164,16 @@ class PointStance(StanceController):
         s = tick.meas
         h = sp.height if height is None else height
         points = self.rm.contact_points(ctx.data)
-        p_ref = np.array([sp.x_ref[0], sp.x_ref[1], float(np.mean(points[:, 2])) + h])
-        a_des = np.multiply(sc.kp_pos, p_ref - self.com) - np.multiply(sc.kd_pos, self.vcom)
-        e_rot = attitude_error(np.array([0.0, pitch_ref, sp.yaw_ref]), s.euler)
-        iw = s.rot @ ctx.ctrl_inertia @ s.rot.T
-        wd_des = np.multiply(sc.kp_att, e_rot) - np.multiply(sc.kd_att, s.omega)
-        b = np.concatenate([ctx.ctrl_mass * (a_des - self.gravity), iw @ wd_des])
         n = len(points)
-        share = np.tile(-self.gravity * ctx.ctrl_mass / n, (n, 1))
-        forces = ctx.qp.solve([p - self.com for p in points], b, share, np.ones(n, bool),
+        # On floats: 3-vectors cost less so.
+        p_ref = (float(sp.x_ref[0]), float(sp.x_ref[1]), sum(points[:, 2].tolist()) / n + h)
+        b = kernels.standing_wrench(float(ctx.ctrl_mass), self.gravity, np.array(p_ref),
+                                    self.com, self.vcom,
+                                    np.array([0.0, float(pitch_ref), float(sp.yaw_ref)]),
+                                    s.euler, s.rot, s.omega, ctx.ctrl_inertia, *self._gains)
+        if self._share is None:
+            self._share = np.tile(-self.gravity * ctx.ctrl_mass / n, (n, 1))
+        forces = ctx.qp.solve(points - self.com, b, self._share, self._all_down,
                               s.euler[2], ctx.push.min_normal_force)
         return Command(tau=self._leg_torques(tick, forces, sc.joint_kd), forces=forces)
 

@@ -1,12 +1,31 @@
 """Stance control of wheel-legged robots: LQR on the wheels, rolling contacts, reaction wheels."""
 
+import math
+
 import mujoco
 import numpy as np
 import scipy.linalg
 
+from sim_bridge.control import kernels
 from sim_bridge.control.context import Command
 from sim_bridge.control.stance import StanceController
+from sim_bridge.model import fast_index
 from srb_jump_planner.rotation import rot_z
+
+
+def null_direction(rows):
+    """A vector spanning the null space of `rows` (2 x 3 of rank 2: their cross product).
+
+    Any scale and sign: the rolling term divides it by its own forward displacement. Other
+    shapes, or rows nearly parallel, take the SVD's last right singular vector.
+    """
+    if rows.shape == (2, 3):
+        (a0, a1, a2), (b0, b1, b2) = rows.tolist()
+        n = np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+        scale = (a0 * a0 + a1 * a1 + a2 * a2) * (b0 * b0 + b1 * b1 + b2 * b2)
+        if float(n @ n) > 1e-12 * scale:
+            return n
+    return np.linalg.svd(rows)[2][-1]
 
 
 class WheelStance(StanceController):
@@ -18,7 +37,7 @@ class WheelStance(StanceController):
     def __init__(self, ctx):
         super().__init__(ctx)
         self._gain_cache = {}
-        self._ref_cache = (None, None, None, None)
+        self._ref_cache = (None,)
         self._jacp = np.zeros((3, ctx.model.nv))
         self._jc = np.zeros((3, ctx.model.nv))
         self.g = float(np.linalg.norm(ctx.model.opt.gravity))
@@ -27,6 +46,32 @@ class WheelStance(StanceController):
             np.full(len(leg.joints), -1.0 if c.nominal[1] > 0 else 1.0)
             for leg, c in zip(self.rm.legs, ctx.robot.contacts)])
         self._max_height = ctx.robot.leg_extension - 0.01
+        # Per-tick work: index views, preallocated state, the last gain and stand looked up.
+        nv = ctx.model.nv
+        self._x = np.zeros(2 * nv)              # LQR state [dq; dv], scratch
+        self._leg_qpos = fast_index(self.rm.leg_qpos)
+        self._last_gains = (None, None)
+        self._yaw_cache = (None, None, None)
+        self._seed = self.rm.kin.seed.copy()
+        # Each leg's joints and motors with its wheel's, and its hip motor.
+        self._leg_cols = [np.append(leg.dof, leg.wheel_dof).astype(np.int64)
+                          for leg in self.rm.legs]
+        self._leg_acts = [np.append(leg.actuators, leg.wheel_actuator).astype(np.int64)
+                          for leg in self.rm.legs]
+        self._hips = [leg.actuators[0] for leg in self.rm.legs]
+        m, rm = ctx.model, self.rm
+        hinges = range(1, m.njnt)   # joint 0 is the base's free joint (RobotModel)
+        self._ints = {name: np.asarray(v, dtype=np.int64) for name, v in (
+            ("wheel_qpos", rm.wheel_qpos), ("leg_qpos", rm.leg_qpos), ("leg_dof", rm.leg_dof),
+            ("leg_act", rm.leg_act), ("wheel_act", rm.wheel_act),
+            ("hinge_qpos", [m.jnt_qposadr[j] for j in hinges]),
+            ("hinge_dof", [m.jnt_dofadr[j] for j in hinges]))}
+        kinds = mujoco.mjtJoint
+        if int(m.jnt_type[0]) != int(kinds.mjJNT_FREE) or any(
+                int(m.jnt_type[j]) not in (int(kinds.mjJNT_HINGE), int(kinds.mjJNT_SLIDE))
+                for j in hinges):
+            raise ValueError(f"robot '{ctx.robot.name}': the wheel balance needs a free base "
+                             f"joint first and hinge or slide joints after it")
 
     # ---- standing --------------------------------------------------------------------
     def _leg_static_torque(self, qpos):
@@ -45,6 +90,36 @@ class WheelStance(StanceController):
 
     def gains(self, h):
         """LQR gain on the wheels (and the stand posture) for stand height h, cached per cm."""
+        if h == self._last_gains[0]:
+            return self._last_gains[1]
+        out = self._gains(h)
+        self._last_gains = (h, out)
+        return out
+
+    def _reference_posture(self, h, pitch, yaw):
+        """(qpos, heading frame^T, heading, leg joints) of the balanced stand at the origin.
+
+        rm.stand_qpos(h, yaw=yaw, pitch=pitch, balanced=True) on floats (its numbers): in the
+        landing the pitch changes every tick.
+        """
+        q_legs, base_z, com_xy = self.rm.stand(h, pitch)
+        if self._yaw_cache[0] != yaw:
+            self._yaw_cache = (yaw, rot_z(yaw).T, np.array([math.cos(yaw), math.sin(yaw)]))
+        _, rzt, heading = self._yaw_cache
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        c0, c1 = float(com_xy[0]), float(com_xy[1])
+        q = self._seed.copy()
+        q[0] = 0.0 - (cy * c0 - sy * c1)
+        q[1] = 0.0 - (sy * c0 + cy * c1)
+        q[2] = base_z - 0.0005
+        # (cos yaw/2, 0, 0, sin yaw/2) * (cos pitch/2, 0, sin pitch/2, 0), as mju_mulQuat
+        a0, a3 = math.cos(yaw / 2), math.sin(yaw / 2)
+        b0, b2 = math.cos(pitch / 2), math.sin(pitch / 2)
+        q[3:7] = (a0 * b0, -(a3 * b2), a0 * b2, a3 * b0)
+        q[self._leg_qpos] = q_legs
+        return q, rzt, heading, q_legs
+
+    def _gains(self, h):
         ctx, rm = self.ctx, self.rm
         key = round(h * 100) / 100
         key = min(max(key, ctx.height_range[0]), ctx.height_range[1])
@@ -91,54 +166,38 @@ class WheelStance(StanceController):
         # d q_leg / d h for the roll correction
         h2 = min(key + 0.01, self._max_height)
         dqdh = (rm.stand(h2)[0] - q_legs) / (h2 - key)
-        out = {"K": kfull, "tau0": tau0, "q0": q0, "dqdh": dqdh,
+        out = {"K": kfull, "minus_K": -kfull, "tau0": tau0, "q0": q0, "dqdh": dqdh,
+               "roll_gain": self._roll_sign * dqdh,
                "eig": float(np.max(np.abs(np.linalg.eigvals(ar - br @ k))))}
         self._gain_cache[key] = out
         return out
 
     def balance(self, tick, leg_kp=None, leg_kd=None, height=None, pitch_ref=0.0):
         """Wheel LQR for pitch, position, yaw; leg PD for height and roll."""
-        rm, sp = self.rm, tick.setpoint
+        sp = tick.setpoint
         bc = self.ctx.balance
         s = tick.meas
         m = self.ctx.model
-        nv = m.nv
         h = sp.height if height is None else height
         g = self.gains(h)
         # Regulate the position along the heading only; the wheels cannot move sideways.
         key = (h, pitch_ref, sp.yaw_ref)
         if self._ref_cache[0] != key:
-            # reference posture at the origin, and the CoM's offset from the base origin
-            q0 = rm.stand_qpos(h, yaw=sp.yaw_ref, pitch=pitch_ref, balanced=True)
-            self._ref_cache = (key, q0, rot_z(sp.yaw_ref).T,
-                               np.array([np.cos(sp.yaw_ref), np.sin(sp.yaw_ref)]))
-        _, q0, rzt, heading = self._ref_cache
-        along = float(heading @ (sp.x_ref - s.com[:2]))
-        target_xy = s.com[:2] + along * heading
-        qref = q0.copy()
-        qref[0:2] += target_xy
-        # keep the wheel angles as measured (no cost on them)
-        qref[rm.wheel_qpos] = s.qpos[rm.wheel_qpos]
-        dq = np.zeros(nv)
-        mujoco.mj_differentiatePos(m, dq, 1.0, qref, s.qpos)
-        # Position error from the CoM (the reference places the CoM at x_ref).
-        dq[0:3] = rzt @ dq[0:3]
-        dv = s.qvel.copy()
-        dv[0:3] = rzt @ dv[0:3]
-        x = np.concatenate([dq, dv])
-        u_w = -g["K"] @ x
-        # legs
-        roll, roll_rate = s.euler[0], s.omega @ s.rot[:, 0]
-        dl = bc.roll_kp * roll + bc.roll_kd * roll_rate
-        dl = min(0.03, max(-0.03, float(dl)))
-        qleg = s.qpos[rm.leg_qpos]
-        vleg = s.qvel[rm.leg_dof]
-        target = rm.stand(h, pitch_ref)[0] + self._roll_sign * g["dqdh"] * dl
+            self._ref_cache = (key, *self._reference_posture(h, pitch_ref, sp.yaw_ref))
+        _, q0, rzt, heading, stand_legs = self._ref_cache
         kp = bc.leg_kp if leg_kp is None else leg_kp
         kd = bc.leg_kd if leg_kd is None else leg_kd
-        tau = np.zeros(m.nu)
-        tau[rm.leg_act] = g["tau0"] - kp * (qleg - target) - kd * vleg
-        tau[rm.wheel_act] = u_w
+        tau = np.empty(m.nu)
+        # Wheels: LQR on the posture error (the reference places the CoM at x_ref, the wheel
+        # angles as measured, position errors in the heading frame); legs: PD to the stand,
+        # a roll correction through their length (kernels.wheel_balance).
+        kernels.wheel_balance(
+            tau, self._x, q0, s.com, sp.x_ref, heading, rzt, s.qpos, s.qvel,
+            float(s.euler[0]), s.omega, s.rot, g["minus_K"], self._ints["wheel_qpos"],
+            self._ints["hinge_qpos"], self._ints["hinge_dof"], self._ints["leg_qpos"],
+            self._ints["leg_dof"], self._ints["leg_act"], self._ints["wheel_act"],
+            stand_legs, g["roll_gain"], g["tau0"], float(bc.roll_kp),
+            float(bc.roll_kd), float(kp), float(kd))
         return Command(tau=tau)
 
     # ---- tracking a stance of the plan -------------------------------------------------
@@ -158,7 +217,7 @@ class WheelStance(StanceController):
         # Wheel targets along the heading: the plan's feet midpoint. The wheels sit side by
         # side on the body's axle line (they cannot slide sideways), so a turning base rolls
         # them around the midpoint instead of holding them where the plan's point feet are.
-        mid = ref.feet.mean(axis=0)
+        mid = ref.feet_mid if ref.feet_mid is not None else ref.feet.mean(axis=0)
         if pc.foot_relative:
             # keep the plan's foot offset from the CoM (its lever arm), not its world position
             mid = s.com + (mid - ref.p)
@@ -169,18 +228,20 @@ class WheelStance(StanceController):
             + pc.foot_pitch_kd * (s.pitch_rate - ref_pitch_rate)
         lean = min(pc.foot_pitch_max, max(-pc.foot_pitch_max, float(lean)))
         target = mid + lean * heading
+        rows_xz = abs(heading[0]) > 0.7
         for i, leg in enumerate(rm.legs):
             mujoco.mj_jac(m, d, jacp, None, points[i], leg.body)
-            cols = np.append(leg.dof, leg.wheel_dof)
-            acts = np.append(leg.actuators, leg.wheel_actuator)
-            jl = jacp[:, cols]
-            tau[acts] = -(jl.T @ forces[i])
-            # Rolling null space of the leg's in-plane contact Jacobian.
-            jp = jl[[0, 2]] if abs(heading[0]) > 0.7 else jl[[1, 2]]
-            _, _, vt = np.linalg.svd(jp)
-            n = vt[-1]
-            # wheel-centre displacement per unit motion along n (relative to the base)
             mujoco.mj_jac(m, d, jc, None, d.xpos[leg.body], leg.body)
+            cols, acts = self._leg_cols[i], self._leg_acts[i]
+            # -J^T f and the rolling term along the null space of the leg's in-plane contact
+            # Jacobian (kernels.rolling_leg); the general null space where that is not 2 x 3.
+            if kernels.rolling_leg(tau, jacp, jc, cols, acts, forces[i], heading, target,
+                                   points[i], d.qvel, pc.foot_kp, pc.foot_kd, rows_xz):
+                continue
+            jl = jacp[:, cols]
+            jp = jl[[0, 2]] if rows_xz else jl[[1, 2]]
+            n = null_direction(jp)
+            # wheel-centre displacement per unit motion along n (relative to the base)
             dx_dn = heading @ (jc[:, cols] @ n)
             if abs(dx_dn) < 1e-6:
                 continue
@@ -192,7 +253,7 @@ class WheelStance(StanceController):
         # the rigid-body attitude the contact forces control.
         hip = pc.hip_pitch_kp * (s.euler[1] - ref.euler[1]) \
             + pc.hip_pitch_kd * (s.pitch_rate - ref_pitch_rate)
-        tau[[leg.actuators[0] for leg in rm.legs]] += hip
+        tau[self._hips] += hip
         return tau
 
     # ---- flight ---------------------------------------------------------------------------

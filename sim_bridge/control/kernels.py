@@ -1,0 +1,440 @@
+"""Compiled inner loops of the control tick: the estimator's noise and the wheel balance.
+
+At 1 kHz the controllers' Python costs more than MuJoCo's physics, in a few hundred small
+NumPy operations per tick. These kernels do those operations in one call each, compiled by
+numba (LLVM, shipped in its wheel: no system compiler) and cached next to this file. Without
+numba, or with SRB_JUMP_COMPILED=0 in the environment, the same functions run as plain
+Python (`COMPILED` says which): the results agree to round-off (tests compare both).
+
+MuJoCo's mj_differentiatePos and mju_quatIntegrate are restated here for the joints of these
+robots (one free joint, then hinges and slides), as MuJoCo writes them.
+"""
+
+import math
+import os
+
+import numpy as np
+
+try:
+    if os.environ.get("SRB_JUMP_COMPILED", "1") == "0":
+        raise ImportError("SRB_JUMP_COMPILED=0")
+    import numba
+
+    def _jit(fn):
+        return numba.njit(cache=True, nogil=True)(fn)
+
+    COMPILED = True
+except ImportError:
+    def _jit(fn):
+        return fn
+
+    COMPILED = False
+
+MINVAL = 1e-15   # mjMINVAL
+
+
+def plain(fn):
+    """The interpreted function of a kernel (itself without numba)."""
+    return getattr(fn, "py_func", fn)
+
+
+@_jit
+def _normalize3(v):
+    """mju_normalize3: v scaled to unit length in place, its norm returned."""
+    norm = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    if norm < MINVAL:
+        v[0] = 1.0
+        v[1] = 0.0
+        v[2] = 0.0
+    else:
+        inv = 1.0 / norm
+        v[0] *= inv
+        v[1] *= inv
+        v[2] *= inv
+    return norm
+
+
+@_jit
+def _mul_quat(a, b, out):
+    """mju_mulQuat: out = a * b (w, x, y, z)."""
+    w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
+    x = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
+    y = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
+    z = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
+    out[0] = w
+    out[1] = x
+    out[2] = y
+    out[3] = z
+
+
+@_jit
+def quat_integrate(quat, vel):
+    """mju_quatIntegrate(quat, vel, 1.0): quat turned by the rotation vector vel, in place."""
+    axis = np.empty(3)
+    axis[0] = vel[0]
+    axis[1] = vel[1]
+    axis[2] = vel[2]
+    angle = _normalize3(axis)
+    # mju_axisAngle2Quat
+    qrot = np.empty(4)
+    if angle == 0.0:
+        qrot[0] = 1.0
+        qrot[1] = 0.0
+        qrot[2] = 0.0
+        qrot[3] = 0.0
+    else:
+        s = math.sin(angle * 0.5)
+        qrot[0] = math.cos(angle * 0.5)
+        qrot[1] = axis[0] * s
+        qrot[2] = axis[1] * s
+        qrot[3] = axis[2] * s
+    # mju_normalize4
+    norm = math.sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2]
+                     + quat[3] * quat[3])
+    if norm < MINVAL:
+        quat[0] = 1.0
+        quat[1] = 0.0
+        quat[2] = 0.0
+        quat[3] = 0.0
+    elif abs(norm - 1.0) > MINVAL:
+        inv = 1.0 / norm
+        for i in range(4):
+            quat[i] *= inv
+    _mul_quat(quat, qrot, quat)
+
+
+@_jit
+def differentiate_pos(qvel, qpos1, qpos2, hinge_qpos, hinge_dof):
+    """mj_differentiatePos(qvel, 1.0, qpos1, qpos2) for a free joint at 0 and hinges/slides."""
+    for i in range(3):
+        qvel[i] = qpos2[i] - qpos1[i]
+    # mju_subQuat(qvel + 3, qpos2 + 3, qpos1 + 3): qpos1 * quat(qvel) = qpos2
+    neg = np.empty(4)
+    neg[0] = qpos1[3]
+    neg[1] = -qpos1[4]
+    neg[2] = -qpos1[5]
+    neg[3] = -qpos1[6]
+    dif = np.empty(4)
+    _mul_quat(neg, qpos2[3:7], dif)
+    axis = np.empty(3)
+    axis[0] = dif[1]
+    axis[1] = dif[2]
+    axis[2] = dif[3]
+    speed = 2.0 * math.atan2(_normalize3(axis), dif[0])   # mju_quat2Vel, dt 1
+    if speed > math.pi:
+        speed -= 2.0 * math.pi
+    for i in range(3):
+        qvel[3 + i] = axis[i] * speed
+    for j in range(hinge_qpos.shape[0]):
+        qvel[hinge_dof[j]] = qpos2[hinge_qpos[j]] - qpos1[hinge_qpos[j]]
+
+
+@_jit
+def add_noise(z, angmom, qpos, qvel, com, vcom, joint_qpos, joint_dof):
+    """The estimator's noise (z, scaled) added in its order; the base attitude turned."""
+    n = joint_qpos.shape[0]
+    for i in range(3):
+        angmom[i] += z[i]
+    for i in range(3):
+        qvel[3 + i] += z[3 + i]
+    for i in range(3):
+        qvel[i] += z[6 + i]
+    for i in range(n):
+        qpos[joint_qpos[i]] += z[9 + i]
+    for i in range(n):
+        qvel[joint_dof[i]] += z[9 + n + i]
+    k = 9 + 2 * n
+    quat = qpos[3:7].copy()
+    quat_integrate(quat, z[k:k + 3])
+    qpos[3:7] = quat
+    for i in range(3):
+        com[i] += z[k + 3 + i]
+    for i in range(3):
+        vcom[i] += z[k + 6 + i]
+
+
+@_jit
+def wheel_balance(tau, x, q0, com, x_ref, heading, rzt, qpos, qvel, roll, omega, rot,
+                  minus_k, wheel_qpos, hinge_qpos, hinge_dof, leg_qpos, leg_dof, leg_act,
+                  wheel_act, stand_legs, roll_gain, tau0, roll_kp, roll_kd, kp, kd):
+    """WheelStance.balance's numbers: wheel LQR on the posture error, leg PD with roll.
+
+    tau (out, zeroed here) and x (the LQR state, scratch) are filled; the rest is read.
+    """
+    nv = qvel.shape[0]
+    along = heading[0] * (x_ref[0] - com[0]) + heading[1] * (x_ref[1] - com[1])
+    qref = q0.copy()
+    qref[0] += com[0] + along * heading[0]
+    qref[1] += com[1] + along * heading[1]
+    for w in wheel_qpos:
+        qref[w] = qpos[w]
+    dq = x[:nv]
+    differentiate_pos(dq, qref, qpos, hinge_qpos, hinge_dof)
+    # position and velocity errors in the heading frame
+    p0, p1, p2 = dq[0], dq[1], dq[2]
+    for i in range(3):
+        dq[i] = rzt[i, 0] * p0 + rzt[i, 1] * p1 + rzt[i, 2] * p2
+    for i in range(nv):
+        x[nv + i] = qvel[i]
+    for i in range(3):
+        x[nv + i] = rzt[i, 0] * qvel[0] + rzt[i, 1] * qvel[1] + rzt[i, 2] * qvel[2]
+    for i in range(tau.shape[0]):
+        tau[i] = 0.0
+    for r in range(minus_k.shape[0]):
+        acc = 0.0
+        for c in range(minus_k.shape[1]):
+            acc += minus_k[r, c] * x[c]
+        tau[wheel_act[r]] = acc
+    roll_rate = omega[0] * rot[0, 0] + omega[1] * rot[1, 0] + omega[2] * rot[2, 0]
+    dl = roll_kp * roll + roll_kd * roll_rate
+    dl = min(0.03, max(-0.03, dl))
+    for i in range(leg_act.shape[0]):
+        target = stand_legs[i] + roll_gain[i] * dl
+        tau[leg_act[i]] = tau0[i] - kp * (qpos[leg_qpos[i]] - target) - kd * qvel[leg_dof[i]]
+
+
+@_jit
+def _euler_of_quat(q, out):
+    """quat_to_euler_zyx of one quaternion into out[0:3]."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    sp = 2 * (w * y - z * x)
+    out[0] = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    out[1] = math.asin(min(1.0, max(-1.0, sp)))
+    out[2] = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def estimate_layout(nq, nv):
+    """Slices of `estimate`'s output, by name: the measurement's and the truth's fields."""
+    sizes = (("qpos", nq), ("qvel", nv), ("com", 3), ("vcom", 3), ("angmom", 3),
+             ("euler", 3), ("omega", 3), ("rot", 9), ("true_com", 3), ("true_vcom", 3),
+             ("true_euler", 3), ("true_omega", 3))
+    out, start = {}, 0
+    for name, n in sizes:
+        out[name] = slice(start, start + n)
+        start += n
+    return out, start
+
+
+@_jit
+def estimate(qpos, qvel, com, vcom, angmom, xmat, z, joint_qpos, joint_dof, size):
+    """Estimator.update's numbers in one array (fields: `estimate_layout`).
+
+    The state as MuJoCo has it and as measured with the noise z (scaled; empty: none), with
+    the base's ZYX angles and angular velocity of each.
+    """
+    nq, nv = qpos.shape[0], qvel.shape[0]
+    out = np.empty(size)
+    mq = out[0:nq]
+    mv = out[nq:nq + nv]
+    k = nq + nv
+    mcom, mvcom, mmom = out[k:k + 3], out[k + 3:k + 6], out[k + 6:k + 9]
+    meuler, momega, rot = out[k + 9:k + 12], out[k + 12:k + 15], out[k + 15:k + 24]
+    tcom, tvcom = out[k + 24:k + 27], out[k + 27:k + 30]
+    teuler, tomega = out[k + 30:k + 33], out[k + 33:k + 36]
+    for i in range(nq):
+        mq[i] = qpos[i]
+    for i in range(nv):
+        mv[i] = qvel[i]
+    for i in range(3):
+        mcom[i] = com[i]
+        mvcom[i] = vcom[i]
+        mmom[i] = angmom[i]
+        tcom[i] = com[i]
+        tvcom[i] = vcom[i]
+    for i in range(9):
+        rot[i] = xmat[i]
+    _euler_of_quat(qpos[3:7], teuler)
+    for i in range(3):
+        tomega[i] = rot[3 * i] * qvel[3] + rot[3 * i + 1] * qvel[4] + rot[3 * i + 2] * qvel[5]
+    if z.shape[0]:
+        add_noise(z, mmom, mq, mv, mcom, mvcom, joint_qpos, joint_dof)
+        _euler_of_quat(mq[3:7], meuler)
+    else:
+        for i in range(3):
+            meuler[i] = teuler[i]
+    for i in range(3):
+        momega[i] = rot[3 * i] * mv[3] + rot[3 * i + 1] * mv[4] + rot[3 * i + 2] * mv[5]
+    return out
+
+
+@_jit
+def qp_matrices(amat, r, w, plan_hessian, b, f_plan, w_plan, moment_rows, moment_cols,
+                moment_of, moment_sign):
+    """ForceQP.problem's P and q: the lever arms r (C x 3) into the moment rows of amat.
+
+    P = 2 (amat^T W amat + plan_hessian), q = -2 (amat^T W b + w_plan f_plan).
+    """
+    rf = r.ravel()
+    for i in range(moment_rows.shape[0]):
+        amat[moment_rows[i], moment_cols[i]] = moment_sign[i] * rf[moment_of[i]]
+    aw = amat.T * w
+    p = 2.0 * (aw @ amat + plan_hessian)
+    q = -2.0 * (aw @ b + w_plan * f_plan.ravel())
+    return p, q
+
+
+@_jit
+def rolling_leg(tau, jacp, jc, cols, acts, force, heading, target, point, qvel, foot_kp,
+                foot_kd, rows_xz):
+    """One wheel leg of WheelStance.contact_torques: -J^T f, and the rolling term.
+
+    jacp, jc: the contact point's and the wheel centre's Jacobians (3 x nv); rows_xz: the
+    rolling plane (x-z when the heading is mostly along x, else y-z). Returns False (tau
+    left with -J^T f only) when the leg's in-plane Jacobian is not 2 x 3 of rank 2: the
+    caller takes the general null space then.
+    """
+    n_cols = cols.shape[0]
+    for a in range(n_cols):
+        acc = 0.0
+        for i in range(3):
+            acc += jacp[i, cols[a]] * force[i]
+        tau[acts[a]] = -acc
+    if n_cols != 3:
+        return False
+    r0 = 0 if rows_xz else 1
+    a0, a1, a2 = jacp[r0, cols[0]], jacp[r0, cols[1]], jacp[r0, cols[2]]
+    b0, b1, b2 = jacp[2, cols[0]], jacp[2, cols[1]], jacp[2, cols[2]]
+    n = np.empty(3)
+    n[0] = a1 * b2 - a2 * b1
+    n[1] = a2 * b0 - a0 * b2
+    n[2] = a0 * b1 - a1 * b0
+    scale = (a0 * a0 + a1 * a1 + a2 * a2) * (b0 * b0 + b1 * b1 + b2 * b2)
+    if n[0] * n[0] + n[1] * n[1] + n[2] * n[2] <= 1e-12 * scale:
+        return False
+    rolling_term(tau, jc, cols, acts, n, heading, target, point, qvel, foot_kp, foot_kd)
+    return True
+
+
+@_jit
+def rolling_term(tau, jc, cols, acts, n, heading, target, point, qvel, foot_kp, foot_kd):
+    """The rolling term of one wheel leg along its null direction n (any scale and sign)."""
+    dx_dn = 0.0
+    vel = 0.0
+    for i in range(3):
+        jn = 0.0
+        jv = 0.0
+        for a in range(cols.shape[0]):
+            jn += jc[i, cols[a]] * n[a]
+            jv += jc[i, cols[a]] * qvel[cols[a]]
+        dx_dn += heading[i] * jn
+        vel += heading[i] * jv
+    if abs(dx_dn) < 1e-6:
+        return
+    nn = 0.0
+    for a in range(n.shape[0]):
+        nn += (n[a] / dx_dn) * (n[a] / dx_dn)
+    err = 0.0
+    for i in range(3):
+        err += heading[i] * (target[i] - point[i])
+    gain = foot_kp * err - foot_kd * vel
+    for a in range(n.shape[0]):
+        tau[acts[a]] += ((n[a] / dx_dn) * gain) / nn
+
+
+@_jit
+def _quat_of_euler(e):
+    """euler_zyx_to_quat of one set of ZYX angles."""
+    r, p, y = e[0] / 2, e[1] / 2, e[2] / 2
+    cr, sr = math.cos(r), math.sin(r)
+    cp, sp = math.cos(p), math.sin(p)
+    cy, sy = math.cos(y), math.sin(y)
+    q = np.empty(4)
+    q[0] = cr * cp * cy + sr * sp * sy
+    q[1] = sr * cp * cy - cr * sp * sy
+    q[2] = cr * sp * cy + sr * cp * sy
+    q[3] = cr * cp * sy - sr * sp * cy
+    return q
+
+
+@_jit
+def attitude_error(euler_des, euler):
+    """rotation.attitude_error of one pair of ZYX angle sets."""
+    a = _quat_of_euler(euler_des)
+    b = _quat_of_euler(euler)
+    b[1] = -b[1]
+    b[2] = -b[2]
+    b[3] = -b[3]
+    e = np.empty(4)
+    _mul_quat(a, b, e)
+    out = np.empty(3)
+    sign = -2.0 if e[0] < 0 else 2.0
+    for i in range(3):
+        out[i] = sign * e[1 + i]
+    return out
+
+
+@_jit
+def tracking_wrench(mass, gravity, a_ref, p_ref, v_ref, euler_ref, w_ref, wd_ref, com, vcom,
+                    euler, rot, angmom, inertia, kp_pos, kd_pos, kp_att, kd_att):
+    """track_plan's desired wrench b = [force; torque] on the CoM (6,).
+
+    m (a_ref + kp (p_ref - com) + kd (v_ref - vcom) - g), and I_w (wd_ref + kp e_att + kd
+    (w_ref - I_w^-1 L)) with the world inertia I_w = R I R^T and the centroidal momentum L.
+    """
+    b = np.empty(6)
+    for i in range(3):
+        b[i] = mass * (a_ref[i] + kp_pos[i] * (p_ref[i] - com[i])
+                       + kd_pos[i] * (v_ref[i] - vcom[i]) - gravity[i])
+    e = attitude_error(euler_ref, euler)
+    iw = rot @ inertia @ rot.T
+    w_eff = np.linalg.solve(iw, angmom)
+    wd = np.empty(3)
+    for i in range(3):
+        wd[i] = wd_ref[i] + kp_att[i] * e[i] + kd_att[i] * (w_ref[i] - w_eff[i])
+    b[3:] = iw @ wd
+    return b
+
+
+@_jit
+def standing_wrench(mass, gravity, p_ref, com, vcom, euler_ref, euler, rot, omega, inertia,
+                    kp_pos, kd_pos, kp_att, kd_att):
+    """PointStance.balance's desired wrench b (6,): a PD on the CoM and the attitude.
+
+    m (kp (p_ref - com) - kd vcom - g), and I_w (kp e_att - kd omega), I_w = R I R^T.
+    """
+    b = np.empty(6)
+    for i in range(3):
+        b[i] = mass * (kp_pos[i] * (p_ref[i] - com[i]) - kd_pos[i] * vcom[i] - gravity[i])
+    e = attitude_error(euler_ref, euler)
+    iw = rot @ inertia @ rot.T
+    wd = np.empty(3)
+    for i in range(3):
+        wd[i] = kp_att[i] * e[i] - kd_att[i] * omega[i]
+    b[3:] = iw @ wd
+    return b
+
+
+@_jit
+def point_leg_torques(tau, jacs, forces, leg_dof, leg_of_dof, leg_act, bias, qvel, damping,
+                      mass_matrix, qacc, down):
+    """PointStance's leg torques: -J^T f + bias - damping qd (+ M qdd on a foot that is down).
+
+    jacs: each foot's Jacobian (C x 3 x nv); leg_dof, leg_of_dof, leg_act: per leg joint its
+    dof, its leg and its motor. tau (out) is zeroed first.
+    """
+    for i in range(tau.shape[0]):
+        tau[i] = 0.0
+    for k in range(leg_dof.shape[0]):
+        dof = leg_dof[k]
+        leg = leg_of_dof[k]
+        jtf = 0.0
+        for r in range(3):
+            jtf += jacs[leg, r, dof] * forces[leg, r]
+        t = -jtf + bias[dof] - damping * qvel[dof]
+        if down[leg]:
+            acc = 0.0
+            for c in range(qacc.shape[0]):
+                acc += mass_matrix[dof, c] * qacc[c]
+            t = t + acc
+        tau[leg_act[k]] = t
+
+
+@_jit
+def filter_acceleration(qacc, qvel, qvel_prev, dt, share, restart):
+    """The low-passed finite difference of the velocities (zero on a restart); keeps qvel."""
+    for i in range(qacc.shape[0]):
+        if restart:
+            qacc[i] = 0.0
+        else:
+            qacc[i] += share * ((qvel[i] - qvel_prev[i]) / dt - qacc[i])
+        qvel_prev[i] = qvel[i]
