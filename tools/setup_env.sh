@@ -124,7 +124,14 @@ link "$ROOT/package.xml" "$share/package.xml"
 mirror "$ROOT/launch" "$share/launch"
 mirror "$ROOT/config" "$share/config"
 
-# 7. The environment a ROS install's setup.bash gives, two ways:
+# 7. The simulator's numba kernels, compiled once into their cache (beside the source) rather
+#    than by every process of the first run that simulates.
+if ! compgen -G "$ROOT/sim_bridge/control/__pycache__/kernels.*.nbi" >/dev/null; then
+  log "compiling the simulator's kernels (numba, once)"
+  "$VENV/bin/python" "$ROOT/tools/warm_kernels.py"
+fi
+
+# 8. The environment a ROS install's setup.bash gives, two ways:
 #    - every Python of the venv (`.venv/bin/ros2` and what it starts, the nodes; whether the
 #      ros2 command line was installed before or after this set-up) gets
 #      AMENT_PREFIX_PATH=<venv> and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST when they are
