@@ -145,11 +145,16 @@ def load(key, solvers, robot, model):
             raise ValueError("incomplete entry")
     except (OSError, ValueError, pickle.UnpicklingError, EOFError, AttributeError) as exc:
         warn(f"compiled NLP {folder} is unreadable ({exc}); it is compiled again")
-        shutil.rmtree(folder, ignore_errors=True)
+        discard(folder)
         return None
     transcription.robot, transcription.model = robot, model
     return CachedNlp(folder=folder, transcription=transcription, libraries=libraries,
                      meta=meta)
+
+
+def discard(folder):
+    """Remove a cache entry (unreadable or not loading)."""
+    shutil.rmtree(folder, ignore_errors=True)
 
 
 def compile_nlp(key, transcription, solver_functions, primary, progress=None):

@@ -140,29 +140,54 @@ class _BuiltNlp:
                      expand=bool(config.expand), **settings),
                 names, compiled_nlp.compiler() or "")
             entry = compiled_nlp.load(key, names, model.robot, model)
-        if entry is None:
+        solvers = None
+        if entry is not None:
+            solvers = self._use(entry, config, solver)
+        if solvers is None:
             self.transcription = TRANSCRIPTIONS[formulation](
                 model, schedule.phase_index, schedule.in_contact, weights=weights, **settings)
-        else:
-            self.transcription = entry.transcription
-        tr = self.transcription
-        self.deadline = Deadline(tr.sizes["w"], tr.sizes["g"], tr.sizes["p"])
-        if entry is None:
+            self._set_deadline()
             solvers = {name: self._build(config, name) for name in names}
             if mode == "auto" and compile_missing and self._compilable(names, progress):
                 entry = self._compile(key, solvers, names, model, progress)
+                compiled = self._use(entry, config, solver) if entry is not None else None
+                solvers = compiled or solvers
         self._fallback_library = None
-        if entry is not None:
+        if self.compiled is not None and len(names) > 1:
             # A compiled fallback loads in tens of milliseconds: on its first use.
-            solvers = {solver: self._load(config, solver, entry.libraries[solver])}
-            if len(names) > 1:
-                self._fallback_library = (config, fallback, entry.libraries[fallback])
-            self.compiled = entry.folder
+            self._fallback_library = (config, fallback, entry.libraries[fallback])
         self.solver = solvers[solver]
         self._fallback = solvers.get(fallback) if len(names) > 1 else None
         self.setup_time_s = time.perf_counter() - t0
         self.last = None
         self.last_arrays = None
+
+    def _set_deadline(self):
+        tr = self.transcription
+        self.deadline = Deadline(tr.sizes["w"], tr.sizes["g"], tr.sizes["p"])
+
+    def _use(self, entry, config, solver):
+        """{solver: Function} on a cache entry's library, or None (then it is removed).
+
+        The entry's transcription becomes this NLP's when its library loads; a library
+        that does not (another machine's, cut short) is compiled again.
+        """
+        full = getattr(self, "transcription", None)
+        if full is None:
+            # Loaded, not built: the cached numbers. (A build keeps its own transcription and
+            # the deadline its interpreted solvers were built with.)
+            self.transcription = entry.transcription
+            self._set_deadline()
+        try:
+            loaded = {solver: self._load(config, solver, entry.libraries[solver])}
+        except RuntimeError as exc:
+            compiled_nlp.warn(f"compiled NLP {entry.folder} does not load "
+                              f"({str(exc).splitlines()[-1][:200]}); it is compiled again")
+            compiled_nlp.discard(entry.folder)
+            self.transcription = full
+            return None
+        self.compiled = entry.folder
+        return loaded
 
     @property
     def fallback(self):

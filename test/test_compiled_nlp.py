@@ -202,3 +202,14 @@ def test_a_bad_mode_names_the_variable_and_the_choices(monkeypatch):
     monkeypatch.setenv("SRB_JUMP_COMPILED_NLP", "sometimes")
     with pytest.raises(ValueError, match="SRB_JUMP_COMPILED_NLP.*auto, cached, off"):
         compiled_nlp.mode()
+
+
+@needs_cc
+def test_a_library_that_does_not_load_is_compiled_again(compiled, cache, capfd):
+    shutil.copytree(compiled[1], cache / "nlp" / compiled[1].name)
+    entry = cache / "nlp" / compiled[1].name
+    (entry / "fatrop.so").write_bytes(b"\x7fELF cut short")
+    nlp = planner().prepare(planner().default_spec())
+    assert "does not load" in capfd.readouterr().err
+    assert nlp.compiled == entry and (entry / "fatrop.so").stat().st_size > 1000
+    assert planner().solve(planner().default_spec()).solver.success
