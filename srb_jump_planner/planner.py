@@ -230,7 +230,7 @@ class _BuiltNlp:
         tr = self.transcription
         say = progress or compiled_nlp.warn
         say(f"compiling the {tr.name} jump NLP ({' + '.join(names)}, "
-            f"{tr.sizes['w']} variables) for this machine, once: about a minute; later "
+            f"{tr.sizes['w']} variables) for this machine, once: a minute or more; later "
             f"runs load it from {compiled_nlp.cache_dir()}")
         t0 = time.perf_counter()
         if compiled_nlp.compile_nlp(key, tr, solvers, names[0], say) is None:
