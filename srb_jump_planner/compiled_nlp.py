@@ -143,7 +143,8 @@ def load(key, solvers, robot, model):
         libraries = {s: folder / library_name(s) for s in solvers}
         if meta.get("format") != FORMAT or not all(p.is_file() for p in libraries.values()):
             raise ValueError("incomplete entry")
-    except (OSError, ValueError, pickle.UnpicklingError, EOFError, AttributeError) as exc:
+    except (OSError, ValueError, pickle.UnpicklingError, EOFError, AttributeError, ImportError,
+            TypeError) as exc:
         warn(f"compiled NLP {folder} is unreadable ({exc}); it is compiled again")
         discard(folder)
         return None
