@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from planner_bench import machine_line, write_section
+from planner_bench import machine_line, seed_per_run_ms, write_section
 
 ROOT = Path(__file__).resolve().parents[1]
 REQUESTS = ({"height": 0.10}, {"height": 0.10, "forward": 0.20},
@@ -33,7 +33,7 @@ TITLE = "## Compiled NLP"
 
 
 def planners(cache, progress):
-    """(compiled, interpreted) planners of the default NLP; the compile time [s]."""
+    """(compiled planner, interpreted planner, config, times) of the default NLP."""
     from srb_jump_planner.planner import JumpPlanner
     from srb_jump_planner.planner_config import load_planner_config
     from srb_jump_planner.robot import load_robot
@@ -50,8 +50,7 @@ def planners(cache, progress):
     t0 = time.perf_counter()
     interpreted = JumpPlanner(robot, config)
     build_s = time.perf_counter() - t0
-    seed_config = config.with_(solver="ipopt", formulation="seed", fallback_solver=None)
-    return again, interpreted, seed_config, {"compile_s": compile_s, "load_s": load_s,
+    return again, interpreted, config, {"compile_s": compile_s, "load_s": load_s,
                                             "build_s": build_s}
 
 
@@ -70,18 +69,6 @@ def hot_solves(compiled, interpreted, repeats):
                                             for k, v in times.items()},
                      "iterations": iterations})
     return rows
-
-
-def seed_per_run(robot, seed_config, repeats):
-    """Median of building the seed NLP and solving the default jump, per run [ms]."""
-    from srb_jump_planner.planner import JumpPlanner
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        p = JumpPlanner(robot, seed_config, build_default=False)
-        p.solve(p.default_spec())
-        times.append(time.perf_counter() - t)
-    return float(np.median(times) * 1e3)
 
 
 def processes(cache, repeats):
@@ -166,13 +153,13 @@ def main(argv=None):
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="compiled-nlp-cache-") as tmp:
         cache = Path(tmp)
-        compiled, interpreted, seed_config, m = planners(cache, lambda s: print(s, flush=True))
+        compiled, interpreted, config, m = planners(cache, lambda s: print(s, flush=True))
         print(f"compile {m['compile_s']:.0f} s, load {m['load_s'] * 1e3:.0f} ms, build "
               f"{m['build_s'] * 1e3:.0f} ms", flush=True)
         rows = hot_solves(compiled, interpreted, args.repeats)
         for r in rows:
             print(r, flush=True)
-        m["seed_ms"] = seed_per_run(compiled.robot, seed_config, max(3, args.repeats // 3))
+        m["seed_ms"] = seed_per_run_ms(compiled.robot, config, max(3, args.repeats // 3))
         m["processes"] = processes(cache, 5)
         m["node_compiled_s"] = node_ready(cache, "cached", 3)
         m["node_interpreted_s"] = node_ready(cache, "off", 3)

@@ -160,6 +160,18 @@ def pct(values_s, q):
     return float(np.percentile(np.asarray(values_s) * 1e3, q))
 
 
+def seed_per_run_ms(robot, config, repeats):
+    """Median [ms] of building the seed NLP and solving the default jump with IPOPT, per run."""
+    cfg = config.with_(solver="ipopt", formulation="seed", fallback_solver=None)
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        p = JumpPlanner(robot, cfg, build_default=False)
+        p.solve(p.default_spec())
+        times.append(time.perf_counter() - t)
+    return pct(times, 50)
+
+
 def default_jump(robot, config, repeats, naive_repeats):
     """Numbers for the default vertical jump; returns (planner, numbers)."""
     t0 = time.perf_counter()
@@ -190,14 +202,7 @@ def default_jump(robot, config, repeats, naive_repeats):
            "repeats": repeats}
     # Baseline: a script that builds the seed NLP and solves it with IPOPT on every call (same
     # SX expansion and options, so the ratio isolates build-once + solver choice).
-    cfg = config.with_(solver="ipopt", formulation="seed", fallback_solver=None)
-    times = []
-    for _ in range(naive_repeats):
-        t = time.perf_counter()
-        p = JumpPlanner(robot, cfg, build_default=False)
-        p.solve(p.default_spec())
-        times.append(time.perf_counter() - t)
-    out["naive_median_ms"] = pct(times, 50)
+    out["naive_median_ms"] = seed_per_run_ms(robot, config, naive_repeats)
     out["naive_vs_solve"] = out["naive_median_ms"] / out["solve_median_ms"]
     out["naive_vs_first_request"] = out["naive_median_ms"] / (first * 1e3)
     # The first request as a user sees it: a fresh `srb-jump plan` process (Python start,

@@ -24,6 +24,7 @@ Environment:
   (default -O1: about twice the speed of -O0's functions for three times the compile time).
 """
 
+import functools
 import hashlib
 import json
 import os
@@ -80,6 +81,7 @@ def cflags():
     return os.environ.get("SRB_JUMP_CFLAGS", DEFAULT_CFLAGS).split()
 
 
+@functools.lru_cache(maxsize=None)
 def _compiler_id(cc):
     try:
         out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
@@ -88,6 +90,7 @@ def _compiler_id(cc):
         return cc
 
 
+@functools.lru_cache(maxsize=1)
 def _source_digest():
     """Hash of the planner core's source: any change to it makes a new NLP."""
     digest = hashlib.sha256()

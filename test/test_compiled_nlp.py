@@ -163,11 +163,17 @@ def test_a_request_never_waits_for_a_compile_and_cached_mode_never_compiles(
     assert entries(folder) == before
 
 
+def damaged_copy(compiled, cache, name, data):
+    """A copy of the compiled entry in `cache` with its file `name` replaced by `data`."""
+    entry = cache / "nlp" / compiled[1].name
+    shutil.copytree(compiled[1], entry)
+    (entry / name).write_bytes(data)
+    return entry
+
+
 @needs_cc
 def test_an_unreadable_entry_is_compiled_again(compiled, cache, capfd):
-    shutil.copytree(compiled[1], cache / "nlp" / compiled[1].name)
-    entry = cache / "nlp" / compiled[1].name
-    (entry / "transcription.pickle").write_bytes(b"\x80\x05 cut short")
+    entry = damaged_copy(compiled, cache, "transcription.pickle", b"\x80\x05 cut short")
     nlp = planner().prepare(planner().default_spec())
     assert "unreadable" in capfd.readouterr().err
     assert nlp.compiled == entry
@@ -206,9 +212,7 @@ def test_a_bad_mode_names_the_variable_and_the_choices(monkeypatch):
 
 @needs_cc
 def test_a_library_that_does_not_load_is_compiled_again(compiled, cache, capfd):
-    shutil.copytree(compiled[1], cache / "nlp" / compiled[1].name)
-    entry = cache / "nlp" / compiled[1].name
-    (entry / "fatrop.so").write_bytes(b"\x7fELF cut short")
+    entry = damaged_copy(compiled, cache, "fatrop.so", b"\x7fELF cut short")
     nlp = planner().prepare(planner().default_spec())
     assert "does not load" in capfd.readouterr().err
     assert nlp.compiled == entry and (entry / "fatrop.so").stat().st_size > 1000
