@@ -54,6 +54,7 @@ setup(
             "bag = srb_jump_ros.bag.cli",
             "sweep = srb_jump_apps.sweep.cli",
             "library = srb_jump_apps.library",
+            "foxglove = srb_jump_ros.foxglove_server",
         ],
         "console_scripts": [
             "srb-jump = srb_jump_apps.cli:main",
@@ -61,6 +62,7 @@ setup(
             "planner_node = srb_jump_ros.node_main:planner_node",
             "sim_node = srb_jump_ros.node_main:sim_node",
             "keyboard_teleop = srb_jump_ros.node_main:keyboard_teleop",
+            "foxglove_server = srb_jump_ros.node_main:foxglove_server",
         ],
     },
 )

@@ -14,14 +14,27 @@ from pathlib import Path
 import numpy as np
 
 
+def _check_gl_backend():
+    """A clear error where MuJoCo chose GLFW (at its import) on a machine without a display."""
+    from mujoco.rendering.classic import gl_context
+
+    context = getattr(gl_context, "GLContext", None)
+    headless = not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    if headless and context is not None and context.__module__.startswith("mujoco.glfw"):
+        raise RuntimeError("video: MuJoCo was imported with its GLFW back end and there is no "
+                           "display; set MUJOCO_GL=egl before MuJoCo is imported (the srb-jump "
+                           "commands and the nodes do so themselves)")
+
+
 class VideoWriter:
     """Offscreen MuJoCo renderer whose frames are piped to ffmpeg (H.264 MP4)."""
 
     def __init__(self, path, model, width=640, height=480, fps=30):
         if shutil.which("ffmpeg") is None:
             raise RuntimeError("video: ffmpeg is not installed (Debian package 'ffmpeg')")
-        os.environ.setdefault("MUJOCO_GL", "egl")
         import mujoco
+
+        _check_gl_backend()
 
         self.path = str(path)
         self.width, self.height, self.fps = width, height, fps
@@ -70,6 +83,12 @@ class JumpVideo:
     """
 
     def __init__(self, sim, path, fps=30, width=640, height=480):
+        # What would fail at the first trigger fails here, at start-up, with the reason.
+        if shutil.which("ffmpeg") is None:
+            raise RuntimeError("video: ffmpeg is not installed (Debian package 'ffmpeg')")
+        if not Path(path).parent.is_dir():
+            raise RuntimeError(f"video: folder {Path(path).parent} does not exist")
+        _check_gl_backend()
         self.sim, self.base = sim, Path(path)
         self.fps, self.size = fps, (width, height)
         self.count = 0

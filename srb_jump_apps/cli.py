@@ -43,8 +43,9 @@ def _parser(argv):
 
 def main(argv=None):
     """Entry point of the `srb-jump` console script."""
-    from srb_jump_apps.process import stop_on_signals
+    from srb_jump_apps.process import choose_gl_backend, stop_on_signals
 
+    choose_gl_backend()
     argv = list(sys.argv[1:] if argv is None else argv)
     # SIGINT and SIGTERM end every sub-command with status 0 and no traceback.
     with stop_on_signals() as received:

@@ -1,4 +1,5 @@
-"""What every srb-jump command and every node shares as a process: user errors and stop signals.
+"""What every srb-jump command and every node shares as a process: user errors, stop signals
+and the OpenGL back end MuJoCo renders with.
 
 A CliError is printed without a traceback (exit status 2). SIGINT (Ctrl-C) and SIGTERM raise
 StopRequested in the main thread within `stop_on_signals`; see srb_jump_ros/node_main.py for
@@ -6,6 +7,7 @@ why signals within a second of the first are ignored (launch forwards Ctrl-C onc
 """
 
 import contextlib
+import os
 import signal
 import time
 
@@ -59,3 +61,17 @@ def stop_on_signals(signals=STOP_SIGNALS):
     finally:
         for sig, old in previous.items():
             signal.signal(sig, old)
+
+
+def choose_gl_backend(environ=None):
+    """Set MUJOCO_GL=egl on a machine without a display, unless the user chose a back end.
+
+    MuJoCo picks its OpenGL back end once, when it is imported, and its default (GLFW) needs a
+    display: offscreen videos on a headless machine need EGL (or OSMesa) chosen before that
+    import. So every command and node calls this first. With a display GLFW stays, since it
+    serves the interactive viewer and offscreen rendering both.
+    """
+    environ = os.environ if environ is None else environ
+    if "MUJOCO_GL" not in environ and not (environ.get("DISPLAY")
+                                           or environ.get("WAYLAND_DISPLAY")):
+        environ["MUJOCO_GL"] = "egl"

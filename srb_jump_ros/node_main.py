@@ -22,7 +22,7 @@ on: a bad sample, even one latched on a topic, cannot end it or make it deaf.
 import importlib
 import sys
 
-from srb_jump_apps.process import stop_on_signals
+from srb_jump_apps.process import choose_gl_backend, stop_on_signals
 
 # rclpy is imported when a node starts, not with this module: the console scripts below install
 # the handlers first, so a Ctrl-C while the slow imports run is a clean stop too.
@@ -106,6 +106,7 @@ def _clean_up(name, node, executor, received):
 # ------------------------------------------------------------------ console scripts (setup.py)
 def _entry(module):
     """Import `module` and run its main() with SIGINT/SIGTERM already a clean stop."""
+    choose_gl_backend()   # before anything imports MuJoCo
     with stop_on_signals() as received:
         try:
             return importlib.import_module(module).main()
@@ -132,3 +133,8 @@ def sim_node():
 def keyboard_teleop():
     """`ros2 run srb_jump_planner keyboard_teleop` (its rclpy handlers end in these)."""
     return _entry("srb_jump_ros.keyboard_teleop")
+
+
+def foxglove_server():
+    """`ros2 run srb_jump_planner foxglove_server`."""
+    return _entry("srb_jump_ros.foxglove_server")

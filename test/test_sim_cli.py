@@ -115,3 +115,33 @@ def test_jump_video_for_a_node_writes_one_file_per_jump(plan_file, tmp_path):
     assert [Path(p).name for p in paths] == ["jump.mp4", "jump_2.mp4"]
     for path in paths:
         assert Path(path).stat().st_size > 5_000
+
+
+@pytest.mark.parametrize("environ, chosen", [
+    ({}, "egl"),                                  # headless: EGL
+    ({"DISPLAY": ":0"}, None),                    # a display: MuJoCo's own default (GLFW)
+    ({"MUJOCO_GL": "osmesa"}, "osmesa"),          # the user's choice stays
+])
+def test_gl_back_end_is_chosen_before_mujoco_is_imported(environ, chosen):
+    from srb_jump_apps.process import choose_gl_backend
+
+    choose_gl_backend(environ)
+    assert environ.get("MUJOCO_GL") == chosen
+
+
+@needs_video
+def test_video_works_with_no_gl_variable_set(plan_file, tmp_path):
+    """As a user runs it after set-up: no MUJOCO_GL, no display; nothing written beside."""
+    import os
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY",
+                                                            "WAYLAND_DISPLAY", "PYOPENGL_PLATFORM")}
+    mp4 = tmp_path / "jump.mp4"
+    proc = subprocess.run([sys.executable, "-m", "srb_jump_apps.cli", "sim", "--plan",
+                           str(plan_file), "--video", str(mp4), "--stand-time", "0.3",
+                           "--settle-time", "0"], env=env, cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert mp4.stat().st_size > 10_000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["jump.mp4"]

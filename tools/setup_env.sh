@@ -79,7 +79,7 @@ fi
 # 5. This package, editable. setup.cfg sends its scripts to lib/srb_jump_planner (where
 #    `ros2 run` looks); link them into bin/ as well.
 SITE="$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
-scripts=(planner_node sim_node keyboard_teleop srb-jump)
+scripts=(planner_node sim_node keyboard_teleop foxglove_server srb-jump)
 missing_script=0
 for script in "${scripts[@]}"; do
   [[ -x "$VENV/lib/srb_jump_planner/$script" ]] || missing_script=1
