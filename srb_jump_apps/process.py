@@ -1,5 +1,4 @@
-"""What every srb-jump command and every node shares as a process: user errors, stop signals
-and the OpenGL back end MuJoCo renders with.
+"""What every srb-jump command and node shares as a process: errors, signals, GL back end.
 
 A CliError is printed without a traceback (exit status 2). SIGINT (Ctrl-C) and SIGTERM raise
 StopRequested in the main thread within `stop_on_signals`; see srb_jump_ros/node_main.py for

@@ -70,8 +70,9 @@ def _field_types(text, package):
 
 
 def ros2msg_schema(type_name, share_dirs=None):
-    """The `ros2msg` schema text of `type_name` (pkg/msg/Name): its .msg text, then each type
-    it uses, each after a line of 80 '=' and 'MSG: pkg/Name', as ROS 2 bags store them.
+    """The `ros2msg` schema text of `type_name` (pkg/msg/Name), as ROS 2 bags store them.
+
+    Its .msg text, then each type it uses, each after a line of 80 '=' and 'MSG: pkg/Name'.
 
     Raises LookupError naming the first definition that is not installed.
     """
