@@ -516,13 +516,26 @@ def check_output_path(option, path, formats=None, stream_default=True):
                                                     stream_default))
 
 
+OUTPUT_ROOT = "out"   # the working folder's outputs folder: made when missing
+
+
 def probe_folder(option, path, folder):
     """Refuse (OutputError) a folder that is missing, not writable or nearly full.
 
-    Writability is tested by creating and removing a file: os.access says yes to root even
-    on a read-only mount.
+    `out/` in the working folder, and any folder under it, is made when missing: it is where
+    the commands' default and documented outputs go. Any other missing folder is refused, as
+    a likely typo. Writability is tested by creating and removing a file: os.access says yes
+    to root even on a read-only mount.
     """
     folder = os.fspath(folder) or "."
+    outputs = Path.cwd() / OUTPUT_ROOT
+    target = Path(os.path.abspath(folder))
+    if not os.path.isdir(folder) and (target == outputs or outputs in target.parents):
+        try:
+            os.makedirs(folder, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(option, path, f"cannot make folder {folder} "
+                              f"({exc.strerror or exc})") from None
     if not os.path.isdir(folder):
         if os.path.exists(folder):
             raise OutputError(option, path, f"{folder} is not a folder")

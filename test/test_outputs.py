@@ -202,6 +202,17 @@ def test_two_names_of_one_file_are_one_output(tmp_path):
         outputs.add("--csv", tmp_path / "b.json", writer_of("b"))
 
 
+def test_the_outputs_folder_is_made_when_missing_and_no_other(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    outputs, calls = OutputSet(), []
+    outputs.add("--out", "out/plans/plan.json", writer_of("p", calls))
+    outputs.commit()
+    assert (tmp_path / "out" / "plans" / "plan.json").read_text() == "p"
+    with pytest.raises(OutputError, match=f"folder {tmp_path}/outs does not exist"):
+        OutputSet().add("--out", "outs/plan.json", writer_of("x", calls))
+    assert not (tmp_path / "outs").exists()
+
+
 def test_bad_paths_are_refused_when_added(tmp_path, readonly_dir):
     (tmp_path / "file").write_text("")
     sock = socket.socket(socket.AF_UNIX)

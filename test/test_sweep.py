@@ -425,3 +425,14 @@ def test_reproduction_commands_reproduce_the_failures(tmp_path):
     assert plan_fail["plan_error"].split(" = ")[0] in done.stderr
     assert not (work / f"case-{plan_fail['case_id']}.json").exists()
     assert math.isclose(sim_fail["planned_apex"], 0.10, abs_tol=1e-6)
+
+
+def test_ray_client_address_without_grpcio_names_the_extra(monkeypatch):
+    from srb_jump_apps.process import CliError
+    from srb_jump_apps.sweep.cli import _engine
+
+    monkeypatch.setitem(sys.modules, "grpc", None)   # as without ray[client]
+    with pytest.raises(CliError, match=r"--ray ray://head:10001: .*grpcio.*ray\[client\]"):
+        _engine(SimpleNamespace(workers=None, ray="ray://head:10001"))
+    monkeypatch.undo()
+    import grpc  # noqa: F401 - the set-up installs the client, so ray:// works

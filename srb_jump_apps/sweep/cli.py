@@ -199,6 +199,12 @@ def _engine(args):
         import ray  # noqa: F401
     except ImportError:
         raise CliError("--ray: Ray is not installed in this Python (pip install ray)") from None
+    if args.ray.startswith("ray://"):
+        try:
+            import grpc  # noqa: F401
+        except ImportError:
+            raise CliError(f"--ray {args.ray}: Ray's client (ray://) needs grpcio, which is "
+                           "not installed (pip install 'ray[client]')") from None
     return RayEngine(args.ray, workers)
 
 

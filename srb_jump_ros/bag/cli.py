@@ -29,7 +29,7 @@ def add_arguments(parser, name):
                             help="topics to record (default: the public topics of the "
                                  "package except /clock)")
         parser.add_argument("-o", "--output", metavar="BAG",
-                            help="bag folder to create (default: srb_jump_YYYYmmdd_HHMMSS)")
+                            help="bag folder to create (default: out/srb_jump_YYYYmmdd_HHMMSS)")
         parser.add_argument("-a", "--all", action="store_true",
                             help="record every topic that appears")
         parser.add_argument("-d", "--duration", type=float, metavar="S",
@@ -67,7 +67,7 @@ def _record(args):
         raise CliError("give either --all or a list of topics, not both")
     if args.duration is not None and args.duration <= 0:
         raise CliError(f"--duration: must be > 0 s, got {args.duration}")
-    output = Path(args.output or time.strftime("srb_jump_%Y%m%d_%H%M%S"))
+    output = Path(args.output or time.strftime(f"{export.OUTPUT_ROOT}/srb_jump_%Y%m%d_%H%M%S"))
     if output.exists():
         raise CliError(f"-o: '{output}' exists already; rosbag2 bags are never overwritten")
     try:  # a real probe: os.access says yes to root on a read-only mount
