@@ -15,6 +15,7 @@ yield one `JumpResult` (sim_bridge.result) per completed jump.
 """
 
 import collections
+import sys
 from dataclasses import dataclass, replace
 
 import mujoco
@@ -35,6 +36,16 @@ from srb_jump_planner.robot import load_robot
 from srb_jump_planner.rotation import quat_to_euler_zyx
 
 __all__ = ["Mode", "SimStatus", "Simulation"]
+
+
+def _print_mujoco_warning(text):
+    sys.stderr.write(f"MuJoCo warning: {text}\n")
+
+
+# Without a handler MuJoCo appends its warnings (an unstable step, say) to MUJOCO_LOG.TXT in
+# the working folder: they go to stderr instead. A handler the user set stays.
+if mujoco.get_mju_user_warning() is None:
+    mujoco.set_mju_user_warning(_print_mujoco_warning)
 
 
 def stance_for(ctx):

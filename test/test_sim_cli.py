@@ -145,3 +145,17 @@ def test_video_works_with_no_gl_variable_set(plan_file, tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert mp4.stat().st_size > 10_000
     assert sorted(p.name for p in tmp_path.iterdir()) == ["jump.mp4"]
+
+
+def test_mujoco_warnings_go_to_stderr_not_a_log_file_in_the_working_folder(tmp_path):
+    import sys
+
+    code = ("import mujoco, sim_bridge.simulation\n"
+            "m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><body><freejoint/>"
+            "<geom size=\"0.1\"/></body></worldbody></mujoco>')\n"
+            "d = mujoco.MjData(m); d.qvel[:] = 1e30; mujoco.mj_step(m, d)\n")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "MuJoCo warning: Nan, Inf or huge value in QVEL" in proc.stderr
+    assert list(tmp_path.iterdir()) == []
