@@ -46,7 +46,8 @@ _FILES = {
         "test_compiled_nlp",    # not a simulation, but as slow: it runs the C compiler
     ),
     "ros": (
-        "test_bag", "test_bag_crash", "test_cdr_fuzz", "test_e2e", "test_joint_trajectory_topic",
+        "test_bag", "test_bag_crash", "test_cdr_fuzz", "test_e2e", "test_foxglove",
+        "test_joint_trajectory_topic",
         "test_node_params", "test_planner_node", "test_readme_client", "test_ros2_cli",
         "test_ros_roundtrip",
         "test_service_load", "test_teleop",

@@ -1,0 +1,194 @@
+"""foxglove_server: a real WebSocket client receives the channels, the URDF, TF and a plan."""
+
+import json
+import re
+import socket
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from rclpy.serialization import deserialize_message
+from ros_helpers import call_service, ros_node, ros_process
+from srb_jump_msgs.msg import JumpTrajectory
+from srb_jump_msgs.srv import PlanJump
+from std_msgs.msg import String
+from websockets.sync.client import connect
+
+from srb_jump_ros.foxglove_server import resolve_asset, ros2msg_schema
+
+SUBPROTOCOL = "foxglove.sdk.v1"
+MESSAGE_DATA, TIME, FETCH_ASSET_RESPONSE = 1, 2, 4
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class FoxgloveClient:
+    """The client side of the Foxglove WebSocket protocol, as the Foxglove app speaks it."""
+
+    def __init__(self, port, timeout=60):
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL],
+                                  open_timeout=5)
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)
+        self.info, self.channels, self.subscribed = None, {}, set()
+        self.messages, self.times, self.assets = {}, [], {}
+
+    def close(self):
+        self.ws.close()
+
+    def pump(self, until, timeout):
+        """Receive (subscribing to every channel advertised) until `until()` or timeout."""
+        deadline = time.monotonic() + timeout
+        while not until():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return False
+            try:
+                frame = self.ws.recv(timeout=min(left, 0.5))
+            except TimeoutError:
+                continue
+            if isinstance(frame, str):
+                self._control(json.loads(frame))
+            elif frame[0] == MESSAGE_DATA:
+                sub, log_time = struct.unpack_from("<IQ", frame, 1)
+                topic = self.channels[sub]["topic"]
+                self.messages.setdefault(topic, []).append((log_time, frame[13:]))
+            elif frame[0] == TIME:
+                self.times.append(struct.unpack_from("<Q", frame, 1)[0])
+            elif frame[0] == FETCH_ASSET_RESPONSE:
+                request, status, n = struct.unpack_from("<IBI", frame, 1)
+                self.assets[request] = (status, frame[10 + n:])
+        return True
+
+    def _control(self, msg):
+        if msg["op"] == "serverInfo":
+            self.info = msg
+        elif msg["op"] == "advertise":
+            new = [c for c in msg["channels"] if c["id"] not in self.channels]
+            for channel in new:
+                self.channels[channel["id"]] = channel
+            if new:  # subscription id = channel id
+                self.ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                    {"id": c["id"], "channelId": c["id"]} for c in new]}))
+
+    def topics(self):
+        return {c["topic"]: c for c in self.channels.values()}
+
+    def last(self, topic, cls):
+        return deserialize_message(self.messages[topic][-1][1], cls)
+
+
+@pytest.fixture(scope="module")
+def system(ros_env_module, ros_domain_module, tmp_path_factory):
+    """planner_node, sim_node and foxglove_server; a plan published."""
+    logs = tmp_path_factory.mktemp("foxglove")
+    port = free_port()
+    with ros_process(["-m", "srb_jump_ros.planner_node"], ros_env_module,
+                     logs / "planner.log") as planner, \
+            ros_process(["-m", "srb_jump_ros.sim_node"], ros_env_module, logs / "sim.log"), \
+            ros_process(["-m", "srb_jump_ros.foxglove_server", "--ros-args", "-p",
+                         f"port:={port}"], ros_env_module, logs / "foxglove.log") as server, \
+            ros_node("foxglove_test", ros_domain_module) as (node, executor):
+        client = node.create_client(PlanJump, "/plan_jump")
+        response = call_service(executor, client, PlanJump.Request(height=0.10), 120, planner)
+        assert response is not None and response.success, (logs / "planner.log").read_text()
+        fox = FoxgloveClient(port)
+        try:
+            yield dict(fox=fox, server=server, logs=logs, plan_id=response.trajectory.plan_id)
+        finally:
+            fox.close()
+
+
+def test_client_receives_channels_urdf_tf_and_the_plan(system):
+    fox = system["fox"]
+    wanted = ("/robot_description", "/tf", "/tf_static", "/jump_trajectory", "/clock")
+    assert fox.pump(lambda: all(t in fox.messages for t in wanted), 60), \
+        (sorted(fox.topics()), (system["logs"] / "foxglove.log").read_text())
+    assert {"time", "assets"} <= set(fox.info["capabilities"])
+    topics = fox.topics()
+    assert topics["/tf"]["schemaName"] == "tf2_msgs/msg/TFMessage"
+    for topic in wanted:
+        assert topics[topic]["encoding"] == "cdr"
+        assert topics[topic]["schemaEncoding"] == "ros2msg"
+    assert "MSG: geometry_msgs/TransformStamped" in topics["/tf"]["schema"]
+
+    import xml.etree.ElementTree as ET
+
+    from tf2_msgs.msg import TFMessage
+
+    urdf = ET.fromstring(fox.last("/robot_description", String).data)
+    assert urdf.tag == "robot" and urdf.findall("link")
+    frames = {t.child_frame_id for topic in ("/tf", "/tf_static")
+              for _, raw in fox.messages[topic]
+              for t in deserialize_message(raw, TFMessage).transforms}
+    assert "base_link" in frames
+    plan = fox.last("/jump_trajectory", JumpTrajectory)
+    assert plan.plan_id == system["plan_id"] and len(plan.points) > 10
+    # Log times are the simulation's: within a second of the server's time (from /clock).
+    assert fox.pump(lambda: len(fox.times) > 5, 10)
+    assert abs(fox.messages["/tf"][-1][0] - fox.times[-1]) < 1e9
+
+
+def test_a_late_client_gets_the_latched_description_and_plan(system):
+    port = system["fox"].ws.remote_address[1]
+    late = FoxgloveClient(port)
+    try:
+        assert late.pump(lambda: {"/robot_description", "/jump_trajectory"} <= set(late.messages),
+                         30), sorted(late.messages)
+        assert late.last("/jump_trajectory", JumpTrajectory).plan_id == system["plan_id"]
+    finally:
+        late.close()
+
+
+def test_schema_text_holds_every_nested_definition():
+    text = ros2msg_schema("srb_jump_msgs/msg/JumpTrajectory")
+    for name in ("std_msgs/Header", "builtin_interfaces/Time", "srb_jump_msgs/JumpTrajectoryPoint",
+                 "geometry_msgs/Pose", "geometry_msgs/Vector3", "builtin_interfaces/Duration"):
+        assert f"\nMSG: {name}\n" in text
+    assert text.count("MSG: geometry_msgs/Vector3\n") == 1
+    with pytest.raises(LookupError, match="no_such_pkg/Nope"):
+        ros2msg_schema("no_such_pkg/msg/Nope")
+
+
+def test_assets_are_served_from_package_share_folders_only(tmp_path):
+    share = tmp_path / "share"
+    (share / "robot" / "meshes").mkdir(parents=True)
+    (share / "robot" / "meshes" / "foot.stl").write_bytes(b"solid foot")
+    (tmp_path / "secret").write_text("no")
+    assert resolve_asset("package://robot/meshes/foot.stl", [share]) == b"solid foot"
+    assert resolve_asset("package://robot/../../secret", [share]) is None
+    assert resolve_asset("package://other/x.stl", [share]) is None
+    assert resolve_asset("http://example.com/x.stl", [share]) is None
+
+
+def test_a_port_out_of_range_is_refused_with_the_field(ros_env):
+    proc = subprocess.run([sys.executable, "-m", "srb_jump_ros.foxglove_server", "--ros-args",
+                           "-p", "port:=70000"], env=ros_env, capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 1
+    assert "port: 70000 is outside 0..65535" in proc.stderr
+
+
+def test_layout_is_current_and_names_only_topics_the_nodes_publish(system):
+    root = Path(__file__).resolve().parents[1]
+    check = subprocess.run([sys.executable, str(root / "tools" / "foxglove_layout.py"),
+                            "--check"], capture_output=True, text=True, timeout=60)
+    assert check.returncode == 0, check.stderr
+    text = (root / "config" / "foxglove_layout.json").read_text()
+    named = set(re.findall(r'"(/[a-z_/]+)(?:[.\[][^"]*)?"', text))
+    assert {"/robot_description", "/jump_markers", "/odom", "/sim/reference"} <= named
+    served = set(system["fox"].topics())
+    assert named <= served, named - served
