@@ -101,6 +101,15 @@ def plan_to_msg(plan, stamp=None):
     return msg
 
 
+def without_points(msg):
+    """A copy of a JumpTrajectory with every field but its points (a short service answer)."""
+    brief = JumpTrajectory()
+    for name in msg.get_fields_and_field_types():
+        if name != "points":
+            setattr(brief, name, getattr(msg, name))
+    return brief
+
+
 def msg_to_plan(msg):
     """The JumpPlan of a JumpTrajectory (inverse of plan_to_msg); ValueError names the point.
 

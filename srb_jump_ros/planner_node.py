@@ -31,6 +31,7 @@ from srb_jump_planner.planner_config import FORMULATIONS, SOLVERS, load_planner_
 from srb_jump_planner.resources import config_path
 from srb_jump_planner.robot import load_robot
 from srb_jump_planner.service import PlanRequest, PlanService, shorten_message
+from srb_jump_ros import msg_convert
 from srb_jump_ros.msg_convert import joint_trajectory_msg, plan_markers, plan_to_msg
 from srb_jump_ros.node_main import run_node
 from srb_jump_ros.node_params import Param, accept, declare, finalize, refuse
@@ -155,7 +156,7 @@ class PlannerNode(Node):
                 f"solver failed: plan could not be converted: {exc}")
             self.get_logger().error(response.message)
             return response
-        response.trajectory = msg
+        response.trajectory = msg if request.return_trajectory else msg_convert.without_points(msg)
         if not request.dry_run:
             self.traj_pub.publish(msg)
             if joints is not None:

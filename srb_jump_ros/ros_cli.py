@@ -92,6 +92,9 @@ def add_arguments(parser, name):
     if name == "trigger":
         parser.add_argument("--node", default="sim_node",
                             help="node that must receive the trigger (default sim_node)")
+        parser.add_argument("--wait", action="store_true",
+                            help="wait for the jump's /jump_result and print it; exit 1 if "
+                                 "the jump failed")
     if name == "call":
         parser.add_argument("--type", dest="jump_type", default="",
                             choices=["", "vertical", "forward", "turn"],
@@ -137,7 +140,8 @@ def call(args):
                            "(is planner_node running in this ROS_DOMAIN_ID?)")
         request = PlanJump.Request(jump_type=args.jump_type, height=args.height,
                                    forward=args.forward, lateral=args.lateral, yaw=args.yaw,
-                                   stand_height=args.stand_height, dry_run=args.dry_run)
+                                   stand_height=args.stand_height, dry_run=args.dry_run,
+                                   return_trajectory=bool(args.out))
         start = time.perf_counter()
         response = call_plan(node, client, request, args.timeout)
         if response is None:
@@ -163,34 +167,78 @@ def call(args):
     return 0
 
 
+JUMP_MODES = ("PUSH", "FLIGHT", "LANDING")
+
+
+def _stamp_s(stamp):
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
 def trigger(args):
-    """Publish one /jump_trigger once a subscriber is there, so it is not lost."""
+    """Publish one /jump_trigger once a subscriber is there, so it is not lost.
+
+    With --wait, print the /jump_result of this jump: one stamped after the simulator's last
+    status before the trigger (older results reach a new subscriber too: the topic keeps 10).
+    """
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from srb_jump_msgs.msg import JumpResult, SimStatus
     from std_msgs.msg import Empty
 
     rclpy, node = _node("srb_jump_trigger")
     try:
         pub = node.create_publisher(Empty, "/jump_trigger", 10)
+        statuses, results = [], []
+        if args.wait:
+            node.create_subscription(SimStatus, "/sim/status", statuses.append, 10)
+            node.create_subscription(JumpResult, "/jump_result", results.append, QoSProfile(
+                depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL))
         deadline = time.monotonic() + args.timeout
         # A recorder may subscribe too: wait until the simulator itself is matched.
         while True:
             subs = node.get_subscriptions_info_by_topic("/jump_trigger")
             if any(s.node_name == args.node for s in subs) \
-                    and pub.get_subscription_count() >= len(subs):
+                    and pub.get_subscription_count() >= len(subs) \
+                    and (statuses or not args.wait):
                 break
             if time.monotonic() > deadline:
                 raise CliError(f"{args.node} does not subscribe to /jump_trigger after "
                                f"{args.timeout} s (is it running in this ROS_DOMAIN_ID?)")
             rclpy.spin_once(node, timeout_sec=0.05)
+        since = _stamp_s(statuses[-1].header.stamp) if statuses else 0.0
         pub.publish(Empty())
         # Give the reliable writer time to hand the sample over before the process exits.
         end = time.monotonic() + 0.5
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
-        print("published /jump_trigger")
+        print("published /jump_trigger", flush=True)
+        if not args.wait:
+            return 0
+        end = time.monotonic() + args.timeout
+        jumping = False
+        while True:
+            new = [r for r in results if _stamp_s(r.header.stamp) > since]
+            if new:
+                break
+            for status in (s for s in statuses if _stamp_s(s.header.stamp) > since):
+                jumping = jumping or status.mode in JUMP_MODES
+                if not jumping and status.mode in (SimStatus.MODE_STANDING,
+                                                   SimStatus.MODE_FALLEN):
+                    raise CliError(f"{args.node} ignored the trigger: no plan was armed "
+                                   f"(mode {status.mode}); plan one with srb-jump call")
+            del statuses[:]
+            if time.monotonic() > end:
+                raise CliError(f"no /jump_result within {args.timeout} s of the trigger "
+                               f"(was a plan armed? see /sim/status)")
+            rclpy.spin_once(node, timeout_sec=0.05)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    r = new[0]
+    print(f"jump {r.plan_id}: {'success' if r.success else 'FAILED'}, rise {r.achieved_apex:.3f} m "
+          f"(planned {r.planned_apex:.3f}), landing error {100 * r.landing_error:.1f} cm, "
+          f"largest pitch {r.max_abs_pitch * 57.29578:.1f} deg{', fell' if r.fell else ''}")
+    return 0 if r.success else 1
 
 
 def run(args):
