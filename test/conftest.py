@@ -48,7 +48,8 @@ _FILES = {
     "ros": (
         "test_bag", "test_bag_crash", "test_cdr_fuzz", "test_e2e", "test_foxglove",
         "test_joint_trajectory_topic",
-        "test_node_params", "test_planner_node", "test_readme_client", "test_ros2_cli",
+        "test_node_params", "test_planner_node", "test_readme", "test_readme_client",
+        "test_ros2_cli",
         "test_ros_roundtrip",
         "test_service_load", "test_teleop",
     ),

@@ -60,10 +60,10 @@ def ros2(env, *args, timeout=60):
 
 
 @contextlib.contextmanager
-def running(args, env, log_path):
+def running(args, env, log_path, cwd=None):
     """`ros2 args...` in a session of its own (so Ctrl-C can reach its process group)."""
     with open(log_path, "w") as log:
-        proc = subprocess.Popen([str(ROS2), *args], env=env, stdout=log,
+        proc = subprocess.Popen([str(ROS2), *args], env=env, stdout=log, cwd=cwd,
                                 stderr=subprocess.STDOUT, start_new_session=True)
     try:
         yield proc
@@ -303,3 +303,34 @@ def test_srb_jump_commands_stop_on_sigint_and_sigterm_with_status_0(command, sig
             proc.communicate()
     assert proc.returncode == 0, out
     assert "Traceback" not in out, out
+
+
+@needs_ros2
+def test_a_second_launch_with_recording_gets_a_bag_of_its_own(cli_env, tmp_path):
+    launch = ["launch", "srb_jump_planner", "jump_demo.launch.py", "record:=true"]
+    for run in (1, 2):
+        log = tmp_path / f"launch{run}.log"
+        with running(launch, cli_env, log, cwd=tmp_path) as proc:
+            assert wait_for_log(log, ["[sim_node]: ready", "recording"], 60, proc), \
+                log.read_text()
+            time.sleep(1.5)  # the bag's name has the second in it
+            assert ctrl_c(proc) == 0, log.read_text()
+    bags = sorted((tmp_path / "out").glob("jump_bag_*"))
+    assert len(bags) == 2 and all((b / "metadata.yaml").is_file() for b in bags), bags
+
+
+@needs_ros2
+def test_a_recorder_that_cannot_start_stops_the_launch_with_its_reason(cli_env, tmp_path):
+    (tmp_path / "taken").mkdir()
+    log = tmp_path / "launch.log"
+    launch = ["launch", "srb_jump_planner", "jump_demo.launch.py", "record:=true",
+              f"bag:={tmp_path / 'taken'}"]
+    with running(launch, cli_env, log, cwd=tmp_path) as proc:
+        try:
+            rc = proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            pytest.fail("the nodes kept running without their recorder:\n" + log.read_text())
+    text = log.read_text()
+    assert "exists already" in text and "the recorder ended" in text, text
+    assert group_gone(proc.pid), text
+    assert rc is not None

@@ -6,7 +6,8 @@
 # Idempotent: a step whose inputs did not change is skipped.
 set -euo pipefail
 
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+# The real checkout, also when run through a link to tools/ (or to this script).
+ROOT="$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")/.." && pwd)"
 VENV="$ROOT/.venv"
 PY="${PYTHON:-python3.11}"
 STAMPS="$VENV/.stamps"
