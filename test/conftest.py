@@ -36,7 +36,7 @@ _FILES = {
         "test_lint", "test_msg_convert", "test_pacing", "test_planner_cache", "test_planner_cli",
         "test_planner_constraints", "test_planner_dynamics", "test_planner_export",
         "test_planner_formulations", "test_planner_golden", "test_planner_rolling",
-        "test_planner_spec", "test_robot_config", "test_service", "test_kinodynamic",
+        "test_planner_spec", "test_robot_config", "test_service", "test_kinodynamic", "test_urdf",
     ),
     "sim": (
         "test_custom_robot", "test_outputs", "test_plan_gate", "test_quadruped",
