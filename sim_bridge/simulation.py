@@ -250,6 +250,22 @@ class Simulation:
         """Ground reaction force on each contact (world frame, N), keyed by contact name."""
         return self.ctx.contact_forces()
 
+    def plan_frame(self):
+        """Where a plan runs in the world: (origin xyz, heading yaw) of its coordinates.
+
+        A plan is planned from its own take-off stance; at the trigger it is turned by the
+        heading and moved to the ground below the measured CoM (`JumpState.start`). From the
+        trigger to the result this is the running jump's placement; otherwise it is where the
+        armed (or last) plan would run if triggered now.
+        """
+        j = self.jump
+        if j is not None:
+            return j.origin, j.yaw0
+        plan = self.plan or self.last_plan
+        z0 = float(plan.position[0, 2]) if plan is not None else self.stand_height
+        com = self.meas.com
+        return np.array([com[0], com[1], com[2] - z0]), float(self.meas.euler[2])
+
     def contact_points(self):
         """World contact points (C x 3) of the wheels or feet."""
         return self.rm.contact_points(self.data)

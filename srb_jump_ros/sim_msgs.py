@@ -24,28 +24,43 @@ def stamp(seconds):
 
 
 def odometry(sim, when):
-    """The single rigid body the planner models: whole-robot CoM, base attitude and rate."""
-    _, quat = sim.base_pose()
-    pos, lin = sim.com_state()
-    _, ang = sim.base_twist()
+    """Odometry odom -> base_link (REP 105): the base's pose, its twist in base_link axes.
+
+    The pose is /tf's odom -> base_link (the MJCF's root body); the whole-robot CoM that
+    the planner models is 2-3 cm from it (bags recorded before had the CoM here, with
+    child_frame_id "com").
+    """
+    pos, quat = sim.base_pose()
+    lin, ang = sim.base_twist()
+    rot = sim.data.xmat[sim.rm.base_body].reshape(3, 3)
+    lin, ang = rot.T @ lin, rot.T @ ang  # world -> base_link axes (nav_msgs/Odometry)
     odom = Odometry()
-    odom.header.stamp, odom.header.frame_id, odom.child_frame_id = when, "odom", "com"
+    odom.header.stamp, odom.header.frame_id, odom.child_frame_id = when, "odom", "base_link"
     o = odom.pose.pose
-    o.position.x, o.position.y, o.position.z = map(float, pos)
-    o.orientation.w, o.orientation.x, o.orientation.y, o.orientation.z = map(float, quat)
+    o.position.x, o.position.y, o.position.z = pos.tolist()
+    o.orientation.w, o.orientation.x, o.orientation.y, o.orientation.z = quat.tolist()
     t = odom.twist.twist
-    t.linear.x, t.linear.y, t.linear.z = map(float, lin)
-    t.angular.x, t.angular.y, t.angular.z = map(float, ang)
+    t.linear.x, t.linear.y, t.linear.z = lin.tolist()
+    t.angular.x, t.angular.y, t.angular.z = ang.tolist()
     return odom
 
 
-def joint_state(sim, when):
-    """The actuated joints (the model's motors): position, velocity, applied torque."""
-    joints = JointState(name=list(sim.joint_names))
+def joint_state(sim, when, extra=None):
+    """Every moving joint: the motors' (position, velocity, applied torque), then `extra`'s.
+
+    `extra` (a sim_bridge.frames.FrameSource) adds the URDF's moving joints that have no
+    motor, with effort 0.
+    """
+    d = sim.data
+    names, position = list(sim.joint_names), sim.joint_positions().tolist()
+    velocity, effort = sim.joint_velocities().tolist(), sim.joint_efforts().tolist()
+    if extra is not None and extra.extra_names:
+        names += extra.extra_names
+        position += d.qpos[extra.extra_qpos].tolist()
+        velocity += d.qvel[extra.extra_dof].tolist()
+        effort += [0.0] * len(extra.extra_names)
+    joints = JointState(name=names, position=position, velocity=velocity, effort=effort)
     joints.header.stamp = when
-    joints.position = [float(x) for x in sim.joint_positions()]
-    joints.velocity = [float(x) for x in sim.joint_velocities()]
-    joints.effort = [float(x) for x in sim.joint_efforts()]
     return joints
 
 

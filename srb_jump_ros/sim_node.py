@@ -39,7 +39,9 @@ from std_srvs.srv import Trigger
 from sim_bridge.pacing import MAX_FACTOR, SimClock, WallClockPacer
 from sim_bridge.simulation import Simulation
 from srb_jump_planner.safe_io import shorten
+from srb_jump_planner.urdf import robot_description
 from srb_jump_ros import guard, sim_msgs
+from srb_jump_ros.frames import RobotFrames
 from srb_jump_ros.msg_convert import msg_to_plan
 from srb_jump_ros.node_main import run_node
 from srb_jump_ros.node_params import Param, accept, declare, finalize, refuse
@@ -59,7 +61,7 @@ PARAMS = (
     Param("headless", True, "run without the MuJoCo viewer; read at start-up", read_only=True),
     Param("real_time_factor", 1.0, "simulated seconds per wall second; 0 = as fast as "
           "possible. Applied at once", range=(0.0, MAX_FACTOR)),
-    Param("publish_rate", 100.0, "rate of /clock, /odom, /joint_states, /sim/contact_forces "
+    Param("publish_rate", 100.0, "rate of /clock, /odom, /tf, /joint_states, /sim/contact_forces "
           "[Hz] (at most the control rate); applied at once", range=(0.1, 1000.0)),
     Param("status_rate", 10.0, "rate of /sim/status [Hz], also published on every mode "
           "change; applied at once", range=(0.1, 1000.0)),
@@ -111,6 +113,9 @@ class SimNode(Node):
         self.pub_joints = self.create_publisher(JointState, "joint_states", 10)
         self.pub_forces = self.create_publisher(ContactForces, "sim/contact_forces", 10)
         self.pub_status = self.create_publisher(SimStatus, "sim/status", 10)
+        # /robot_description, /tf_static (latched) and /tf (with the state, below)
+        self.frames = RobotFrames(self, self.sim, robot_description(self.sim.robot),
+                                  sim_msgs.stamp(self.sim_time()))
         self.pub_result = self.create_publisher(JumpResult, "jump_result", RESULTS)
         self.pub_trigger = self.create_publisher(Empty, "jump_trigger", 10)
         # Raw: the gate sizes a trajectory before it is deserialized (see on_trajectory).
@@ -210,11 +215,12 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------- publishing
     def publish_state(self):
-        """Clock, odometry, joint states and contact forces at the current sim time."""
+        """Clock, odometry, /tf, joint states and contact forces at the current sim time."""
         when = sim_msgs.stamp(self.sim_time())
         self.pub_clock.publish(Clock(clock=when))
         self.pub_odom.publish(sim_msgs.odometry(self.sim, when))
-        self.pub_joints.publish(sim_msgs.joint_state(self.sim, when))
+        self.frames.publish(when)
+        self.pub_joints.publish(sim_msgs.joint_state(self.sim, when, self.frames.source))
         self.pub_forces.publish(sim_msgs.contact_forces(self.sim, when))
 
     def publish_status(self, rtf=None):
