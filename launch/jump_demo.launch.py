@@ -76,9 +76,10 @@ def generate_launch_description():
         DeclareLaunchArgument("formulation", default_value="",
                               description="seed | condensed (empty: config/planner.yaml's)"),
     ]
+    # The simulator publishes /clock: the planner stamps its plans in simulated time.
     planner = Node(package="srb_jump_planner", executable="planner_node", name="planner_node",
                    output="screen",
-                   parameters=[{"robot": LaunchConfiguration("robot"),
+                   parameters=[{"use_sim_time": True, "robot": LaunchConfiguration("robot"),
                                 "solver": LaunchConfiguration("solver"),
                                 "formulation": LaunchConfiguration("formulation")}])
     sim = Node(package="srb_jump_planner", executable="sim_node", name="sim_node",

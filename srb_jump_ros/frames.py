@@ -26,8 +26,9 @@ from tf2_msgs.msg import TFMessage
 
 from sim_bridge.frames import FrameSource
 from srb_jump_planner.urdf import BASE_LINK, UrdfTree
+from srb_jump_ros.msg_convert import PLAN_FRAME
 
-ODOM, PLAN = "odom", "plan"
+ODOM = "odom"
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)  # tf2_ros's
@@ -107,7 +108,8 @@ class RobotFrames:
         node.create_publisher(TFMessage, "/tf_static", LATCHED).publish(
             TFMessage(transforms=static))
         self.pub = node.create_publisher(TFMessage, "/tf", TF_QOS)
-        frames = [(ODOM, BASE_LINK), (ODOM, PLAN)] + [(j.parent, j.child) for j in tree.moving]
+        frames = [(ODOM, BASE_LINK), (ODOM, PLAN_FRAME)]
+        frames += [(j.parent, j.child) for j in tree.moving]
         self.template = TfTemplate(frames)
         n = len(frames)
         self._xyz, self._quat = np.zeros((n, 3)), np.zeros((n, 4))

@@ -5,6 +5,10 @@ names, the phase times, the request's numbers and the joint trajectory (joint_na
 point joint_positions/_velocities/_efforts; empty without one); `msg_to_plan` turns one back
 into the JumpPlan the simulator checks and runs (records the message does not carry are None).
 `joint_trajectory_msg` gives the plan's joints as a standard trajectory_msgs/JointTrajectory.
+
+Frame: a plan's coordinates are those of its take-off stance (origin on the ground below the
+start CoM, x along the start heading, z up), the frame `plan` of the tree sim_node publishes
+(odom -> plan: where the armed or running plan is placed). Every plan message is stamped in it.
 """
 
 import math
@@ -27,6 +31,8 @@ from srb_jump_planner.plan import (
 )
 from srb_jump_planner.rotation import quat_xyzw
 from srb_jump_planner.schedule import PHASES, Phase
+
+PLAN_FRAME = "plan"  # the frame of every plan message (see the module docstring)
 
 
 def _duration(seconds):
@@ -55,7 +61,7 @@ def plan_to_msg(plan, stamp=None):
                          stand_height=float(plan.stand_height))
     if stamp is not None:
         msg.header.stamp = stamp
-    msg.header.frame_id = "world"
+    msg.header.frame_id = PLAN_FRAME
     msg.inertia = [float(x) for x in plan.inertia.ravel()]
     msg.gravity = _vec(plan.gravity)
     joints = plan.joints
@@ -229,6 +235,7 @@ def joint_trajectory_msg(plan, stamp=None):
     if joints is None:
         return None
     msg = JointTrajectoryMsg(joint_names=list(joints.names))
+    msg.header.frame_id = PLAN_FRAME
     if stamp is not None:
         msg.header.stamp = stamp
     for k, t in enumerate(np.asarray(plan.t, float)):
@@ -243,7 +250,7 @@ PHASE_COLOURS = {Phase.PUSH: (1.0, 0.55, 0.0, 1.0), Phase.FLIGHT: (0.2, 0.45, 1.
                  Phase.LANDING: (0.1, 0.75, 0.3, 1.0)}
 
 
-def plan_markers(plan, stamp=None, frame_id="world", force_scale=0.002, every=3):
+def plan_markers(plan, stamp=None, frame_id=PLAN_FRAME, force_scale=0.002, every=3):
     """MarkerArray of a plan: CoM path coloured by phase, contact-force arrows, feet."""
     from std_msgs.msg import ColorRGBA
     from visualization_msgs.msg import Marker, MarkerArray
@@ -263,6 +270,8 @@ def plan_markers(plan, stamp=None, frame_id="world", force_scale=0.002, every=3)
     out = MarkerArray()
     clear = Marker(action=Marker.DELETEALL)
     clear.header.frame_id = frame_id
+    if stamp is not None:
+        clear.header.stamp = stamp
     out.markers.append(clear)
     path = marker("com_path", 0, Marker.LINE_STRIP)
     path.scale.x = 0.01

@@ -50,7 +50,7 @@ _FILES = {
         "test_joint_trajectory_topic",
         "test_node_params", "test_planner_node", "test_readme", "test_readme_client",
         "test_ros2_cli",
-        "test_ros_roundtrip",
+        "test_ros_roundtrip", "test_frames",
         "test_service_load", "test_teleop",
     ),
 }
