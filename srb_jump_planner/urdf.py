@@ -435,21 +435,22 @@ class UrdfTree:
         self.moving_names = [j.name for j in self.moving]
         m = self.moving
         self._xyz = np.array([j.xyz for j in m]).reshape(-1, 3)
-        self._quat = np.array([j.quat for j in m]).reshape(-1, 4)
-        self._half_axis = np.array([j.axis for j in m]).reshape(-1, 3)
-        self._slide = np.array([j.type == "prismatic" for j in m], bool)
+        # origin x (cos(q/2), axis sin(q/2)) = _cos cos(q/2) + _sin sin(q/2): the quaternion
+        # product is linear in the motion's quaternion, so its two columns are precomputed
+        origin = np.array([j.quat for j in m]).reshape(-1, 4)
+        axis = np.array([np.concatenate([[0.0], j.axis]) for j in m]).reshape(-1, 4)
+        self._cos, self._sin = origin, quat_mul(origin, axis)
+        self._turns = np.array([j.type != "prismatic" for j in m], float)
         # a prismatic joint moves along its axis expressed in the parent frame
-        self._slide_dir = np.array([quat_matrix(j.quat) @ j.axis for j in m]).reshape(-1, 3)
+        self._slide_dir = np.array([quat_matrix(j.quat) @ j.axis if j.type == "prismatic"
+                                    else np.zeros(3) for j in m]).reshape(-1, 3)
 
     def transforms(self, positions):
         """Translations (n, 3) and quaternions (n, 4; w x y z) of the moving joints."""
-        q = np.where(self._slide, 0.0, np.asarray(positions, float))
-        half = 0.5 * q
-        motion = np.empty((len(q), 4))
-        motion[:, 0] = np.cos(half)
-        motion[:, 1:] = self._half_axis * np.sin(half)[:, None]
-        quat = quat_mul(self._quat, motion)
-        xyz = self._xyz + self._slide_dir * np.where(self._slide, positions, 0.0)[:, None]
+        q = np.asarray(positions, float)
+        half = (0.5 * q * self._turns)[:, None]
+        quat = self._cos * np.cos(half) + self._sin * np.sin(half)
+        xyz = self._xyz + self._slide_dir * q[:, None]
         return xyz, quat
 
     def link_poses(self, positions):

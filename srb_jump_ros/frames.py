@@ -17,6 +17,8 @@ message, whose float64 fields sit at fixed offsets) and publishes those bytes, a
 for the default robot instead of about 100 us for building the message objects.
 """
 
+import struct
+
 import numpy as np
 from geometry_msgs.msg import TransformStamped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -83,12 +85,12 @@ class TfTemplate:
 
     def fill(self, sec, nanosec, xyz, quat):
         """The serialized message with one stamp and (n, 3) translations, (n, 4) w x y z."""
-        numbers = np.concatenate([xyz, quat], axis=1)  # the markers were placed in this order
         view = self._view
-        view[self._numbers] = np.ascontiguousarray(numbers, "<f8").view(np.uint8).ravel()
+        numbers = np.concatenate([xyz, quat], axis=1)  # the markers were placed in this order
+        view[self._numbers] = numbers.astype("<f8", copy=False).view(np.uint8).ravel()
         n = len(xyz)
-        view[self._sec] = np.full(n, sec, "<i4").view(np.uint8)
-        view[self._nsec] = np.full(n, nanosec, "<u4").view(np.uint8)
+        view[self._sec] = np.frombuffer(struct.pack("<i", sec) * n, np.uint8)
+        view[self._nsec] = np.frombuffer(struct.pack("<I", nanosec) * n, np.uint8)
         return bytes(self._bytes)
 
 
@@ -112,15 +114,13 @@ class RobotFrames:
         frames += [(j.parent, j.child) for j in tree.moving]
         self.template = TfTemplate(frames)
         n = len(frames)
-        self._xyz, self._quat = np.zeros((n, 3)), np.zeros((n, 4))
-        self._plan_quat = self._quat[1]
+        self._xyz, self._quat = np.zeros((n, 3)), np.zeros((n, 4))  # odom->plan: a yaw
 
     def publish(self, stamp):
         """Publish /tf at `stamp` (builtin_interfaces/Time) from the simulation's state."""
         xyz, quat = self._xyz, self._quat
         xyz[0], quat[0] = self.source.base()
-        origin, yaw = self.sim.plan_frame()
-        xyz[1] = origin
-        quat[1] = (np.cos(0.5 * yaw), 0.0, 0.0, np.sin(0.5 * yaw))
+        xyz[1], yaw = self.sim.plan_frame()
+        quat[1, 0], quat[1, 3] = np.cos(0.5 * yaw), np.sin(0.5 * yaw)
         xyz[2:], quat[2:] = self.tree.transforms(self.source.joint_positions())
         self.pub.publish(self.template.fill(stamp.sec, stamp.nanosec, xyz, quat))

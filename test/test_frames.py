@@ -187,3 +187,22 @@ def test_every_stamp_is_simulation_time_through_a_jump(system):
         assert pairs, f"no stamped message on {topic} while /clock ran"
         worst = max(abs(stamp - clock) for stamp, clock in pairs)
         assert worst < 1.0, f"{topic}: a stamp {worst:.3f} s from /clock"
+
+
+def test_the_tf_template_serializes_what_the_message_would():
+    from rclpy.serialization import deserialize_message
+
+    from srb_jump_ros.frames import TfTemplate
+
+    frames = [("odom", "base_link"), ("odom", "plan"), ("base", "left_thigh_with_a_long_name")]
+    template = TfTemplate(frames)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        xyz, quat = rng.normal(size=(3, 3)), rng.normal(size=(3, 4))
+        sec, nanosec = int(rng.integers(0, 2**31)), int(rng.integers(0, 10**9))
+        msg = deserialize_message(template.fill(sec, nanosec, xyz, quat), TFMessage)
+        for (parent, child), t, p, q in zip(frames, msg.transforms, xyz, quat, strict=True):
+            assert (t.header.frame_id, t.child_frame_id) == (parent, child)
+            assert (t.header.stamp.sec, t.header.stamp.nanosec) == (sec, nanosec)
+            v, r = t.transform.translation, t.transform.rotation
+            assert [v.x, v.y, v.z] == p.tolist() and [r.w, r.x, r.y, r.z] == q.tolist()

@@ -98,6 +98,10 @@ DEFAULT_TOPICS = (
     "/joint_states",
     "/stand_height",
     "/jump_markers",
+    "/jump_joint_trajectory",
+    "/robot_description",
+    "/tf",
+    "/tf_static",
 )
 
 FLUSH_PERIOD = 0.5        # [s] longest a received message waits in memory
