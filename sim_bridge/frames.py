@@ -45,6 +45,10 @@ class FrameSource:
             return d.xpos[self.root], d.xquat[self.root]
         return d.qpos[self._free:self._free + 3], d.qpos[self._free + 3:self._free + 7]
 
+    def com(self):
+        """The whole robot's CoM (world): the root subtree's, as computed for the last step."""
+        return self.sim.data.subtree_com[self.root]
+
     def joint_positions(self):
         """Positions of the URDF's moving joints, in `tree.moving_names` order."""
         padded = self._padded

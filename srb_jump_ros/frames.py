@@ -7,8 +7,9 @@ exists in the wheels):
 - /tf_static (tf2_msgs/TFMessage, transient_local): the URDF's fixed joints, and
   `base_link` -> the URDF's root link when the root has another name;
 - /tf: `odom` -> `base_link` (the simulated floating base), `odom` -> `plan` (where the armed
-  or running plan is placed: sim_bridge.simulation.Simulation.plan_frame) and every moving
-  joint's parent -> child (URDF origin x the motion of its position).
+  or running plan is placed: sim_bridge.simulation.Simulation.plan_frame), `odom` -> `com`
+  (the whole-robot CoM the plan is about, with the base's attitude) and every moving joint's
+  parent -> child (URDF origin x the motion of its position).
 
 The tree is REP 105's: odom -> base_link -> the links; plans (/jump_trajectory, /jump_markers,
 /jump_joint_trajectory) are in `plan`. Every stamp is the simulated time. The messages are
@@ -30,7 +31,7 @@ from sim_bridge.frames import FrameSource
 from srb_jump_planner.urdf import BASE_LINK, UrdfTree
 from srb_jump_ros.msg_convert import PLAN_FRAME
 
-ODOM = "odom"
+ODOM, COM_FRAME = "odom", "com"
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)  # tf2_ros's
@@ -110,7 +111,7 @@ class RobotFrames:
         node.create_publisher(TFMessage, "/tf_static", LATCHED).publish(
             TFMessage(transforms=static))
         self.pub = node.create_publisher(TFMessage, "/tf", TF_QOS)
-        frames = [(ODOM, BASE_LINK), (ODOM, PLAN_FRAME)]
+        frames = [(ODOM, BASE_LINK), (ODOM, PLAN_FRAME), (ODOM, COM_FRAME)]
         frames += [(j.parent, j.child) for j in tree.moving]
         self.template = TfTemplate(frames)
         n = len(frames)
@@ -122,5 +123,6 @@ class RobotFrames:
         xyz[0], quat[0] = self.source.base()
         xyz[1], yaw = self.sim.plan_frame()
         quat[1, 0], quat[1, 3] = np.cos(0.5 * yaw), np.sin(0.5 * yaw)
-        xyz[2:], quat[2:] = self.tree.transforms(self.source.joint_positions())
+        xyz[2], quat[2] = self.source.com(), quat[0]
+        xyz[3:], quat[3:] = self.tree.transforms(self.source.joint_positions())
         self.pub.publish(self.template.fill(stamp.sec, stamp.nanosec, xyz, quat))

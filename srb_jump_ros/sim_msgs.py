@@ -26,9 +26,9 @@ def stamp(seconds):
 def odometry(sim, when):
     """Odometry odom -> base_link (REP 105): the base's pose, its twist in base_link axes.
 
-    The pose is /tf's odom -> base_link (the MJCF's root body); the whole-robot CoM that
-    the planner models is 2-3 cm from it (bags recorded before had the CoM here, with
-    child_frame_id "com").
+    The pose is /tf's odom -> base_link (the MJCF's root body). The whole-robot CoM that the
+    plan is about is /tf's odom -> com (3-9 mm below the wheel biped's base origin); bags
+    recorded before the frame tree had the CoM here, with child_frame_id "com".
     """
     pos, quat = sim.base_pose()
     lin, ang = sim.base_twist()

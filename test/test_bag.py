@@ -502,8 +502,10 @@ def test_record_and_analyze_a_simulated_jump(ros_env, ros_domain, tmp_path):
         report["alignment"]["source"] == "PUSH start in /sim/status"
     assert report["alignment"]["time_base"] == "header stamps"
     assert report["planned"]["rise"] == pytest.approx(0.10, abs=0.005)
-    # /odom is the base: its rise is near the CoM rise the simulator reports.
-    assert report["achieved"]["rise"] == pytest.approx(result.achieved_apex, abs=0.02)
+    # The CoM from /tf (odom -> com): its rise is the one the simulator reports.
+    assert report["achieved_from"] == "/tf odom -> com"
+    assert report["achieved"]["rise"] == pytest.approx(result.achieved_apex, abs=0.005)
+    assert {"/tf", "/tf_static", "/robot_description"} <= set(report["topics"])
     assert report["achieved"]["flight_time"] == pytest.approx(report["planned"]["flight_time"],
                                                                abs=0.06)
     assert report["landing_error"] < 0.03 and report["warnings"] == []

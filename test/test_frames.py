@@ -111,7 +111,7 @@ def assert_tree_and_joints(listener, executor, proc, log):
     tree = UrdfTree(text)
     assert spin_until(executor, lambda: listener.tree_complete(tree.links), 20, proc), \
         (sorted(tree.links), listener.parents())
-    assert listener.parents()["base_link"] == "odom" and listener.parents()["plan"] == "odom"
+    assert all(listener.parents()[frame] == "odom" for frame in ("base_link", "plan", "com"))
     assert sorted(listener.joint_names) == sorted(tree.moving_names)
     return tree
 

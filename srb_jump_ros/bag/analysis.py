@@ -7,6 +7,10 @@ is read as it is: its complete chunks are copied into a complete bag in a temp f
 analysed; the report says so (`cut_short`, `cut_short_reason`, `recovered`). The bag itself is
 not changed (`srb-jump bag recover BAG` does that).
 
+Achieved motion: the whole-robot CoM from /tf's `odom` -> `com` where the bag has it (bags
+since the frame tree), else /odom's pose: the CoM in bags whose /odom child frame is `com`,
+the base (`base_link`, a few mm from the CoM's rise) in bags without /tf.
+
 Time base: header stamps when /odom carries them (the simulator's time), else receive times.
 Messages without a header (/jump_trigger) are mapped onto that base through /odom's receive
 times. The plan's time 0 (knot 0) is aligned with the start of the jump: the first PUSH in
@@ -30,7 +34,10 @@ TRIGGER_TOPIC = "/jump_trigger"
 STATUS_TOPIC = "/sim/status"
 FORCES_TOPIC = "/sim/contact_forces"
 ODOM_TOPIC = "/odom"
-TOPICS = (PLAN_TOPIC, RESULT_TOPIC, TRIGGER_TOPIC, STATUS_TOPIC, FORCES_TOPIC, ODOM_TOPIC)
+TF_TOPIC = "/tf"
+COM_FRAME = "com"  # sim_node's odom -> com on /tf: the whole-robot CoM
+TOPICS = (PLAN_TOPIC, RESULT_TOPIC, TRIGGER_TOPIC, STATUS_TOPIC, FORCES_TOPIC, ODOM_TOPIC,
+          TF_TOPIC)
 PUSH = Phase.PUSH.mode  # SimStatus.mode of the push
 
 RESULT_FIELDS = ("plan_id", "success", "fell", "planned_apex", "achieved_apex", "apex_error",
@@ -116,6 +123,15 @@ def _stamp(msg):
 
 def _vec(v):
     return [v.x, v.y, v.z]
+
+
+def _com_track(tf_messages):
+    """(stamps, positions) of the odom -> com transforms on /tf, in time order; None if few."""
+    track = sorted((_stamp(t), _vec(t.transform.translation)) for _, m in tf_messages
+                   for t in m.transforms if t.child_frame_id == COM_FRAME)
+    if len(track) < 2:
+        return None
+    return np.array([t for t, _ in track]), np.array([p for _, p in track])
 
 
 def _heading_frame(dxy, yaw0):
@@ -276,6 +292,12 @@ def _compare(data, counts, path, plan_id):
                    m.pose.pose.orientation.y, m.pose.pose.orientation.z] for m in msgs])
     if np.all(q == 0):
         q[:, 0] = 1.0
+    achieved_from = ODOM_TOPIC
+    com = _com_track(data.get(TF_TOPIC, ())) if base.stamped else None
+    if com is not None:
+        stamps = np.array([_stamp(m) for m in msgs])
+        opos = np.stack([np.interp(stamps, com[0], com[1][:, i]) for i in range(3)], axis=1)
+        achieved_from = f"{TF_TOPIC} odom -> {COM_FRAME}"
     _, opitch, oyaw = quat_to_euler_zyx(q).T
 
     # Plan.
@@ -359,6 +381,7 @@ def _compare(data, counts, path, plan_id):
                    "status": plan.solver_status, "success": bool(plan.solver_success),
                    "iterations": int(plan.iterations), "solve_time": plan.solve_time},
         "alignment": {"source": source, "t0": float(t0), "time_base": base.name},
+        "achieved_from": achieved_from,
         "planned": {
             "start_z": float(ppos[0, 2]),
             "rise": planned_rise,
