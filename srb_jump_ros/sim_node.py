@@ -116,6 +116,10 @@ class SimNode(Node):
         # /robot_description, /tf_static (latched) and /tf (with the state, below)
         self.frames = RobotFrames(self, self.sim, robot_description(self.sim.robot),
                                   sim_msgs.stamp(self.sim_time()))
+        if self.frames.source.missing:
+            self.get_logger().warning(
+                f"the robot's URDF has moving joints the MuJoCo model lacks (shown at 0 on "
+                f"/tf, not on /joint_states): {shorten(', '.join(self.frames.source.missing))}")
         self.pub_result = self.create_publisher(JumpResult, "jump_result", RESULTS)
         self.pub_trigger = self.create_publisher(Empty, "jump_trigger", 10)
         # Raw: the gate sizes a trajectory before it is deserialized (see on_trajectory).

@@ -43,6 +43,10 @@ def seconds(stamp):
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+def xyz(v):
+    return [v.x, v.y, v.z]
+
+
 def stamps_of(msg):
     if isinstance(msg, TFMessage):
         return [seconds(t.header.stamp) for t in msg.transforms]
@@ -58,6 +62,7 @@ class Listener:
         self.clock = None
         self.static, self.dynamic = {}, {}
         self.description, self.joint_names = [], None
+        self.plan_track = []  # (stamp, odom -> plan translation)
         self.stamps = {topic: [] for topic in [*STAMPED, *LATCHED_STAMPED, "/jump_result"]}
         self.messages = {topic: [] for topic in self.stamps}
         node.create_subscription(Clock, "/clock", self.on_clock, 10)
@@ -85,6 +90,9 @@ class Listener:
             if topic == "/tf":
                 for t in msg.transforms:
                     self.dynamic[t.child_frame_id] = t
+                    if t.child_frame_id == "plan":
+                        self.plan_track.append((seconds(t.header.stamp),
+                                                xyz(t.transform.translation)))
             elif topic == "/joint_states":
                 self.joint_names = list(msg.name)
         return record
@@ -157,6 +165,13 @@ def test_wheel_biped_frame_tree_and_joints(system):
     assert_tree_and_joints(s["listener"], s["executor"], s["sim"], s["logs"] / "sim.log")
 
 
+def frame(listener, child):
+    """The last odom -> child transform on /tf, as a Pose."""
+    t = listener.dynamic[child].transform
+    r = t.rotation
+    return Pose.of(xyz(t.translation), [r.w, r.x, r.y, r.z])
+
+
 def test_every_stamp_is_simulation_time_through_a_jump(system):
     s = system
     node, ex, listen, sim = s["node"], s["executor"], s["listener"], s["sim"]
@@ -170,18 +185,19 @@ def test_every_stamp_is_simulation_time_through_a_jump(system):
     assert abs(seconds(response.trajectory.header.stamp) - listen.clock) < 1.0
     assert spin_until(ex, lambda: any(m.armed_plan_id == plan_id
                                       for m in listen.messages["/sim/status"]), 30, sim)
-    # The plan is placed where it runs: its first knot (the CoM at take-off) over the base.
-    before = listen.dynamic["plan"].transform
-    origin = Pose.of([before.translation.x, before.translation.y, before.translation.z],
-                     [before.rotation.w, before.rotation.x, before.rotation.y, before.rotation.z])
-    p0 = response.trajectory.points[0].pose.position
-    start = origin * Pose.of([p0.x, p0.y, p0.z])
-    base = listen.messages["/odom"][-1].pose.pose.position
-    assert np.linalg.norm(start.xyz[:2] - [base.x, base.y]) < 0.03
+    # The plan is placed where it runs: its first knot is the CoM at the take-off stance.
+    start = frame(listen, "plan") * Pose.of(xyz(response.trajectory.points[0].pose.position))
+    assert np.linalg.norm(start.xyz - frame(listen, "com").xyz) < 0.005
     trigger.publish(Empty())
     assert spin_until(ex, lambda: listen.messages["/jump_result"], 60, sim), \
         (s["logs"] / "sim.log").read_text()
     assert listen.messages["/jump_result"][-1].plan_id == plan_id
+    # From the trigger to the result, `plan` stays where the jump started.
+    result = listen.messages["/jump_result"][-1]
+    push = min(seconds(m.header.stamp) for m in listen.messages["/sim/status"]
+               if m.mode == "PUSH")
+    during = [p for t, p in listen.plan_track if push <= t < seconds(result.header.stamp)]
+    assert len(during) > 50 and np.ptp(np.array(during), axis=0).max() < 1e-12
     spin_until(ex, lambda: False, 0.3)
     for topic, pairs in listen.stamps.items():
         assert pairs, f"no stamped message on {topic} while /clock ran"
