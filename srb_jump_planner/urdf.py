@@ -425,6 +425,14 @@ class UrdfTree:
                 xyz=_floats(origin.get("xyz") if origin is not None else None, 3, (0, 0, 0)),
                 quat=matrix_quat(rpy_matrix(rpy)), axis=a / np.linalg.norm(a)))
         self.joints = joints
+        # (mass, centre in the link frame) of every link with an <inertial>
+        self.inertials = {}
+        for link in root.findall("link"):
+            inertial, mass = link.find("inertial"), link.find("inertial/mass")
+            if inertial is not None and mass is not None and float(mass.get("value", 0)) > 0:
+                origin = inertial.find("origin")
+                self.inertials[link.get("name")] = (float(mass.get("value")), _floats(
+                    origin.get("xyz") if origin is not None else None, 3, (0, 0, 0)))
         children = {j.child for j in joints}
         roots = [name for name in self.links if name not in children]
         if len(roots) != 1:
@@ -470,3 +478,21 @@ class UrdfTree:
         for link in self.links:
             pose(link)
         return poses
+
+    def com(self, poses):
+        """The CoM of the links with mass in the root frame, from `link_poses`."""
+        total = sum(m for m, _ in self.inertials.values())
+        if total <= 0:
+            return np.zeros(3)
+        return sum(m * (poses[name].xyz + poses[name].rot @ c)
+                   for name, (m, c) in self.inertials.items()) / total
+
+    def skeleton(self, positions, com, rot):
+        """Segments (n, 2, 3) from each joint's parent link origin to its child's (world).
+
+        The robot is placed with its CoM at `com` and the root's attitude `rot`.
+        """
+        poses = self.link_poses(positions)
+        root = Pose(np.asarray(com, float) - rot @ self.com(poses), np.asarray(rot, float))
+        return np.array([[(root * poses[j.parent]).xyz, (root * poses[j.child]).xyz]
+                         for j in self.joints]).reshape(-1, 2, 3)

@@ -250,8 +250,15 @@ PHASE_COLOURS = {Phase.PUSH: (1.0, 0.55, 0.0, 1.0), Phase.FLIGHT: (0.2, 0.45, 1.
                  Phase.LANDING: (0.1, 0.75, 0.3, 1.0)}
 
 
-def plan_markers(plan, stamp=None, frame_id=PLAN_FRAME, force_scale=0.002, every=3):
-    """MarkerArray of a plan: CoM path coloured by phase, contact-force arrows, feet."""
+def plan_markers(plan, stamp=None, frame_id=PLAN_FRAME, force_scale=0.002, every=3, tree=None,
+                 poses=8):
+    """MarkerArray of a plan: CoM path coloured by phase, contact-force arrows, feet.
+
+    With `tree` (a `srb_jump_planner.urdf.UrdfTree` of the robot) and a plan with joints, the
+    planned robot too, at `poses` knots spread over the jump: a stick figure (parent link origin
+    to child link origin per URDF joint) with its CoM on the plan's and its root in the plan's
+    attitude (namespace planned_robot).
+    """
     from std_msgs.msg import ColorRGBA
     from visualization_msgs.msg import Marker, MarkerArray
 
@@ -295,4 +302,32 @@ def plan_markers(plan, stamp=None, frame_id=PLAN_FRAME, force_scale=0.002, every
             r, g, b, a = PHASE_COLOURS[phase[k]]
             arrow.color = ColorRGBA(r=r, g=g, b=b, a=0.8)
             out.markers.append(arrow)
+    if tree is not None and plan.joints is not None:
+        out.markers.extend(_planned_robot(plan, tree, marker, poses))
+    return out
+
+
+def _planned_robot(plan, tree, marker, poses):
+    """LINE_LIST markers of the planned robot at `poses` knots (see plan_markers)."""
+    from std_msgs.msg import ColorRGBA
+    from visualization_msgs.msg import Marker
+
+    from srb_jump_planner.rotation import rotation_zyx
+
+    joints = plan.joints
+    column = {name: i for i, name in enumerate(joints.names)}
+    # URDF joints the plan does not move (none for the shipped robots) stay at 0
+    pick = [column.get(name, -1) for name in tree.moving_names]
+    knots = np.unique(np.linspace(0, len(plan.t) - 1, max(int(poses), 2)).round().astype(int))
+    out = []
+    for n, k in enumerate(knots):
+        q = np.array([joints.position[k][i] if i >= 0 else 0.0 for i in pick])
+        segments = tree.skeleton(q, plan.position[k], rotation_zyx(plan.euler[k]))
+        m = marker("planned_robot", n, Marker.LINE_LIST)
+        m.scale.x = 0.006
+        r, g, b, _ = PHASE_COLOURS[plan.phase_index[max(k - 1, 0)]]
+        m.color = ColorRGBA(r=r, g=g, b=b, a=0.6)
+        m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+                    for p in segments.reshape(-1, 3)]
+        out.append(m)
     return out

@@ -1,7 +1,9 @@
 """ROS 2 node: serves /plan_jump and publishes the plan on /jump_trajectory.
 
 The plan's joints go out on /jump_joint_trajectory too (trajectory_msgs/JointTrajectory, latched
-like /jump_trajectory; nothing is published there for a robot without an MJCF model).
+like /jump_trajectory; nothing is published there for a robot without an MJCF model), and the
+planned robot is drawn in /jump_markers. Stamps are the node's clock: simulated time under
+`use_sim_time` (the simulator's /clock; 0 before its first message), else wall time.
 
 The NLP is built once at start-up; each request only re-parameterises and re-solves it. Requests
 are served one at a time in arrival order (the service queue is deep enough that a burst is
@@ -31,6 +33,7 @@ from srb_jump_planner.planner_config import FORMULATIONS, SOLVERS, load_planner_
 from srb_jump_planner.resources import config_path
 from srb_jump_planner.robot import load_robot
 from srb_jump_planner.service import PlanRequest, PlanService, shorten_message
+from srb_jump_planner.urdf import UrdfTree, robot_description
 from srb_jump_ros import msg_convert
 from srb_jump_ros.msg_convert import joint_trajectory_msg, plan_markers, plan_to_msg
 from srb_jump_ros.node_main import run_node
@@ -75,6 +78,9 @@ class PlannerNode(Node):
         # The first start on a machine compiles the NLP (compiled_nlp), with progress here.
         self.planner = JumpPlanner(robot, config, progress=self.get_logger().info)
         prepare_joints(robot)   # the first answer's joint trajectory is not slower
+        # The robot's frame tree, for the planned robot in /jump_markers (None: no model).
+        self.tree = UrdfTree(robot_description(robot)) if robot.mj_model is not None \
+            or getattr(robot, "urdf_path", None) else None
         self.service = self.make_service(self.planner, config)
         self.config = config  # the config the planner in service was built with
         self.wanted = config  # the config the parameters ask for (built on the next tick)
@@ -173,7 +179,7 @@ class PlannerNode(Node):
         if self.pending_markers is not None:
             plan, stamp = self.pending_markers
             self.pending_markers = None
-            self.marker_pub.publish(plan_markers(plan, stamp=stamp))
+            self.marker_pub.publish(plan_markers(plan, stamp=stamp, tree=self.tree))
 
 
 def main(args=None):

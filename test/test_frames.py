@@ -222,3 +222,29 @@ def test_the_tf_template_serializes_what_the_message_would():
             assert (t.header.stamp.sec, t.header.stamp.nanosec) == (sec, nanosec)
             v, r = t.transform.translation, t.transform.rotation
             assert [v.x, v.y, v.z] == p.tolist() and [r.w, r.x, r.y, r.z] == q.tolist()
+
+
+def test_the_markers_draw_the_planned_robot_on_its_contacts():
+    from reference_plan import reference_plan
+
+    from srb_jump_planner.joint_plan import attach_joints
+    from srb_jump_planner.plan import load_plan
+    from srb_jump_planner.robot import load_robot
+    from srb_jump_planner.urdf import robot_description
+    from srb_jump_ros.msg_convert import plan_markers
+
+    robot = load_robot("wheel_biped")
+    plan = attach_joints(load_plan(reference_plan(height=0.10, forward=0.05)), robot)
+    tree = UrdfTree(robot_description(robot))
+    markers = [m for m in plan_markers(plan, tree=tree, poses=6).markers
+               if m.ns == "planned_robot"]
+    assert len(markers) == 6 and all(m.header.frame_id == "plan" for m in markers)
+    knots = np.unique(np.linspace(0, len(plan.t) - 1, 6).round().astype(int))
+    wheels = [i for i, j in enumerate(tree.joints) if j.child in plan.contact_names]
+    for m, k in zip(markers, knots, strict=True):
+        points = np.array([xyz(p) for p in m.points]).reshape(-1, 2, 3)
+        stance = plan.in_contact[max(k - 1, 0)]
+        for c, i in enumerate(wheels):
+            if k > 0 and stance[c]:  # a wheel in stance: its centre a radius above the contact
+                assert np.linalg.norm(points[i, 1] - plan.foot_positions[k - 1, c]
+                                      - [0, 0, robot.wheel_radius]) < 0.005

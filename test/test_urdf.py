@@ -205,3 +205,23 @@ def test_urdf_tree_refuses_what_is_not_one_tree():
         urdf.UrdfTree("<robot")
     with pytest.raises(ValueError, match="2 root links"):
         urdf.UrdfTree('<robot name="r"><link name="a"/><link name="b"/></robot>')
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_the_skeleton_stands_on_mujocos_com(name):
+    robot = load_robot(name)
+    model = robot.mj_model
+    tree = urdf.UrdfTree(urdf.robot_description(robot))
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(7)
+    data.qpos[:] = model.qpos0
+    data.qpos[7:] += rng.uniform(-0.4, 0.4, model.nq - 7)
+    quat = rng.normal(size=4)
+    data.qpos[:7] = [0.2, -0.1, 0.4, *(quat / np.linalg.norm(quat))]
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    root = urdf.root_body(model)
+    q = [data.qpos[model.joint(n).qposadr[0]] for n in tree.moving_names]
+    segments = tree.skeleton(q, data.subtree_com[root], data.xmat[root].reshape(3, 3))
+    for joint, (_, child) in zip(tree.joints, segments, strict=True):
+        assert np.abs(child - data.xpos[model.body(joint.child).id]).max() < 1e-9
