@@ -248,3 +248,22 @@ def test_the_markers_draw_the_planned_robot_on_its_contacts():
             if k > 0 and stance[c]:  # a wheel in stance: its centre a radius above the contact
                 assert np.linalg.norm(points[i, 1] - plan.foot_positions[k - 1, c]
                                       - [0, 0, robot.wheel_radius]) < 0.005
+
+
+def test_the_rviz_config_shows_what_sim_node_publishes():
+    from pathlib import Path
+
+    import yaml
+
+    config = yaml.safe_load((Path(__file__).parents[1] / "config" / "jump.rviz").read_text())
+    manager = config["Visualization Manager"]
+    assert manager["Global Options"]["Fixed Frame"] == "odom"
+    displays = {d["Class"].split("/")[-1]: d for d in manager["Displays"]}
+    assert displays["RobotModel"]["Description Source"] == "Topic"
+    for kind, topic in (("RobotModel", "Description Topic"), ("MarkerArray", "Topic")):
+        qos = displays[kind][topic]
+        assert qos["Durability Policy"] == "Transient Local"
+    assert displays["RobotModel"]["Description Topic"]["Value"] == "/robot_description"
+    assert displays["MarkerArray"]["Topic"]["Value"] == "/jump_markers"
+    assert displays["Odometry"]["Topic"]["Value"] == "/odom"
+    assert "TF" in displays
