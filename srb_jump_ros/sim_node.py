@@ -4,6 +4,9 @@ Physics and control run in this node's main loop at the simulation's control rat
 wall time by `real_time_factor` (0 = as fast as possible); ROS callbacks are served between
 ticks, so the simulation is never touched from two threads.
 
+Frames: /robot_description, /tf_static and /tf (odom -> base_link, com, plan and the joints)
+come from srb_jump_ros.frames, at the rate of /odom and /joint_states.
+
 Time: /clock and every stamp are the node's simulated clock, which never runs backwards. MuJoCo's
 time restarts at 0 on /sim/reset; the clock continues from where it was (an offset accumulated
 over the resets, plus one control step), and the pacer re-anchors, so the simulation goes on at
