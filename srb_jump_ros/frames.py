@@ -13,9 +13,10 @@ exists in the wheels):
 
 The tree is REP 105's: odom -> base_link -> the links; plans (/jump_trajectory, /jump_markers,
 /jump_joint_trajectory) are in `plan`. Every stamp is the simulated time. The messages are
-built once; a tick writes the numbers into a serialized template (the CDR bytes of the
-message, whose float64 fields sit at fixed offsets) and publishes those bytes, about 10 us
-for the default robot instead of about 100 us for building the message objects.
+built once; a publish writes the numbers into a serialized template (the CDR bytes of the
+message, whose float64 fields sit at fixed offsets) and publishes those bytes: about 40 us for
+the wheel biped's 9 transforms, where building and serializing the message objects took about
+400 us.
 """
 
 import struct
@@ -106,16 +107,16 @@ class RobotFrames:
         if tree.root != BASE_LINK:
             static.append(transform(BASE_LINK, tree.root, stamp=stamp))
         # Published once, latched: late subscribers (RViz, a recorder) get them on joining.
-        node.create_publisher(String, "robot_description", LATCHED).publish(
-            String(data=description))
-        node.create_publisher(TFMessage, "/tf_static", LATCHED).publish(
-            TFMessage(transforms=static))
+        self.pub_description = node.create_publisher(String, "robot_description", LATCHED)
+        self.pub_description.publish(String(data=description))
+        self.pub_static = node.create_publisher(TFMessage, "/tf_static", LATCHED)
+        self.pub_static.publish(TFMessage(transforms=static))
         self.pub = node.create_publisher(TFMessage, "/tf", TF_QOS)
         frames = [(ODOM, BASE_LINK), (ODOM, PLAN_FRAME), (ODOM, COM_FRAME)]
         frames += [(j.parent, j.child) for j in tree.moving]
         self.template = TfTemplate(frames)
         n = len(frames)
-        self._xyz, self._quat = np.zeros((n, 3)), np.zeros((n, 4))  # odom->plan: a yaw
+        self._xyz, self._quat = np.zeros((n, 3)), np.zeros((n, 4))
 
     def publish(self, stamp):
         """Publish /tf at `stamp` (builtin_interfaces/Time) from the simulation's state."""
