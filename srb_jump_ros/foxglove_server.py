@@ -31,6 +31,7 @@ PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "in
               "int32", "uint32", "int64", "uint64", "string", "wstring"}
 SEPARATOR = "=" * 80
 DISCOVERY_PERIOD_S = 1.0
+RESEND_DELAY_S = 0.1      # a latched topic's last message to a new subscriber, within this
 TIME_PERIOD_S = 0.02       # server time broadcast: 50 Hz is smooth enough for a time cursor
 
 
@@ -134,6 +135,7 @@ def make_node(host=None, port=None):
             self.skipped = set()    # topics whose definitions are not installed
             self.subscriptions_ = []
             self.clock_ns = None
+            self.resend = set()     # latched channels a client subscribed to since the last tick
             self.last_time_sent = 0.0
             self.lock = threading.Lock()
             self.server = foxglove.start_server(
@@ -151,19 +153,28 @@ def make_node(host=None, port=None):
             }
             self.discover()
             self.create_timer(DISCOVERY_PERIOD_S, self.discover)
+            self.create_timer(RESEND_DELAY_S, self._resend_latched)
             self.get_logger().info(f"Foxglove WebSocket server on ws://{self.host}:"
                                    f"{self.server.port}")
 
         # ServerListener (the server calls every method of its protocol): a late subscriber
-        # gets a latched topic's last message too.
+        # gets a latched topic's last message too. Sent from the node's timer shortly after:
+        # in the server's callback the new subscription may not take messages yet.
         def on_unsubscribe(self, client, channel):
             pass
 
         def on_subscribe(self, client, channel):
             with self.lock:
-                last = self.latched.get(channel.id)
-            if last is not None:
-                self.channels_by_id[channel.id].log(last[0], log_time=last[1])
+                if channel.id in self.latched:
+                    self.resend.add(channel.id)
+
+        def _resend_latched(self):
+            with self.lock:
+                due, self.resend = self.resend, set()
+                messages = [(cid, self.latched[cid]) for cid in due]
+            channels = self.channels_by_id
+            for cid, (data, when) in messages:
+                channels[cid].log(data, log_time=when)
 
         @property
         def channels_by_id(self):

@@ -12,6 +12,8 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from srb_jump_msgs.msg import ContactForces, JumpResult, SimStatus
 
+from srb_jump_planner.rotation import quat_xyzw
+
 RESULT_FIELDS = ("success", "fell", "planned_apex", "achieved_apex", "apex_error",
                  "landing_error", "yaw_error", "max_abs_pitch", "max_abs_roll", "tracking_rms",
                  "settled")
@@ -72,6 +74,32 @@ def contact_forces(sim, when):
     msg.forces = [Vector3(x=float(f[0]), y=float(f[1]), z=float(f[2])) for f in forces.values()]
     msg.in_contact = [bool(np.linalg.norm(f) > 1e-6) for f in forces.values()]
     return msg
+
+
+def plan_reference(sim, when):
+    """(Odometry, ContactForces) of the plan at the current time of the jump in progress.
+
+    The Odometry is the planned CoM (frame odom, child `plan_com`): position, attitude and,
+    unlike /odom, its twist in odom axes, as the plan gives it. The forces are the planned
+    ground reaction forces, world frame. None while no jump runs.
+    """
+    j = sim.jump
+    if j is None:
+        return None
+    ref = j.reference(sim.time - j.t0)
+    odom = Odometry()
+    odom.header.stamp, odom.header.frame_id, odom.child_frame_id = when, "odom", "plan_com"
+    o = odom.pose.pose
+    o.position.x, o.position.y, o.position.z = (float(x) for x in ref.p)
+    o.orientation.x, o.orientation.y, o.orientation.z, o.orientation.w = quat_xyzw(ref.euler)
+    t = odom.twist.twist
+    t.linear = Vector3(x=float(ref.v[0]), y=float(ref.v[1]), z=float(ref.v[2]))
+    t.angular = Vector3(x=float(ref.w[0]), y=float(ref.w[1]), z=float(ref.w[2]))
+    forces = ContactForces(contact_names=[c.name for c in sim.robot.contacts])
+    forces.header.stamp, forces.header.frame_id = when, "odom"
+    forces.forces = [Vector3(x=float(f[0]), y=float(f[1]), z=float(f[2])) for f in ref.f]
+    forces.in_contact = [bool(c) for c in ref.contact]
+    return odom, forces
 
 
 def status(sim, real_time_factor, when=None):

@@ -115,6 +115,8 @@ class SimNode(Node):
         self.pub_odom = self.create_publisher(Odometry, "odom", 10)
         self.pub_joints = self.create_publisher(JointState, "joint_states", 10)
         self.pub_forces = self.create_publisher(ContactForces, "sim/contact_forces", 10)
+        self.pub_reference = self.create_publisher(Odometry, "sim/reference", 10)
+        self.pub_planned_forces = self.create_publisher(ContactForces, "sim/planned_forces", 10)
         self.pub_status = self.create_publisher(SimStatus, "sim/status", 10)
         # /robot_description, /tf_static (latched) and /tf (with the state, below)
         self.frames = RobotFrames(self, self.sim, robot_description(self.sim.robot),
@@ -229,6 +231,10 @@ class SimNode(Node):
         self.frames.publish(when)
         self.pub_joints.publish(sim_msgs.joint_state(self.sim, when, self.frames.source))
         self.pub_forces.publish(sim_msgs.contact_forces(self.sim, when))
+        reference = sim_msgs.plan_reference(self.sim, when)
+        if reference is not None:
+            self.pub_reference.publish(reference[0])
+            self.pub_planned_forces.publish(reference[1])
 
     def publish_status(self, rtf=None):
         """SimStatus: mode, armed plan, stand height, last measured real-time factor."""

@@ -21,6 +21,7 @@ from srb_jump_ros.foxglove_server import resolve_asset, ros2msg_schema
 
 SUBPROTOCOL = "foxglove.sdk.v1"
 MESSAGE_DATA, TIME, FETCH_ASSET_RESPONSE = 1, 2, 4
+SETTLE_S = 0.5
 
 
 def free_port():
@@ -36,18 +37,19 @@ class FoxgloveClient:
         deadline = time.monotonic() + timeout
         while True:
             try:
-                self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL],
-                                  open_timeout=5)
+                self._connection = connect(f"ws://127.0.0.1:{port}",
+                                           subprotocols=[SUBPROTOCOL], open_timeout=5)
+                self.ws = self._connection.__enter__()
                 break
             except OSError:
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(0.2)
-        self.info, self.channels, self.subscribed = None, {}, set()
+        self.info, self.channels, self.subscribed, self.advertised = None, {}, set(), {}
         self.messages, self.times, self.assets = {}, [], {}
 
     def close(self):
-        self.ws.close()
+        self._connection.__exit__(None, None, None)
 
     def pump(self, until, timeout):
         """Receive (subscribing to every channel advertised) until `until()` or timeout."""
@@ -56,8 +58,9 @@ class FoxgloveClient:
             left = deadline - time.monotonic()
             if left <= 0:
                 return False
+            self._subscribe_settled()
             try:
-                frame = self.ws.recv(timeout=min(left, 0.5))
+                frame = self.ws.recv(timeout=min(left, 0.2))
             except TimeoutError:
                 continue
             if isinstance(frame, str):
@@ -77,12 +80,23 @@ class FoxgloveClient:
         if msg["op"] == "serverInfo":
             self.info = msg
         elif msg["op"] == "advertise":
-            new = [c for c in msg["channels"] if c["id"] not in self.channels]
-            for channel in new:
+            for channel in msg["channels"]:
                 self.channels[channel["id"]] = channel
-            if new:  # subscription id = channel id
-                self.ws.send(json.dumps({"op": "subscribe", "subscriptions": [
-                    {"id": c["id"], "channelId": c["id"]} for c in new]}))
+                self.advertised.setdefault(channel["id"], time.monotonic())
+
+    def _subscribe_settled(self):
+        """Subscribe to channels advertised a moment ago, as the app does when a panel opens.
+
+        The server may refuse a subscription sent the instant a channel is advertised
+        ("unknown channel"). Subscription id = channel id.
+        """
+        now = time.monotonic()
+        due = [cid for cid, t in self.advertised.items()
+               if cid not in self.subscribed and now - t > SETTLE_S]
+        if due:
+            self.subscribed.update(due)
+            self.ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                {"id": cid, "channelId": cid} for cid in due]}))
 
     def topics(self):
         return {c["topic"]: c for c in self.channels.values()}

@@ -4,10 +4,10 @@
 
 Left: the 3D view (the robot from /robot_description, TF, the plan's markers, /odom), following
 base_link in the odom frame. Right: the CoM height planned (/sim/reference, the plan at the
-simulator's clock) against achieved (/odom), the measured and planned normal forces, and the
-simulator's mode and last result. All plots use header stamps, which are simulated time while
-the simulator runs. `--check` exits 1 when the file differs from what this script writes
-(test/test_foxglove.py runs it).
+simulator's clock) against achieved (the `com` frame on /tf), the measured and planned normal
+forces, and the simulator's mode and last result. All plots use header stamps, which are
+simulated time while the simulator runs. `--check` exits 1 when the file differs from what
+this script writes (test/test_foxglove.py runs it).
 """
 
 import argparse
@@ -37,7 +37,8 @@ def layout():
         }))
     height = fl.PlotPanel(title="CoM height [m]: planned and achieved", config=fl.PlotConfig(
         paths=[stamped("/sim/reference.pose.pose.position.z", "planned"),
-               stamped("/odom.pose.pose.position.z", "achieved")]))
+               stamped('/tf.transforms[:]{child_frame_id=="com"}.transform.translation.z',
+                       "achieved")]))
     forces = fl.PlotPanel(title="Normal forces [N]", config=fl.PlotConfig(
         paths=[fl.PlotSeries(value="/sim/contact_forces.forces[:].z", label="measured",
                              timestamp_method="headerStamp", array_expansion="byIndex"),
