@@ -112,7 +112,7 @@ class Body:
         self.legs = leg_kinematics(robot)
         self.model = robot.compiled_copy()
         self.data = mujoco.MjData(self.model)
-        self.kin = Kinematics(self.model, robot.contacts)
+        self.kin = Kinematics(self.model, robot.contacts, robot.base, robot.keyframe)
         self.base = self.kin.base_body
         self.spans = np.cumsum([0] + [leg.n_joints for leg in self.legs])
         self.lower = np.concatenate([leg.lower for leg in self.legs])

@@ -3,7 +3,12 @@
 # A robot's own sim.yaml, a --config file and overrides may set any of them (a key not in this
 # file is an error, and so is a value of another type than this file's).
 
-# Control tick [s]. Physics runs at the model timestep (1 ms); control every `control_dt`.
+# Physics time step [s]. It replaces the model's own (<option timestep>): MuJoCo's default and
+# most Menagerie models have 2 ms, which would run the 1 kHz control loop at 500 Hz. 0 keeps
+# the model's step (a warning says so when the control tick then differs from control_dt).
+# Smaller steps make stiff contacts more accurate and the simulation slower.
+timestep: 0.001
+# Control tick [s]: control every `control_dt`, a whole number of physics steps.
 control_dt: 0.001
 
 balance:

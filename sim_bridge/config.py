@@ -143,6 +143,7 @@ _SECTIONS = {"balance": BalanceConfig, "push": PushConfig, "flight": FlightConfi
 class SimConfig:
     """The whole simulator configuration, typed (see config/sim.yaml for every key)."""
 
+    timestep: float             # physics step [s] (0: the model's own)
     control_dt: float           # control tick [s]
     balance: BalanceConfig
     push: PushConfig
@@ -167,7 +168,7 @@ class SimConfig:
 
     def as_dict(self):
         """The config as a mapping of config/sim.yaml's shape (for dumps and `with_`)."""
-        out = {"control_dt": self.control_dt}
+        out = {"timestep": self.timestep, "control_dt": self.control_dt}
         for name in _SECTIONS:
             record = getattr(self, name)
             out[name] = {f.name: _yaml_value(getattr(record, f.name))
@@ -185,7 +186,14 @@ def _frozen_config(data):
     """Freeze a merged config mapping whose values `_merge` has checked against the base."""
     if not 0.0005 <= _number(data["control_dt"], "control_dt") <= 0.002:
         raise ValueError(f"sim config: control_dt={data['control_dt']} outside 0.0005..0.002 s")
-    kw = {"control_dt": float(data["control_dt"])}
+    step = _number(data["timestep"], "timestep")
+    if step != 0.0 and not 0.0001 <= step <= 0.002:
+        raise ValueError(f"sim config: timestep={data['timestep']} outside 0.0001..0.002 s "
+                         f"(or 0: the model's own)")
+    if step and abs(data["control_dt"] / step - round(data["control_dt"] / step)) > 1e-6:
+        raise ValueError(f"sim config: control_dt={data['control_dt']} is not a whole number "
+                         f"of physics steps (timestep={step})")
+    kw = {"timestep": step, "control_dt": float(data["control_dt"])}
     for name, section in _SECTIONS.items():
         values = data[name]
         missing = [f.name for f in dataclasses.fields(section) if f.name not in values]

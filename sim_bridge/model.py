@@ -4,7 +4,9 @@ Nothing here depends on ROS, and nothing names a robot: `RobotModel` takes the r
 description (`srb_jump_planner.robot`, a folder config/robots/<name>/ with its MJCF, compiled
 when the description was read), copies its model, applies a `Perturbation` and finds from the
 model what the controller needs: each contact's leg (joints, motors, the wheel's joint), the
-base, the floor and the contact geoms.
+base, the floor and the contact geoms, by the names `load_robot` found or checked (so nothing
+is looked up here that the robot description did not resolve). The physics time step is the
+sim config's (`timestep`), not the model's.
 Stand postures come from `srb_jump_planner.mjcf.Kinematics`.
 """
 
@@ -13,7 +15,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from srb_jump_planner.mjcf import Kinematics
+from srb_jump_planner.mjcf import Kinematics, base_geoms, find_floor
 from srb_jump_planner.robot import load_robot
 
 
@@ -85,7 +87,7 @@ def fast_index(idx):
 class RobotModel:
     """MuJoCo model of a robot description, with named indices and stand postures."""
 
-    def __init__(self, perturb=None, robot="wheel_biped"):
+    def __init__(self, perturb=None, robot="wheel_biped", timestep=None):
         self.robot = load_robot(robot)
         if not self.robot.model_path:
             raise ValueError(f"robot '{self.robot.name}' has no MJCF model (a planning-only "
@@ -94,13 +96,16 @@ class RobotModel:
         # The robot's model as compiled when it was loaded; this copy is perturbed.
         self.model = self.robot.compiled_copy()
         m = self.model
-        self.kin = Kinematics(m, self.robot.contacts)
+        if timestep:
+            m.opt.timestep = timestep   # sim.yaml `timestep` [s]: the model's is replaced
+        self.kin = Kinematics(m, self.robot.contacts, self.robot.base, self.robot.keyframe)
         self.legs = self.kin.legs
+        self.base_body = self.kin.base_body
+        self.floor_geom = find_floor(m, self.robot.floor)
+        # the base's colliding geoms: their floor contact is a fall
+        self.base_geoms = base_geoms(m, self.base_body)
         self._apply_perturbation()
         self.data = mujoco.MjData(m)
-        self.base_body = self.kin.base_body
-        self.floor_geom = m.geom("floor").id
-        self.base_geom = m.geom("base").id
         self.contact_geoms = [leg.geom for leg in self.legs]
         self.contact_bodies = [leg.body for leg in self.legs]
         # geom id -> its contact's index, -1 for the other geoms
@@ -109,7 +114,7 @@ class RobotModel:
         self.radii = np.array([leg.radius for leg in self.legs])
         # Each contact point is its sphere's lowest point: the body origin less its radius.
         self._contact_drop = np.array([[0.0, 0.0, leg.radius] for leg in self.legs])
-        self._contact_body_index = np.array(self.contact_bodies)
+        self._contact_geom_index = np.array(self.contact_geoms)
         # Actuated joints in actuator order: the order of every torque vector.
         joints = [int(m.actuator_trnid[a, 0]) for a in range(m.nu)]
         self.joint_names = [m.joint(j).name for j in joints]
@@ -125,7 +130,7 @@ class RobotModel:
         self.wheel_dof = np.array([leg.wheel_dof for leg in wheels], dtype=int)
         self.wheel_act = np.array([leg.wheel_actuator for leg in wheels], dtype=int)
         self.ctrl_limit = np.max(np.abs(m.actuator_ctrlrange), axis=1)
-        self.total_mass = float(np.sum(m.body_mass))
+        self.total_mass = float(np.sum(m.body_mass[m.body_rootid == self.base_body]))
 
     def _apply_perturbation(self):
         m = self.model
@@ -138,7 +143,7 @@ class RobotModel:
         mu = self.perturb.friction
         if mu is None:
             mu = self.robot.friction
-        for g in [m.geom("floor").id] + [leg.geom for leg in self.legs]:
+        for g in [self.floor_geom] + [leg.geom for leg in self.legs]:
             m.geom_friction[g, 0] = mu
         self.friction = mu
 
@@ -152,9 +157,9 @@ class RobotModel:
 
     def contact_points(self, data=None):
         """World contact points (C x 3) of the current state."""
-        # Kinematics.contact_points, on all contacts at once (the same numbers).
+        # Kinematics.contact_points: each sphere's centre less its radius.
         d = self.data if data is None else data
-        return d.xpos[self._contact_body_index] - self._contact_drop
+        return d.geom_xpos[self._contact_geom_index] - self._contact_drop
 
     def composite_inertia(self, data=None):
         """Total mass and composite inertia about the CoM (world frame) of the current state."""

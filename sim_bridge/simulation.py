@@ -76,7 +76,7 @@ class Simulation:
         self.robot = load_robot(robot)
         self.cfg = load_sim_config(config, robot=self.robot)
         # The robot's MJCF was compiled once by load_robot; the model here is a copy of it.
-        self.rm = RobotModel(self.perturb, robot=self.robot)
+        self.rm = RobotModel(self.perturb, robot=self.robot, timestep=self.cfg.timestep)
         self.model, self.data = self.rm.model, self.rm.data
         # What the controllers read; the aliases below are its values, for the accessors.
         self.ctx = ControlContext.build(self.robot, self.cfg, self.rm)
@@ -90,7 +90,7 @@ class Simulation:
         self.qp = self.ctx.qp
         self.stance = stance_for(self.ctx)
         self.phases = {phase.mode: phase(self.stance) for phase in PHASES}
-        self.falls = FallDetector(self.cfg.fall, self.rm.base_geom)
+        self.falls = FallDetector(self.cfg.fall, self.rm)
         self.results = collections.deque()
         self.last_plan = None
         self.queued_plan = None

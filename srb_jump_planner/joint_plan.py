@@ -112,11 +112,11 @@ class _RobotJoints:
 
         self.robot = robot
         self.model = model = robot.mj_model
-        self.legs = mjcf.find_legs(model, robot.contacts)
+        self.legs = mjcf.find_legs(model, robot.contacts, robot.base)
         self.chains = leg_kinematics(robot)
         self.data = mujoco.MjData(model)
         self.lock = threading.Lock()
-        self.base = model.body(mjcf.BASE_BODY).id
+        self.base = self.legs[0].base
         self.spans = np.cumsum([0] + [len(leg.joints) for leg in self.legs])
         self.leg_qpos = np.concatenate([leg.qpos for leg in self.legs])
         self.leg_dof = np.concatenate([leg.dof for leg in self.legs])
@@ -125,7 +125,7 @@ class _RobotJoints:
         self.wheels = [i for i, leg in enumerate(self.legs) if leg.wheel_joint >= 0]
         self.names = tuple(n for c in self.chains for n in c.joint_names) + tuple(
             model.joint(self.legs[i].wheel_joint).name for i in self.wheels)
-        self.kin = mjcf.Kinematics(model, robot.contacts)
+        self.kin = mjcf.robot_kinematics(robot)
         self._jac_com = np.zeros((3, model.nv))     # scratch Jacobians
         self._jac = np.zeros((3, model.nv))
 
@@ -148,7 +148,7 @@ class _RobotJoints:
         mujoco.mj_kinematics(self.model, d)
         mujoco.mj_comPos(self.model, d)
         com = d.subtree_com[self.base].copy()
-        points = np.array([d.xpos[leg.body] - leg.radius * Z for leg in self.legs])
+        points = np.array([d.geom_xpos[leg.geom] - leg.radius * Z for leg in self.legs])
         return com, points
 
     def _offsets(self, rot_quat, q_legs, wheels):
@@ -165,8 +165,9 @@ class _RobotJoints:
         mujoco.mj_jacSubtreeCom(m, d, jac_com, self.base)
         rows = []
         for i in stance:
-            # The lowest point moves with the body origin (it is not a material point).
-            mujoco.mj_jacBody(m, d, jac, None, self.legs[i].body)
+            # The lowest point moves with the sphere's centre (it is not a material point).
+            leg = self.legs[i]
+            mujoco.mj_jac(m, d, jac, None, d.geom_xpos[leg.geom], leg.body)
             rows.append((jac - jac_com)[:, self.leg_dof])
         return np.vstack(rows)
 
@@ -465,7 +466,7 @@ def _robot_joints(robot):
     Keyed by the model's identity: the cached object holds the model, so the id is not reused
     while it is cached.
     """
-    key = (id(robot.mj_model), tuple((c.name, c.body, c.kind, tuple(c.nominal))
+    key = (id(robot.mj_model), tuple((c.name, c.body, c.geom, c.kind, tuple(c.nominal))
                                      for c in robot.contacts))
     with _CACHE_LOCK:
         if key in _CACHE:

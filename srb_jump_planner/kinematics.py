@@ -95,7 +95,8 @@ class LegKinematics:
     """The hinge chain base -> contact body of one contact, and its kinematics.
 
     links: every body from the base's child down to the contact body, in that order; joints:
-    the hinges in q order. The chain ends at the contact body's origin.
+    the hinges in q order. The chain ends at the contact sphere's centre, `offset` from the
+    contact body's origin in its frame (0 for a wheel and for a sphere at the origin).
     """
 
     contact: str            # contact name (robot description)
@@ -103,11 +104,12 @@ class LegKinematics:
     radius: float           # its collision sphere [m]
     links: tuple            # of Link
     joints: tuple           # of Hinge
+    offset: tuple = (0.0, 0.0, 0.0)     # the sphere's centre in the contact body's frame [m]
 
     @classmethod
     def from_model(cls, model, leg):
         """Read the chain of `leg` (an `mjcf.Leg`) from a compiled MuJoCo model."""
-        base = model.body(mjcf.BASE_BODY).id
+        base = leg.base
         path = []
         b = leg.body
         while b != base:
@@ -130,7 +132,8 @@ class LegKinematics:
                               quat=_floats(model.body_quat[b]), joints=tuple(on_body)))
         joints = tuple(_hinge(model, int(j), motor[int(j)]) for j in leg.joints)
         return cls(contact=leg.contact, body=model.body(leg.body).name,
-                   radius=float(leg.radius), links=tuple(links), joints=joints)
+                   radius=float(leg.radius), links=tuple(links), joints=joints,
+                   offset=tuple(float(v) for v in leg.offset))
 
     # ---- plain numbers -------------------------------------------------------------------
 
@@ -172,9 +175,11 @@ class LegKinematics:
     # ---- the one definition ---------------------------------------------------------------
 
     def _chain(self, q):
-        """Origin, orientation and hinge axes (columns) of the contact body, base frame."""
+        """Sphere centre, contact body orientation and hinge axes (columns), base frame."""
         frames, axes = self._walk(q)
         pos, rot = frames[-1]
+        if any(self.offset):
+            pos = pos + rot @ ca.DM(self.offset)
         return pos, rot, ca.horzcat(*axes)
 
     def _walk(self, q):
@@ -399,7 +404,7 @@ def leg_kinematics(robot):
         raise ConfigError("model", f"robot '{robot.name}' has no MJCF model: a planning-only "
                           f"description has no leg kinematics")
     return tuple(LegKinematics.from_model(model, leg)
-                 for leg in mjcf.find_legs(model, robot.contacts))
+                 for leg in mjcf.find_legs(model, robot.contacts, robot.base))
 
 
 def joint_spans(legs):
@@ -429,4 +434,4 @@ def _stand(robot):
     if robot.mj_model is None:
         raise ConfigError("model", f"robot '{robot.name}' has no MJCF model: a planning-only "
                           f"description has no leg kinematics")
-    return mjcf.Kinematics(robot.mj_model, robot.contacts).stand(robot.stand_height.default)
+    return mjcf.robot_kinematics(robot).stand(robot.stand_height.default)

@@ -1,18 +1,22 @@
 """A robot's MJCF model seen through its robot description: legs, stand postures, mass, inertia.
 
 No ROS here, and MuJoCo is imported only when a model is read. The robot YAML names, per
-contact, the MJCF body whose collision sphere touches the ground (a wheel or a round point
-foot); everything else is read from the model:
+contact, the collision sphere that touches the ground (a wheel or a round point foot): a geom
+(`geom: FL`) or a body (`body: FL_calf`, whose one colliding sphere it is); everything else is
+read from the model:
 
-- the contact point is that body's origin minus the sphere radius along world z;
-- a wheel's joint is the hinge of the contact body itself, its torque limit the ctrlrange of the
-  motor on that joint;
-- a leg is the chain of hinge joints from the floating base down to the contact body;
+- the contact point is the sphere's centre (its position in its body, e.g. Menagerie's foot
+  spheres sit 0.213 m below the calf's origin) minus its radius along world z;
+- a wheel's joint is the hinge of the sphere's body itself, its torque limit the ctrlrange of
+  the motor on that joint; a wheel's sphere is centred on its body's origin;
+- a leg is the chain of hinge joints from the floating base down to the sphere's body;
+- the floating base is the body under the world with a free joint (`find_base`), the floor
+  the plane geom of the world body (`find_floor`), unless the YAML names them;
 - mass and the composite inertia about the CoM come from the bodies at the stand posture.
 
 `Kinematics` solves stand postures (Gauss-Newton on the MuJoCo kinematics, seeded from the
-model's `stand` keyframe): CoM at a height, base level (or pitched), each contact on the ground
-at its nominal offset from the CoM where the leg can reach it.
+model's `stand` keyframe or the one the YAML names): CoM at a height, base level (or pitched),
+each contact on the ground at its nominal offset from the CoM where the leg can reach it.
 """
 
 from dataclasses import dataclass
@@ -23,7 +27,6 @@ import numpy as np
 from .errors import ConfigError
 from .safe_io import check_mjcf
 
-BASE_BODY = "base"
 STAND_KEY = "stand"
 
 
@@ -32,9 +35,10 @@ class Leg:
     """Indices of one contact's chain in the MuJoCo model."""
 
     contact: str
-    body: int               # contact body (wheel or foot)
+    body: int               # contact body (wheel or foot): the sphere's body
     radius: float           # collision sphere radius [m]
     geom: int               # collision sphere geom
+    base: int               # the floating base body the chain hangs from
     joints: tuple           # hinge joints base -> contact body, wheel joint excluded
     qpos: np.ndarray        # their qpos addresses
     dof: np.ndarray         # their dof addresses
@@ -44,6 +48,7 @@ class Leg:
     wheel_dof: int = -1
     wheel_actuator: int = -1
     wheel_torque: float = 0.0
+    offset: tuple = (0.0, 0.0, 0.0)     # the sphere's centre in its body's frame [m]
 
 
 def load_model(path):
@@ -77,33 +82,128 @@ def _actuator_of(model, joint):
     return -1
 
 
-def _sphere(model, body, where):
-    import mujoco
-    for g in range(model.ngeom):
-        if model.geom_bodyid[g] == body and model.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE \
-                and (model.geom_contype[g] or model.geom_conaffinity[g]):
-            return g, float(model.geom_size[g, 0])
-    raise ConfigError(where, "the body has no colliding sphere geom (the wheel or foot)")
+def _colliding(model, g):
+    return bool(model.geom_contype[g] or model.geom_conaffinity[g])
 
 
-def find_legs(model, contacts):
-    """One `Leg` per contact (robot description order); ConfigError names a bad contact."""
+def _name(model, obj, i):
     import mujoco
-    try:
-        base = model.body(BASE_BODY).id
-    except KeyError:
-        raise ConfigError("model", f"no body '{BASE_BODY}' (the floating base)") from None
-    if model.body_jntnum[base] != 1 or model.jnt_type[model.body_jntadr[base]] != \
-            mujoco.mjtJoint.mjJNT_FREE:
-        raise ConfigError("model", f"body '{BASE_BODY}' must have exactly one free joint")
+    return mujoco.mj_id2name(model, obj, i) or f"#{i}"
+
+
+def find_base(model, name=""):
+    """Body id of the floating base: body `name`, else the world's one free body.
+
+    ConfigError("base", ...) when there is none, more than one or a bad one.
+    """
+    import mujoco
+    free = mujoco.mjtJoint.mjJNT_FREE
+
+    def has_free(b):
+        return model.body_jntnum[b] == 1 and model.jnt_type[model.body_jntadr[b]] == free
+
+    if name:
+        b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+        if b < 0:
+            raise ConfigError("base", f"'{name}' is not a body of the model")
+        if not has_free(b):
+            raise ConfigError("base", f"body '{name}' must have exactly one free joint")
+        if model.body_jntadr[b] != 0:
+            raise ConfigError("base", f"the free joint of '{name}' must be the model's first "
+                              f"joint (qpos 0..6)")
+        return b
+    roots = [b for b in range(1, model.nbody) if model.body_parentid[b] == 0 and has_free(b)]
+    if len(roots) != 1:
+        names = ", ".join(_name(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in roots)
+        raise ConfigError("base", "the model has no body with a free joint under the world "
+                          "(the floating base)" if not roots else
+                          f"the model has {len(roots)} free bodies ({names}); name the robot's "
+                          f"base with `base:`")
+    b = roots[0]
+    if model.body_jntadr[b] != 0:
+        raise ConfigError("base", f"the free joint of '{_name(model, mujoco.mjtObj.mjOBJ_BODY, b)}'"
+                          f" must be the model's first joint (qpos 0..6)")
+    return b
+
+
+def find_floor(model, name=""):
+    """Geom id of the floor: geom `name`, else the world body's one plane (-1: none).
+
+    ConfigError("floor", ...) for a bad name or several planes.
+    """
+    import mujoco
+    if name:
+        g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, name)
+        if g < 0:
+            raise ConfigError("floor", f"'{name}' is not a geom of the model")
+        if not _colliding(model, g):
+            raise ConfigError("floor", f"geom '{name}' does not collide (contype/conaffinity 0)")
+        return g
+    planes = [g for g in range(model.ngeom) if model.geom_bodyid[g] == 0
+              and model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE and _colliding(model, g)]
+    if len(planes) > 1:
+        names = ", ".join(_name(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in planes)
+        raise ConfigError("floor", f"the world has {len(planes)} planes ({names}); name the "
+                          f"floor with `floor:`")
+    return planes[0] if planes else -1
+
+
+def base_geoms(model, base):
+    """The colliding geoms of the base body (their floor contact is a fall)."""
+    return tuple(g for g in range(model.ngeom)
+                 if model.geom_bodyid[g] == base and _colliding(model, g))
+
+
+def _sphere(model, c, where):
+    """(body, geom, radius) of a contact's collision sphere: its `geom`, else its body's."""
+    import mujoco
+    sphere = mujoco.mjtGeom.mjGEOM_SPHERE
+    if c.geom:
+        g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, c.geom)
+        if g < 0:
+            raise ConfigError(where + "geom", f"'{c.geom}' is not a geom of the model")
+        if model.geom_type[g] != sphere:
+            raise ConfigError(where + "geom", f"geom '{c.geom}' is not a sphere (the wheel or "
+                              f"foot must be one)")
+        if not _colliding(model, g):
+            raise ConfigError(where + "geom", f"geom '{c.geom}' does not collide "
+                              f"(contype/conaffinity 0)")
+        body = int(model.geom_bodyid[g])
+        if c.body and _name(model, mujoco.mjtObj.mjOBJ_BODY, body) != c.body:
+            raise ConfigError(where + "geom", f"geom '{c.geom}' is on body "
+                              f"'{_name(model, mujoco.mjtObj.mjOBJ_BODY, body)}', not on "
+                              f"'{c.body}'")
+        return body, g, float(model.geom_size[g, 0])
+    body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, c.body)
+    if body < 0:
+        raise ConfigError(where + "body", f"'{c.body}' is not a body of the model")
+    spheres = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body
+               and model.geom_type[g] == sphere and _colliding(model, g)]
+    if not spheres:
+        raise ConfigError(where + "body", f"body '{c.body}' has no colliding sphere geom (the "
+                          f"wheel or foot); name the sphere with `geom:`")
+    if len(spheres) > 1:
+        names = ", ".join(_name(model, mujoco.mjtObj.mjOBJ_GEOM, g) for g in spheres)
+        raise ConfigError(where + "body", f"body '{c.body}' has {len(spheres)} colliding "
+                          f"spheres ({names}); name the contact's with `geom:`")
+    return body, spheres[0], float(model.geom_size[spheres[0], 0])
+
+
+def find_legs(model, contacts, base=""):
+    """One `Leg` per contact (robot description order); ConfigError names a bad contact.
+
+    base: the floating base's body name ("" finds it, see `find_base`).
+    """
+    import mujoco
+    base = find_base(model, base)
+    base_name = _name(model, mujoco.mjtObj.mjOBJ_BODY, base)
     legs = []
     for i, c in enumerate(contacts):
-        where = f"contacts[{i}].body"
-        try:
-            body = model.body(c.body).id
-        except KeyError:
-            raise ConfigError(where, f"'{c.body}' is not a body of the model") from None
-        geom, radius = _sphere(model, body, where)
+        prefix = f"contacts[{i}]."
+        where = prefix + ("geom" if c.geom else "body")
+        body, geom, radius = _sphere(model, c, prefix)
+        body_name = _name(model, mujoco.mjtObj.mjOBJ_BODY, body)
+        offset = tuple(float(v) for v in model.geom_pos[geom])
         wheel = dict(wheel_joint=-1, wheel_qpos=-1, wheel_dof=-1, wheel_actuator=-1,
                      wheel_torque=0.0)
         chain = []
@@ -119,12 +219,16 @@ def find_legs(model, contacts):
                     chain.append(j)
             b = model.body_parentid[b]
         if b != base:
-            raise ConfigError(where, f"'{c.body}' does not hang below '{BASE_BODY}'")
+            raise ConfigError(where, f"'{body_name}' does not hang below the base "
+                              f"'{base_name}'")
         chain.reverse()
         if c.rolls:
             j = wheel["wheel_joint"]
             if j < 0:
-                raise ConfigError(where, f"wheel '{c.body}' has no hinge joint of its own")
+                raise ConfigError(where, f"wheel '{body_name}' has no hinge joint of its own")
+            if np.any(np.abs(offset) > 1e-9):
+                raise ConfigError(where, f"a wheel's sphere must be centred on its body "
+                                  f"'{body_name}' (pos=\"0 0 0\"), not at {offset}")
             act = _actuator_of(model, j)
             if act < 0:
                 raise ConfigError(where, f"wheel joint '{model.joint(j).name}' has no motor")
@@ -133,34 +237,46 @@ def find_legs(model, contacts):
                          wheel_torque=float(np.max(np.abs(model.actuator_ctrlrange[act]))))
         acts = [_actuator_of(model, j) for j in chain]
         if not chain or min(acts) < 0:
-            raise ConfigError(where, f"the leg of '{c.body}' needs motorised hinge joints")
-        legs.append(Leg(contact=c.name, body=body, radius=radius, geom=geom,
+            bare = [model.joint(j).name for j, a in zip(chain, acts) if a < 0]
+            raise ConfigError(where, f"the leg of '{body_name}' needs motorised hinge joints"
+                              + (f" (no motor on {', '.join(bare)})" if bare else
+                                 " (it has no hinge)"))
+        legs.append(Leg(contact=c.name, body=body, radius=radius, geom=geom, base=base,
                         joints=tuple(chain),
                         qpos=np.array([model.jnt_qposadr[j] for j in chain]),
                         dof=np.array([model.jnt_dofadr[j] for j in chain]),
-                        actuators=np.array(acts), **wheel))
+                        actuators=np.array(acts), offset=offset, **wheel))
     return legs
+
+
+def robot_kinematics(robot):
+    """`Kinematics` of a robot description's model (its base and keyframe)."""
+    return Kinematics(robot.mj_model, robot.contacts, robot.base, robot.keyframe)
 
 
 class Kinematics:
     """Stand postures and composite inertia of a robot model (its own scratch MjData)."""
 
-    def __init__(self, model, contacts):
+    def __init__(self, model, contacts, base="", keyframe=""):
         import mujoco
         self.model = model
         self.contacts = tuple(contacts)
-        self.legs = find_legs(model, self.contacts)
-        self.base_body = model.body(BASE_BODY).id
+        self.legs = find_legs(model, self.contacts, base)
+        self.base_body = find_base(model, base)
         self.data = mujoco.MjData(model)
-        key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, STAND_KEY)
+        key = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, keyframe or STAND_KEY)
+        if keyframe and key < 0:
+            raise ConfigError("keyframe", f"the model has no keyframe '{keyframe}'")
         self.seed = model.key_qpos[key].copy() if key >= 0 else model.qpos0.copy()
+        self._geoms = np.array([leg.geom for leg in self.legs])
+        self._drop = np.array([[0.0, 0.0, leg.radius] for leg in self.legs])
         self.leg_qpos = np.concatenate([leg.qpos for leg in self.legs])
         self.leg_range = model.jnt_range[np.concatenate([leg.joints for leg in self.legs])]
         self._cache = {}
 
     def contact_points(self, data):
-        """World contact points (C x 3): each sphere's lowest point."""
-        return np.array([data.xpos[leg.body] - [0.0, 0.0, leg.radius] for leg in self.legs])
+        """World contact points (C x 3): each sphere's lowest point (centre less radius)."""
+        return data.geom_xpos[self._geoms] - self._drop
 
     def _pose(self, q_legs, base_z, pitch):
         import mujoco
@@ -211,8 +327,12 @@ class Kinematics:
         # legs reach (least squares), within 1 cm.
         exact = np.concatenate([[res[0]], res[3::3]])
         if np.max(np.abs(exact)) > 1e-5 or np.max(np.abs(res)) > 0.01:
+            miss = np.abs(res[1:]).reshape(-1, 3).max(axis=1)
+            worst = int(np.argmax(miss))
             raise ConfigError("stand_height", f"{height:.3f} m (pitch {pitch:.3f} rad) is not "
-                              f"reachable by the legs (residual {np.max(np.abs(res)):.3g} m)")
+                              f"reachable by the legs (residual {np.max(np.abs(res)):.3g} m; "
+                              f"contacts[{worst}] '{self.contacts[worst].name}' misses its "
+                              f"nominal point on the ground by {miss[worst]:.3g} m)")
         out = (x[1:].copy(), float(x[0]), com[:2].copy())
         self._cache[key] = out
         return out
@@ -276,12 +396,13 @@ class Kinematics:
         mujoco.mj_comPos(m, d)
         com = d.subtree_com[self.base_body]
         inertia = np.zeros((3, 3))
-        for b in range(1, m.nbody):
+        robot = np.flatnonzero(m.body_rootid == self.base_body)  # the base's tree
+        for b in robot:
             rot = d.ximat[b].reshape(3, 3)
             r = d.xipos[b] - com
             inertia += rot @ np.diag(m.body_inertia[b]) @ rot.T \
                 + m.body_mass[b] * (np.dot(r, r) * np.eye(3) - np.outer(r, r))
-        return float(np.sum(m.body_mass[1:])), inertia
+        return float(np.sum(m.body_mass[robot])), inertia
 
     def stand_inertia(self, height):
         """Mass [kg] and composite body-frame inertia about the CoM [kg m^2] at a stand."""

@@ -1,7 +1,8 @@
 """Robot description: the frozen, validated view of a robot folder config/robots/<name>/.
 
-A robot is its MJCF model (`model.xml`) and `robot.yaml`, which names the model's contact
-bodies and holds what a model does not: contact kinds, nominal stance, reach boxes, force
+A robot is its model (MJCF `model.xml`, a scene that includes the robot, or a URDF: see
+`srb_jump_planner.model_import`) and `robot.yaml`, which names the model's contact spheres
+(geoms or bodies) and holds what a model does not: contact kinds, nominal stance, reach boxes, force
 limits, friction and the stand-height range. Mass, the composite inertia at the default stand
 posture, gravity, wheel radii and wheel torque limits are computed from the model
 (`srb_jump_planner.mjcf`), never typed twice. The model is compiled once, when the
@@ -45,6 +46,7 @@ class ContactConfig:
     reach: tuple
     kind: str = "point"
     body: str = ""              # MJCF body whose collision sphere touches the ground
+    geom: str = ""              # that sphere's geom, when the YAML names it ("" : the body's)
 
     @property
     def rolls(self):
@@ -89,6 +91,10 @@ class RobotConfig:
     max_yaw: float              # largest yaw change per jump [rad]
     source: str = ""            # file the config was read from (informational)
     model_path: str = ""        # the MJCF model ("" for a planning-only description)
+    urdf_path: str = ""         # the URDF the model was imported from ("" for an MJCF)
+    base: str = ""              # the floating base body (found in the model or named)
+    floor: str = ""             # the floor geom (found, named, or added by the loader)
+    keyframe: str = ""          # keyframe seeding the stand posture ("": `stand` or qpos0)
     # The MJCF compiled once, when the description was read (a mujoco.MjModel; None for a
     # planning-only description). Shared and never modified: the planner side read mass and
     # inertia from it, controllers read it as their model of the robot, and a simulation
@@ -185,10 +191,14 @@ def _contact(data, i):
     if kind not in CONTACT_KINDS:
         raise ConfigError(prefix + "kind", f"{short(kind)} is not one of "
                           f"{', '.join(CONTACT_KINDS)}")
-    body = data.get("body", name)
-    if not isinstance(body, str) or not body:
+    geom = data.get("geom", "")
+    if not isinstance(geom, str):
+        raise ConfigError(prefix + "geom", "expected the name of the contact's sphere geom")
+    body = data.get("body", "" if geom else name)
+    if not isinstance(body, str) or not (body or geom):
         raise ConfigError(prefix + "body", "expected the name of an MJCF body")
-    return ContactConfig(name=name, nominal=nominal, reach=tuple(reach), kind=kind, body=body)
+    return ContactConfig(name=name, nominal=nominal, reach=tuple(reach), kind=kind, body=body,
+                         geom=geom)
 
 
 MODEL_KEYS = ("mass", "inertia", "gravity", "wheel_torque_limit", "wheel_radius")
@@ -208,22 +218,43 @@ def _srb_from_yaml(data):
     return mass, inertia, gravity, torque, radius
 
 
+def _name_field(data, key, what):
+    value = data.get(key, "")
+    if not isinstance(value, str):
+        raise ConfigError(key, f"expected the name of {what}")
+    return value
+
+
 def _srb_from_model(data, contacts, folder):
-    """The same, computed from the MJCF model at the default stand posture."""
-    from . import mjcf
+    """The same, computed from the model at the default stand posture, and its names.
+
+    Returns (mass, inertia, gravity, torque, radius, contacts, RobotConfig model fields).
+    """
+    from dataclasses import replace
+
+    import mujoco
+
+    from . import mjcf, model_import
 
     typed = [k for k in MODEL_KEYS if k in data]
     if typed:
         raise ConfigError(typed[0], "is computed from the MJCF model; remove it from the YAML")
     raw = require(data, "model")
     if not isinstance(raw, str) or not raw:
-        raise ConfigError("model", "expected the MJCF file name (relative to the robot folder)")
-    path = (Path(folder) / raw).resolve()
-    model = mjcf.load_model(path)
-    if mjcf.model_name(model) != data.get("name"):
-        raise ConfigError("model", f"{short(raw)} is the model {short(mjcf.model_name(model))}, "
-                          f"not {short(data.get('name'))}")
-    kin = mjcf.Kinematics(model, contacts)
+        raise ConfigError("model", "expected the model file name (relative to the robot "
+                          "folder, or a package:// URI)")
+    names = {k: _name_field(data, k, w) for k, w in (
+        ("base", "the floating base body"), ("floor", "the floor geom"),
+        ("keyframe", "a keyframe of the model"))}
+    search = model_import.package_path_field(data.get("package_path"), folder)
+    loaded = model_import.load(raw, folder, floor=names["floor"], package_path=search)
+    model = loaded.model
+    base = mjcf.find_base(model, names["base"])
+    mjcf.find_floor(model, loaded.floor)            # refused here, not in the simulator
+    kin = mjcf.Kinematics(model, contacts, names["base"], names["keyframe"])
+    contacts = tuple(replace(c, body=mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY,
+                                                       leg.body))
+                     for c, leg in zip(contacts, kin.legs))
     sh = require(data, "stand_height")
     default = number(require(sh, "default", "stand_height."), "stand_height.default", 0.0, 5.0)
     mass, inertia = kin.stand_inertia(default)
@@ -231,15 +262,19 @@ def _srb_from_model(data, contacts, folder):
     torque = min((leg.wheel_torque for leg in wheels), default=0.0)
     radius = min((leg.radius for leg in wheels), default=1.0)
     gravity = tuple(float(v) for v in model.opt.gravity)
+    fields = dict(model_path=str(loaded.path), mj_model=model, urdf_path=loaded.urdf_path,
+                  base=mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, base),
+                  floor=loaded.floor, keyframe=names["keyframe"])
     return (mass, tuple(tuple(float(v) for v in row) for row in inertia), gravity, torque,
-            radius, str(path), model)
+            radius, contacts, fields)
 
 
 def robot_from_dict(data, source="", folder=None):
     """Validate a parsed robot YAML mapping and return a RobotConfig.
 
-    With a `model` key (an MJCF file relative to `folder`, default the source's folder) mass,
-    inertia, gravity and wheel data are computed from the model.
+    With a `model` key (an MJCF or URDF file relative to `folder`, default the source's
+    folder, or a package:// URI) mass, inertia, gravity and wheel data are computed from the
+    model.
     """
     if not isinstance(data, dict):
         raise ConfigError("robot", "expected a YAML mapping")
@@ -254,10 +289,10 @@ def robot_from_dict(data, source="", folder=None):
     names = [c.name for c in contacts]
     if len(set(names)) != len(names):
         raise ConfigError("contacts", f"duplicate contact names in {short(names)}")
-    model_path, mj_model = "", None
+    fields = {}
     if "model" in data:
         folder = Path(source).parent if folder is None else Path(folder)
-        mass, inertia, gravity, torque, radius, model_path, mj_model = _srb_from_model(
+        mass, inertia, gravity, torque, radius, contacts, fields = _srb_from_model(
             data, contacts, folder)
     else:
         mass, inertia, gravity, torque, radius = _srb_from_yaml(data)
@@ -284,8 +319,7 @@ def robot_from_dict(data, source="", folder=None):
                         friction=friction, contacts=contacts, max_normal_force=fmax,
                         wheel_torque_limit=torque, wheel_radius=radius,
                         wheel_speed_limit=spin, stand_height=stand,
-                        max_yaw=max_yaw, source=str(source), model_path=model_path,
-                        mj_model=mj_model)
+                        max_yaw=max_yaw, source=str(source), **fields)
     if stand.min < robot.leg_crouch or stand.max > robot.leg_extension:
         raise ConfigError("stand_height", f"range [{stand.min}, {stand.max}] must lie inside "
                           f"the legs' reach [{robot.leg_crouch}, {robot.leg_extension}] m")

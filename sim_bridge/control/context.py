@@ -23,6 +23,7 @@ from sim_bridge.control.estimator import Measurement, Truth
 from sim_bridge.control.force_qp import ForceQP
 from sim_bridge.control.jump_state import JumpState, Mode
 from sim_bridge.model import RobotModel
+from srb_jump_planner.model_import import say
 from srb_jump_planner.robot import RobotConfig
 
 
@@ -53,6 +54,11 @@ class ControlContext:
         """The context of `robot` simulated as `rm` with the config `cfg`."""
         model = rm.model
         n_sub = max(1, int(round(cfg.control_dt / model.opt.timestep)))
+        if abs(n_sub * model.opt.timestep - cfg.control_dt) > 1e-9:
+            say(f"robot '{robot.name}': the model's time step {model.opt.timestep * 1e3:g} ms "
+                f"(sim config timestep: 0 keeps it) runs the control loop every "
+                f"{n_sub * model.opt.timestep * 1e3:g} ms, not control_dt = "
+                f"{cfg.control_dt * 1e3:g} ms")
         pc = cfg.push
         # The wheels' force limit along the heading is the one the planner and the gate use.
         f_roll = [robot.max_rolling_force if c.rolls else np.inf for c in robot.contacts]

@@ -1,12 +1,20 @@
 """Fall detection: excess tilt, or the base touching the ground."""
 
+import numpy as np
+
 
 class FallDetector:
-    """A fall is |roll| or |pitch| beyond the limit (a larger one in the air) or base contact."""
+    """A fall is |roll| or |pitch| beyond the limit (a larger one in the air) or base contact.
 
-    def __init__(self, config, base_geom):
+    rm: the `sim_bridge.model.RobotModel` (its base's colliding geoms and the floor). Only
+    the base's contacts with the floor count.
+    """
+
+    def __init__(self, config, rm):
         self.cfg = config
-        self.base_geom = base_geom
+        self.is_base = np.zeros(rm.model.ngeom, dtype=bool)
+        self.is_base[list(rm.base_geoms)] = True
+        self.floor_geom = int(rm.floor_geom)
 
     def check(self, euler, data, in_flight):
         """The reason of a fall, or "" when the robot has not fallen."""
@@ -14,6 +22,10 @@ class FallDetector:
         tilt = self.cfg.max_tilt_flight if in_flight else self.cfg.max_tilt
         if abs(euler[0]) > tilt or abs(euler[1]) > tilt:
             return f"tilt roll={euler[0]:.2f} pitch={euler[1]:.2f} rad"
-        if data.ncon and self.base_geom in data.contact.geom.ravel().tolist():
-            return "base touched the ground"
+        if data.ncon:
+            pairs = data.contact.geom
+            floor = pairs == self.floor_geom
+            base = self.is_base[pairs]
+            if np.any((floor[:, 0] & base[:, 1]) | (floor[:, 1] & base[:, 0])):
+                return "base touched the ground"
         return ""
