@@ -4,6 +4,10 @@
 node-side recorder: `start()` at the trigger, `capture()` every tick (renders at the frame
 rate of simulated time), `finish()` closes the file of that jump and returns its path,
 `close()` at shutdown.
+
+A model whose robot has no geom in the groups MuJoCo draws by default (0-2), such as a
+Menagerie model without its visual meshes (collision geoms in group 3), is drawn with the
+group of its collision geoms switched on (`scene_option`), here and in the viewer.
 """
 
 import os
@@ -12,6 +16,35 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
+
+
+def hidden_groups(model):
+    """Geom groups to switch on so that the robot is seen: () when it has a visible geom."""
+    robot = model.geom_bodyid != 0
+    shown = robot & (model.geom_group < 3) & (model.geom_rgba[:, 3] > 0)
+    if shown.any() or not robot.any():
+        return ()
+    return tuple(sorted({int(g) for g in model.geom_group[robot] if 0 <= g < 6}))
+
+
+def scene_option(model, option=None):
+    """MjvOption (or `option`, changed in place) that draws the robot; None: the defaults do.
+
+    Says once on stderr which groups it switched on.
+    """
+    import mujoco
+
+    from srb_jump_planner.model_import import say
+
+    groups = hidden_groups(model)
+    if not groups:
+        return option
+    option = mujoco.MjvOption() if option is None else option
+    for g in groups:
+        option.geomgroup[g] = 1
+    say(f"the robot has no geom in the groups drawn by default (0-2): drawing geom group "
+        f"{', '.join(map(str, groups))} (its collision geoms)")
+    return option
 
 
 class VideoWriter:
@@ -37,6 +70,7 @@ class VideoWriter:
         self.camera.distance = 1.3
         self.camera.elevation = -12
         self.camera.azimuth = 120
+        self.option = scene_option(model)
         self.frames = 0
         self.proc = subprocess.Popen(
             ["ffmpeg", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24",
@@ -48,7 +82,7 @@ class VideoWriter:
         """Render the current state of `sim` as one frame."""
         com = sim.data.subtree_com[sim.rm.base_body]
         self.camera.lookat[:] = [com[0], com[1], 0.15]
-        self.renderer.update_scene(sim.data, self.camera)
+        self.renderer.update_scene(sim.data, self.camera, scene_option=self.option)
         img = self.renderer.render()
         self.proc.stdin.write(np.ascontiguousarray(img).tobytes())
         self.frames += 1

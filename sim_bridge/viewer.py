@@ -7,6 +7,7 @@ def run_viewer(plan, perturb=None, config=None, robot=None):
     """Open the viewer on a balancing robot with `plan` armed; returns an exit code."""
     import mujoco.viewer
 
+    from sim_bridge.media import scene_option
     from sim_bridge.simulation import Mode, Simulation
 
     sim = Simulation(stand_height=plan.stand_height, perturb=perturb, config=config,
@@ -18,6 +19,8 @@ def run_viewer(plan, perturb=None, config=None, robot=None):
         keys.append(keycode)
 
     with mujoco.viewer.launch_passive(sim.model, sim.data, key_callback=on_key) as view:
+        with view.lock():
+            scene_option(sim.model, view.opt)     # a collision-only model: its geoms shown
         while view.is_running():
             t0 = time.perf_counter()
             while keys:
