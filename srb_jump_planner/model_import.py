@@ -18,7 +18,13 @@ loader added to it. No ROS here; MuJoCo is imported when a model is read.
   - the root link gets a free joint (the floating base);
   - every revolute, continuous or prismatic joint with an effort limit gets a motor whose
     ctrlrange is +-effort [N m];
-  - a floor plane, `floor`.
+  - collisions between the robot's own links switched off (a URDF has no collision filter,
+    and its link meshes overlap at the joints): the robot's geoms get conaffinity 0, so they
+    collide with the floor (contype and conaffinity 1) only;
+  - a floor plane, `floor`;
+  - a contact body (`body:` in the YAML) whose one collision geometry is a mesh, not a sphere
+    (URDF feet often are), gets a sphere instead: centred in the mesh's bounding box, its
+    radius the box's largest half-size.
   Each addition is printed once on stderr (`srb_jump_planner: ...`).
 
 Package search path (`package://PKG/rest` resolves to `<dir>/PKG/rest` in the first `dir`
@@ -35,6 +41,8 @@ import sys
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from .errors import ConfigError
 from .safe_io import MAX_MJCF_BYTES, check_mjcf, read_bounded, short
@@ -115,10 +123,11 @@ def resolve_uri(uri, base, extra=(), field="model"):
 
 # ---- the two formats ----------------------------------------------------------------------
 
-def load(model, folder, floor="", package_path=()):
+def load(model, folder, floor="", package_path=(), feet=()):
     """Compile the robot YAML's `model` (see the module docstring); ConfigError("model", ...).
 
-    floor: the YAML's floor geom name ("" finds the world's plane, or adds one).
+    floor: the YAML's floor geom name ("" finds the world's plane, or adds one). feet: the
+    bodies the YAML names as contacts (a URDF's mesh feet become spheres).
     """
     path = resolve_uri(model, folder, package_path).resolve()
     if not path.is_file():
@@ -130,14 +139,52 @@ def load(model, folder, floor="", package_path=()):
         check_mjcf(path, "model")
         spec, notes, urdf = _spec(lambda m: m.MjSpec.from_file(str(path)), path), [], ""
     floor_name = _floor(spec, floor, path, notes)
-    try:
-        compiled = spec.compile()
-    except ValueError as exc:
-        raise ConfigError("model", f"'{path.name}' does not compile: {exc}") from None
+    compiled = _compile(spec, path)
+    if urdf and _round_feet(spec, compiled, feet, notes):
+        compiled = _compile(spec, path)
     for line in notes:
         say(f"{path.name}: {line}")
     return LoadedModel(model=compiled, path=path, urdf_path=urdf, floor=floor_name,
                        notes=tuple(notes))
+
+
+def _compile(spec, path):
+    try:
+        return spec.compile()
+    except ValueError as exc:
+        raise ConfigError("model", f"'{path.name}' does not compile: {exc}") from None
+
+
+def _round_feet(spec, model, feet, notes):
+    """Replace the one colliding mesh of each foot body without a sphere by a sphere."""
+    import mujoco
+    changed = []
+    for name in feet:
+        b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+        if b < 0:
+            continue                    # mjcf.find_legs names the contact
+        ids = [g for g in range(model.ngeom) if model.geom_bodyid[g] == b
+               and (model.geom_contype[g] or model.geom_conaffinity[g])]
+        owned = [g for g in spec.body(name).geoms if g.contype or g.conaffinity]
+        if len(ids) != 1 or len(owned) != 1 or \
+                model.geom_type[ids[0]] != mujoco.mjtGeom.mjGEOM_MESH:
+            continue
+        g = ids[0]
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, model.geom_quat[g])
+        centre = model.geom_pos[g] + rot.reshape(3, 3) @ model.geom_aabb[g, :3]
+        radius = float(np.max(model.geom_aabb[g, 3:]))
+        geom = owned[0]
+        geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        geom.size = [radius, 0.0, 0.0]
+        geom.pos = centre
+        geom.quat = [1.0, 0.0, 0.0, 0.0]
+        geom.meshname = ""
+        changed.append(f"{name} (r = {radius * 1e3:.1f} mm)")
+    if changed:
+        notes.append(f"the foot meshes of {', '.join(changed)} replaced by spheres "
+                     f"(centred in each mesh's bounding box, radius its largest half-size)")
+    return bool(changed)
 
 
 def _spec(make, path):
@@ -225,6 +272,14 @@ def _urdf_spec(path, package_path):
     if not body.joints:
         body.add_freejoint()
         notes.append(f"free joint added to the root link '{body.name}' (the floating base)")
+    own = 0
+    for geom in spec.geoms:
+        if geom.conaffinity:
+            geom.conaffinity = 0
+            own += 1
+    if own:
+        notes.append(f"self-collision off: the {own} collision geoms collide with the floor "
+                     f"only (conaffinity 0)")
     names = {j.name for j in spec.joints}
     missing = [n for n in efforts if n not in names]
     if missing:

@@ -247,7 +247,8 @@ def _srb_from_model(data, contacts, folder):
         ("base", "the floating base body"), ("floor", "the floor geom"),
         ("keyframe", "a keyframe of the model"))}
     search = model_import.package_path_field(data.get("package_path"), folder)
-    loaded = model_import.load(raw, folder, floor=names["floor"], package_path=search)
+    loaded = model_import.load(raw, folder, floor=names["floor"], package_path=search,
+                               feet=[c.body for c in contacts if not c.geom])
     model = loaded.model
     base = mjcf.find_base(model, names["base"])
     mjcf.find_floor(model, loaded.floor)            # refused here, not in the simulator
