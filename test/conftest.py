@@ -41,7 +41,7 @@ _FILES = {
     "sim": (
         "test_custom_robot", "test_outputs", "test_plan_gate", "test_quadruped",
         "test_sim_balance", "test_sim_cli", "test_sim_jump", "test_sim_model", "test_sim_speed",
-        "test_sweep",
+        "test_stock_robots", "test_sweep",
         "test_sweep_orphans",
         "test_compiled_nlp",    # not a simulation, but as slow: it runs the C compiler
     ),

@@ -117,7 +117,7 @@ def random_posture(model, data, rng):
         data.qpos[model.jnt_qposadr[j]] = rng.uniform(lo, hi)
     data.qvel[:] = 0.0
     mujoco.mj_forward(model, data)
-    base = model.body(mjcf.BASE_BODY).id
+    base = mjcf.find_base(model)
     return data.xpos[base].copy(), data.xmat[base].reshape(3, 3).copy()
 
 

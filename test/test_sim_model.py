@@ -141,11 +141,10 @@ def _copy_biped(tmp_path, mutate):
 
 @pytest.mark.parametrize("mutate, field, words", [
     (lambda r, f: r.update(mass=12.0), "mass", "computed from the MJCF"),
-    (lambda r, f: r.update(model="missing.xml"), "model", "no such MJCF file"),
+    (lambda r, f: r.update(model="missing.xml"), "model", "no such model file"),
     (lambda r, f: r["contacts"][0].update(body="nose"), "contacts[0].body", "not a body"),
     (lambda r, f: r["contacts"][1].update(body="right_shin"), "contacts[1].body",
      "no colliding sphere"),
-    (lambda r, f: r.update(name="other"), "model", "is the model 'wheel_biped'"),
     (lambda r, f: (f / "model.xml").write_text("<mujoco><bad"), "model", "does not compile"),
     (lambda r, f: r["stand_height"].update(default=0.05, min=0.05), "stand_height",
      "not reachable"),
@@ -160,14 +159,15 @@ def test_bad_robot_folders_name_the_field(tmp_path, mutate, field, words):
 @pytest.mark.parametrize("name", ROBOTS)
 def test_the_mjcf_is_compiled_once_per_simulation(name, monkeypatch):
     from sim_bridge.simulation import Simulation
+    from srb_jump_planner import model_import
 
-    real, paths = mujoco.MjModel.from_xml_path, []
+    real, paths = model_import._compile, []
 
-    def counted(path, *args, **kwargs):
+    def counted(spec, path):
         paths.append(path)
-        return real(path, *args, **kwargs)
+        return real(spec, path)
 
-    monkeypatch.setattr(mujoco.MjModel, "from_xml_path", staticmethod(counted))
+    monkeypatch.setattr(model_import, "_compile", counted)
     sim = Simulation(robot=name)
     # Compiled by load_robot; the simulator's model is a copy, the controllers read the robot's.
     assert len(paths) == 1, paths
