@@ -209,7 +209,13 @@ def find_legs(model, contacts, base=""):
         chain = []
         b = body
         while b not in (base, 0):
+            if not model.body(b).name:
+                raise ConfigError(where, f"body #{b} of the leg of '{body_name}' has no name "
+                                  f"(plans and joint states name the leg's bodies and joints)")
             for j in range(model.body_jntadr[b], model.body_jntadr[b] + model.body_jntnum[b]):
+                if not model.joint(j).name:
+                    raise ConfigError(where, f"joint #{j} of the leg of '{body_name}' has no "
+                                      f"name (plans and joint states name the joints)")
                 if model.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
                     raise ConfigError(where, f"joint '{model.joint(j).name}' of the leg is "
                                       f"not a hinge")

@@ -205,8 +205,17 @@ def _floor(spec, name, path, notes):
         return planes[0].name if len(planes) == 1 else ""   # several: mjcf.find_floor refuses
     taken = {g.name for g in spec.geoms}
     floor = FLOOR if FLOOR not in taken else "srb_jump_floor"
+    # A checkered plane and a light from above, as Menagerie's scenes have them.
+    look = "srb_jump_floor"
+    spec.add_texture(name=look, type=mujoco.mjtTexture.mjTEXTURE_2D,
+                     builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, rgb1=[0.2, 0.3, 0.4],
+                     rgb2=[0.1, 0.2, 0.3], width=300, height=300)
+    material = spec.add_material(name=look, texrepeat=[5, 5], texuniform=True)
+    material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = look
+    spec.worldbody.add_light(pos=[0, 0, 1.5], dir=[0, 0, -1],
+                             type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
     spec.worldbody.add_geom(name=floor, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05],
-                            rgba=[0.35, 0.4, 0.45, 1.0])
+                            material=look)
     notes.append(f"no floor in the model: added the plane '{floor}' at z = 0")
     return floor
 
