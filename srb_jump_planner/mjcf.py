@@ -242,6 +242,13 @@ def find_legs(model, contacts, base=""):
                          wheel_actuator=act,
                          wheel_torque=float(np.max(np.abs(model.actuator_ctrlrange[act]))))
         acts = [_actuator_of(model, j) for j in chain]
+        for j, a in zip(chain + [wheel["wheel_joint"]], acts + [wheel["wheel_actuator"]]):
+            if a >= 0 and (model.actuator_biastype[a] != mujoco.mjtBias.mjBIAS_NONE
+                           or model.actuator_gaintype[a] != mujoco.mjtGain.mjGAIN_FIXED):
+                act = _name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+                raise ConfigError(where, f"the actuator '{act}' of joint "
+                                  f"'{model.joint(j).name}' is not a motor (a position or "
+                                  f"velocity servo); the controller commands torques")
         if not chain or min(acts) < 0:
             bare = [model.joint(j).name for j, a in zip(chain, acts) if a < 0]
             raise ConfigError(where, f"the leg of '{body_name}' needs motorised hinge joints"

@@ -305,3 +305,15 @@ def urdf_plans(go2_urdf):
 @pytest.mark.parametrize("jump", JUMPS)
 def test_the_urdf_go2_jumps(go2_urdf, urdf_plans, jump):
     _check(urdf_plans[jump], go2_urdf)
+
+
+def test_a_servo_on_a_leg_joint_is_refused(tmp_path):
+    folder = _folder(tmp_path)
+    text = (folder / "go2.xml").read_text()
+    (folder / "go2.xml").write_text(text.replace(
+        '<motor class="knee" name="FL_calf" joint="FL_calf_joint"/>',
+        '<position class="knee" name="FL_calf" joint="FL_calf_joint" kp="50"/>'))
+    with pytest.raises(ConfigError, match="'FL_calf' of joint 'FL_calf_joint' is not a motor") \
+            as info:
+        load_robot(str(folder))
+    assert info.value.field == "contacts[0].geom"
