@@ -317,3 +317,14 @@ def test_a_servo_on_a_leg_joint_is_refused(tmp_path):
             as info:
         load_robot(str(folder))
     assert info.value.field == "contacts[0].geom"
+
+
+def test_a_time_step_that_does_not_divide_the_control_tick_is_refused():
+    from sim_bridge.config import load_sim_config
+
+    cfg = load_sim_config()
+    assert cfg.timestep == 0.001 and cfg.with_(timestep=0.0005).timestep == 0.0005
+    with pytest.raises(ValueError, match="control_dt=0.001 is not a whole number"):
+        cfg.with_(timestep=0.0007)
+    with pytest.raises(ValueError, match="timestep=0.005 outside"):
+        cfg.with_(timestep=0.005)
