@@ -22,6 +22,10 @@ loader added to it. No ROS here; MuJoCo is imported when a model is read.
     and its link meshes overlap at the joints): the robot's geoms get conaffinity 0, so they
     collide with the floor (contype and conaffinity 1) only;
   - a floor plane, `floor`;
+  - the joints' armature (reflected rotor inertia [kg m^2], which URDF cannot carry) from
+    the YAML's `armature` (joint name or fnmatch pattern -> value, first match wins); without
+    it the legs are lighter than the motors make them (the quadruped's twin then overshoots
+    its apex by 13 %);
   - a contact body (`body:` in the YAML) whose one collision geometry is a mesh, not a sphere
     (URDF feet often are), gets a sphere instead: centred in the mesh's bounding box, its
     radius the box's largest half-size.
@@ -123,19 +127,42 @@ def resolve_uri(uri, base, extra=(), field="model"):
 
 # ---- the two formats ----------------------------------------------------------------------
 
-def load(model, folder, floor="", package_path=(), feet=()):
+def armature_field(value):
+    """The robot YAML's `armature` mapping {joint name or pattern: kg m^2}, checked."""
+    if value is None:
+        return {}
+    if not isinstance(value, dict) or not value:
+        raise ConfigError("armature", "expected a mapping of joint names (or patterns such as "
+                          "'*_knee') to the reflected rotor inertia [kg m^2]")
+    out = {}
+    for key, v in value.items():
+        if not isinstance(key, str) or isinstance(v, bool) or not isinstance(v, (int, float)) \
+                or not 0.0 <= v <= 10.0:
+            raise ConfigError(f"armature.{str(key)[:80]}", f"{short(v)} is not an inertia in "
+                              f"[0, 10] kg m^2")
+        out[key] = float(v)
+    return out
+
+
+def load(model, folder, floor="", package_path=(), feet=(), armature=None):
     """Compile the robot YAML's `model` (see the module docstring); ConfigError("model", ...).
 
     floor: the YAML's floor geom name ("" finds the world's plane, or adds one). feet: the
-    bodies the YAML names as contacts (a URDF's mesh feet become spheres).
+    bodies the YAML names as contacts (a URDF's mesh feet become spheres). armature:
+    {joint or pattern: kg m^2} for a URDF (`armature_field`); refused for an MJCF, which sets
+    its joints' armature itself.
     """
     path = resolve_uri(model, folder, package_path).resolve()
     if not path.is_file():
         raise ConfigError("model", f"no such model file '{path}'")
     if path.suffix.lower() == ".urdf":
         spec, notes = _urdf_spec(path, package_path)
+        _armature(spec, armature or {}, notes)
         urdf = str(path)
     else:
+        if armature:
+            raise ConfigError("armature", "applies to URDF models only: an MJCF model sets "
+                              "<joint armature=...> itself")
         check_mjcf(path, "model")
         spec, notes, urdf = _spec(lambda m: m.MjSpec.from_file(str(path)), path), [], ""
     floor_name = _floor(spec, floor, path, notes)
@@ -146,6 +173,25 @@ def load(model, folder, floor="", package_path=(), feet=()):
         say(f"{path.name}: {line}")
     return LoadedModel(model=compiled, path=path, urdf_path=urdf, floor=floor_name,
                        notes=tuple(notes))
+
+
+def _armature(spec, table, notes):
+    """Set each hinge's armature from the first pattern of `table` that matches its name."""
+    import fnmatch
+    if not table:
+        return
+    used, done = set(), []
+    for joint in spec.joints:
+        for pattern, value in table.items():
+            if fnmatch.fnmatchcase(joint.name, pattern):
+                joint.armature = value
+                used.add(pattern)
+                done.append(joint.name)
+                break
+    unused = [p for p in table if p not in used]
+    if unused:
+        raise ConfigError(f"armature.{unused[0][:80]}", "matches no joint of the model")
+    notes.append(f"armature of {len(done)} joints from robot.yaml `armature`")
 
 
 def _compile(spec, path):

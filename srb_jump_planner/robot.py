@@ -248,7 +248,8 @@ def _srb_from_model(data, contacts, folder):
         ("keyframe", "a keyframe of the model"))}
     search = model_import.package_path_field(data.get("package_path"), folder)
     loaded = model_import.load(raw, folder, floor=names["floor"], package_path=search,
-                               feet=[c.body for c in contacts if not c.geom])
+                               feet=[c.body for c in contacts if not c.geom],
+                               armature=model_import.armature_field(data.get("armature")))
     model = loaded.model
     base = mjcf.find_base(model, names["base"])
     mjcf.find_floor(model, loaded.floor)            # refused here, not in the simulator

@@ -6,7 +6,9 @@ names the foot geoms and a sim.yaml (one push gain). It loads as `scene.xml` (th
 robot.yaml) and as `go2.xml` (the loader adds the floor). config/robots/go2_urdf is the Go2 of
 the `example-robot-data` package, read in place through `package://`. Each plans and jumps
 vertically 0.10 m and forward 0.30 m (0.10 m high): touchdown within 2 cm of the plan's, apex
-within 5 %. The loader's checks and additions are tested on small models made here.
+within 5 %. A URDF folder (model.urdf + robot.yaml) of the shipped quadruped, written here,
+plans and jumps like its MJCF twin. The loader's checks and additions are tested on small
+models made here.
 """
 
 import shutil
@@ -328,3 +330,100 @@ def test_a_time_step_that_does_not_divide_the_control_tick_is_refused():
         cfg.with_(timestep=0.0007)
     with pytest.raises(ValueError, match="timestep=0.005 outside"):
         cfg.with_(timestep=0.005)
+
+
+# ---- a URDF folder: the quadruped's twin -------------------------------------------------
+
+def _urdf_of(model):
+    """The URDF of a compiled MJCF robot, written here as a user would.
+
+    Links with their inertia, hinges as revolute joints (limits, effort = motor ctrlrange,
+    damping), the colliding spheres and boxes; armature has no place in URDF.
+    """
+    from scipy.spatial.transform import Rotation
+
+    def origin(pos, quat):
+        rpy = Rotation.from_quat([*quat[1:], quat[0]]).as_euler("xyz")
+        return (f'<origin xyz="{" ".join(f"{v:.9g}" for v in pos)}" '
+                f'rpy="{" ".join(f"{v:.9g}" for v in rpy)}"/>')
+
+    motor = {int(model.actuator_trnid[a, 0]): a for a in range(model.nu)}
+    out = [f'<robot name="{model.body(1).name}_twin">']
+    for b in range(1, model.nbody):
+        out.append(f'<link name="{model.body(b).name}"><inertial>'
+                   f'{origin(model.body_ipos[b], model.body_iquat[b])}'
+                   f'<mass value="{model.body_mass[b]:.9g}"/>'
+                   f'<inertia ixx="{model.body_inertia[b, 0]:.9g}" iyy="'
+                   f'{model.body_inertia[b, 1]:.9g}" izz="{model.body_inertia[b, 2]:.9g}" '
+                   f'ixy="0" ixz="0" iyz="0"/></inertial>')
+        for g in range(model.ngeom):
+            if model.geom_bodyid[g] != b or not (model.geom_contype[g] or
+                                                   model.geom_conaffinity[g]):
+                continue
+            size = model.geom_size[g]
+            shape = (f'<sphere radius="{size[0]:.9g}"/>'
+                     if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE else
+                     f'<box size="{" ".join(f"{2 * v:.9g}" for v in size)}"/>')
+            out.append(f'<collision>{origin(model.geom_pos[g], model.geom_quat[g])}'
+                       f'<geometry>{shape}</geometry></collision>')
+        out.append("</link>")
+    for b in range(2, model.nbody):
+        parent = model.body(int(model.body_parentid[b])).name
+        head = (f'<parent link="{parent}"/><child link="{model.body(b).name}"/>'
+                f'{origin(model.body_pos[b], model.body_quat[b])}')
+        if model.body_jntnum[b]:
+            j = int(model.body_jntadr[b])
+            lo, hi = model.jnt_range[j]
+            effort = float(np.max(np.abs(model.actuator_ctrlrange[motor[j]])))
+            out.append(f'<joint name="{model.joint(j).name}" type="revolute">{head}'
+                       f'<axis xyz="{" ".join(f"{v:.9g}" for v in model.jnt_axis[j])}"/>'
+                       f'<limit lower="{lo:.9g}" upper="{hi:.9g}" effort="{effort:.9g}" '
+                       f'velocity="30"/><dynamics damping="{model.dof_damping[j + 5]:.9g}"/>'
+                       f'</joint>')
+        else:
+            out.append(f'<joint name="{model.body(b).name}_fixed" type="fixed">{head}</joint>')
+    return "\n".join(out + ["</robot>"]) + "\n"
+
+
+@pytest.fixture(scope="module")
+def quadruped_twin(tmp_path_factory):
+    """A URDF robot folder, model.urdf + robot.yaml, of the shipped quadruped."""
+    from srb_jump_planner.resources import config_path
+
+    folder = tmp_path_factory.mktemp("twin") / "quadruped_urdf"
+    folder.mkdir()
+    (folder / "model.urdf").write_text(_urdf_of(load_robot("quadruped").mj_model))
+    raw = yaml.safe_load(config_path("robots", "quadruped", "robot.yaml").read_text())
+    # URDF has no rotor inertia: robot.yaml gives the MJCF's (config/robots/quadruped).
+    raw.update(name="quadruped_urdf", model="model.urdf",
+               armature={"*_knee": 0.005, "*_abad": 0.0022, "*_hip": 0.0022})
+    (folder / "robot.yaml").write_text(yaml.safe_dump(raw))
+    return folder
+
+
+def test_a_urdf_folder_plans_and_jumps_like_its_mjcf_twin(quadruped_twin):
+    mjcf, urdf = load_robot("quadruped"), load_robot(str(quadruped_twin))
+    assert urdf.urdf_path == str(quadruped_twin / "model.urdf")
+    np.testing.assert_allclose(urdf.mj_model.dof_armature, mjcf.mj_model.dof_armature)
+    assert urdf.mass == pytest.approx(mjcf.mass, rel=1e-9)
+    np.testing.assert_allclose(urdf.inertia_matrix, mjcf.inertia_matrix, atol=1e-6)
+    results = []
+    for robot in (mjcf, urdf):
+        planner = JumpPlanner(robot, load_planner_config())
+        plan = planner.solve(planner.create_spec(height=0.12))
+        results.append(_check(plan, robot))
+    assert results[1].achieved_apex == pytest.approx(results[0].achieved_apex, abs=0.005)
+
+
+def test_armature_is_for_urdf_models_and_must_match(quadruped_twin, tmp_path):
+    with pytest.raises(ConfigError, match="URDF models only") as info:
+        load_robot(str(_folder(tmp_path, armature={"*": 0.01})))
+    assert info.value.field == "armature"
+    folder = tmp_path / "twin"
+    shutil.copytree(quadruped_twin, folder)
+    raw = yaml.safe_load((folder / "robot.yaml").read_text())
+    raw["armature"]["*_ankle"] = 0.001
+    (folder / "robot.yaml").write_text(yaml.safe_dump(raw))
+    with pytest.raises(ConfigError, match="matches no joint") as info:
+        load_robot(str(folder))
+    assert info.value.field == "armature.*_ankle"
