@@ -6,7 +6,8 @@
 # Idempotent: a step whose inputs did not change is skipped.
 set -euo pipefail
 
-ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+# The real checkout, also when run through a link to tools/ (or to this script).
+ROOT="$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")/.." && pwd)"
 VENV="$ROOT/.venv"
 PY="${PYTHON:-python3.11}"
 STAMPS="$VENV/.stamps"
@@ -79,7 +80,7 @@ fi
 # 5. This package, editable. setup.cfg sends its scripts to lib/srb_jump_planner (where
 #    `ros2 run` looks); link them into bin/ as well.
 SITE="$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
-scripts=(planner_node sim_node keyboard_teleop srb-jump)
+scripts=(planner_node sim_node keyboard_teleop foxglove_server srb-jump)
 missing_script=0
 for script in "${scripts[@]}"; do
   [[ -x "$VENV/lib/srb_jump_planner/$script" ]] || missing_script=1
