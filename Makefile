@@ -44,6 +44,7 @@ bench: setup
 	ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-44} $(PYTHON) bench/ros_bench.py
 	$(PYTHON) bench/envelope.py --perturbed
 	$(PYTHON) bench/quadruped_bench.py
+	$(PYTHON) bench/stock_robots.py
 	$(PYTHON) bench/sweep_bench.py
 
 lint: setup
