@@ -14,13 +14,14 @@ later, as a late ROS subscriber would get it.
 Message times (the log time Foxglove plots against) follow /clock once it runs, so a view of
 the simulation shares its time base; before that they are wall time. The server's time (the
 Foxglove "Time" capability) follows /clock as well. `package://` and `file://` mesh URIs in the
-robot description are served from the ament index (`AMENT_PREFIX_PATH`), so a URDF that names
-meshes shows them.
+robot description are served from where the robot loader finds packages (the ament index, pip's
+cmeel prefix, `$SRB_JUMP_PACKAGE_PATH`), so a URDF that names meshes shows them.
 
 The server listens on 127.0.0.1 unless `host` says otherwise.
 """
 
 import os
+import re
 import threading
 import time
 from pathlib import Path
@@ -95,12 +96,22 @@ def ros2msg_schema(type_name, share_dirs=None):
     return "\n".join(part.rstrip("\n") for part in parts) + "\n"
 
 
-def resolve_asset(uri, share_dirs=None):
-    """The bytes a `package://pkg/rel` or `file:///abs` URI names, or None."""
-    share_dirs = _share_dirs() if share_dirs is None else share_dirs
+def resolve_asset(uri, share_dirs=None, files=()):
+    """The bytes a `package://pkg/rel` or `file:///abs` URI names, or None.
+
+    A `file://` URI is served only when it is in `files` (the URIs the robot description
+    names): the server must not read any file a client asks for.
+
+    Packages are looked for where the robot loader looks for them (`$SRB_JUMP_PACKAGE_PATH`,
+    the ament index, pip's cmeel prefix: srb_jump_planner.model_import.package_dirs).
+    """
+    if share_dirs is None:
+        from srb_jump_planner.model_import import package_dirs
+
+        share_dirs = package_dirs()
     if uri.startswith("file://"):
         path = Path(uri[len("file://"):])
-        return path.read_bytes() if path.is_file() else None
+        return path.read_bytes() if uri in files and path.is_file() else None
     if not uri.startswith("package://"):
         return None
     package, _, rel = uri[len("package://"):].partition("/")
@@ -133,15 +144,17 @@ def make_node(host=None, port=None):
             self.channels = {}      # topic -> foxglove Channel
             self.latched = {}       # channel id -> last (bytes, log_time) of a latched topic
             self.skipped = set()    # topics whose definitions are not installed
-            self.subscriptions_ = []
+            self.served = {}        # topic -> (its subscription, transient_local?)
             self.clock_ns = None
             self.resend = set()     # latched channels a client subscribed to since the last tick
+            self.description_files = frozenset()   # the file:// URIs /robot_description names
             self.last_time_sent = 0.0
             self.lock = threading.Lock()
             self.server = foxglove.start_server(
                 name="srb_jump_planner", host=self.host, port=self.port,
                 capabilities=[Capability.Time], supported_encodings=["cdr"],
-                server_listener=self, asset_handler=resolve_asset)
+                server_listener=self,
+                asset_handler=lambda uri: resolve_asset(uri, files=self.description_files))
             self.Channel, self.Schema = Channel, Schema
             self.qos = {
                 True: QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
@@ -184,36 +197,63 @@ def make_node(host=None, port=None):
             return self.clock_ns if self.clock_ns is not None else time.time_ns()
 
         def discover(self):
+            """Serve the topics that have publishers; a topic's QoS follows its publishers.
+
+            A topic seen with subscribers only is left for a later round: its publishers'
+            durability is not known yet. A topic first served volatile whose publisher turns
+            out transient_local (one that appeared later) is subscribed again, transient_local,
+            so its last message is not missed.
+            """
             for topic, types in self.get_topic_names_and_types():
-                if topic in self.channels or topic in self.skipped or len(types) != 1:
+                if topic in self.skipped or len(types) != 1:
                     continue
-                try:
-                    schema = ros2msg_schema(types[0])
-                except LookupError as exc:
-                    self.skipped.add(topic)
-                    self.get_logger().info(f"not serving {topic}: {exc}")
+                publishers = self.get_publishers_info_by_topic(topic)
+                if not publishers:
                     continue
                 latched = any(info.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                              for info in self.get_publishers_info_by_topic(topic))
-                channel = self.Channel(topic, message_encoding="cdr", schema=self.Schema(
-                    name=types[0], encoding="ros2msg", data=schema.encode()))
-                self.channels[topic] = channel
-                self.subscriptions_.append(self.create_subscription(
+                              for info in publishers)
+                served = self.served.get(topic)
+                if served is not None and (served[1] or not latched):
+                    continue
+                if served is None:
+                    try:
+                        schema = ros2msg_schema(types[0])
+                    except LookupError as exc:
+                        self.skipped.add(topic)
+                        self.get_logger().info(f"not serving {topic}: {exc}")
+                        continue
+                    self.channels[topic] = self.Channel(
+                        topic, message_encoding="cdr", schema=self.Schema(
+                            name=types[0], encoding="ros2msg", data=schema.encode()))
+                else:
+                    self.destroy_subscription(served[0])
+                channel = self.channels[topic]
+                subscription = self.create_subscription(
                     _msg_class(types[0]), topic, self._forward(channel, latched, topic),
-                    self.qos[latched], raw=True))
+                    self.qos[latched], raw=True)
+                self.served[topic] = (subscription, latched)
 
         def _forward(self, channel, latched, topic):
-            is_clock = topic == "/clock"
+            is_clock, is_description = topic == "/clock", topic == "/robot_description"
 
             def forward(data):
                 if is_clock:
                     self._on_clock(data)
+                if is_description:
+                    self._on_description(data)
                 when = self.log_time()
                 if latched:
                     with self.lock:
                         self.latched[channel.id()] = (data, when)
                 channel.log(data, log_time=when)
             return forward
+
+        def _on_description(self, data):
+            from rclpy.serialization import deserialize_message
+            from std_msgs.msg import String
+
+            text = deserialize_message(data, String).data
+            self.description_files = frozenset(re.findall(r"file://[^\"'<>\s]+", text))
 
         def _on_clock(self, data):
             from rclpy.serialization import deserialize_message

@@ -186,6 +186,22 @@ def test_assets_are_served_from_package_share_folders_only(tmp_path):
     assert resolve_asset("package://robot/../../secret", [share]) is None
     assert resolve_asset("package://other/x.stl", [share]) is None
     assert resolve_asset("http://example.com/x.stl", [share]) is None
+    # A file:// URI only when the robot description names it.
+    secret = f"file://{tmp_path / 'secret'}"
+    assert resolve_asset(secret, [share]) is None
+    assert resolve_asset(secret, [share], files={secret}) == b"no"
+
+
+def test_a_urdf_robots_package_meshes_are_found_where_the_loader_finds_them():
+    pytest.importorskip("cmeel", reason="example-robot-data (pip) is not installed")
+    from srb_jump_planner.model_import import package_dirs
+
+    urdf = next((d / "example-robot-data" / "robots" / "go2_description" / "urdf" / "go2.urdf"
+                 for d in package_dirs() if (d / "example-robot-data").is_dir()), None)
+    if urdf is None:
+        pytest.skip("example-robot-data (pip) is not installed")
+    uris = set(re.findall(r'package://[^"]+', urdf.read_text()))
+    assert uris and all(resolve_asset(uri) for uri in uris)
 
 
 def test_a_port_out_of_range_is_refused_with_the_field(ros_env):

@@ -34,7 +34,8 @@ RESULTS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 SIM = ["-m", "srb_jump_ros.sim_node"]
 PLANNER = ["-m", "srb_jump_ros.planner_node", "--ros-args", "-p", "use_sim_time:=true"]
 STAMPED = {"/odom": Odometry, "/joint_states": JointState, "/tf": TFMessage,
-           "/sim/contact_forces": ContactForces, "/sim/status": SimStatus}
+           "/sim/contact_forces": ContactForces, "/sim/status": SimStatus,
+           "/sim/reference": Odometry, "/sim/planned_forces": ContactForces}
 LATCHED_STAMPED = {"/jump_trajectory": JumpTrajectory, "/jump_markers": MarkerArray,
                    "/jump_joint_trajectory": JointTrajectory}
 
@@ -198,6 +199,16 @@ def test_every_stamp_is_simulation_time_through_a_jump(system):
                if m.mode == "PUSH")
     during = [p for t, p in listen.plan_track if push <= t < seconds(result.header.stamp)]
     assert len(during) > 50 and np.ptp(np.array(during), axis=0).max() < 1e-12
+    # The plan at the simulator's clock, where it runs: it starts at the CoM and rises as
+    # planned; its forces carry the weight at the start of the push.
+    refs = listen.messages["/sim/reference"]
+    assert len(refs) > 30
+    z = np.array([r.pose.pose.position.z for r in refs])
+    assert abs(z.max() - z[0] - 0.10) < 0.005, (z[0], z.max())
+    assert abs(z[0] - start.xyz[2]) < 0.005
+    push_forces = listen.messages["/sim/planned_forces"][0]
+    assert list(push_forces.contact_names) == ["left_wheel", "right_wheel"]
+    assert sum(f.z for f in push_forces.forces) > 50.0
     spin_until(ex, lambda: False, 0.3)
     for topic, pairs in listen.stamps.items():
         assert pairs, f"no stamped message on {topic} while /clock ran"

@@ -110,6 +110,7 @@ def test_readme_block_runs_as_printed(block, workdir, ros_domain_module):
     if lang == "c":
         name = re.match(r"/\* (\S+\.c)", code)
         assert name, f"block {i}: a C block starts with a comment naming its file"
+        (workdir / name[1]).parent.mkdir(parents=True, exist_ok=True)
         (workdir / name[1]).write_text(code)
         return
     log_path = workdir / f"block-{i:02d}.log"
