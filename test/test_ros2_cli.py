@@ -331,6 +331,6 @@ def test_a_recorder_that_cannot_start_stops_the_launch_with_its_reason(cli_env, 
         except subprocess.TimeoutExpired:
             pytest.fail("the nodes kept running without their recorder:\n" + log.read_text())
     text = log.read_text()
-    assert "exists already" in text and "the recorder ended" in text, text
+    assert "exists already" in text and "shutting down launched system" in text, text
     assert group_gone(proc.pid), text
     assert rc is not None
