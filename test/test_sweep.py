@@ -127,8 +127,8 @@ def test_reproduction_command_names_every_setting():
     cmd = case.reproduce()
     assert cmd.startswith("srb-jump plan --robot wheel_biped --config /tmp/p.yaml --height 0.1 "
                           "--forward 0.2 ")
-    assert f"--out case-{case.case_id}.json && srb-jump sim --plan case-{case.case_id}.json " \
-           "--robot wheel_biped " in cmd
+    plan = f"out/case-{case.case_id}.json"
+    assert f"--out {plan} && srb-jump sim --plan {plan} --robot wheel_biped " in cmd
     assert cmd.endswith("--stand-time 0.3 --settle-time 0.0 --config '/tmp/x y.yaml'")
 
 
@@ -418,12 +418,12 @@ def test_reproduction_commands_reproduce_the_failures(tmp_path):
     assert result["planned_apex"] == pytest.approx(sim_fail["planned_apex"], rel=1e-9)
     for key in ("achieved_apex", "landing_error", "max_abs_pitch"):   # OSQP round-off
         assert result[key] == pytest.approx(sim_fail[key], rel=1e-4, abs=1e-6), key
-    assert (work / f"case-{sim_fail['case_id']}.json").exists()
+    assert (work / "out" / f"case-{sim_fail['case_id']}.json").exists()
     done = subprocess.run(["bash", "-c", plan_fail["reproduce"]], capture_output=True,
                           text=True, env=env(), cwd=work, timeout=120)
     assert done.returncode == 2
     assert plan_fail["plan_error"].split(" = ")[0] in done.stderr
-    assert not (work / f"case-{plan_fail['case_id']}.json").exists()
+    assert not (work / "out" / f"case-{plan_fail['case_id']}.json").exists()
     assert math.isclose(sim_fail["planned_apex"], 0.10, abs_tol=1e-6)
 
 

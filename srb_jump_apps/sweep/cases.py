@@ -135,7 +135,7 @@ class Case:
 
     def reproduce(self, plan_path=None):
         """The shell command that plans and simulates this case alone, as the sweep did."""
-        plan_path = plan_path or f"case-{self.case_id}.json"
+        plan_path = plan_path or f"out/case-{self.case_id}.json"
         q = self.request
         plan = ["srb-jump", "plan", "--robot", self.robot]
         if self.planner_config:
