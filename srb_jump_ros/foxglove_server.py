@@ -215,13 +215,14 @@ def make_node(host=None, port=None):
                 served = self.served.get(topic)
                 if served is not None and (served[1] or not latched):
                     continue
+                try:
+                    kind = _msg_class(types[0])
+                    schema = ros2msg_schema(types[0]) if served is None else None
+                except (LookupError, ImportError, ValueError, AttributeError) as exc:
+                    self.skipped.add(topic)
+                    self.get_logger().info(f"not serving {topic}: {exc}")
+                    continue
                 if served is None:
-                    try:
-                        schema = ros2msg_schema(types[0])
-                    except LookupError as exc:
-                        self.skipped.add(topic)
-                        self.get_logger().info(f"not serving {topic}: {exc}")
-                        continue
                     self.channels[topic] = self.Channel(
                         topic, message_encoding="cdr", schema=self.Schema(
                             name=types[0], encoding="ros2msg", data=schema.encode()))
@@ -229,8 +230,8 @@ def make_node(host=None, port=None):
                     self.destroy_subscription(served[0])
                 channel = self.channels[topic]
                 subscription = self.create_subscription(
-                    _msg_class(types[0]), topic, self._forward(channel, latched, topic),
-                    self.qos[latched], raw=True)
+                    kind, topic, self._forward(channel, latched, topic), self.qos[latched],
+                    raw=True)
                 self.served[topic] = (subscription, latched)
 
         def _forward(self, channel, latched, topic):

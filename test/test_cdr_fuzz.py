@@ -95,7 +95,7 @@ def _loaded_library(name):
 class RawWriter:
     """A DDS writer on the exact DDS topic `dds_topic` (no ROS prefix) that writes any bytes."""
 
-    def __init__(self, node, msg_type, dds_topic, depth=100):
+    def __init__(self, node, msg_type, dds_topic, depth=100, latched=False):
         check_for_type_support(msg_type)
         capsule = msg_type._TYPE_SUPPORT
         api = ctypes.pythonapi
@@ -118,9 +118,10 @@ class RawWriter:
         rmw.rmw_publisher_count_matched_subscriptions.argtypes = [
             ctypes.c_void_p, ctypes.POINTER(ctypes.c_size_t)]
         self.rmw_node = rcl.rcl_node_get_rmw_handle(node.handle.pointer)
-        # keep last, reliable, volatile, automatic liveliness; avoid: the topic name as given
-        qos = _Qos(history=1, depth=depth, reliability=1, durability=2, liveliness=1,
-                   avoid_ros_namespace_conventions=True)
+        # keep last, reliable, volatile (transient_local if latched), automatic liveliness;
+        # avoid: the topic name as given
+        qos = _Qos(history=1, depth=depth, reliability=1, durability=1 if latched else 2,
+                   liveliness=1, avoid_ros_namespace_conventions=True)
         self.handle = rmw.rmw_create_publisher(self.rmw_node, type_support, dds_topic.encode(),
                                                ctypes.byref(qos),
                                                ctypes.byref(_PublisherOptions()))

@@ -222,3 +222,44 @@ def test_layout_is_current_and_names_only_topics_the_nodes_publish(system):
     assert {"/robot_description", "/jump_markers", "/odom", "/sim/reference"} <= named
     served = set(system["fox"].topics())
     assert named <= served, named - served
+
+
+def test_the_server_survives_any_bytes_on_the_topics_it_decodes(ros_env, ros_domain, tmp_path):
+    """/clock and /robot_description are the two it reads; everything else it only forwards."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    from test_cdr_fuzz import RawWriter, corpus, send
+
+    port = free_port()
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    with ros_process(["-m", "srb_jump_ros.foxglove_server", "--ros-args", "-p",
+                      f"port:={port}"], ros_env, tmp_path / "foxglove.log") as server, \
+            ros_node("foxglove_fuzz", ros_domain) as (node, executor):
+        clock = node.create_publisher(Clock, "/clock", 10)
+        description = node.create_publisher(String, "/robot_description", latched)
+        description.publish(String(data="<robot name='r'/>"))
+        clock.publish(Clock())
+        fox = FoxgloveClient(port)
+        try:
+            assert fox.pump(lambda: "/robot_description" in fox.messages, 30), \
+                (tmp_path / "foxglove.log").read_text()
+            for topic, kind, valid, latch in (
+                    ("clock", Clock, serialize_message(Clock()), False),
+                    ("robot_description", String, serialize_message(String(data="<robot/>")),
+                     True)):
+                with RawWriter(node, kind, f"rt/{topic}", latched=latch) as writer:
+                    writer.wait_matched()
+                    send(writer.publish, corpus(valid, n=200, oversized=(1 << 20,)))
+            executor.spin_once(timeout_sec=0.5)
+            assert server.poll() is None, (tmp_path / "foxglove.log").read_text()
+            # Still serving: a new clock reaches the client, with the server's time.
+            msg = Clock()
+            msg.clock.sec = 42
+            fox.times.clear()
+            clock.publish(msg)
+            assert fox.pump(lambda: 42_000_000_000 in fox.times, 10), fox.times[-5:]
+        finally:
+            fox.close()
+    assert "Traceback" not in (tmp_path / "foxglove.log").read_text()
