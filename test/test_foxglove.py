@@ -220,8 +220,8 @@ def test_layout_is_current_and_names_only_topics_the_nodes_publish(system):
     text = (root / "config" / "foxglove_layout.json").read_text()
     named = set(re.findall(r'"(/[a-z_/]+)(?:[.\[][^"]*)?"', text))
     assert {"/robot_description", "/jump_markers", "/odom", "/sim/reference"} <= named
-    served = set(system["fox"].topics())
-    assert named <= served, named - served
+    fox = system["fox"]
+    assert fox.pump(lambda: named <= set(fox.topics()), 30), named - set(fox.topics())
 
 
 def test_the_server_survives_any_bytes_on_the_topics_it_decodes(ros_env, ros_domain, tmp_path):

@@ -180,6 +180,11 @@ def test_every_stamp_is_simulation_time_through_a_jump(system):
     assert spin_until(ex, lambda: listen.clock is not None and listen.clock > 0.5
                       and listen.messages["/sim/status"] and trigger.get_subscription_count(),
                       60, sim), (s["logs"] / "sim.log").read_text()
+    # The planner stamps 0 until its own /clock subscription has heard the simulator (a
+    # loaded machine can take a while to match it): dry runs until it has.
+    assert spin_until(ex, lambda: seconds(call_service(
+        ex, s["client"], PlanJump.Request(height=0.10, dry_run=True, return_trajectory=False),
+        60, s["planner"]).trajectory.header.stamp) > 0, 30, s["planner"])
     response = call_service(ex, s["client"], PlanJump.Request(height=0.10), 60, s["planner"])
     assert response.success, response.message
     plan_id = response.trajectory.plan_id
