@@ -1,7 +1,5 @@
 """Fall detection: excess tilt, or the base touching the ground."""
 
-import numpy as np
-
 
 class FallDetector:
     """A fall is |roll| or |pitch| beyond the limit (a larger one in the air) or base contact.
@@ -12,8 +10,7 @@ class FallDetector:
 
     def __init__(self, config, rm):
         self.cfg = config
-        self.is_base = np.zeros(rm.model.ngeom, dtype=bool)
-        self.is_base[list(rm.base_geoms)] = True
+        self.base_geoms = frozenset(int(g) for g in rm.base_geoms)
         self.floor_geom = int(rm.floor_geom)
 
     def check(self, euler, data, in_flight):
@@ -23,9 +20,9 @@ class FallDetector:
         if abs(euler[0]) > tilt or abs(euler[1]) > tilt:
             return f"tilt roll={euler[0]:.2f} pitch={euler[1]:.2f} rad"
         if data.ncon:
-            pairs = data.contact.geom
-            floor = pairs == self.floor_geom
-            base = self.is_base[pairs]
-            if np.any((floor[:, 0] & base[:, 1]) | (floor[:, 1] & base[:, 0])):
-                return "base touched the ground"
+            # A handful of contacts per tick: plain Python beats NumPy's per-call overhead.
+            floor, base = self.floor_geom, self.base_geoms
+            for a, b in data.contact.geom.tolist():
+                if (a == floor and b in base) or (b == floor and a in base):
+                    return "base touched the ground"
         return ""
