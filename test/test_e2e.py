@@ -232,8 +232,21 @@ def test_command_line_call_and_trigger(system, ros_env_module, tmp_path):
     assert len(huge.stderr) < 400, huge.stderr
 
     assert spin_until(ex, lambda: system["status"][-1].armed_plan_id == plan["plan_id"], 30)
-    trig = subprocess.run(cli + ["trigger"], env=ros_env, capture_output=True, text=True,
-                          timeout=120)
+    trig = subprocess.run(cli + ["trigger", "--wait"], env=ros_env, capture_output=True,
+                          text=True, timeout=120)
     assert trig.returncode == 0, trig.stderr
     assert spin_until(ex, lambda: results, 60, system["sim"])
     assert results[0].plan_id == plan["plan_id"] and results[0].success
+    # --wait printed this jump's result, not an older one the topic keeps.
+    assert f"jump {plan['plan_id']}: success, rise {results[0].achieved_apex:.3f} m" \
+        in trig.stdout, trig.stdout
+
+    # With nothing armed the simulator ignores a trigger, and --wait says so at once.
+    reset = system["node"].create_client(Trigger, "/sim/reset")
+    assert call_service(ex, reset, Trigger.Request(), 20, system["sim"]).success
+    start = time.monotonic()
+    idle = subprocess.run(cli + ["trigger", "--wait"], env=ros_env, capture_output=True,
+                          text=True, timeout=120)
+    assert idle.returncode == 2 and "ignored the trigger: no plan was armed" in idle.stderr, \
+        idle.stderr
+    assert time.monotonic() - start < 20
