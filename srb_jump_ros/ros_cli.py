@@ -11,6 +11,7 @@ spins late kept only 10 of 25 answers (its response reader). Keep-all on both si
 one of 4000 (8 x 500) answered. planner_node serves with keep-all; the client side is here.
 """
 
+import math
 import time
 
 from srb_jump_apps.process import CliError
@@ -237,7 +238,7 @@ def trigger(args):
     r = new[0]
     print(f"jump {r.plan_id}: {'success' if r.success else 'FAILED'}, rise {r.achieved_apex:.3f} m "
           f"(planned {r.planned_apex:.3f}), landing error {100 * r.landing_error:.1f} cm, "
-          f"largest pitch {r.max_abs_pitch * 57.29578:.1f} deg{', fell' if r.fell else ''}")
+          f"largest pitch {math.degrees(r.max_abs_pitch):.1f} deg{', fell' if r.fell else ''}")
     return 0 if r.success else 1
 
 
