@@ -19,6 +19,7 @@ The executor is guard.GuardedExecutor: a sample, request or callback that fails 
 on: a bad sample, even one latched on a topic, cannot end it or make it deaf.
 """
 
+import gc
 import importlib
 import sys
 
@@ -57,6 +58,10 @@ def run_node(name, make_node, run=None, args=None):
                         print(f"{name}: error: {exc}", file=sys.stderr)
                         status = 1
                 else:
+                    # The start-up's objects (MuJoCo, numba, CasADi, about 150 000) out of the
+                    # collector: a full collection over them pauses the process for about
+                    # 110 ms, which sim_node's pacer counts as a stall and drops.
+                    gc.freeze()
                     refusals = getattr(node, "refusals", None)
                     executor = GuardedExecutor(refusals if refusals is not None
                                                else Refusals(node.get_logger()))
