@@ -15,6 +15,8 @@ from srb_jump_apps.process import CliError
 # own, so this front door names no module of a floor above it. Each module has a COMMANDS dict
 # (name -> one-line help), add_arguments(parser, name) and run(args) -> int.
 COMMAND_GROUP = "srb_jump.commands"
+# Sub-commands that never draw with MuJoCo: their MuJoCo import skips OpenGL.
+NEVER_RENDER = frozenset({"plan", "library", "call", "trigger", "record", "analyze", "bag"})
 
 
 def _commands():
@@ -45,8 +47,8 @@ def main(argv=None):
     """Entry point of the `srb-jump` console script."""
     from srb_jump_apps.process import choose_gl_backend, stop_on_signals
 
-    choose_gl_backend()
     argv = list(sys.argv[1:] if argv is None else argv)
+    choose_gl_backend(renders=not argv or argv[0] not in NEVER_RENDER)
     # SIGINT and SIGTERM end every sub-command with status 0 and no traceback.
     with stop_on_signals() as received:
         try:

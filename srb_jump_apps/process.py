@@ -62,15 +62,20 @@ def stop_on_signals(signals=STOP_SIGNALS):
             signal.signal(sig, old)
 
 
-def choose_gl_backend(environ=None):
-    """Set MUJOCO_GL=egl on a machine without a display, unless the user chose a back end.
+def choose_gl_backend(environ=None, renders=True):
+    """Set MUJOCO_GL before MuJoCo is imported, unless the user chose a back end.
 
     MuJoCo picks its OpenGL back end once, when it is imported, and its default (GLFW) needs a
     display: offscreen videos on a headless machine need EGL (or OSMesa) chosen before that
     import. So every command and node calls this first. With a display GLFW stays, since it
-    serves the interactive viewer and offscreen rendering both.
+    serves the interactive viewer and offscreen rendering both. A process that never renders
+    (renders=False: the planner) gets "disable", which skips loading OpenGL (about 0.1 s of
+    its start-up).
     """
     environ = os.environ if environ is None else environ
-    if "MUJOCO_GL" not in environ and not (environ.get("DISPLAY")
-                                           or environ.get("WAYLAND_DISPLAY")):
+    if "MUJOCO_GL" in environ:
+        return
+    if not renders:
+        environ["MUJOCO_GL"] = "disable"
+    elif not (environ.get("DISPLAY") or environ.get("WAYLAND_DISPLAY")):
         environ["MUJOCO_GL"] = "egl"

@@ -234,21 +234,40 @@ class SrbModel:
     """
 
     def __init__(self, robot, attitude=True):
-        """Build the Functions for `robot` (a RobotConfig)."""
+        """The model of `robot` (a RobotConfig); its Functions are built on first use."""
         self.robot = robot
         self.attitude = bool(attitude)
-        self.n_contacts = c = robot.n_contacts
+        self.n_contacts = robot.n_contacts
         self.mass = robot.mass
         # The body's numbers, as the kernel functions take them.
-        self.body = body = dict(mass=robot.mass, inertia=robot.inertia_matrix,
-                                gravity=robot.gravity_vector)
+        self.body = dict(mass=robot.mass, inertia=robot.inertia_matrix,
+                         gravity=robot.gravity_vector)
+        self._functions = None
 
+    # Only an NLP build needs them: a planner that loads its compiled NLP never does.
+    net_acc = property(lambda self: self._function("net_acc"))
+    residual = property(lambda self: self._function("residual"))
+    step = property(lambda self: self._function("step"))
+    attitude_step = property(lambda self: self._function("attitude_step"))
+
+    def _function(self, name):
+        if self._functions is None:
+            self._functions = self._build()
+        if name not in self._functions:
+            raise AttributeError(f"the {'srb' if self.attitude else 'xyz'} model has no {name}")
+        return self._functions[name]
+
+    def _build(self):
+        """{name: Function} of the model."""
+        robot, body, c = self.robot, self.body, self.n_contacts
+        functions = {}
         force = ca.SX.sym("force", 3 * c)
         feet = ca.SX.sym("feet", 3 * c)
         dt = ca.SX.sym("dt")
         acc_expr = rt.vector(net_acceleration(rt.contact_parts(force), robot.mass,
                                               robot.gravity_vector), True)
-        self.net_acc = ca.Function("srb_net_acc", [force], [acc_expr], ["force"], ["acc"])
+        functions["net_acc"] = ca.Function("srb_net_acc", [force], [acc_expr], ["force"],
+                                           ["acc"])
 
         if self.attitude:
             blocks = ("acc", "omega_dot", "vel", "omega", "pos", "euler")
@@ -265,8 +284,9 @@ class SrbModel:
         res = seed_residual(knot, prev, force, feet, dt, **body)
         args = {**knot, "force": force, **{f"{b}_prev": v for b, v in prev.items()},
                 "feet": feet, "dt": dt}
-        self.residual = ca.Function(f"{name}_residual", list(args.values()),
-                                    [ca.vertcat(*[res[e] for e in rows])], list(args), ["r"])
+        functions["residual"] = ca.Function(
+            f"{name}_residual", list(args.values()), [ca.vertcat(*[res[e] for e in rows])],
+            list(args), ["r"])
 
         # Shooting form: knot k-1's state and knot k's controls in, knot k's state out.
         state = {b: prev[b] for b in state_blocks}
@@ -274,9 +294,9 @@ class SrbModel:
         nxt = shooting_step(state, force, rate, feet, dt, **body)
         inputs = {**state, "force": force, **({"euler_rate": rate} if self.attitude else {}),
                   "feet": feet, "dt": dt}
-        self.step = ca.Function(f"{name}_step", list(inputs.values()), [nxt[b] for b in outs],
-                                list(inputs), [b if b == "implicit" else f"{b}_next"
-                                               for b in outs])
+        functions["step"] = ca.Function(
+            f"{name}_step", list(inputs.values()), [nxt[b] for b in outs], list(inputs),
+            [b if b == "implicit" else f"{b}_next" for b in outs])
         if self.attitude:
             # The kinodynamic form's step (attitude_step).
             euler_to = ca.SX.sym("euler_to", 3)
@@ -284,7 +304,8 @@ class SrbModel:
                                 integration=ZERO_ORDER_HOLD)
             outs = outs + ("forces_body", "offsets")
             inputs = {**state, "force": force, "euler_to": euler_to, "feet": feet, "dt": dt}
-            self.attitude_step = ca.Function(
+            functions["attitude_step"] = ca.Function(
                 f"{name}_attitude_step", list(inputs.values()), [nxt[b] for b in outs],
                 list(inputs), [b if b in ("implicit", "forces_body", "offsets")
                                else f"{b}_next" for b in outs])
+        return functions

@@ -109,9 +109,9 @@ def _clean_up(name, node, executor, received):
 
 
 # ------------------------------------------------------------------ console scripts (setup.py)
-def _entry(module):
+def _entry(module, renders=True):
     """Import `module` and run its main() with SIGINT/SIGTERM already a clean stop."""
-    choose_gl_backend()   # before anything imports MuJoCo
+    choose_gl_backend(renders=renders)   # before anything imports MuJoCo
     with stop_on_signals() as received:
         try:
             return importlib.import_module(module).main()
@@ -127,7 +127,7 @@ def _entry(module):
 
 def planner_node():
     """`ros2 run srb_jump_planner planner_node`."""
-    return _entry("srb_jump_ros.planner_node")
+    return _entry("srb_jump_ros.planner_node", renders=False)
 
 
 def sim_node():

@@ -26,6 +26,7 @@ from srb_jump_msgs.srv import PlanJump
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
+from srb_jump_apps.process import choose_gl_backend
 from srb_jump_planner.errors import ConfigError
 from srb_jump_planner.joint_plan import attach_joints, prepare_joints
 from srb_jump_planner.planner import JumpPlanner
@@ -184,6 +185,7 @@ class PlannerNode(Node):
 
 def main(args=None):
     """Entry point of `ros2 run srb_jump_planner planner_node`."""
+    choose_gl_backend(renders=False)   # run as a script: before load_robot imports MuJoCo
     return run_node("planner_node", PlannerNode, args=args)
 
 

@@ -117,15 +117,18 @@ def test_jump_video_for_a_node_writes_one_file_per_jump(plan_file, tmp_path):
         assert Path(path).stat().st_size > 5_000
 
 
-@pytest.mark.parametrize("environ, chosen", [
-    ({}, "egl"),                                  # headless: EGL
-    ({"DISPLAY": ":0"}, None),                    # a display: MuJoCo's own default (GLFW)
-    ({"MUJOCO_GL": "osmesa"}, "osmesa"),          # the user's choice stays
+@pytest.mark.parametrize("environ, renders, chosen", [
+    ({}, True, "egl"),                               # headless: EGL
+    ({"DISPLAY": ":0"}, True, None),                 # a display: MuJoCo's own default (GLFW)
+    ({"MUJOCO_GL": "osmesa"}, True, "osmesa"),       # the user's choice stays
+    ({}, False, "disable"),                          # the planner never renders
+    ({"DISPLAY": ":0"}, False, "disable"),
+    ({"MUJOCO_GL": "egl"}, False, "egl"),
 ])
-def test_gl_back_end_is_chosen_before_mujoco_is_imported(environ, chosen):
+def test_gl_back_end_is_chosen_before_mujoco_is_imported(environ, renders, chosen):
     from srb_jump_apps.process import choose_gl_backend
 
-    choose_gl_backend(environ)
+    choose_gl_backend(environ, renders=renders)
     assert environ.get("MUJOCO_GL") == chosen
 
 
