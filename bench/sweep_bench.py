@@ -44,6 +44,7 @@ from srb_jump_apps.sweep import cases as sweep_cases  # noqa: E402
 RESULTS = ROOT / "bench" / "RESULTS.md"
 FIGURE = ROOT / "bench" / "sweep_memory.png"
 SECTION = "## Sweeps"
+SECTION_THROUGHPUT = "## Sweep throughput per worker against"
 COMMAND = ".venv/bin/python bench/sweep_bench.py --write"
 MC = ["--height", "0.10", "--forward", "0,0.20", "--mass", "0.9:1.1", "--friction", "0.6:1.2",
       "--tilt=-0.035:0.035", "--noise", "1.0", "--stand-time", "0.3", "--settle-time", "2.0"]
@@ -106,16 +107,17 @@ def run_sweep(options, out, log, tree=None):
     return read_rows(out), summary, wall
 
 
-def scaling(work, samples, log, repeats=1):
-    """The same cases with 1 and 2 pool workers and on a local Ray with 2 CPUs.
+def scaling(work, samples, log, repeats=1, ray=True):
+    """The same cases with 1 and 2 pool workers and (ray) on a local Ray with 2 CPUs.
 
-    With repeats > 1 the three alternate and each keeps its best run (other processes on a
-    2-core machine slow a run down; they never speed one up).
+    With repeats > 1 the variants alternate and each keeps its best run (other processes on
+    a 2-core machine slow a run down; they never speed one up).
     """
     options = [*MC, "--perturb-samples", str(samples), "--seed", "1"]
     runs = {}
-    variants = [("pool-1", ["--workers", "1"], None), ("pool-2", ["--workers", "2"], None),
-                ("ray-2", ["--ray", "local", "--workers", "2"], None)]
+    variants = [("pool-1", ["--workers", "1"], None), ("pool-2", ["--workers", "2"], None)]
+    if ray:
+        variants.append(("ray-2", ["--ray", "local", "--workers", "2"], None))
     if BASELINE is not None:
         variants += [("baseline-pool-1", ["--workers", "1"], BASELINE),
                      ("baseline-pool-2", ["--workers", "2"], BASELINE)]
@@ -136,6 +138,7 @@ def scaling(work, samples, log, repeats=1):
         best = dict(max(tries, key=lambda t: t["throughput"]))
         best["all_throughputs"] = [t["throughput"] for t in tries]
         best["all_other_cores"] = [t["other_cores"] for t in tries]
+        best["tries"] = [{k: v for k, v in t.items() if k != "rows"} for t in tries]
         out[name] = best
     return out
 
@@ -365,6 +368,31 @@ def report(scale, big, figure, command, elapsed_s):
     return "\n".join(out)
 
 
+def throughput_report(scale, command):
+    """The '## Sweep throughput per worker against <baseline>' section (--throughput-only)."""
+    rows = ["| run | load average at start | this tree, 1 worker [cases/s] | "
+            f"{BASELINE_LABEL}, 1 worker [cases/s] | ratio | this tree, 2 workers | "
+            f"{BASELINE_LABEL}, 2 workers |", "|---|---|---|---|---|---|---|"]
+    tries = scale["pool-1"]["tries"]
+    for k in range(len(tries)):
+        this, base = tries[k], scale["baseline-pool-1"]["tries"][k]
+        two, base_two = scale["pool-2"]["tries"][k], scale["baseline-pool-2"]["tries"][k]
+        rows.append(f"| {k + 1} | {this['load_start'][0]:.2f} | {this['throughput']:.3f} | "
+                    f"{base['throughput']:.3f} | {this['throughput'] / base['throughput']:.2f}x"
+                    f" | {two['throughput']:.3f} | {base_two['throughput']:.3f} |")
+    best, best_base = scale["pool-1"]["throughput"], scale["baseline-pool-1"]["throughput"]
+    ok = best >= THROUGHPUT_FLOOR * best_base
+    return "\n".join([
+        f"{SECTION_THROUGHPUT} {BASELINE_LABEL}", "", machine_line(command), "",
+        f"Each line is the same {scale['pool-1']['n']} Monte Carlo cases (the \"## Sweeps\" "
+        "definition) as "
+        f"`srb-jump sweep` processes, this tree and {BASELINE_LABEL} alternating; cases per "
+        "second from the rows' clocks (each worker's imports and NLP build included).", "",
+        *rows, "", f"**Best of each, 1 worker: {best_base:.3f} -> {best:.3f} cases/s = "
+        f"{best / best_base:.2f}x per worker** (floor {THROUGHPUT_FLOOR}x: "
+        f"{'met' if ok else 'NOT met'}).", ""])
+
+
 def main(argv=None):
     """Run the benchmark; print the section (and write it with --write)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -381,11 +409,16 @@ def main(argv=None):
                              "1- and 2-worker sweeps run alternating with this one's")
     parser.add_argument("--baseline-label", default="baseline",
                         help="what to call the baseline in the report (e.g. its commit)")
+    parser.add_argument("--throughput-only", action="store_true",
+                        help="only the per-worker throughput against --baseline (its own "
+                             f"section, '{SECTION_THROUGHPUT} <label>')")
     args = parser.parse_args(argv)
     global BASELINE, BASELINE_LABEL
     BASELINE, BASELINE_LABEL = args.baseline, args.baseline_label
     if args.write and args.quick:
         parser.error("--write records the full run; run it without --quick")
+    if args.throughput_only and args.baseline is None:
+        parser.error("--throughput-only compares against a --baseline tree")
     import tempfile
 
     work = args.work or Path(tempfile.mkdtemp(prefix="sweep_bench_"))
@@ -396,7 +429,16 @@ def main(argv=None):
     scale_samples = 4 if args.quick else 30
     big_samples, stop_after = (10, 8) if args.quick else (500, 500)
     log(f"[sweep_bench] scaling on {2 * scale_samples} cases")
-    scale = scaling(work, scale_samples, log, 1 if args.quick else args.repeats)
+    scale = scaling(work, scale_samples, log, 1 if args.quick else args.repeats,
+                    ray=not args.throughput_only)
+    if args.throughput_only:
+        command = "python bench/sweep_bench.py " + " ".join(
+            argv if argv is not None else sys.argv[1:])
+        text = throughput_report(scale, command)
+        print(text)
+        if args.write:
+            results_section(text, f"{SECTION_THROUGHPUT} {BASELINE_LABEL}", RESULTS)
+        return 0
     log(f"[sweep_bench] {2 * big_samples} cases, SIGINT after {stop_after}, --resume")
     big = stop_and_resume(work, big_samples, stop_after, log)
     figure = write_memory_figure(big, FIGURE if args.write else work / "sweep_memory.png")
