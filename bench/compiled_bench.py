@@ -113,7 +113,7 @@ def markdown(m, rows, command):
     lines = [TITLE, "", machine_line(command), "",
              "The wheel biped's default NLP (condensed, 1152 variables, fatrop with the IPOPT "
              "fallback), compiled by `srb_jump_planner.compiled_nlp` (fatrop's functions at "
-             "-O1, the fallback's at -O0, one C file per function, compiled side by side) and "
+             "-Og, the fallback's at -O0, one C file per function, compiled side by side) and "
              "loaded from the cache folder; the interpreted NLP beside it in the same run.", "",
              "| measure | value | floor | met |", "|---|---|---|---|",
              f"| cold compile (empty cache), whole constructor | {m['compile_s']:.0f} s | "

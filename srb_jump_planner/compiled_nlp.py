@@ -21,7 +21,9 @@ Environment:
 - SRB_JUMP_CACHE_DIR: the cache folder (default $XDG_CACHE_HOME/srb_jump_planner, else
   ~/.cache/srb_jump_planner).
 - CC: the C compiler (default cc, then gcc); SRB_JUMP_CFLAGS: its optimisation flags
-  (default -O1: about twice the speed of -O0's functions for three times the compile time).
+  (default -Og: about twice the speed of -O0's functions; -O1's speed, within a few per cent,
+  in about 80 % of its compile time, since GCC's register allocation over the huge generated
+  functions is most of the compile and -Og does less of it).
 """
 
 import functools
@@ -42,7 +44,7 @@ import casadi as ca
 
 MODES = ("auto", "cached", "off")
 FORMAT = 1                  # of a cache entry; a new one makes old entries misses
-DEFAULT_CFLAGS = "-O1"
+DEFAULT_CFLAGS = "-Og"
 FALLBACK_CFLAGS = ["-O0"]
 TRANSCRIPTION_FILE = "transcription.pickle"
 META_FILE = "meta.json"
