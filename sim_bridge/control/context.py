@@ -19,6 +19,7 @@ from sim_bridge.config import (
     SimConfig,
     StanceConfig,
 )
+from sim_bridge.control import kernels
 from sim_bridge.control.estimator import Measurement, Truth
 from sim_bridge.control.force_qp import ForceQP
 from sim_bridge.control.jump_state import JumpState, Mode
@@ -85,36 +86,17 @@ class ControlContext:
         """Ground reaction forces on the contacts now (C x 3, contact order, world frame, N).
 
         mj_contactForce on every contact of a wheel or foot with the floor, turned to the
-        world frame (frame^T f) and onto the wheel or foot. Floats, not small arrays: a
-        handful of contacts per tick costs less that way.
+        world frame (frame^T f) and onto the wheel or foot (`kernels.contact_forces`).
         """
         rm, data = self.rm, self.data
-        out = [[0.0, 0.0, 0.0] for _ in rm.contact_geoms]
-        ncon = data.ncon
-        if ncon:
+        out = np.empty((len(rm.contact_geoms), 3))
+        if data.ncon:
             con = data.contact
-            floor, which, f6 = rm.floor_geom, rm.contact_of_geom, self._f6
-            frames = None
-            for i, (g1, g2) in enumerate(con.geom.tolist()):
-                if g1 == floor:
-                    k, sign = which[g2], 1.0
-                elif g2 == floor:   # the force is on geom2 from geom1: on the wheel, opposite
-                    k, sign = which[g1], -1.0
-                else:
-                    continue
-                if k < 0:
-                    continue
-                if frames is None:
-                    frames = con.frame.tolist()
-                mujoco.mj_contactForce(self.model, data, i, f6)
-                f0, f1, f2 = f6[0:3].tolist()
-                r = frames[i]
-                acc = out[k]
-                # r.reshape(3, 3).T @ f, component by component in matmul's order
-                acc[0] += sign * (r[0] * f0 + r[3] * f1 + r[6] * f2)
-                acc[1] += sign * (r[1] * f0 + r[4] * f1 + r[7] * f2)
-                acc[2] += sign * (r[2] * f0 + r[5] * f1 + r[8] * f2)
-        return np.array(out)
+            kernels.contact_forces(self.model._address, data._address, out, con.geom,
+                                   con.frame, rm.floor_geom, rm.contact_of_geom, self._f6)
+        else:
+            out.fill(0.0)
+        return out
 
 
 @dataclass(frozen=True)

@@ -10,25 +10,57 @@ MuJoCo's mj_differentiatePos and mju_quatIntegrate are restated here for the joi
 robots (one free joint, then hinges and slides), as MuJoCo writes them.
 """
 
+import ctypes
+import glob
 import math
 import os
 
+import mujoco
 import numpy as np
+
+# MuJoCo's own library (the one the bindings load), for the kernels that call it on a model
+# and data by address (`MjModel._address`): a call from a kernel costs no binding overhead.
+# Pointers are passed as integers (an array's `.ctypes.data`; 0 for NULL).
+_LIB_PATH = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))[-1]
+_P, _I = ctypes.c_void_p, ctypes.c_int
+_SIGNATURES = {   # MuJoCo function: its argument types (all return void)
+    "mj_kinematics": (_P, _P), "mj_comPos": (_P, _P), "mj_crb": (_P, _P),
+    "mj_comVel": (_P, _P), "mj_passive": (_P, _P), "mj_subtreeVel": (_P, _P),
+    "mj_rne": (_P, _P, _I, _P), "mj_fullM": (_P, _P, _P), "mj_contactForce": (_P, _P, _I, _P),
+    "mj_jac": (_P, _P, _P, _P, _P, _I)}
 
 try:
     if os.environ.get("SRB_JUMP_COMPILED", "1") == "0":
         raise ImportError("SRB_JUMP_COMPILED=0")
+    import llvmlite.binding
     import numba
+    from numba import types as _nt
 
     def _jit(fn):
         return numba.njit(cache=True, nogil=True)(fn)
 
+    # Resolved by name when a kernel is linked, so that the kernels still cache.
+    llvmlite.binding.load_library_permanently(_LIB_PATH)
+    _NT = {_P: _nt.uintp, _I: _nt.intc}
+    _native = {name: _nt.ExternalFunction(name, _nt.void(*(_NT[a] for a in args)))
+               for name, args in _SIGNATURES.items()}
     COMPILED = True
 except ImportError:
     def _jit(fn):
         return fn
 
+    _lib = ctypes.CDLL(_LIB_PATH)
+    _native = {}
+    for _name, _args in _SIGNATURES.items():
+        _native[_name] = getattr(_lib, _name)
+        _native[_name].argtypes, _native[_name].restype = _args, None
     COMPILED = False
+
+mj_kinematics, mj_comPos, mj_crb = (_native[n] for n in ("mj_kinematics", "mj_comPos", "mj_crb"))
+mj_comVel, mj_passive, mj_subtreeVel = (_native[n] for n in ("mj_comVel", "mj_passive",
+                                                            "mj_subtreeVel"))
+mj_rne, mj_fullM = _native["mj_rne"], _native["mj_fullM"]
+mj_contactForce, mj_jac = _native["mj_contactForce"], _native["mj_jac"]
 
 MINVAL = 1e-15   # mjMINVAL
 
@@ -438,3 +470,71 @@ def filter_acceleration(qacc, qvel, qvel_prev, dt, share, restart):
         else:
             qacc[i] += share * ((qvel[i] - qvel_prev[i]) / dt - qacc[i])
         qvel_prev[i] = qvel[i]
+
+
+@_jit
+def contact_forces(model, data, out, geom, frame, floor, which, f6):
+    """ContactForce array's numbers: each wheel's or foot's floor contacts, world frame.
+
+    model, data: addresses; geom (ncon x 2), frame (ncon x 9): the contacts' geoms and
+    frames; which: contact index per geom (-1: none). out (C x 3) is zeroed first.
+    """
+    for k in range(out.shape[0]):
+        for a in range(3):
+            out[k, a] = 0.0
+    for i in range(geom.shape[0]):
+        g1, g2 = geom[i, 0], geom[i, 1]
+        if g1 == floor:
+            k, sign = which[g2], 1.0
+        elif g2 == floor:   # the force is on geom2 from geom1: on the wheel, opposite
+            k, sign = which[g1], -1.0
+        else:
+            continue
+        if k < 0:
+            continue
+        mj_contactForce(model, data, i, f6.ctypes.data)
+        f0, f1, f2 = f6[0], f6[1], f6[2]
+        # frame.reshape(3, 3).T @ f, component by component in matmul's order
+        out[k, 0] += sign * (frame[i, 0] * f0 + frame[i, 3] * f1 + frame[i, 6] * f2)
+        out[k, 1] += sign * (frame[i, 1] * f0 + frame[i, 4] * f1 + frame[i, 7] * f2)
+        out[k, 2] += sign * (frame[i, 2] * f0 + frame[i, 5] * f1 + frame[i, 8] * f2)
+
+
+@_jit
+def point_observe(model, data, qpos, qvel, s_qpos, s_qvel, bias, qfrc_passive, mass_matrix):
+    """PointStance's model at the measured state: kinematics, bias less passive forces, M.
+
+    model, data: addresses of the controller's model and data; qpos, qvel, qfrc_passive:
+    that data's arrays. bias (nv,) and mass_matrix (nv x nv) are filled.
+    """
+    for i in range(qpos.shape[0]):
+        qpos[i] = s_qpos[i]
+    for i in range(qvel.shape[0]):
+        qvel[i] = s_qvel[i]
+    mj_kinematics(model, data)
+    mj_comPos(model, data)
+    mj_crb(model, data)
+    mj_comVel(model, data)
+    mj_rne(model, data, 0, bias.ctypes.data)
+    mj_passive(model, data)
+    for i in range(bias.shape[0]):
+        bias[i] -= qfrc_passive[i]
+    mj_fullM(model, data, mass_matrix.ctypes.data)
+    mj_subtreeVel(model, data)
+
+
+@_jit
+def point_leg_torques_at(model, data, tau, jacs, points, geom_xpos, geoms, drop, bodies,
+                         forces, leg_dof, leg_of_dof, leg_act, bias, qvel, damping,
+                         mass_matrix, qacc, down):
+    """point_leg_torques with each foot's point (sphere centre less radius) and Jacobian.
+
+    model, data: addresses of the controller's model and data (its geom_xpos); points
+    (C x 3) and jacs (C x 3 x nv) are filled.
+    """
+    for i in range(geoms.shape[0]):
+        for a in range(3):
+            points[i, a] = geom_xpos[geoms[i], a] - drop[i, a]
+        mj_jac(model, data, jacs[i].ctypes.data, 0, points[i].ctypes.data, bodies[i])
+    point_leg_torques(tau, jacs, forces, leg_dof, leg_of_dof, leg_act, bias, qvel, damping,
+                      mass_matrix, qacc, down)

@@ -94,7 +94,16 @@ class PointStance(StanceController):
         n = len(rm.legs)
         self._share = None                  # the standing force share, per mass and gravity
         self._all_down = np.ones(n, bool)
-        self._points = None                 # the feet at the measured state, once per tick
+        self._points = np.zeros((n, 3))     # the feet at the measured state (scratch)
+        d = self.data
+        # The controller's MuJoCo arrays the kernels read and write (views of its data).
+        self._addr = (self.model._address, d._address)
+        b = rm.base_body
+        self._views = (d.qpos, d.qvel, d.qfrc_passive, d.subtree_com[b], d.subtree_linvel[b],
+                       d.geom_xpos)
+        self._foot_geoms = np.array(rm.contact_geoms, dtype=np.int64)
+        self._foot_drop = np.array([[0.0, 0.0, leg.radius] for leg in rm.legs])
+        self._foot_bodies = np.array([leg.body for leg in rm.legs], dtype=np.int64)
 
     # ---- the controller's model at the measured state ----------------------------------
     def _observe(self, tick):
@@ -102,27 +111,19 @@ class PointStance(StanceController):
 
         Once per measurement (control tick), from whichever call comes first.
         """
-        m, d = self.model, self.data
         s = tick.meas
         if s is self._seen:
             return
         self._seen = s
         now = tick.time
-        d.qpos[:] = s.qpos
-        d.qvel[:] = s.qvel
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        mujoco.mj_crb(m, d)
-        mujoco.mj_comVel(m, d)
-        mujoco.mj_rne(m, d, 0, self._bias)
-        mujoco.mj_passive(m, d)
-        self._bias -= d.qfrc_passive
-        mujoco.mj_fullM(m, d, self._mass_matrix)
-        mujoco.mj_subtreeVel(m, d)
-        self.com = d.subtree_com[self.rm.base_body].copy()
-        self.vcom = d.subtree_linvel[self.rm.base_body].copy()
+        # mj_kinematics, mj_comPos, mj_crb, mj_comVel, mj_rne, mj_passive, mj_fullM and
+        # mj_subtreeVel on the controller's model (kernels.point_observe)
+        v = self._views
+        kernels.point_observe(self._addr[0], self._addr[1], v[0], v[1], s.qpos, s.qvel,
+                              self._bias, v[2], self._mass_matrix)
+        self.com = v[3].copy()
+        self.vcom = v[4].copy()
         self.down = self.ctx.contact_force_array()[:, 2] > 0.0
-        self._points = None                 # the feet of this state (`_leg_torques`)
         # Accelerations: finite difference of the measured velocities, low-pass filtered,
         # restarted after a gap (a reset).
         restart = self._t_prev is None or abs(now - self._t_prev - self._dt) > 1e-9
@@ -136,15 +137,15 @@ class PointStance(StanceController):
         A leg whose foot is in the air gets no inertia torques (M qdd would feed its own
         acceleration back into it): its force then drives the foot to the ground.
         """
-        d, jacs = self.data, self._jacs
-        if self._points is None:
-            self._points = self.rm.contact_points(d)
-        for i, leg in enumerate(self.rm.legs):
-            mujoco.mj_jac(self.model, d, jacs[i], None, self._points[i], leg.body)
+        # The feet (sphere centres less radii) and their Jacobians on the controller's model
+        # (kernels.point_leg_torques_at).
         tau = np.empty(self.ctx.model.nu)
-        kernels.point_leg_torques(tau, jacs, np.asarray(forces, dtype=float), self._ints_dof,
-                                  self._leg_of_dof, self._ints_act, self._bias, tick.meas.qvel,
-                                  float(damping), self._mass_matrix, self._qacc, self.down)
+        kernels.point_leg_torques_at(
+            self._addr[0], self._addr[1], tau, self._jacs, self._points, self._views[5],
+            self._foot_geoms, self._foot_drop, self._foot_bodies,
+            np.asarray(forces, dtype=float), self._ints_dof, self._leg_of_dof, self._ints_act,
+            self._bias, tick.meas.qvel, float(damping), self._mass_matrix, self._qacc,
+            self.down)
         return tau
 
     def _joint_pd(self, tick, q_des):
