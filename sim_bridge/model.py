@@ -106,6 +106,7 @@ class RobotModel:
         self.base_geoms = base_geoms(m, self.base_body)
         self._apply_perturbation()
         self.data = mujoco.MjData(m)
+        self._geom_xpos = self.data.geom_xpos   # a view: it stays the data's
         self.contact_geoms = [leg.geom for leg in self.legs]
         self.contact_bodies = [leg.body for leg in self.legs]
         # geom id -> its contact's index, -1 for the other geoms
@@ -158,8 +159,8 @@ class RobotModel:
     def contact_points(self, data=None):
         """World contact points (C x 3) of the current state."""
         # Kinematics.contact_points: each sphere's centre less its radius.
-        d = self.data if data is None else data
-        return d.geom_xpos[self._contact_geom_index] - self._contact_drop
+        xpos = self._geom_xpos if data is None or data is self.data else data.geom_xpos
+        return xpos[self._contact_geom_index] - self._contact_drop
 
     def composite_inertia(self, data=None):
         """Total mass and composite inertia about the CoM (world frame) of the current state."""

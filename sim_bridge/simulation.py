@@ -89,6 +89,7 @@ class Simulation:
         # The robot's MJCF was compiled once by load_robot; the model here is a copy of it.
         self.rm = RobotModel(self.perturb, robot=self.robot, timestep=self.cfg.timestep)
         self.model, self.data = self.rm.model, self.rm.data
+        self._ctrl = self.data.ctrl   # a view
         # What the controllers read; the aliases below are its values, for the accessors.
         self.ctx = ControlContext.build(self.robot, self.cfg, self.rm)
         self.height_range = self.ctx.height_range
@@ -206,9 +207,14 @@ class Simulation:
 
     def step(self):
         """One control tick: estimate, control, then physics for control_dt."""
-        self._estimate()
-        self._control()
-        self.data.ctrl[:] = self.tau  # actuator order
+        ctx = self.ctx
+        ctx.begin_tick()
+        try:
+            self._estimate()
+            self._control()
+        finally:
+            ctx.end_tick()
+        self._ctrl[:] = self.tau  # actuator order
         mujoco.mj_step(self.model, self.data, self.n_sub)
 
     def step_for(self, seconds):
@@ -305,7 +311,8 @@ class Simulation:
 
     def _control(self):
         if self.mode != Mode.FALLEN:
-            reason = self.falls.check(self.true_euler, self.data, self.mode == Mode.FLIGHT)
+            reason = self.falls.check(self.true_euler, self.data, self.mode == Mode.FLIGHT,
+                                      self.ctx.contacts())
             if reason:
                 self.fall_reason = reason
                 self.mode = Mode.FALLEN

@@ -393,6 +393,11 @@ def kernel_cases(rng):
         ints(6, 18), np.repeat(ints(c), 3), ints(12), rng.normal(size=nv + 6),
         rng.normal(size=nv + 6), 0.3, rng.normal(size=(nv + 6, nv + 6)),
         rng.normal(size=nv + 6), np.array([True, False, True, True]))
+    a_dense = rng.normal(size=(6 * c, 3 * c))
+    yield kernels.qp_problem, (amat.copy(), rng.normal(size=(c, 3)), qp.w, qp.plan_hessian,
+                               rng.normal(size=6), rng.normal(size=(c, 3)), 0.002,
+                               *qp._moment_at, qp._moment_of, qp._moment_sign, a_dense,
+                               *qp._rolling_x, 0.6, 0.8)
     yield kernels.filter_acceleration, (rng.normal(size=nv), rng.normal(size=nv),
                                         rng.normal(size=nv), 0.001, 0.3, False)
     yield kernels.attitude_error, (r3(), r3())
@@ -422,10 +427,73 @@ def test_compiled_kernels_are_their_plain_python():
     names = {name for name in dir(kernels) if hasattr(getattr(kernels, name), "py_func")
              and not name.startswith("_")}
     if kernels.COMPILED:
+        # Those on a MuJoCo model and data: test_kernels_on_mujoco_are_their_plain_python.
         assert {getattr(kernels, n) for n in names} - {kernels.quat_integrate,
                                                        kernels.differentiate_pos,
                                                        kernels.add_noise,
-                                                       kernels.rolling_term} <= seen
+                                                       kernels.rolling_term,
+                                                       *MUJOCO_KERNELS} <= seen
+
+
+MUJOCO_KERNELS = (kernels.contact_forces, kernels.point_observe, kernels.point_leg_torques_at,
+                  kernels.estimate_state)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_kernels_on_mujoco_are_their_plain_python(robot):
+    """The kernels that call MuJoCo by address, compiled and plain, on states of a run."""
+    rng = np.random.default_rng(13)
+    checked = 0
+    for n, sim in enumerate(runs(robot, 300)):
+        if n % 25:
+            continue
+        m, d = sim.model, sim.data
+        outs = []
+        for fn in (kernels.contact_forces, kernels.plain(kernels.contact_forces)):
+            out = np.full((len(sim.rm.contact_geoms), 3), np.nan)
+            con = d.contact
+            fn(m._address, d._address, out, con.geom, con.frame, sim.rm.floor_geom,
+               sim.rm.contact_of_geom, np.zeros(6))
+            outs.append(out)
+        np.testing.assert_array_equal(outs[0], outs[1])
+        e = sim.estimator
+        z = rng.standard_normal(e._n_noise)
+        got = [fn(m._address, d._address, *e._views, z.copy(), e._sigma, e._joint_qpos_i,
+                  e._joint_dof_i, e._size)
+               for fn in (kernels.estimate_state, kernels.plain(kernels.estimate_state))]
+        np.testing.assert_allclose(got[0], got[1], rtol=1e-12, atol=1e-12)
+        if robot == "quadruped":
+            st = sim.stance
+            cm, cd = st.model, st.data
+            v = st._views
+            res = []
+            for observe, torques in ((kernels.point_observe, kernels.point_leg_torques_at),
+                                     (kernels.plain(kernels.point_observe),
+                                      kernels.plain(kernels.point_leg_torques_at))):
+                bias, mass = np.full(cm.nv, np.nan), np.full((cm.nv, cm.nv), np.nan)
+                observe(cm._address, cd._address, v[0], v[1], sim.meas.qpos, sim.meas.qvel,
+                        bias, v[2], mass)
+                tau, jacs, points = np.empty(m.nu), np.empty_like(st._jacs), np.empty((4, 3))
+                forces = rng.normal(size=(4, 3)) * 0.0 + 30.0
+                torques(cm._address, cd._address, tau, jacs, points, v[5], st._foot_geoms,
+                        st._foot_drop, st._foot_bodies, forces, st._ints_dof, st._leg_of_dof,
+                        st._ints_act, bias, sim.meas.qvel, 0.3, mass, st._qacc, st.down)
+                res.append((bias, mass, v[3].copy(), tau, jacs, points))
+            for a, b in zip(*res):
+                np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+            # and what the bindings give
+            cd.qpos[:], cd.qvel[:] = sim.meas.qpos, sim.meas.qvel
+            for f in (mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_crb, mujoco.mj_comVel):
+                f(cm, cd)
+            bias = np.zeros(cm.nv)
+            mujoco.mj_rne(cm, cd, 0, bias)
+            mujoco.mj_passive(cm, cd)
+            mass = np.zeros((cm.nv, cm.nv))
+            mujoco.mj_fullM(cm, cd, mass)
+            np.testing.assert_array_equal(res[0][0], bias - cd.qfrc_passive)
+            np.testing.assert_array_equal(res[0][1], mass)
+        checked += 1
+    assert checked == 12
 
 
 INTERPRETED_RUN = """

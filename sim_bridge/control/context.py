@@ -49,6 +49,9 @@ class ControlContext:
     stance: StanceConfig
     settle: SettleConfig
     _f6: np.ndarray = field(default_factory=lambda: np.zeros(6), repr=False, compare=False)
+    # The contacts' (geom, frame) arrays while a tick runs (`Simulation.step` sets and clears
+    # them): read once per tick, not per use.
+    _tick_contacts: list = field(default_factory=list, repr=False, compare=False)
 
     @classmethod
     def build(cls, robot, cfg: SimConfig, rm):
@@ -90,13 +93,32 @@ class ControlContext:
         """
         rm, data = self.rm, self.data
         out = np.empty((len(rm.contact_geoms), 3))
-        if data.ncon:
-            con = data.contact
-            kernels.contact_forces(self.model._address, data._address, out, con.geom,
-                                   con.frame, rm.floor_geom, rm.contact_of_geom, self._f6)
-        else:
+        contacts = self.contacts()
+        if contacts is None:
             out.fill(0.0)
+        else:
+            kernels.contact_forces(self.model._address, data._address, out, *contacts,
+                                   rm.floor_geom, rm.contact_of_geom, self._f6)
         return out
+
+    def contacts(self):
+        """(geom (ncon x 2), frame (ncon x 9)) of MuJoCo's contacts now, None without any."""
+        cached = self._tick_contacts
+        if cached:
+            return cached[0]
+        data = self.data
+        if not data.ncon:
+            return None
+        con = data.contact
+        return con.geom, con.frame
+
+    def begin_tick(self):
+        """Keep the contacts for the tick that starts (until `end_tick`)."""
+        self._tick_contacts.append(self.contacts())
+
+    def end_tick(self):
+        """The state is about to change: forget the tick's contacts."""
+        self._tick_contacts.clear()
 
 
 @dataclass(frozen=True)
@@ -108,7 +130,9 @@ class Setpoint:
     height: float               # commanded (rate-limited) stand height [m]
 
 
-@dataclass(frozen=True)
+# Tick and Command are made every tick: plain slotted dataclasses (a frozen one's
+# constructor costs four times as much). Read them, do not change them.
+@dataclass(slots=True)
 class Tick:
     """One control tick's inputs."""
 
@@ -120,7 +144,7 @@ class Tick:
     jump: JumpState | None = None   # the jump in progress (its phases update it)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Command:
     """What a controller commands for a tick; None leaves the simulation's value as it is."""
 

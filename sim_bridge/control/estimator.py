@@ -4,7 +4,6 @@ import math
 import operator
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from sim_bridge.control import kernels
@@ -79,14 +78,14 @@ class Estimator:
             self._data = data
             self._views = (data.qpos, data.qvel, data.subtree_com[b], data.subtree_linvel[b],
                            data.subtree_angmom[b], data.xmat[b])
-        mujoco.mj_subtreeVel(model, data)
         z = self._no_noise
         if self.noise > 0:
-            z = self.rng.standard_normal(self._n_noise)
-            z *= self._sigma
-        # Copies of the state, the noise added, angles and rates: one array, fields as views.
-        out = kernels.estimate(*self._views, z, self._joint_qpos_i, self._joint_dof_i,
-                               self._size)
+            z = self.rng.standard_normal(self._n_noise)   # scaled by sigma in the kernel
+        # mj_subtreeVel, then copies of the state, the noise added, angles and rates: one
+        # array, fields as views.
+        out = kernels.estimate_state(model._address, data._address, *self._views, z,
+                                     self._sigma if len(z) else self._no_noise,
+                                     self._joint_qpos_i, self._joint_dof_i, self._size)
         qpos, qvel, com, vcom, angmom, euler, omega, rot, t_com, t_vcom, t_euler, t_omega = (
             self._fields(out))
         truth = Truth(com=t_com, vcom=t_vcom, euler=t_euler, omega=t_omega)

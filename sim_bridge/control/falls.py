@@ -13,16 +13,21 @@ class FallDetector:
         self.base_geoms = frozenset(int(g) for g in rm.base_geoms)
         self.floor_geom = int(rm.floor_geom)
 
-    def check(self, euler, data, in_flight):
-        """The reason of a fall, or "" when the robot has not fallen."""
+    def check(self, euler, data, in_flight, contacts=False):
+        """The reason of a fall, or "" when the robot has not fallen.
+
+        contacts: `ControlContext.contacts()` of `data` where known (None: no contact).
+        """
         # In the air a pitched base is no fall yet: only a larger tilt counts there.
         tilt = self.cfg.max_tilt_flight if in_flight else self.cfg.max_tilt
         if abs(euler[0]) > tilt or abs(euler[1]) > tilt:
             return f"tilt roll={euler[0]:.2f} pitch={euler[1]:.2f} rad"
-        if data.ncon:
+        if contacts is False:
+            contacts = (data.contact.geom, None) if data.ncon else None
+        if contacts is not None:
             # A handful of contacts per tick: plain Python beats NumPy's per-call overhead.
             floor, base = self.floor_geom, self.base_geoms
-            for a, b in data.contact.geom.tolist():
+            for a, b in contacts[0].tolist():
                 if (a == floor and b in base) or (b == floor and a in base):
                     return "base touched the ground"
         return ""

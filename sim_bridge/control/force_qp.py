@@ -147,8 +147,7 @@ class ForceQP:
         self.rolling_rows = self.a_dense[ROLLING_ROW::ROWS_PER_CONTACT]  # a view
         # Where the rolling rows hold the heading's x and y components.
         c = np.arange(n_contacts)
-        self._rolling_x = (ROLLING_ROW + ROWS_PER_CONTACT * c, 3 * c)
-        self._rolling_y = (ROLLING_ROW + ROWS_PER_CONTACT * c, 3 * c + 1)
+        self._rolling_x = (ROLLING_ROW + ROWS_PER_CONTACT * c, 3 * c)   # y: the next column
         n_rows = self.a_dense.shape[0]
         self.no_bounds = (np.full(n_rows, -np.inf), np.zeros(n_rows))
         self._bounds = {}
@@ -163,14 +162,14 @@ class ForceQP:
         A is this object's `a_dense` (its rolling rows set to the heading psi); l and u are
         shared per contact pattern (`bounds`): read them, do not change them.
         """
-        p, q = kernels.qp_matrices(self._amat, np.asarray(r_list, dtype=float), self.w,
-                                   self.plan_hessian, np.asarray(b, dtype=float),
-                                   np.asarray(f_plan, dtype=float), float(self.w_plan),
-                                   *self._moment_at, self._moment_of, self._moment_sign)
-        # The rolling direction is the measured heading: its row is set per tick.
+        # The rolling direction is the measured heading: its row is set per tick
+        # (ct.heading(psi)).
         psi = float(psi)
-        self.a_dense[self._rolling_x] = math.cos(psi)   # ct.heading(psi), per tick
-        self.a_dense[self._rolling_y] = math.sin(psi)
+        p, q = kernels.qp_problem(self._amat, np.asarray(r_list, dtype=float), self.w,
+                                  self.plan_hessian, np.asarray(b, dtype=float),
+                                  np.asarray(f_plan, dtype=float), float(self.w_plan),
+                                  *self._moment_at, self._moment_of, self._moment_sign,
+                                  self.a_dense, *self._rolling_x, math.cos(psi), math.sin(psi))
         lo, up = self.bounds(in_contact, f_min)
         return p, q, self.a_dense, lo, up
 

@@ -29,6 +29,16 @@ _SIGNATURES = {   # MuJoCo function: its argument types (all return void)
     "mj_rne": (_P, _P, _I, _P), "mj_fullM": (_P, _P, _P), "mj_contactForce": (_P, _P, _I, _P),
     "mj_jac": (_P, _P, _P, _P, _P, _I)}
 
+
+def _ctypes_functions():
+    lib = ctypes.CDLL(_LIB_PATH)
+    out = {}
+    for name, args in _SIGNATURES.items():
+        out[name] = fn = getattr(lib, name)
+        fn.argtypes, fn.restype = args, None
+    return out
+
+
 try:
     if os.environ.get("SRB_JUMP_COMPILED", "1") == "0":
         raise ImportError("SRB_JUMP_COMPILED=0")
@@ -49,11 +59,7 @@ except ImportError:
     def _jit(fn):
         return fn
 
-    _lib = ctypes.CDLL(_LIB_PATH)
-    _native = {}
-    for _name, _args in _SIGNATURES.items():
-        _native[_name] = getattr(_lib, _name)
-        _native[_name].argtypes, _native[_name].restype = _args, None
+    _native = _ctypes_functions()
     COMPILED = False
 
 mj_kinematics, mj_comPos, mj_crb = (_native[n] for n in ("mj_kinematics", "mj_comPos", "mj_crb"))
@@ -65,9 +71,24 @@ mj_contactForce, mj_jac = _native["mj_contactForce"], _native["mj_jac"]
 MINVAL = 1e-15   # mjMINVAL
 
 
+_plain = {}
+
+
 def plain(fn):
-    """The interpreted function of a kernel (itself without numba)."""
-    return getattr(fn, "py_func", fn)
+    """The interpreted function of a kernel (itself without numba).
+
+    Compiled, a kernel's MuJoCo functions are numba's external functions: its interpreted
+    twin calls them through ctypes instead.
+    """
+    py = getattr(fn, "py_func", fn)
+    if not COMPILED or not any(name in py.__code__.co_names for name in _SIGNATURES):
+        return py
+    if py not in _plain:
+        if "ctypes" not in _plain:
+            _plain["ctypes"] = _ctypes_functions()
+        glob = dict(py.__globals__, **_plain["ctypes"])
+        _plain[py] = type(py)(py.__code__, glob, py.__name__, py.__defaults__, py.__closure__)
+    return _plain[py]
 
 
 @_jit
@@ -538,3 +559,24 @@ def point_leg_torques_at(model, data, tau, jacs, points, geom_xpos, geoms, drop,
         mj_jac(model, data, jacs[i].ctypes.data, 0, points[i].ctypes.data, bodies[i])
     point_leg_torques(tau, jacs, forces, leg_dof, leg_of_dof, leg_act, bias, qvel, damping,
                       mass_matrix, qacc, down)
+
+
+@_jit
+def qp_problem(amat, r, w, plan_hessian, b, f_plan, w_plan, moment_rows, moment_cols,
+               moment_of, moment_sign, a_dense, rolling_rows, rolling_cols, cos_psi, sin_psi):
+    """qp_matrices, and the rolling rows of a_dense set to the heading (cos, sin)."""
+    for i in range(rolling_rows.shape[0]):
+        a_dense[rolling_rows[i], rolling_cols[i]] = cos_psi
+        a_dense[rolling_rows[i], rolling_cols[i] + 1] = sin_psi
+    return qp_matrices(amat, r, w, plan_hessian, b, f_plan, w_plan, moment_rows, moment_cols,
+                       moment_of, moment_sign)
+
+
+@_jit
+def estimate_state(model, data, qpos, qvel, com, vcom, angmom, xmat, z, sigma, joint_qpos,
+                   joint_dof, size):
+    """mj_subtreeVel (model, data: addresses), the noise z scaled by sigma, then `estimate`."""
+    mj_subtreeVel(model, data)
+    for i in range(z.shape[0]):
+        z[i] *= sigma[i]
+    return estimate(qpos, qvel, com, vcom, angmom, xmat, z, joint_qpos, joint_dof, size)
