@@ -84,6 +84,36 @@ def fast_index(idx):
     return idx
 
 
+class SimKinematics(Kinematics):
+    """`Kinematics` whose stand solve poses the model in one kernel call per iteration.
+
+    The flight and the landing solve a stand for each new pitch (per 0.005 rad): the
+    residual and its forward differences (`kernels.stand_residuals`), the same numbers as
+    `Kinematics._residual_jacobian`.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        d = self.data
+        self._addr = (self.model._address, d._address)
+        self._views = (d.qpos, d.subtree_com, d.geom_xpos)
+        self._nominal = np.array([[c.nominal[0], c.nominal[1]] for c in self.contacts])
+        self._geoms_i = np.asarray(self._geoms, dtype=np.int64)
+        self._leg_qpos_i = np.asarray(self.leg_qpos, dtype=np.int64)
+
+    def _residual_jacobian(self, x, height, pitch):
+        from sim_bridge.control import kernels
+
+        out = np.empty((len(x) + 1, 1 + 3 * len(self.contacts)))
+        quat = np.array([np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0])
+        qpos, com, xpos = self._views
+        kernels.stand_residuals(*self._addr, qpos, self.seed, self._leg_qpos_i,
+                                np.asarray(x, dtype=float), quat, float(height), self._nominal,
+                                self._geoms_i, self._drop, int(self.base_body), com, xpos, out)
+        res = out[0]
+        return res, ((out[1:] - res) / 1e-6).T
+
+
 class RobotModel:
     """MuJoCo model of a robot description, with named indices and stand postures."""
 
@@ -98,7 +128,8 @@ class RobotModel:
         m = self.model
         if timestep:
             m.opt.timestep = timestep   # sim.yaml `timestep` [s]: the model's is replaced
-        self.kin = Kinematics(m, self.robot.contacts, self.robot.base, self.robot.keyframe)
+        self.kin = SimKinematics(m, self.robot.contacts, self.robot.base,
+                                 self.robot.keyframe)
         self.legs = self.kin.legs
         self.base_body = self.kin.base_body
         self.floor_geom = find_floor(m, self.robot.floor)

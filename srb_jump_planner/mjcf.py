@@ -309,6 +309,16 @@ class Kinematics:
             res.extend([p[0] - com[0] - c.nominal[0], p[1] - com[1] - c.nominal[1], p[2]])
         return np.array(res), com
 
+    def _residual_jacobian(self, x, height, pitch):
+        """The residual at x and its forward-difference Jacobian (steps of 1e-6)."""
+        res, _ = self._residual(x, height, pitch)
+        jac = np.empty((len(res), len(x)))
+        for i in range(len(x)):
+            dx = np.zeros(len(x))
+            dx[i] = 1e-6
+            jac[:, i] = (self._residual(x + dx, height, pitch)[0] - res) / 1e-6
+        return res, jac
+
     def stand(self, height, pitch=0.0):
         """Leg joint positions, base height [m] and CoM offset (x, y) from the base origin.
 
@@ -324,12 +334,7 @@ class Kinematics:
         limited = self.model.jnt_limited[np.concatenate([leg.joints for leg in self.legs])] > 0
         x = np.concatenate([[height], self.seed[self.leg_qpos]])
         for _ in range(60):
-            res, _ = self._residual(x, height, pitch)
-            jac = np.empty((len(res), len(x)))
-            for i in range(len(x)):
-                dx = np.zeros(len(x))
-                dx[i] = 1e-6
-                jac[:, i] = (self._residual(x + dx, height, pitch)[0] - res) / 1e-6
+            res, jac = self._residual_jacobian(x, height, pitch)
             step = np.linalg.lstsq(jac, -res, rcond=1e-8)[0]
             x = x + np.clip(step, -0.3, 0.3)
             x[1:] = np.where(limited, np.clip(x[1:], lo, hi), x[1:])

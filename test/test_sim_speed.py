@@ -436,7 +436,7 @@ def test_compiled_kernels_are_their_plain_python():
 
 
 MUJOCO_KERNELS = (kernels.contact_forces, kernels.point_observe, kernels.point_leg_torques_at,
-                  kernels.estimate_state)
+                  kernels.estimate_state, kernels.stand_residuals)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -536,3 +536,26 @@ def test_the_interpreted_path_gives_the_compiled_results():
     for key in ("apex", "landing", "pitch"):
         assert a[key] == pytest.approx(b[key], rel=1e-9, abs=1e-12), key
     np.testing.assert_allclose(a["quadruped"], b["quadruped"], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_stand_solve_in_one_kernel_call_is_the_plain_one(robot, monkeypatch):
+    """SimKinematics (one kernel call per iteration) solves the stand as Kinematics does."""
+    from sim_bridge.model import SimKinematics
+    from srb_jump_planner.mjcf import Kinematics
+
+    r = load_robot(robot)
+    args = (r.mj_model, r.contacts, r.base, r.keyframe)
+    fast, slow = SimKinematics(*args), Kinematics(*args)
+    lo, hi = r.stand_height.min, r.stand_height.max
+    for h in np.linspace(lo, hi, 4):
+        for pitch in (0.0, 0.031, -0.052):
+            for got, want in zip(fast.stand(h, pitch), slow.stand(h, pitch)):
+                np.testing.assert_array_equal(got, want)
+    x = np.concatenate([[0.2], slow.seed[slow.leg_qpos]])
+    want = slow._residual_jacobian(x, 0.2, 0.01)
+    for fn in (kernels.stand_residuals, kernels.plain(kernels.stand_residuals)):
+        monkeypatch.setattr(kernels, "stand_residuals", fn)
+        res, jac = fast._residual_jacobian(x, 0.2, 0.01)
+        np.testing.assert_array_equal(res, want[0])
+        np.testing.assert_array_equal(jac, want[1])

@@ -580,3 +580,39 @@ def estimate_state(model, data, qpos, qvel, com, vcom, angmom, xmat, z, sigma, j
     for i in range(z.shape[0]):
         z[i] *= sigma[i]
     return estimate(qpos, qvel, com, vcom, angmom, xmat, z, joint_qpos, joint_dof, size)
+
+
+@_jit
+def stand_residuals(model, data, qpos, seed, leg_qpos, x, quat, height, nominal, geoms, drop,
+                    base_body, subtree_com, geom_xpos, out):
+    """Kinematics._residual at x (row 0) and at x + 1e-6 e_i (row 1 + i), in `out`.
+
+    model, data: addresses (qpos, subtree_com, geom_xpos: that data's arrays); x = [base
+    height, leg joints]; quat: the base's (cos(pitch/2), 0, sin(pitch/2), 0).
+    """
+    n = x.shape[0]
+    xi = np.empty(n)
+    for row in range(n + 1):
+        for j in range(n):
+            xi[j] = x[j]
+        if row > 0:
+            xi[row - 1] += 1e-6
+        for j in range(qpos.shape[0]):
+            qpos[j] = seed[j]
+        qpos[0] = 0.0
+        qpos[1] = 0.0
+        qpos[2] = xi[0]
+        for j in range(4):
+            qpos[3 + j] = quat[j]
+        for j in range(leg_qpos.shape[0]):
+            qpos[leg_qpos[j]] = xi[1 + j]
+        mj_kinematics(model, data)
+        mj_comPos(model, data)
+        c0, c1, c2 = subtree_com[base_body, 0], subtree_com[base_body, 1], \
+            subtree_com[base_body, 2]
+        out[row, 0] = c2 - height
+        for k in range(geoms.shape[0]):
+            g = geoms[k]
+            out[row, 1 + 3 * k] = (geom_xpos[g, 0] - drop[k, 0]) - c0 - nominal[k, 0]
+            out[row, 2 + 3 * k] = (geom_xpos[g, 1] - drop[k, 1]) - c1 - nominal[k, 1]
+            out[row, 3 + 3 * k] = geom_xpos[g, 2] - drop[k, 2]
