@@ -398,6 +398,11 @@ def kernel_cases(rng):
                                rng.normal(size=6), rng.normal(size=(c, 3)), 0.002,
                                *qp._moment_at, qp._moment_of, qp._moment_sign, a_dense,
                                *qp._rolling_x, 0.6, 0.8)
+    yield kernels.wheel_flight, (np.zeros(6), rng.normal(size=4), qpos, qvel,
+                                 np.array([0, 1, 3, 4]), np.array([7, 8, 10, 11]),
+                                 np.array([6, 7, 9, 10]), 30.0, 1.0, 0.02, 0.01, r3(), rot,
+                                 r3(), 0.3, r3(), np.array([8, 11]), np.array([2, 5]),
+                                 np.array([0.05, 0.05]), 0.1, 2.0, 0.2, 1.5)
     yield kernels.filter_acceleration, (rng.normal(size=nv), rng.normal(size=nv),
                                         rng.normal(size=nv), 0.001, 0.3, False)
     yield kernels.attitude_error, (r3(), r3())
@@ -436,7 +441,8 @@ def test_compiled_kernels_are_their_plain_python():
 
 
 MUJOCO_KERNELS = (kernels.contact_forces, kernels.point_observe, kernels.point_leg_torques_at,
-                  kernels.estimate_state, kernels.stand_residuals)
+                  kernels.estimate_state, kernels.stand_residuals,
+                  kernels.wheel_contact_torques)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -462,6 +468,28 @@ def test_kernels_on_mujoco_are_their_plain_python(robot):
                   e._joint_dof_i, e._size)
                for fn in (kernels.estimate_state, kernels.plain(kernels.estimate_state))]
         np.testing.assert_allclose(got[0], got[1], rtol=1e-12, atol=1e-12)
+        if robot == "wheel_biped":
+            st = sim.stance
+            points = sim.rm.contact_points(d)
+            forces = rng.normal(size=(2, 3)) * 20.0
+            ref_w = rng.normal(size=3)
+            res = []
+            for fn in (kernels.wheel_contact_torques, kernels.plain(kernels.wheel_contact_torques)):
+                tau, jacp, jc = np.empty(m.nu), np.empty_like(st._jacp), np.empty_like(st._jc)
+                target, general = np.empty(3), np.ones(2, dtype=bool)
+                s = sim.meas
+                hip = fn(m._address, d._address, tau, jacp, jc, points, forces, d.xpos,
+                         st._bodies, st._cols, st._acts, st._n_cols, d.qvel, s.com,
+                         points.mean(axis=0), s.com + 0.01, True, float(s.euler[2]),
+                         float(s.euler[1]), 0.01, s.omega, s.rot, ref_w,
+                         300.0, 30.0, 0.05, 2e4, 200.0, st._hips_i, 20.0, 1.0, target, general)
+                res.append((tau, jacp, jc, target, general, hip))
+            for a, b in zip(*res):
+                np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+            assert not res[0][4].any()
+            want = np.zeros((3, m.nv))
+            mujoco.mj_jac(m, d, want, None, points[1], st._bodies[1])
+            np.testing.assert_array_equal(res[0][1][1], want)
         if robot == "quadruped":
             st = sim.stance
             cm, cd = st.model, st.data

@@ -616,3 +616,71 @@ def stand_residuals(model, data, qpos, seed, leg_qpos, x, quat, height, nominal,
             out[row, 1 + 3 * k] = (geom_xpos[g, 0] - drop[k, 0]) - c0 - nominal[k, 0]
             out[row, 2 + 3 * k] = (geom_xpos[g, 1] - drop[k, 1]) - c1 - nominal[k, 1]
             out[row, 3 + 3 * k] = geom_xpos[g, 2] - drop[k, 2]
+
+
+@_jit
+def wheel_contact_torques(model, data, tau, jacp, jc, points, forces, xpos, bodies, cols,
+                          acts, n_cols, qvel, com, mid, ref_p, foot_relative, yaw, pitch,
+                          ref_pitch,
+                          omega, rot, ref_w, foot_pitch_kp, foot_pitch_kd, foot_pitch_max,
+                          foot_kp, foot_kd, hips, hip_kp, hip_kd, target, general):
+    """WheelStance.contact_torques's numbers (model, data: addresses; xpos, qvel: its arrays).
+
+    -J^T f and the rolling term per leg (rolling_leg; its joints and motors: the first
+    n_cols of its row of cols, acts) on the legs' Jacobians (filled into jacp, jc:
+    C x 3 x nv), the wheel target (filled) and the hips' pitch term. A leg whose
+    in-plane Jacobian is not 2 x 3 of rank 2 is flagged in `general` for the caller's general
+    null space; then the hips' term is left to the caller too: returns it.
+    """
+    heading = np.empty(3)
+    heading[0] = math.cos(yaw)
+    heading[1] = math.sin(yaw)
+    heading[2] = 0.0
+    mx, my, mz = mid[0], mid[1], mid[2]
+    if foot_relative:
+        mx = com[0] + (mid[0] - ref_p[0])
+        my = com[1] + (mid[1] - ref_p[1])
+        mz = com[2] + (mid[2] - ref_p[2])
+    ref_pitch_rate = ref_w[0] * rot[0, 1] + ref_w[1] * rot[1, 1] + ref_w[2] * rot[2, 1]
+    pitch_rate = omega[0] * rot[0, 1] + omega[1] * rot[1, 1] + omega[2] * rot[2, 1]
+    lean = foot_pitch_kp * (pitch - ref_pitch) + foot_pitch_kd * (pitch_rate - ref_pitch_rate)
+    lean = min(foot_pitch_max, max(-foot_pitch_max, lean))
+    target[0] = mx + lean * heading[0]
+    target[1] = my + lean * heading[1]
+    target[2] = mz + lean * heading[2]
+    rows_xz = abs(heading[0]) > 0.7
+    for i in range(tau.shape[0]):
+        tau[i] = 0.0
+    any_general = False
+    for i in range(bodies.shape[0]):
+        mj_jac(model, data, jacp[i].ctypes.data, 0, points[i].ctypes.data, bodies[i])
+        mj_jac(model, data, jc[i].ctypes.data, 0, xpos[bodies[i]].ctypes.data, bodies[i])
+        nc = n_cols[i]
+        general[i] = not rolling_leg(tau, jacp[i], jc[i], cols[i, :nc], acts[i, :nc],
+                                     forces[i], heading, target, points[i], qvel, foot_kp,
+                                     foot_kd, rows_xz)
+        any_general = any_general or general[i]
+    hip = hip_kp * (pitch - ref_pitch) + hip_kd * (pitch_rate - ref_pitch_rate)
+    if not any_general:
+        for h in hips:
+            tau[h] += hip
+    return hip
+
+
+@_jit
+def wheel_flight(tau, target, qpos, qvel, leg_act, leg_qpos, leg_dof, leg_kp, leg_kd, pitch,
+                 ref_pitch, omega, rot, ref_w, yaw, vcom, wheel_dof, wheel_act, radius,
+                 wheel_speed_kd, wheel_pitch_kp, wheel_pitch_kd, wheel_torque):
+    """WheelStance.flight's torques (tau, filled): leg PD to target, wheels spun and pitching."""
+    for i in range(tau.shape[0]):
+        tau[i] = 0.0
+    for i in range(leg_act.shape[0]):
+        tau[leg_act[i]] = -leg_kp * (qpos[leg_qpos[i]] - target[i]) - leg_kd * qvel[leg_dof[i]]
+    pitch_rate = omega[0] * rot[0, 1] + omega[1] * rot[1, 1] + omega[2] * rot[2, 1]
+    ref_rate = ref_w[0] * rot[0, 1] + ref_w[1] * rot[1, 1] + ref_w[2] * rot[2, 1]
+    attitude = wheel_pitch_kp * (pitch - ref_pitch) + wheel_pitch_kd * (pitch_rate - ref_rate)
+    forward = math.cos(yaw) * vcom[0] + math.sin(yaw) * vcom[1] + 0.0 * vcom[2]
+    for k in range(wheel_act.shape[0]):
+        w_target = forward / radius[k]
+        spin = wheel_speed_kd * (w_target - (qvel[wheel_dof[k]] + pitch_rate))
+        tau[wheel_act[k]] = min(wheel_torque, max(-wheel_torque, spin + attitude))

@@ -38,8 +38,11 @@ class WheelStance(StanceController):
         super().__init__(ctx)
         self._gain_cache = {}
         self._ref_cache = (None,)
-        self._jacp = np.zeros((3, ctx.model.nv))
-        self._jc = np.zeros((3, ctx.model.nv))
+        n_legs = len(self.rm.legs)
+        self._jacp = np.zeros((n_legs, 3, ctx.model.nv))   # per leg: contact point, wheel
+        self._jc = np.zeros((n_legs, 3, ctx.model.nv))
+        self._target = np.zeros(3)
+        self._general = np.zeros(n_legs, dtype=bool)
         self.g = float(np.linalg.norm(ctx.model.opt.gravity))
         # Roll is held by a longer leg on the low side: +1 for right legs, -1 for left.
         self._roll_sign = np.concatenate([
@@ -59,6 +62,23 @@ class WheelStance(StanceController):
         self._leg_acts = [np.append(leg.actuators, leg.wheel_actuator).astype(np.int64)
                           for leg in self.rm.legs]
         self._hips = [leg.actuators[0] for leg in self.rm.legs]
+        # The same for wheel_contact_torques (rows padded to the longest leg), and the
+        # MuJoCo arrays it reads.
+        width = max(len(c) for c in self._leg_cols)
+        self._n_cols = np.array([len(c) for c in self._leg_cols], dtype=np.int64)
+        self._cols = np.zeros((len(self._leg_cols), width), dtype=np.int64)
+        self._acts = np.zeros((len(self._leg_cols), width), dtype=np.int64)
+        for i, (c, a) in enumerate(zip(self._leg_cols, self._leg_acts)):
+            self._cols[i, :len(c)], self._acts[i, :len(a)] = c, a
+        self._hips_i = np.array(self._hips, dtype=np.int64)
+        self._bodies = np.array([leg.body for leg in self.rm.legs], dtype=np.int64)
+        wheels = self.rm.wheel_legs
+        self._wheel_dof = np.array([leg.wheel_dof for leg in wheels], dtype=np.int64)
+        self._wheel_act = np.array([leg.wheel_actuator for leg in wheels], dtype=np.int64)
+        self._wheel_radius = np.array([leg.radius for leg in wheels], dtype=float)
+        d = ctx.data
+        self._addr = (ctx.model._address, d._address)
+        self._xpos, self._qvel = d.xpos, d.qvel
         m, rm = ctx.model, self.rm
         hinges = range(1, m.njnt)   # joint 0 is the base's free joint (RobotModel)
         self._ints = {name: np.asarray(v, dtype=np.int64) for name, v in (
@@ -207,52 +227,48 @@ class WheelStance(StanceController):
         A null-space term rolls each wheel to the plan's feet; the hips act on the base-pitch
         error.
         """
-        rm = self.rm
         m, d = self.ctx.model, self.ctx.data
         pc = self.ctx.push
         s = tick.meas
-        tau = np.zeros(m.nu)
-        jacp, jc = self._jacp, self._jc
-        heading = s.heading
         # Wheel targets along the heading: the plan's feet midpoint. The wheels sit side by
         # side on the body's axle line (they cannot slide sideways), so a turning base rolls
         # them around the midpoint instead of holding them where the plan's point feet are.
+        # With `foot_relative` the plan's foot offset from the CoM (its lever arm) is kept,
+        # not its world position. Pitch through the lever arm: a base pitched back beyond the
+        # plan (nose up) puts the wheels further behind the CoM, so that the normal force
+        # pitches it forward again. Then per leg -J^T f and the rolling term along the null
+        # space of its in-plane contact Jacobian (kernels.wheel_contact_torques).
         mid = ref.feet_mid if ref.feet_mid is not None else ref.feet.mean(axis=0)
-        if pc.foot_relative:
-            # keep the plan's foot offset from the CoM (its lever arm), not its world position
-            mid = s.com + (mid - ref.p)
-        # Pitch through the lever arm: a base pitched back beyond the plan (nose up) puts the
-        # wheels further behind the CoM, so that the normal force pitches it forward again.
-        ref_pitch_rate = ref.w @ s.rot[:, 1]
-        lean = pc.foot_pitch_kp * (s.euler[1] - ref.euler[1]) \
-            + pc.foot_pitch_kd * (s.pitch_rate - ref_pitch_rate)
-        lean = min(pc.foot_pitch_max, max(-pc.foot_pitch_max, float(lean)))
-        target = mid + lean * heading
+        tau = np.empty(m.nu)
+        jacp, jc, target, general = self._jacp, self._jc, self._target, self._general
+        hip = kernels.wheel_contact_torques(
+            *self._addr, tau, jacp, jc, np.asarray(points, dtype=float),
+            np.asarray(forces, dtype=float), self._xpos, self._bodies, self._cols,
+            self._acts, self._n_cols, self._qvel, s.com, mid, ref.p, bool(pc.foot_relative),
+            float(s.euler[2]), float(s.euler[1]), float(ref.euler[1]), s.omega, s.rot, ref.w,
+            float(pc.foot_pitch_kp), float(pc.foot_pitch_kd), float(pc.foot_pitch_max),
+            float(pc.foot_kp), float(pc.foot_kd), self._hips_i, float(pc.hip_pitch_kp),
+            float(pc.hip_pitch_kd), target, general)
+        if not general.any():
+            return tau
+        heading = s.heading
         rows_xz = abs(heading[0]) > 0.7
-        for i, leg in enumerate(rm.legs):
-            mujoco.mj_jac(m, d, jacp, None, points[i], leg.body)
-            mujoco.mj_jac(m, d, jc, None, d.xpos[leg.body], leg.body)
+        for i in np.flatnonzero(general):
+            # the general null space where the leg's in-plane Jacobian is not 2 x 3
             cols, acts = self._leg_cols[i], self._leg_acts[i]
-            # -J^T f and the rolling term along the null space of the leg's in-plane contact
-            # Jacobian (kernels.rolling_leg); the general null space where that is not 2 x 3.
-            if kernels.rolling_leg(tau, jacp, jc, cols, acts, forces[i], heading, target,
-                                   points[i], d.qvel, pc.foot_kp, pc.foot_kd, rows_xz):
-                continue
-            jl = jacp[:, cols]
+            jl = jacp[i][:, cols]
             jp = jl[[0, 2]] if rows_xz else jl[[1, 2]]
             n = null_direction(jp)
             # wheel-centre displacement per unit motion along n (relative to the base)
-            dx_dn = heading @ (jc[:, cols] @ n)
+            dx_dn = heading @ (jc[i][:, cols] @ n)
             if abs(dx_dn) < 1e-6:
                 continue
             n = n / dx_dn  # unit forward wheel-centre displacement
             err = heading @ (target - points[i])
-            vel = heading @ (jc[:, cols] @ d.qvel[cols])
+            vel = heading @ (jc[i][:, cols] @ d.qvel[cols])
             tau[acts] += n * (pc.foot_kp * err - pc.foot_kd * vel) / (n @ n)
         # Base pitch held by the hips as well: the legs' own motion rotates the base away from
         # the rigid-body attitude the contact forces control.
-        hip = pc.hip_pitch_kp * (s.euler[1] - ref.euler[1]) \
-            + pc.hip_pitch_kd * (s.pitch_rate - ref_pitch_rate)
         tau[self._hips] += hip
         return tau
 
@@ -267,18 +283,16 @@ class WheelStance(StanceController):
         s = tick.meas
         pitch = min(fc.max_pitch_comp, max(-fc.max_pitch_comp, float(s.euler[1])))
         target = rm.stand(tick.jump.h_land, pitch)[0]
-        tau = np.zeros(self.ctx.model.nu)
-        tau[rm.leg_act] = -fc.leg_kp * (s.qpos[rm.leg_qpos] - target) \
-            - fc.leg_kd * s.qvel[rm.leg_dof]
-        pitch_rate = s.pitch_rate
-        # The wheels double as reaction wheels: their torque's reaction pitches the base
-        # towards the plan's attitude (the momentum they pick up is small at touchdown).
-        attitude = fc.wheel_pitch_kp * (s.euler[1] - ref.euler[1]) \
-            + fc.wheel_pitch_kd * (pitch_rate - ref.w @ s.rot[:, 1])
-        for leg in rm.wheel_legs:
-            # spin the wheels to the forward speed so that they roll on touchdown
-            w_target = s.heading @ s.vcom / leg.radius
-            spin = fc.wheel_speed_kd * (w_target - (s.qvel[leg.wheel_dof] + pitch_rate))
-            tau[leg.wheel_actuator] = min(fc.wheel_torque, max(-fc.wheel_torque,
-                                                               spin + attitude))
+        tau = np.empty(self.ctx.model.nu)
+        # Leg PD to the target; the wheels double as reaction wheels: their torque's reaction
+        # pitches the base towards the plan's attitude (the momentum they pick up is small at
+        # touchdown), and they spin to the forward speed so that they roll on touchdown
+        # (kernels.wheel_flight).
+        ints = self._ints
+        kernels.wheel_flight(
+            tau, target, s.qpos, s.qvel, ints["leg_act"], ints["leg_qpos"], ints["leg_dof"],
+            float(fc.leg_kp), float(fc.leg_kd), float(s.euler[1]), float(ref.euler[1]),
+            s.omega, s.rot, ref.w, float(s.euler[2]), s.vcom, self._wheel_dof,
+            self._wheel_act, self._wheel_radius, float(fc.wheel_speed_kd),
+            float(fc.wheel_pitch_kp), float(fc.wheel_pitch_kd), float(fc.wheel_torque))
         return tau
