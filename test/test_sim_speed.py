@@ -435,7 +435,7 @@ def test_compiled_kernels_are_their_plain_python():
         # Those on a MuJoCo model and data: test_kernels_on_mujoco_are_their_plain_python.
         assert {getattr(kernels, n) for n in names} - {kernels.quat_integrate,
                                                        kernels.differentiate_pos,
-                                                       kernels.add_noise,
+                                                       kernels.add_noise, kernels.estimate_into,
                                                        kernels.rolling_term,
                                                        *MUJOCO_KERNELS} <= seen
 
@@ -464,9 +464,10 @@ def test_kernels_on_mujoco_are_their_plain_python(robot):
         np.testing.assert_array_equal(outs[0], outs[1])
         e = sim.estimator
         z = rng.standard_normal(e._n_noise)
-        got = [fn(m._address, d._address, *e._views, z.copy(), e._sigma, e._joint_qpos_i,
-                  e._joint_dof_i, e._size)
-               for fn in (kernels.estimate_state, kernels.plain(kernels.estimate_state))]
+        got = [np.full(e._size, np.nan), np.full(e._size, np.nan)]
+        for out, fn in zip(got, (kernels.estimate_state, kernels.plain(kernels.estimate_state))):
+            fn(m._address, d._address, out, *e._views, z.copy(), e._sigma, e._joint_qpos_i,
+               e._joint_dof_i)
         np.testing.assert_allclose(got[0], got[1], rtol=1e-12, atol=1e-12)
         if robot == "wheel_biped":
             st = sim.stance

@@ -66,12 +66,29 @@ class Estimator:
         fields, self._size = kernels.estimate_layout(model.nq, model.nv)
         self._fields = operator.itemgetter(*fields.values())   # the views of one output
         self._n_noise = len(self._sigma)
+        self._z = np.zeros(self._n_noise)
         self._data = None
         self._joint_qpos_i = np.asarray(robot_model.joint_qpos, dtype=np.int64)
         self._joint_dof_i = np.asarray(robot_model.joint_dof, dtype=np.int64)
+        # Two outputs, used in turn, with their (Measurement, Truth) made once: a tick's
+        # objects stay as they are through the next tick.
+        self._outputs = []
+        for _ in range(2):
+            out = np.zeros(self._size)
+            (qpos, qvel, com, vcom, angmom, euler, omega, rot, t_com, t_vcom, t_euler,
+             t_omega) = self._fields(out)
+            self._outputs.append((out, (
+                Measurement(qpos=qpos, qvel=qvel, com=com, vcom=vcom, angmom=angmom,
+                            euler=euler, omega=omega, rot=rot.reshape(3, 3)),
+                Truth(com=t_com, vcom=t_vcom, euler=t_euler, omega=t_omega))))
+        self._turn = 0
 
     def update(self, model, data):
-        """(Measurement, Truth) of the current state."""
+        """(Measurement, Truth) of the current state.
+
+        Their arrays are overwritten by the update after the next one (two sets, in turn):
+        copy what is kept for longer.
+        """
         if data is not self._data:
             # MuJoCo's arrays of this state: views that stay valid as long as `data` lives.
             b = self.rm.base_body
@@ -79,16 +96,14 @@ class Estimator:
             self._views = (data.qpos, data.qvel, data.subtree_com[b], data.subtree_linvel[b],
                            data.subtree_angmom[b], data.xmat[b])
         z = self._no_noise
+        sigma = self._no_noise
         if self.noise > 0:
-            z = self.rng.standard_normal(self._n_noise)   # scaled by sigma in the kernel
-        # mj_subtreeVel, then copies of the state, the noise added, angles and rates: one
-        # array, fields as views.
-        out = kernels.estimate_state(model._address, data._address, *self._views, z,
-                                     self._sigma if len(z) else self._no_noise,
-                                     self._joint_qpos_i, self._joint_dof_i, self._size)
-        qpos, qvel, com, vcom, angmom, euler, omega, rot, t_com, t_vcom, t_euler, t_omega = (
-            self._fields(out))
-        truth = Truth(com=t_com, vcom=t_vcom, euler=t_euler, omega=t_omega)
-        meas = Measurement(qpos=qpos, qvel=qvel, com=com, vcom=vcom, angmom=angmom,
-                           euler=euler, omega=omega, rot=rot.reshape(3, 3))
-        return meas, truth
+            z = self.rng.standard_normal(out=self._z)   # scaled by sigma in the kernel
+            sigma = self._sigma
+        self._turn ^= 1
+        out, pair = self._outputs[self._turn]
+        # mj_subtreeVel, then copies of the state, the noise added, angles and rates into
+        # one array, whose views are the fields.
+        kernels.estimate_state(model._address, data._address, out, *self._views, z, sigma,
+                               self._joint_qpos_i, self._joint_dof_i)
+        return pair

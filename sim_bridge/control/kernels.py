@@ -275,8 +275,15 @@ def estimate(qpos, qvel, com, vcom, angmom, xmat, z, joint_qpos, joint_dof, size
     The state as MuJoCo has it and as measured with the noise z (scaled; empty: none), with
     the base's ZYX angles and angular velocity of each.
     """
-    nq, nv = qpos.shape[0], qvel.shape[0]
     out = np.empty(size)
+    estimate_into(out, qpos, qvel, com, vcom, angmom, xmat, z, joint_qpos, joint_dof)
+    return out
+
+
+@_jit
+def estimate_into(out, qpos, qvel, com, vcom, angmom, xmat, z, joint_qpos, joint_dof):
+    """`estimate` into out."""
+    nq, nv = qpos.shape[0], qvel.shape[0]
     mq = out[0:nq]
     mv = out[nq:nq + nv]
     k = nq + nv
@@ -307,7 +314,6 @@ def estimate(qpos, qvel, com, vcom, angmom, xmat, z, joint_qpos, joint_dof, size
             meuler[i] = teuler[i]
     for i in range(3):
         momega[i] = rot[3 * i] * mv[3] + rot[3 * i + 1] * mv[4] + rot[3 * i + 2] * mv[5]
-    return out
 
 
 @_jit
@@ -573,13 +579,13 @@ def qp_problem(amat, r, w, plan_hessian, b, f_plan, w_plan, moment_rows, moment_
 
 
 @_jit
-def estimate_state(model, data, qpos, qvel, com, vcom, angmom, xmat, z, sigma, joint_qpos,
-                   joint_dof, size):
-    """mj_subtreeVel (model, data: addresses), the noise z scaled by sigma, then `estimate`."""
+def estimate_state(model, data, out, qpos, qvel, com, vcom, angmom, xmat, z, sigma,
+                   joint_qpos, joint_dof):
+    """mj_subtreeVel, the noise z scaled by sigma, `estimate` into out (model, data: addresses)."""
     mj_subtreeVel(model, data)
     for i in range(z.shape[0]):
         z[i] *= sigma[i]
-    return estimate(qpos, qvel, com, vcom, angmom, xmat, z, joint_qpos, joint_dof, size)
+    estimate_into(out, qpos, qvel, com, vcom, angmom, xmat, z, joint_qpos, joint_dof)
 
 
 @_jit
