@@ -85,11 +85,12 @@ def fast_index(idx):
 
 
 class SimKinematics(Kinematics):
-    """`Kinematics` whose stand solve poses the model in one kernel call per iteration.
+    """`Kinematics` whose stand and feet solves pose the model in one kernel call per step.
 
-    The flight and the landing solve a stand for each new pitch (per 0.005 rad): the
-    residual and its forward differences (`kernels.stand_residuals`), the same numbers as
-    `Kinematics._residual_jacobian`.
+    The flight and the landing solve a stand for each new pitch (per 0.005 rad), a point-foot
+    flight the feet for its touchdown: the residual and its forward differences
+    (`kernels.stand_residuals`, `kernels.leg_poses`), the same numbers as
+    `Kinematics._residual_jacobian` and `Kinematics._poses`.
     """
 
     def __init__(self, *args, **kwargs):
@@ -112,6 +113,17 @@ class SimKinematics(Kinematics):
                                 self._geoms_i, self._drop, int(self.base_body), com, xpos, out)
         res = out[0]
         return res, ((out[1:] - res) / 1e-6).T
+
+    def _poses(self, xs):
+        from sim_bridge.control import kernels
+
+        xs = np.ascontiguousarray(xs, dtype=float)
+        coms = np.empty((len(xs), 3))
+        points = np.empty((len(xs), len(self.contacts), 3))
+        qpos, com, xpos = self._views
+        kernels.leg_poses(*self._addr, qpos, self.seed, self._leg_qpos_i, xs,
+                          int(self.base_body), com, xpos, self._geoms_i, self._drop, coms, points)
+        return coms, points
 
 
 class RobotModel:

@@ -355,6 +355,11 @@ class Kinematics:
         self._cache[key] = out
         return out
 
+    def _poses(self, xs):
+        """CoM (k x 3) and contact points (k x C x 3) at leg joints xs (k x n), base level."""
+        out = [self._pose(x, 0.0, 0.0) for x in xs]
+        return np.array([c for c, _ in out]), np.array([p for _, p in out])
+
     def feet_ik(self, offsets, seed, iterations=30):
         """Leg joints that put each contact at `offsets` (C x 3) from the CoM, body frame.
 
@@ -367,7 +372,11 @@ class Kinematics:
         offsets = np.asarray(offsets, dtype=float)
         spans = np.cumsum([0] + [len(leg.joints) for leg in self.legs])
         for _ in range(iterations):
-            com, pts = self._pose(x, 0.0, 0.0)
+            # x, then x + 1e-6 along each joint: one pose each
+            xs = np.repeat(x[None], len(x) + 1, axis=0)
+            xs[1:] += np.eye(len(x)) * 1e-6
+            coms, points = self._poses(xs)
+            com, pts = coms[0], points[0]
             res = pts - com - offsets
             if np.max(np.abs(res)) < 1e-6:
                 break
@@ -376,9 +385,7 @@ class Kinematics:
                 cols = range(spans[i], spans[i + 1])
                 jac = np.empty((3, len(cols)))
                 for n, c in enumerate(cols):
-                    dx = x.copy()
-                    dx[c] += 1e-6
-                    com_d, pts_d = self._pose(dx, 0.0, 0.0)
+                    com_d, pts_d = coms[1 + c], points[1 + c]
                     jac[:, n] = ((pts_d[i] - com_d) - (pts[i] - com)) / 1e-6
                 step[spans[i]:spans[i + 1]] = np.linalg.lstsq(jac, -res[i], rcond=1e-6)[0]
             x = x + np.clip(step, -0.3, 0.3)

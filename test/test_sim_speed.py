@@ -442,7 +442,7 @@ def test_compiled_kernels_are_their_plain_python():
 
 MUJOCO_KERNELS = (kernels.contact_forces, kernels.point_observe, kernels.point_leg_torques_at,
                   kernels.estimate_state, kernels.stand_residuals,
-                  kernels.wheel_contact_torques)
+                  kernels.wheel_contact_torques, kernels.leg_poses)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -569,7 +569,7 @@ def test_the_interpreted_path_gives_the_compiled_results():
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_stand_solve_in_one_kernel_call_is_the_plain_one(robot, monkeypatch):
-    """SimKinematics (one kernel call per iteration) solves the stand as Kinematics does."""
+    """SimKinematics (one kernel call per iteration) solves the stand and feet as Kinematics."""
     from sim_bridge.model import SimKinematics
     from srb_jump_planner.mjcf import Kinematics
 
@@ -581,7 +581,15 @@ def test_stand_solve_in_one_kernel_call_is_the_plain_one(robot, monkeypatch):
         for pitch in (0.0, 0.031, -0.052):
             for got, want in zip(fast.stand(h, pitch), slow.stand(h, pitch)):
                 np.testing.assert_array_equal(got, want)
-    x = np.concatenate([[0.2], slow.seed[slow.leg_qpos]])
+    rng = np.random.default_rng(3)
+    seed = slow.seed[slow.leg_qpos]
+    for _ in range(5):
+        offsets = np.array([[c.nominal[0], c.nominal[1], -0.2] for c in r.contacts])
+        offsets += rng.normal(size=offsets.shape) * 0.02
+        for fn in (kernels.leg_poses, kernels.plain(kernels.leg_poses)):
+            monkeypatch.setattr(kernels, "leg_poses", fn)
+            np.testing.assert_array_equal(fast.feet_ik(offsets, seed), slow.feet_ik(offsets, seed))
+    x = np.concatenate([[0.2], seed])
     want = slow._residual_jacobian(x, 0.2, 0.01)
     for fn in (kernels.stand_residuals, kernels.plain(kernels.stand_residuals)):
         monkeypatch.setattr(kernels, "stand_residuals", fn)

@@ -690,3 +690,31 @@ def wheel_flight(tau, target, qpos, qvel, leg_act, leg_qpos, leg_dof, leg_kp, le
         w_target = forward / radius[k]
         spin = wheel_speed_kd * (w_target - (qvel[wheel_dof[k]] + pitch_rate))
         tau[wheel_act[k]] = min(wheel_torque, max(-wheel_torque, spin + attitude))
+
+
+@_jit
+def leg_poses(model, data, qpos, seed, leg_qpos, xs, base_body, subtree_com, geom_xpos,
+              geoms, drop, coms, points):
+    """Kinematics._pose(x, 0, 0) for each row x of xs: CoM and contact points, filled.
+
+    model, data: addresses (qpos, subtree_com, geom_xpos: that data's arrays).
+    """
+    for row in range(xs.shape[0]):
+        for j in range(qpos.shape[0]):
+            qpos[j] = seed[j]
+        qpos[0] = 0.0
+        qpos[1] = 0.0
+        qpos[2] = 0.0
+        qpos[3] = 1.0   # (cos 0, 0, sin 0, 0)
+        qpos[4] = 0.0
+        qpos[5] = 0.0
+        qpos[6] = 0.0
+        for j in range(leg_qpos.shape[0]):
+            qpos[leg_qpos[j]] = xs[row, j]
+        mj_kinematics(model, data)
+        mj_comPos(model, data)
+        for a in range(3):
+            coms[row, a] = subtree_com[base_body, a]
+        for k in range(geoms.shape[0]):
+            for a in range(3):
+                points[row, k, a] = geom_xpos[geoms[k], a] - drop[k, a]
