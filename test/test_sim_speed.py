@@ -291,6 +291,29 @@ def test_daqp_forces_are_the_simulators_osqp_forces_in_a_run(robot, monkeypatch)
     assert worst < 2e-3 * scale
 
 
+@pytest.mark.parametrize("contacts", [2, 4])
+def test_a_feasible_unconstrained_minimiser_is_daqps_solution(contacts):
+    """The QPs whose unconstrained minimiser is feasible skip DAQP: its forces to round-off."""
+    r = load_robot("wheel_biped" if contacts == 2 else "quadruped")
+    f_roll = r.max_rolling_force if contacts == 2 else np.inf
+    qp = ForceQP(contacts, r.friction, r.max_normal_force, f_roll, 1.0, 20.0, 0.002)
+    taken = 0
+    for points, b, share, on, psi in random_qps(contacts, 300, 10 + contacts):
+        p, q, a, lo, up = (x.copy() for x in qp.problem(points, b, share, on, psi, 2.0))
+        x = np.empty(len(q))
+        if not kernels.unconstrained_qp(p, q, a, lo, up, x):
+            continue
+        taken += 1
+        daqp_only = make_solver("daqp", a, lo, up)
+        daqp_only.model.update(H=p, f=q, A=a)
+        want, _, flag, _ = daqp_only.model.solve()
+        assert flag > 0
+        np.testing.assert_allclose(x, want, rtol=0, atol=1e-9 * np.abs(want).max())
+        np.testing.assert_allclose(qp.solve(points, b, share, on, psi, 2.0).ravel(), x,
+                                   rtol=0, atol=0)
+    assert taken > 20
+
+
 def test_qp_solver_is_a_checked_config_choice():
     cfg = load_sim_config()
     assert cfg.push.qp_solver == "daqp"
@@ -403,6 +426,12 @@ def kernel_cases(rng):
                                  np.array([6, 7, 9, 10]), 30.0, 1.0, 0.02, 0.01, r3(), rot,
                                  r3(), 0.3, r3(), np.array([8, 11]), np.array([2, 5]),
                                  np.array([0.05, 0.05]), 0.1, 2.0, 0.2, 1.5)
+    spd = rng.normal(size=(12, 12))
+    spd = spd @ spd.T + np.eye(12)
+    rows = rng.normal(size=(24, 12))
+    bound = np.full(24, 1e3) * rng.choice([1.0, 1e-3])   # feasible, or not
+    yield kernels.unconstrained_qp, (spd, rng.normal(size=12), rows, -bound, bound,
+                                     np.zeros(12))
     yield kernels.filter_acceleration, (rng.normal(size=nv), rng.normal(size=nv),
                                         rng.normal(size=nv), 0.001, 0.3, False)
     yield kernels.attitude_error, (r3(), r3())

@@ -1,9 +1,10 @@
 """The contact-force QP: forces that best produce a desired wrench about the CoM.
 
 Two solvers: DAQP (the default, a dual active-set method: exact on these few variables, about
-10x faster than OSQP here) and OSQP (operator splitting, to its tolerance). Both keep one
-workspace for the run and get new numbers every tick. bench/qp_bench.py compares them and
-other dense solvers on the QPs of recorded jumps.
+10x faster than OSQP here; a tick whose unconstrained minimiser is feasible, as standing mostly
+is, takes that instead, `kernels.unconstrained_qp`) and OSQP (operator splitting, to its
+tolerance). Both keep one workspace for the run and get new numbers every tick.
+bench/qp_bench.py compares them and other dense solvers on the QPs of recorded jumps.
 """
 
 import math
@@ -76,7 +77,14 @@ class DaqpSolver:
         return np.where(lo == up, 5, 0).astype(np.int32)
 
     def solve(self, p, q, a, lo, up):
-        """(x or None, status text) of the QP min x'Px/2 + q'x, lo <= A x <= up."""
+        """(x or None, status text) of the QP min x'Px/2 + q'x, lo <= A x <= up.
+
+        Where the unconstrained minimiser is feasible it is the solution (P is positive
+        definite): then DAQP, whose answer it is to round-off, is not called.
+        """
+        x = np.empty(len(q))
+        if kernels.unconstrained_qp(p, q, a, lo, up, x):
+            return x, "solved"
         if lo is not self._bounds[0] or up is not self._bounds[1]:
             # The bounds are cached per contact pattern (ForceQP.bounds): an identity check
             # tells a new pattern, and its equality rows.

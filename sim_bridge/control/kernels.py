@@ -718,3 +718,45 @@ def leg_poses(model, data, qpos, seed, leg_qpos, xs, base_body, subtree_com, geo
         for k in range(geoms.shape[0]):
             for a in range(3):
                 points[row, k, a] = geom_xpos[geoms[k], a] - drop[k, a]
+
+
+@_jit
+def unconstrained_qp(p, q, a, lo, up, x):
+    """The unconstrained minimiser x = -P^-1 q (Cholesky): whether it meets lo <= A x <= up.
+
+    A strictly convex QP whose unconstrained minimiser is feasible has it as its solution:
+    then no active-set solve is needed. False (x undefined) where it is not, or P is not
+    positive definite to working precision.
+    """
+    n = q.shape[0]
+    chol = np.zeros((n, n))
+    for j in range(n):
+        s = p[j, j]
+        for k in range(j):
+            s -= chol[j, k] * chol[j, k]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        chol[j, j] = d
+        for i in range(j + 1, n):
+            s = p[i, j]
+            for k in range(j):
+                s -= chol[i, k] * chol[j, k]
+            chol[i, j] = s / d
+    for i in range(n):   # L y = -q
+        s = -q[i]
+        for k in range(i):
+            s -= chol[i, k] * x[k]
+        x[i] = s / chol[i, i]
+    for i in range(n - 1, -1, -1):   # L^T x = y
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= chol[k, i] * x[k]
+        x[i] = s / chol[i, i]
+    for r in range(a.shape[0]):
+        v = 0.0
+        for j in range(n):
+            v += a[r, j] * x[j]
+        if not (lo[r] <= v <= up[r]):
+            return False
+    return True
