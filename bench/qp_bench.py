@@ -2,7 +2,8 @@
 
 Records every force QP of a few jumps (wheel_biped: vertical and forward push and landing;
 quadruped: standing, push and landing, its QP runs every tick) as the simulator builds them
-(`ForceQP.problem`), then solves each QP in sequence (warm starts as in the loop) with:
+(`ForceQP._finish`: P, q, A, l, u of every tick), then solves each QP in sequence (warm
+starts as in the loop) with:
 
 - osqp (the simulator's settings, a workspace updated per tick),
 - daqp (dual active set, a workspace updated per tick: `force_qp.DaqpSolver`),
@@ -40,21 +41,20 @@ BIG = 1e20   # stands for an infinite bound where a solver needs a finite one
 def record(plan_files):
     """[(robot/case, [(P, q, A, l, u)] in tick order)] of every force QP of the runs."""
     out = []
-    original = force_qp.ForceQP.problem
+    original = force_qp.ForceQP._finish
 
-    def recording(self, *args):
-        p, q, a, lo, up = original(self, *args)
-        recorded.append((p.copy(), q.copy(), a.copy(), lo, up))
-        return p, q, a, lo, up
+    def recording(self, p, q, lo, up, *args):
+        recorded.append((p.copy(), q.copy(), self.a_dense.copy(), lo, up))
+        return original(self, p, q, lo, up, *args)
 
-    force_qp.ForceQP.problem = recording
+    force_qp.ForceQP._finish = recording
     try:
         for (robot, case), path in plan_files.items():
             recorded = []
             run_jump(str(path), stand_time=0.3, settle_time=0.0, keep_log=False)
             out.append((f"{robot} {case}", recorded))
     finally:
-        force_qp.ForceQP.problem = original
+        force_qp.ForceQP._finish = original
     return out
 
 

@@ -149,7 +149,7 @@ class RobotModel:
         self.base_geoms = base_geoms(m, self.base_body)
         self._apply_perturbation()
         self.data = mujoco.MjData(m)
-        self._geom_xpos = self.data.geom_xpos   # a view: it stays the data's
+        self.geom_xpos = self.data.geom_xpos   # a view: it stays the data's
         self.contact_geoms = [leg.geom for leg in self.legs]
         self.contact_bodies = [leg.body for leg in self.legs]
         # geom id -> its contact's index, -1 for the other geoms
@@ -157,8 +157,8 @@ class RobotModel:
         self.contact_of_geom[self.contact_geoms] = np.arange(len(self.contact_geoms))
         self.radii = np.array([leg.radius for leg in self.legs])
         # Each contact point is its sphere's lowest point: the body origin less its radius.
-        self._contact_drop = np.array([[0.0, 0.0, leg.radius] for leg in self.legs])
-        self._contact_geom_index = np.array(self.contact_geoms)
+        self.contact_drop = np.array([[0.0, 0.0, leg.radius] for leg in self.legs])
+        self.contact_geom_index = np.array(self.contact_geoms, dtype=np.int64)
         # Actuated joints in actuator order: the order of every torque vector.
         joints = [int(m.actuator_trnid[a, 0]) for a in range(m.nu)]
         self.joint_names = [m.joint(j).name for j in joints]
@@ -202,8 +202,8 @@ class RobotModel:
     def contact_points(self, data=None):
         """World contact points (C x 3) of the current state."""
         # Kinematics.contact_points: each sphere's centre less its radius.
-        xpos = self._geom_xpos if data is None or data is self.data else data.geom_xpos
-        return xpos[self._contact_geom_index] - self._contact_drop
+        xpos = self.geom_xpos if data is None or data is self.data else data.geom_xpos
+        return xpos[self.contact_geom_index] - self.contact_drop
 
     def composite_inertia(self, data=None):
         """Total mass and composite inertia about the CoM (world frame) of the current state."""

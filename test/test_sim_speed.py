@@ -260,14 +260,13 @@ def test_daqp_forces_are_the_simulators_osqp_forces_in_a_run(robot, monkeypatch)
     start (its QP runs every tick).
     """
     recorded = []
-    problem = ForceQP.problem
+    finish = ForceQP._finish
 
-    def record(self, *args):
-        out = problem(self, *args)
-        recorded.append(tuple(x.copy() for x in out))
-        return out
+    def record(self, p, q, lo, up, *args):
+        recorded.append(tuple(x.copy() for x in (p, q, self.a_dense, lo, up)))
+        return finish(self, p, q, lo, up, *args)
 
-    monkeypatch.setattr(ForceQP, "problem", record)
+    monkeypatch.setattr(ForceQP, "_finish", record)
     if robot == "wheel_biped":
         plan = reference_plan(height=0.10, forward=0.10)
         sim = Simulation(robot=robot, stand_height=plan["stand_height"])
@@ -278,7 +277,7 @@ def test_daqp_forces_are_the_simulators_osqp_forces_in_a_run(robot, monkeypatch)
             sim.step()
     else:
         Simulation(robot=robot, perturb="tilt=0.05,noise=1.0,seed=2").step_for(0.4)
-    monkeypatch.setattr(ForceQP, "problem", problem)
+    monkeypatch.setattr(ForceQP, "_finish", finish)
     assert len(recorded) > 100
     a0, lo0, up0 = recorded[0][2], recorded[0][3], recorded[0][4]
     solvers = {name: make_solver(name, a0, lo0, up0) for name in SOLVERS}
@@ -426,6 +425,21 @@ def kernel_cases(rng):
                                  np.array([6, 7, 9, 10]), 30.0, 1.0, 0.02, 0.01, r3(), rot,
                                  r3(), 0.3, r3(), np.array([8, 11]), np.array([2, 5]),
                                  np.array([0.05, 0.05]), 0.1, 2.0, 0.2, 1.5)
+    lo, up = qp.bounds(np.ones(c, dtype=bool), 2.0)
+    geom_xpos = rng.normal(size=(9, 3)) * 0.2
+    feet = (np.array([1, 3, 5, 7]), np.tile([0.0, 0.0, 0.02], (c, 1)))
+    wrench = (12.0, np.array([0, 0, -9.81]))
+    gains = (r3(), r3(), r3(), r3())
+    for shortcut in (True, False):
+        yield kernels.standing_force_qp, (
+            *wrench, r3()[:2], 0.2, 0.01, 0.3, r3(), r3(), r3() * 0.1, rot, r3(), inertia,
+            *gains, geom_xpos, *feet, np.zeros((c, 3)), rng.normal(size=(c, 3)) + [0, 0, 30],
+            *copy.deepcopy(qp._kernel_args), 0.6, 0.8, lo, up, np.zeros(3 * c), shortcut)
+        yield kernels.tracking_force_qp, (
+            *wrench, r3(), r3(), r3(), r3() * 0.1, r3(), r3(), r3(), r3(), r3() * 0.1, rot,
+            r3(), inertia, *gains, geom_xpos, *feet, np.zeros((c, 3)),
+            rng.normal(size=(c, 3)) + [0, 0, 30], *copy.deepcopy(qp._kernel_args), 0.6, 0.8,
+            lo, up, np.zeros(3 * c), shortcut)
     spd = rng.normal(size=(12, 12))
     spd = spd @ spd.T + np.eye(12)
     rows = rng.normal(size=(24, 12))

@@ -77,14 +77,7 @@ class DaqpSolver:
         return np.where(lo == up, 5, 0).astype(np.int32)
 
     def solve(self, p, q, a, lo, up):
-        """(x or None, status text) of the QP min x'Px/2 + q'x, lo <= A x <= up.
-
-        Where the unconstrained minimiser is feasible it is the solution (P is positive
-        definite): then DAQP, whose answer it is to round-off, is not called.
-        """
-        x = np.empty(len(q))
-        if kernels.unconstrained_qp(p, q, a, lo, up, x):
-            return x, "solved"
+        """(x or None, status text) of the QP min x'Px/2 + q'x, lo <= A x <= up."""
         if lo is not self._bounds[0] or up is not self._bounds[1]:
             # The bounds are cached per contact pattern (ForceQP.bounds): an identity check
             # tells a new pattern, and its equality rows.
@@ -161,6 +154,12 @@ class ForceQP:
         self._bounds = {}
         self._amat = self.wrench_map.copy()
         self.solver = make_solver(solver, self.a_dense, *self.no_bounds)
+        # A tick whose unconstrained minimiser is feasible takes it (its solution, which DAQP
+        # gives to round-off; OSQP's tolerance would not).
+        self.shortcut = solver == "daqp"
+        self._kernel_args = (self._amat, self.w, self.plan_hessian, float(self.w_plan),
+                             *self._moment_at, self._moment_of, self._moment_sign, self.a_dense,
+                             *self._rolling_x)
         self.last_us = 0.0
         self.last_status = ""
 
@@ -185,10 +184,33 @@ class ForceQP:
         """Forces (C x 3) that best produce the wrench b = [force; torque about the CoM]."""
         p, q, a, lo, up = self.problem(r_list, b, f_plan, in_contact, psi, f_min)
         t0 = time.perf_counter()
-        x, self.last_status = self.solver.solve(p, q, a, lo, up)
+        x = np.empty(3 * self.c)
+        ok = self.shortcut and kernels.unconstrained_qp(p, q, a, lo, up, x)
+        return self._finish(p, q, lo, up, x, ok, f_plan, t0)
+
+    def solve_fused(self, kernel, args, points, f_plan, in_contact, psi, f_min):
+        """`solve` with the wrench, contact points and P, q made by one kernel call.
+
+        kernel: kernels.standing_force_qp or kernels.tracking_force_qp; args: its arguments
+        up to its geom_xpos, geoms and drop; points: filled with the contact points.
+        `last_us` counts the kernel too.
+        """
+        lo, up = self.bounds(in_contact, f_min)
+        psi = float(psi)
+        x = np.empty(3 * self.c)
+        t0 = time.perf_counter()
+        p, q, ok = kernel(*args, points, f_plan, *self._kernel_args, math.cos(psi),
+                          math.sin(psi), lo, up, x, self.shortcut)
+        return self._finish(p, q, lo, up, x, ok, f_plan, t0)
+
+    def _finish(self, p, q, lo, up, x, ok, f_plan, t0):
+        if ok:   # the unconstrained minimiser, feasible: the solution
+            self.last_status = "solved"
+        else:
+            x, self.last_status = self.solver.solve(p, q, self.a_dense, lo, up)
+            if x is None or not math.isfinite(float(x.sum())):  # a NaN or inf anywhere
+                x = f_plan.reshape(-1)
         self.last_us = (time.perf_counter() - t0) * 1e6
-        if x is None or not math.isfinite(float(x.sum())):  # a NaN or inf anywhere
-            x = f_plan.reshape(-1)
         return np.asarray(x).reshape(self.c, 3)
 
     def bounds(self, in_contact, f_min):

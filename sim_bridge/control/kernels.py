@@ -760,3 +760,73 @@ def unconstrained_qp(p, q, a, lo, up, x):
         if not (lo[r] <= v <= up[r]):
             return False
     return True
+
+
+@_jit
+def _contact_points(points, geom_xpos, geoms, drop):
+    """RobotModel.contact_points into points: each sphere's centre less its radius."""
+    for k in range(geoms.shape[0]):
+        for a in range(3):
+            points[k, a] = geom_xpos[geoms[k], a] - drop[k, a]
+
+
+@_jit
+def _force_qp(b, com, points, f_plan, amat, w, plan_hessian, w_plan, moment_rows, moment_cols,
+              moment_of, moment_sign, a_dense, rolling_rows, rolling_cols, cos_psi, sin_psi,
+              lo, up, x, shortcut):
+    r = np.empty(points.shape)
+    for k in range(points.shape[0]):
+        for a in range(3):
+            r[k, a] = points[k, a] - com[a]
+    p, q = qp_problem(amat, r, w, plan_hessian, b, f_plan, w_plan, moment_rows, moment_cols,
+                      moment_of, moment_sign, a_dense, rolling_rows, rolling_cols, cos_psi,
+                      sin_psi)
+    ok = shortcut and unconstrained_qp(p, q, a_dense, lo, up, x)
+    return p, q, ok
+
+
+@_jit
+def standing_force_qp(mass, gravity, x_ref, height, pitch_ref, yaw_ref, com, vcom, euler, rot,
+                      omega, inertia, kp_pos, kd_pos, kp_att, kd_att, geom_xpos, geoms, drop,
+                      points, f_plan, amat, w, plan_hessian, w_plan, moment_rows, moment_cols,
+                      moment_of, moment_sign, a_dense, rolling_rows, rolling_cols, cos_psi,
+                      sin_psi, lo, up, x, shortcut):
+    """PointStance.balance's force QP; returns P, q and whether x is the solution.
+
+    The contact points (filled), the CoM at x_ref and `height` above their mean,
+    standing_wrench, the QP's P and q (qp_problem), and unconstrained_qp into x where
+    `shortcut`.
+    """
+    _contact_points(points, geom_xpos, geoms, drop)
+    n = points.shape[0]
+    z = 0.0
+    for k in range(n):
+        z += points[k, 2]
+    p_ref = np.empty(3)
+    p_ref[0] = x_ref[0]
+    p_ref[1] = x_ref[1]
+    p_ref[2] = z / n + height
+    euler_ref = np.empty(3)
+    euler_ref[0] = 0.0
+    euler_ref[1] = pitch_ref
+    euler_ref[2] = yaw_ref
+    b = standing_wrench(mass, gravity, p_ref, com, vcom, euler_ref, euler, rot, omega, inertia,
+                        kp_pos, kd_pos, kp_att, kd_att)
+    return _force_qp(b, com, points, f_plan, amat, w, plan_hessian, w_plan, moment_rows,
+                     moment_cols, moment_of, moment_sign, a_dense, rolling_rows, rolling_cols,
+                     cos_psi, sin_psi, lo, up, x, shortcut)
+
+
+@_jit
+def tracking_force_qp(mass, gravity, a_ref, p_ref, v_ref, euler_ref, w_ref, wd_ref, com, vcom,
+                      euler, rot, angmom, inertia, kp_pos, kd_pos, kp_att, kd_att, geom_xpos,
+                      geoms, drop, points, f_plan, amat, w, plan_hessian, w_plan, moment_rows,
+                      moment_cols, moment_of, moment_sign, a_dense, rolling_rows, rolling_cols,
+                      cos_psi, sin_psi, lo, up, x, shortcut):
+    """track_plan's force QP: the contact points (filled), tracking_wrench, as standing's."""
+    _contact_points(points, geom_xpos, geoms, drop)
+    b = tracking_wrench(mass, gravity, a_ref, p_ref, v_ref, euler_ref, w_ref, wd_ref, com, vcom,
+                        euler, rot, angmom, inertia, kp_pos, kd_pos, kp_att, kd_att)
+    return _force_qp(b, com, points, f_plan, amat, w, plan_hessian, w_plan, moment_rows,
+                     moment_cols, moment_of, moment_sign, a_dense, rolling_rows, rolling_cols,
+                     cos_psi, sin_psi, lo, up, x, shortcut)

@@ -38,13 +38,15 @@ def track_plan(ctx, stance, tick, tp, ref=None):
     # (kernels.tracking_wrench). The angular rate fed back is the centroidal momentum's
     # (legs included), so that the robot leaves the ground with the planned spin and not the
     # legs' extension momentum.
-    gains = _gains(pc)
-    b = kernels.tracking_wrench(float(j.mass), j.plan.gravity, ref.a, ref.p, ref.v, ref.euler,
-                                ref.w, ref.wd, s.com, s.vcom, s.euler, s.rot, s.angmom,
-                                ctx.ctrl_inertia, *gains)
-    points = ctx.rm.contact_points(ctx.data)
-    forces = ctx.qp.solve(points - s.com, b, ref.f, ref.contact, s.euler[2],
-                          pc.min_normal_force)
+    # Then the force QP on it (kernels.tracking_force_qp).
+    rm = ctx.rm
+    points = np.empty((len(rm.contact_geoms), 3))
+    forces = ctx.qp.solve_fused(
+        kernels.tracking_force_qp,
+        (float(j.mass), j.plan.gravity, ref.a, ref.p, ref.v, ref.euler, ref.w, ref.wd, s.com,
+         s.vcom, s.euler, s.rot, s.angmom, ctx.ctrl_inertia, *_gains(pc), rm.geom_xpos,
+         rm.contact_geom_index, rm.contact_drop),
+        points, ref.f, ref.contact, s.euler[2], pc.min_normal_force)
     j.qp_us.append(ctx.qp.last_us)
     return Command(tau=stance.contact_torques(tick, forces, points, ref), forces=forces)
 

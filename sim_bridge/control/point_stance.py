@@ -104,6 +104,7 @@ class PointStance(StanceController):
         self._foot_geoms = np.array(rm.contact_geoms, dtype=np.int64)
         self._foot_drop = np.array([[0.0, 0.0, leg.radius] for leg in rm.legs])
         self._foot_bodies = np.array([leg.body for leg in rm.legs], dtype=np.int64)
+        self._sim_points = np.zeros((n, 3))   # the feet in the simulation (scratch)
 
     # ---- the controller's model at the measured state ----------------------------------
     def _observe(self, tick):
@@ -164,18 +165,19 @@ class PointStance(StanceController):
         ctx, sc, sp = self.ctx, self.ctx.stance, tick.setpoint
         s = tick.meas
         h = sp.height if height is None else height
-        points = self.rm.contact_points(ctx.data)
-        n = len(points)
-        # On floats: 3-vectors cost less so.
-        p_ref = (float(sp.x_ref[0]), float(sp.x_ref[1]), sum(points[:, 2].tolist()) / n + h)
-        b = kernels.standing_wrench(float(ctx.ctrl_mass), self.gravity, np.array(p_ref),
-                                    self.com, self.vcom,
-                                    np.array([0.0, float(pitch_ref), float(sp.yaw_ref)]),
-                                    s.euler, s.rot, s.omega, ctx.ctrl_inertia, *self._gains)
+        n = len(self.rm.legs)
         if self._share is None:
             self._share = np.tile(-self.gravity * ctx.ctrl_mass / n, (n, 1))
-        forces = ctx.qp.solve(points - self.com, b, self._share, self._all_down,
-                              s.euler[2], ctx.push.min_normal_force)
+        # The CoM at x_ref and h above the feet's mean, the base at (0, pitch_ref, yaw_ref):
+        # kernels.standing_wrench, then the force QP on it (kernels.standing_force_qp).
+        rm = self.rm
+        forces = ctx.qp.solve_fused(
+            kernels.standing_force_qp,
+            (float(ctx.ctrl_mass), self.gravity, sp.x_ref, float(h), float(pitch_ref),
+             float(sp.yaw_ref), self.com, self.vcom, s.euler, s.rot, s.omega,
+             ctx.ctrl_inertia, *self._gains, rm.geom_xpos, self._foot_geoms, self._foot_drop),
+            self._sim_points, self._share, self._all_down, s.euler[2],
+            ctx.push.min_normal_force)
         return Command(tau=self._leg_torques(tick, forces, sc.joint_kd), forces=forces)
 
     def contact_torques(self, tick, forces, points, ref):
