@@ -383,16 +383,21 @@ class Simulation:
     def _record(self):
         j = self.jump
         tp = self.time - j.t0
-        plan = j.plan
-        e = self.truth.euler
-        j.max_pitch = max(j.max_pitch, abs(e[1]))
-        j.max_roll = max(j.max_roll, abs(e[0]))
-        true_com = self.data.subtree_com[self.rm.base_body].copy()
+        truth = self.truth
+        # On floats: 3-vectors cost less so. The truth's CoM is the simulation's subtree CoM.
+        e0, e1, _ = truth.euler.tolist()
+        j.max_pitch = max(j.max_pitch, abs(e1))
+        j.max_roll = max(j.max_roll, abs(e0))
         if self.mode in (Mode.PUSH, Mode.FLIGHT):
-            j.max_z = max(j.max_z, float(true_com[2]))
-            if tp <= plan.duration:
-                j.err2.append(float(np.sum((true_com - j.reference(tp).p) ** 2)))
+            c0, c1, c2 = truth.com.tolist()
+            j.max_z = max(j.max_z, c2)
+            if tp <= j.plan.duration:
+                p0, p1, p2 = j.reference(tp).p.tolist()
+                d0, d1, d2 = c0 - p0, c1 - p1, c2 - p2
+                j.err2.append(d0 * d0 + d1 * d1 + d2 * d2)   # np.sum's order
         if self.log_enabled:
+            e = truth.euler
+            true_com = truth.com.copy()
             ref = j.reference(tp)
             f = self.ctx.contact_force_array()
             j.log.append((tp, self.mode.value, *true_com, *ref.p, e[1], ref.euler[1], e[2],

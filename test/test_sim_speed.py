@@ -446,6 +446,7 @@ def kernel_cases(rng):
     bound = np.full(24, 1e3) * rng.choice([1.0, 1e-3])   # feasible, or not
     yield kernels.unconstrained_qp, (spd, rng.normal(size=12), rows, -bound, bound,
                                      np.zeros(12))
+    yield kernels.interpolate, (np.zeros(12), rng.normal(size=12), rng.normal(size=12), 0.3)
     yield kernels.filter_acceleration, (rng.normal(size=nv), rng.normal(size=nv),
                                         rng.normal(size=nv), 0.001, 0.3, False)
     yield kernels.attitude_error, (r3(), r3())

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from sim_bridge.control import kernels
 from srb_jump_planner.dynamics import SEMI_IMPLICIT
 from srb_jump_planner.rotation import rot_z
 from srb_jump_planner.schedule import PHASES, Phase
@@ -165,7 +166,8 @@ class JumpState:
         # sorted knot times
         k = min(max(bisect.bisect_right(t, tt) - 1, 0), len(t) - 2)
         a = (tt - t[k]) / (t[k + 1] - t[k])
-        s = (1 - a) * world.states[k] + a * world.states[k + 1]
+        s = np.empty(world.states.shape[1])
+        kernels.interpolate(s, world.states[k], world.states[k + 1], a)
         k = min(max(bisect.bisect_left(t, float(tp)) - 1, 0), len(t) - 2)
         return PlanReference(
             p=s[0:3], euler=s[3:6], v=s[6:9], w=s[9:12], a=world.acceleration[k],

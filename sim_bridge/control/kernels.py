@@ -830,3 +830,10 @@ def tracking_force_qp(mass, gravity, a_ref, p_ref, v_ref, euler_ref, w_ref, wd_r
     return _force_qp(b, com, points, f_plan, amat, w, plan_hessian, w_plan, moment_rows,
                      moment_cols, moment_of, moment_sign, a_dense, rolling_rows, rolling_cols,
                      cos_psi, sin_psi, lo, up, x, shortcut)
+
+
+@_jit
+def interpolate(out, s0, s1, a):
+    """The interpolation (1 - a) s0 + a s1, into out."""
+    for i in range(out.shape[0]):
+        out[i] = (1 - a) * s0[i] + a * s1[i]
