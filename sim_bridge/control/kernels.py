@@ -326,9 +326,22 @@ def qp_matrices(amat, r, w, plan_hessian, b, f_plan, w_plan, moment_rows, moment
     rf = r.ravel()
     for i in range(moment_rows.shape[0]):
         amat[moment_rows[i], moment_cols[i]] = moment_sign[i] * rf[moment_of[i]]
-    aw = amat.T * w
-    p = 2.0 * (aw @ amat + plan_hessian)
-    q = -2.0 * (aw @ b + w_plan * f_plan.ravel())
+    # Loops, not matmul: BLAS calls cost more than these few products.
+    rows, nv = amat.shape
+    ff = f_plan.ravel()
+    p = np.empty((nv, nv))
+    q = np.empty(nv)
+    for i in range(nv):
+        for j in range(i, nv):
+            acc = 0.0
+            for k in range(rows):
+                acc += amat[k, i] * w[k] * amat[k, j]
+            p[i, j] = 2.0 * (acc + plan_hessian[i, j])
+            p[j, i] = p[i, j]
+        acc = 0.0
+        for k in range(rows):
+            acc += amat[k, i] * w[k] * b[k]
+        q[i] = -2.0 * (acc + w_plan * ff[i])
     return p, q
 
 
@@ -435,13 +448,56 @@ def tracking_wrench(mass, gravity, a_ref, p_ref, v_ref, euler_ref, w_ref, wd_ref
         b[i] = mass * (a_ref[i] + kp_pos[i] * (p_ref[i] - com[i])
                        + kd_pos[i] * (v_ref[i] - vcom[i]) - gravity[i])
     e = attitude_error(euler_ref, euler)
-    iw = rot @ inertia @ rot.T
-    w_eff = np.linalg.solve(iw, angmom)
+    iw = _world_inertia(rot, inertia)
+    w_eff = _solve3(iw, angmom)
     wd = np.empty(3)
     for i in range(3):
         wd[i] = wd_ref[i] + kp_att[i] * e[i] + kd_att[i] * (w_ref[i] - w_eff[i])
-    b[3:] = iw @ wd
+    for i in range(3):
+        b[3 + i] = iw[i, 0] * wd[0] + iw[i, 1] * wd[1] + iw[i, 2] * wd[2]
     return b
+
+
+@_jit
+def _world_inertia(rot, inertia):
+    """R I R^T (3 x 3), in loops."""
+    ri = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            ri[i, j] = rot[i, 0] * inertia[0, j] + rot[i, 1] * inertia[1, j] \
+                + rot[i, 2] * inertia[2, j]
+    out = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = ri[i, 0] * rot[j, 0] + ri[i, 1] * rot[j, 1] + ri[i, 2] * rot[j, 2]
+    return out
+
+
+@_jit
+def _solve3(a, y):
+    """The solution of a x = y (3 x 3), Gaussian elimination with partial pivoting."""
+    m = a.copy()
+    x = y.copy()
+    for c in range(3):
+        piv = c
+        for r in range(c + 1, 3):
+            if abs(m[r, c]) > abs(m[piv, c]):
+                piv = r
+        if piv != c:
+            for k in range(3):
+                m[c, k], m[piv, k] = m[piv, k], m[c, k]
+            x[c], x[piv] = x[piv], x[c]
+        for r in range(c + 1, 3):
+            f = m[r, c] / m[c, c]
+            for k in range(c, 3):
+                m[r, k] -= f * m[c, k]
+            x[r] -= f * x[c]
+    for c in range(2, -1, -1):
+        acc = x[c]
+        for k in range(c + 1, 3):
+            acc -= m[c, k] * x[k]
+        x[c] = acc / m[c, c]
+    return x
 
 
 @_jit
@@ -455,11 +511,12 @@ def standing_wrench(mass, gravity, p_ref, com, vcom, euler_ref, euler, rot, omeg
     for i in range(3):
         b[i] = mass * (kp_pos[i] * (p_ref[i] - com[i]) - kd_pos[i] * vcom[i] - gravity[i])
     e = attitude_error(euler_ref, euler)
-    iw = rot @ inertia @ rot.T
+    iw = _world_inertia(rot, inertia)
     wd = np.empty(3)
     for i in range(3):
         wd[i] = kp_att[i] * e[i] - kd_att[i] * omega[i]
-    b[3:] = iw @ wd
+    for i in range(3):
+        b[3 + i] = iw[i, 0] * wd[0] + iw[i, 1] * wd[1] + iw[i, 2] * wd[2]
     return b
 
 
