@@ -446,6 +446,11 @@ def kernel_cases(rng):
     bound = np.full(24, 1e3) * rng.choice([1.0, 1e-3])   # feasible, or not
     yield kernels.unconstrained_qp, (spd, rng.normal(size=12), rows, -bound, bound,
                                      np.zeros(12))
+    for lift in (0.4, np.nan):
+        yield kernels.swing_torques, (np.zeros(12), rng.normal(size=12), rng.normal(size=12),
+                                      rng.normal(size=12), 0.3, lift, rng.normal(size=19),
+                                      rng.normal(size=18), np.arange(7, 19), ints(6, 18),
+                                      ints(12), 30.0, 1.0)
     yield kernels.interpolate, (np.zeros(12), rng.normal(size=12), rng.normal(size=12), 0.3)
     yield kernels.filter_acceleration, (rng.normal(size=nv), rng.normal(size=nv),
                                         rng.normal(size=nv), 0.001, 0.3, False)
@@ -486,7 +491,7 @@ def test_compiled_kernels_are_their_plain_python():
 
 MUJOCO_KERNELS = (kernels.contact_forces, kernels.point_observe, kernels.point_leg_torques_at,
                   kernels.estimate_state, kernels.stand_residuals,
-                  kernels.wheel_contact_torques, kernels.leg_poses)
+                  kernels.wheel_contact_torques, kernels.leg_poses, kernels.point_sense)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -544,8 +549,11 @@ def test_kernels_on_mujoco_are_their_plain_python(robot):
                                      (kernels.plain(kernels.point_observe),
                                       kernels.plain(kernels.point_leg_torques_at))):
                 bias, mass = np.full(cm.nv, np.nan), np.full((cm.nv, cm.nv), np.nan)
+                com, vcom = np.full(3, np.nan), np.full(3, np.nan)
                 observe(cm._address, cd._address, v[0], v[1], sim.meas.qpos, sim.meas.qvel,
-                        bias, v[2], mass)
+                        bias, v[2], mass, v[3], v[4], com, vcom)
+                np.testing.assert_array_equal(com, v[3])
+                np.testing.assert_array_equal(vcom, v[4])
                 tau, jacs, points = np.empty(m.nu), np.empty_like(st._jacs), np.empty((4, 3))
                 forces = rng.normal(size=(4, 3)) * 0.0 + 30.0
                 torques(cm._address, cd._address, tau, jacs, points, v[5], st._foot_geoms,

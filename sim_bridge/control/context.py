@@ -48,6 +48,7 @@ class ControlContext:
     landing: LandingConfig
     stance: StanceConfig
     settle: SettleConfig
+    addresses: tuple = ()       # (model, data) addresses, for the kernels that call MuJoCo
     _f6: np.ndarray = field(default_factory=lambda: np.zeros(6), repr=False, compare=False)
     # The contacts' (geom, frame) arrays while a tick runs (`Simulation.step` sets and clears
     # them): read once per tick, not per use.
@@ -74,7 +75,7 @@ class ControlContext:
                    control_rate_hz=1.0 / (n_sub * model.opt.timestep),
                    height_range=(rng.min, rng.max), balance=cfg.balance, push=pc,
                    flight=cfg.flight, landing=cfg.landing, stance=cfg.stance,
-                   settle=cfg.settle)
+                   settle=cfg.settle, addresses=(model._address, rm.data._address))
 
     @property
     def dt(self):
@@ -91,14 +92,14 @@ class ControlContext:
         mj_contactForce on every contact of a wheel or foot with the floor, turned to the
         world frame (frame^T f) and onto the wheel or foot (`kernels.contact_forces`).
         """
-        rm, data = self.rm, self.data
+        rm = self.rm
         out = np.empty((len(rm.contact_geoms), 3))
         contacts = self.contacts()
         if contacts is None:
             out.fill(0.0)
         else:
-            kernels.contact_forces(self.model._address, data._address, out, *contacts,
-                                   rm.floor_geom, rm.contact_of_geom, self._f6)
+            kernels.contact_forces(*self.addresses, out, *contacts, rm.floor_geom,
+                                   rm.contact_of_geom, self._f6)
         return out
 
     def contacts(self):

@@ -585,11 +585,13 @@ def contact_forces(model, data, out, geom, frame, floor, which, f6):
 
 
 @_jit
-def point_observe(model, data, qpos, qvel, s_qpos, s_qvel, bias, qfrc_passive, mass_matrix):
+def point_observe(model, data, qpos, qvel, s_qpos, s_qvel, bias, qfrc_passive, mass_matrix,
+                  subtree_com, subtree_linvel, com, vcom):
     """PointStance's model at the measured state: kinematics, bias less passive forces, M.
 
-    model, data: addresses of the controller's model and data; qpos, qvel, qfrc_passive:
-    that data's arrays. bias (nv,) and mass_matrix (nv x nv) are filled.
+    model, data: addresses of the controller's model and data; qpos, qvel, qfrc_passive,
+    subtree_com, subtree_linvel (the base's rows): that data's arrays. bias (nv,),
+    mass_matrix (nv x nv), com and vcom (the base subtree's) are filled.
     """
     for i in range(qpos.shape[0]):
         qpos[i] = s_qpos[i]
@@ -605,6 +607,9 @@ def point_observe(model, data, qpos, qvel, s_qpos, s_qvel, bias, qfrc_passive, m
         bias[i] -= qfrc_passive[i]
     mj_fullM(model, data, mass_matrix.ctypes.data)
     mj_subtreeVel(model, data)
+    for a in range(3):
+        com[a] = subtree_com[a]
+        vcom[a] = subtree_linvel[a]
 
 
 @_jit
@@ -894,3 +899,33 @@ def interpolate(out, s0, s1, a):
     """The interpolation (1 - a) s0 + a s1, into out."""
     for i in range(out.shape[0]):
         out[i] = (1 - a) * s0[i] + a * s1[i]
+
+
+@_jit
+def point_sense(model, data, geom, frame, floor, which, f6, forces, down, qacc, qvel,
+                qvel_prev, dt, share, restart):
+    """PointStance's feet on the ground (down) and its filtered acceleration, per tick.
+
+    contact_forces (into forces) gives the feet on the ground; filter_acceleration the rest.
+    """
+    contact_forces(model, data, forces, geom, frame, floor, which, f6)
+    for k in range(down.shape[0]):
+        down[k] = forces[k, 2] > 0.0
+    filter_acceleration(qacc, qvel, qvel_prev, dt, share, restart)
+
+
+@_jit
+def swing_torques(tau, q_takeoff, q_touchdown, q_lift, blend, lift, qpos, qvel, leg_qpos,
+                  leg_dof, leg_act, kp, kd):
+    """PointStance.flight's torques (tau, filled): the flight PD towards the swing's posture.
+
+    q_des = q_takeoff + blend (q_touchdown - q_takeoff), plus lift q_lift where `lift` is
+    finite (in the swing; nan after it).
+    """
+    for i in range(tau.shape[0]):
+        tau[i] = 0.0
+    for i in range(leg_act.shape[0]):
+        q_des = q_takeoff[i] + blend * (q_touchdown[i] - q_takeoff[i])
+        if math.isfinite(lift):
+            q_des = q_des + lift * q_lift[i]
+        tau[leg_act[i]] = kp * (q_des - qpos[leg_qpos[i]]) - kd * qvel[leg_dof[i]]

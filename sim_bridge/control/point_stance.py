@@ -29,6 +29,7 @@ The CoM the standing balance regulates is the controller's model's at the measur
 the simulator's (a perturbed run's masses are not known to the controller).
 """
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -105,32 +106,44 @@ class PointStance(StanceController):
         self._foot_drop = np.array([[0.0, 0.0, leg.radius] for leg in rm.legs])
         self._foot_bodies = np.array([leg.body for leg in rm.legs], dtype=np.int64)
         self._sim_points = np.zeros((n, 3))   # the feet in the simulation (scratch)
+        self._ints_qpos = np.asarray(rm.leg_qpos, dtype=np.int64)
+        self._forces = np.zeros((n, 3))       # the simulation's contact forces (scratch)
+        self._f6 = np.zeros(6)
+        self._no_contacts = (np.zeros((0, 2), dtype=np.int32), np.zeros((0, 9)))
+        self._seen_model = False
 
     # ---- the controller's model at the measured state ----------------------------------
-    def _observe(self, tick):
+    def _observe(self, tick, model=True):
         """Kinematics, M, bias, CoM, feet on the ground and the acceleration estimate.
 
-        Once per measurement (control tick), from whichever call comes first.
+        Once per measurement (control tick), from whichever call comes first. model=False
+        leaves out the controller's model (kinematics, M, bias, CoM): the flight's torques do
+        not use it; a later call of the same tick makes it.
         """
         s = tick.meas
-        if s is self._seen:
-            return
-        self._seen = s
-        now = tick.time
-        # mj_kinematics, mj_comPos, mj_crb, mj_comVel, mj_rne, mj_passive, mj_fullM and
-        # mj_subtreeVel on the controller's model (kernels.point_observe)
-        v = self._views
-        kernels.point_observe(self._addr[0], self._addr[1], v[0], v[1], s.qpos, s.qvel,
-                              self._bias, v[2], self._mass_matrix)
-        self.com = v[3].copy()
-        self.vcom = v[4].copy()
-        self.down = self.ctx.contact_force_array()[:, 2] > 0.0
-        # Accelerations: finite difference of the measured velocities, low-pass filtered,
-        # restarted after a gap (a reset).
-        restart = self._t_prev is None or abs(now - self._t_prev - self._dt) > 1e-9
-        kernels.filter_acceleration(self._qacc, s.qvel, self._qvel_prev, float(self._dt),
-                                    float(self.ctx.stance.accel_filter), restart)
-        self._t_prev = now
+        if s is not self._seen:
+            self._seen = s
+            self._seen_model = False
+            now = tick.time
+            # The feet on the ground (the simulation's contact forces) and the accelerations:
+            # a finite difference of the measured velocities, low-pass filtered, restarted
+            # after a gap (a reset) (kernels.point_sense).
+            restart = self._t_prev is None or abs(now - self._t_prev - self._dt) > 1e-9
+            ctx, rm = self.ctx, self.rm
+            contacts = ctx.contacts() or self._no_contacts
+            kernels.point_sense(*ctx.addresses, *contacts, rm.floor_geom, rm.contact_of_geom,
+                                self._f6, self._forces, self.down, self._qacc, s.qvel,
+                                self._qvel_prev, float(self._dt),
+                                float(ctx.stance.accel_filter), restart)
+            self._t_prev = now
+        if model and not self._seen_model:
+            self._seen_model = True
+            # mj_kinematics, mj_comPos, mj_crb, mj_comVel, mj_rne, mj_passive, mj_fullM and
+            # mj_subtreeVel on the controller's model (kernels.point_observe)
+            v = self._views
+            kernels.point_observe(self._addr[0], self._addr[1], v[0], v[1], s.qpos, s.qvel,
+                                  self._bias, v[2], self._mass_matrix, v[3], v[4], self.com,
+                                  self.vcom)
 
     def _leg_torques(self, tick, forces, damping=0.0):
         """Joint torques that apply `forces` (C x 3) at the feet, the legs carrying themselves.
@@ -148,11 +161,6 @@ class PointStance(StanceController):
             self._bias, tick.meas.qvel, float(damping), self._mass_matrix, self._qacc,
             self.down)
         return tau
-
-    def _joint_pd(self, tick, q_des):
-        """The `flight` joint PD of every leg towards `q_des` [N m]."""
-        fc, s, rm = self.ctx.flight, tick.meas, self.rm
-        return fc.leg_kp * (q_des - s.qpos[rm.leg_qpos]) - fc.leg_kd * s.qvel[rm.leg_dof]
 
     # ---- the StanceController interface -------------------------------------------------
     def balance(self, tick, leg_kp=None, leg_kd=None, height=None, pitch_ref=0.0):
@@ -187,14 +195,16 @@ class PointStance(StanceController):
 
     def flight(self, tick, ref):
         """Legs along the swing from the take-off posture to the plan's touchdown posture."""
-        self._observe(tick)
+        self._observe(tick, model=False)
         swing = self.swing_plan(tick)
         s = (tick.time - swing.t_liftoff) / swing.t_swing
-        q_des = swing.q_takeoff + smooth_step(s) * (swing.q_touchdown - swing.q_takeoff)
-        if s < 1.0:
-            q_des = q_des + np.sin(np.pi * s) * swing.q_lift
-        tau = np.zeros(self.ctx.model.nu)
-        tau[self.rm.leg_act] = self._joint_pd(tick, q_des)
+        lift = np.sin(np.pi * s) if s < 1.0 else math.nan
+        tau = np.empty(self.ctx.model.nu)
+        fc, m = self.ctx.flight, tick.meas
+        kernels.swing_torques(tau, swing.q_takeoff, swing.q_touchdown, swing.q_lift,
+                              smooth_step(s), float(lift), m.qpos, m.qvel, self._ints_qpos,
+                              self._ints_dof, self._ints_act, float(fc.leg_kp),
+                              float(fc.leg_kd))
         return tau
 
     # ---- flight -------------------------------------------------------------------------
