@@ -67,7 +67,7 @@ class Estimator:
         self._fields = operator.itemgetter(*fields.values())   # the views of one output
         self._n_noise = len(self._sigma)
         self._z = np.zeros(self._n_noise)
-        self._data = None
+        self._data = self._model = None
         self._joint_qpos_i = np.asarray(robot_model.joint_qpos, dtype=np.int64)
         self._joint_dof_i = np.asarray(robot_model.joint_dof, dtype=np.int64)
         # Two outputs, used in turn, with their (Measurement, Truth) made once: a tick's
@@ -89,10 +89,11 @@ class Estimator:
         Their arrays are overwritten by the update after the next one (two sets, in turn):
         copy what is kept for longer.
         """
-        if data is not self._data:
+        if data is not self._data or model is not self._model:
             # MuJoCo's arrays of this state: views that stay valid as long as `data` lives.
             b = self.rm.base_body
-            self._data = data
+            self._data, self._model = data, model
+            self._addr = (model._address, data._address)
             self._views = (data.qpos, data.qvel, data.subtree_com[b], data.subtree_linvel[b],
                            data.subtree_angmom[b], data.xmat[b])
         z = self._no_noise
@@ -104,6 +105,6 @@ class Estimator:
         out, pair = self._outputs[self._turn]
         # mj_subtreeVel, then copies of the state, the noise added, angles and rates into
         # one array, whose views are the fields.
-        kernels.estimate_state(model._address, data._address, out, *self._views, z, sigma,
+        kernels.estimate_state(*self._addr, out, *self._views, z, sigma,
                                self._joint_qpos_i, self._joint_dof_i)
         return pair

@@ -1,5 +1,7 @@
 """The end of a jump: settling, and its result (a `sim_bridge.result.JumpResult`)."""
 
+import math
+
 import numpy as np
 
 from sim_bridge.result import JumpResult
@@ -8,8 +10,9 @@ from srb_jump_planner.rotation import wrap_angle
 
 def is_settled(truth, pitch_rate, settle):
     """Balanced again (ground truth): level in pitch, slow, not rotating in pitch."""
-    return (abs(truth.euler[1]) < settle.pitch and np.linalg.norm(truth.vcom[:2]) < settle.speed
-            and abs(truth.vcom[2]) < settle.speed and abs(pitch_rate) < settle.rate)
+    v0, v1, v2 = truth.vcom.tolist()
+    return (abs(truth.euler[1]) < settle.pitch and math.sqrt(v0 * v0 + v1 * v1) < settle.speed
+            and abs(v2) < settle.speed and abs(pitch_rate) < settle.rate)
 
 
 def evaluate(j, truth, final_com, fall_reason, cfg, control_rate_hz, perturb):

@@ -144,7 +144,8 @@ class Landing(JumpPhase):
         # The landing holds the stand height itself, not rate-limited. (The constructors, not
         # dataclasses.replace: it inspects the fields on every call.)
         sp = tick.setpoint
-        setpoint = Setpoint(x_ref=sp.x_ref, yaw_ref=sp.yaw_ref, height=tick.stand_height)
+        setpoint = sp if sp.height == tick.stand_height else Setpoint(
+            x_ref=sp.x_ref, yaw_ref=sp.yaw_ref, height=tick.stand_height)
         tick = Tick(time=tick.time, meas=tick.meas, truth=tick.truth, setpoint=setpoint,
                     stand_height=tick.stand_height, jump=tick.jump)
         # The plan's landing stance (feet placed or rolling, forces braking the speed) is
@@ -182,7 +183,8 @@ class Landing(JumpPhase):
         if blend < 1.0:
             tau = blend * tau + (1.0 - blend) * j.tau_track
         sc = ctx.settle
-        pitch_rate = tick.truth.omega @ ctx.data.xmat[ctx.rm.base_body].reshape(3, 3)[:, 1]
+        # the measurement's rotation is the simulation's base xmat, as read this tick
+        pitch_rate = tick.truth.omega @ tick.meas.rot[:, 1]
         j.settle_count = j.settle_count + 1 if is_settled(tick.truth, pitch_rate, sc) else 0
         if j.settle_count >= sc.hold * ctx.control_rate_hz and j.settle_time is None:
             j.settle_time = tick.time - sc.hold
