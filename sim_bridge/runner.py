@@ -5,6 +5,7 @@ file is `srb_jump_result/1`). `write_plot` and `write_video` turn a run into a f
 MP4 (offscreen rendering through Mesa, frames piped to ffmpeg).
 """
 
+import os
 import time
 
 import numpy as np
@@ -31,8 +32,11 @@ def run_jump(plan, perturb=None, stand_time=1.0, settle_time=2.0, config=None,
     if isinstance(perturb, str) or perturb is None:
         perturb = Perturbation.parse(perturb or "")
     wall0 = time.perf_counter()
-    # A file is read under the simulator's size limit, not the plan format's.
-    plan_data = load_plan(plan, max_file_bytes=load_sim_config(config).plan_gate.max_file_bytes)
+    # A file is read under the simulator's size limit, not the plan format's (a plan object
+    # has no file: the config is not read for it).
+    max_bytes = (load_sim_config(config).plan_gate.max_file_bytes
+                 if isinstance(plan, (str, os.PathLike)) else None)
+    plan_data = load_plan(plan, max_file_bytes=max_bytes)
     sim = Simulation(stand_height=plan_data.stand_height, perturb=perturb, config=config,
                      robot=robot or plan_data.robot_name)
     sim.log_enabled = keep_log

@@ -6,6 +6,7 @@ import mujoco
 import numpy as np
 import scipy.linalg
 
+from sim_bridge import blas
 from sim_bridge.control import kernels
 from sim_bridge.control.context import Command
 from sim_bridge.control.stance import StanceController
@@ -140,11 +141,18 @@ class WheelStance(StanceController):
         return q, rzt, heading, q_legs
 
     def _gains(self, h):
-        ctx, rm = self.ctx, self.rm
+        ctx = self.ctx
         key = round(h * 100) / 100
         key = min(max(key, ctx.height_range[0]), ctx.height_range[1])
         if key in self._gain_cache:
             return self._gain_cache[key]
+        with blas.single_threaded():   # a small problem: threads only wait on each other
+            out = self._solve_gains(key)
+        self._gain_cache[key] = out
+        return out
+
+    def _solve_gains(self, key):
+        ctx, rm = self.ctx, self.rm
         bc = ctx.balance
         m = ctx.model
         d = mujoco.MjData(m)
@@ -189,7 +197,6 @@ class WheelStance(StanceController):
         out = {"K": kfull, "minus_K": -kfull, "tau0": tau0, "q0": q0, "dqdh": dqdh,
                "roll_gain": self._roll_sign * dqdh,
                "eig": float(np.max(np.abs(np.linalg.eigvals(ar - br @ k))))}
-        self._gain_cache[key] = out
         return out
 
     def balance(self, tick, leg_kp=None, leg_kd=None, height=None, pitch_ref=0.0):
