@@ -451,6 +451,11 @@ def kernel_cases(rng):
                                       rng.normal(size=12), 0.3, lift, rng.normal(size=19),
                                       rng.normal(size=18), np.arange(7, 19), ints(6, 18),
                                       ints(12), 30.0, 1.0)
+    is_base = np.zeros(9, dtype=bool)
+    is_base[[2, 3]] = True
+    for pairs in ([[0, 4], [5, 0]], [[0, 4], [3, 0]], [[2, 0]], np.zeros((0, 2))):
+        yield kernels.base_contact, (np.array(pairs, dtype=np.int32).reshape(-1, 2), 0,
+                                     is_base)
     yield kernels.interpolate, (np.zeros(12), rng.normal(size=12), rng.normal(size=12), 0.3)
     yield kernels.filter_acceleration, (rng.normal(size=nv), rng.normal(size=nv),
                                         rng.normal(size=nv), 0.001, 0.3, False)

@@ -1,5 +1,9 @@
 """Fall detection: excess tilt, or the base touching the ground."""
 
+import numpy as np
+
+from sim_bridge.control import kernels
+
 
 class FallDetector:
     """A fall is |roll| or |pitch| beyond the limit (a larger one in the air) or base contact.
@@ -12,6 +16,8 @@ class FallDetector:
         self.cfg = config
         self.base_geoms = frozenset(int(g) for g in rm.base_geoms)
         self.floor_geom = int(rm.floor_geom)
+        self._is_base = np.zeros(rm.model.ngeom, dtype=bool)   # per geom: the base's
+        self._is_base[list(self.base_geoms)] = True
 
     def check(self, euler, data, in_flight, contacts=False):
         """The reason of a fall, or "" when the robot has not fallen.
@@ -24,10 +30,7 @@ class FallDetector:
             return f"tilt roll={euler[0]:.2f} pitch={euler[1]:.2f} rad"
         if contacts is False:
             contacts = (data.contact.geom, None) if data.ncon else None
-        if contacts is not None:
-            # A handful of contacts per tick: plain Python beats NumPy's per-call overhead.
-            floor, base = self.floor_geom, self.base_geoms
-            for a, b in contacts[0].tolist():
-                if (a == floor and b in base) or (b == floor and a in base):
-                    return "base touched the ground"
+        if contacts is not None and kernels.base_contact(contacts[0], self.floor_geom,
+                                                         self._is_base):
+            return "base touched the ground"
         return ""

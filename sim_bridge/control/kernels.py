@@ -929,3 +929,13 @@ def swing_torques(tau, q_takeoff, q_touchdown, q_lift, blend, lift, qpos, qvel, 
         if math.isfinite(lift):
             q_des = q_des + lift * q_lift[i]
         tau[leg_act[i]] = kp * (q_des - qpos[leg_qpos[i]]) - kd * qvel[leg_dof[i]]
+
+
+@_jit
+def base_contact(geom, floor, is_base):
+    """Whether a contact (geom: ncon x 2) pairs the floor with a geom flagged in is_base."""
+    for i in range(geom.shape[0]):
+        a, b = geom[i, 0], geom[i, 1]
+        if (a == floor and is_base[b]) or (b == floor and is_base[a]):
+            return True
+    return False
