@@ -101,6 +101,7 @@ class SimKinematics(Kinematics):
         self._nominal = np.array([[c.nominal[0], c.nominal[1]] for c in self.contacts])
         self._geoms_i = np.asarray(self._geoms, dtype=np.int64)
         self._leg_qpos_i = np.asarray(self.leg_qpos, dtype=np.int64)
+        self._base = int(self.base_body)
 
     def _residual_jacobian(self, x, height, pitch):
         from sim_bridge.control import kernels
@@ -108,9 +109,9 @@ class SimKinematics(Kinematics):
         out = np.empty((len(x) + 1, 1 + 3 * len(self.contacts)))
         quat = np.array([np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0])
         qpos, com, xpos = self._views
-        kernels.stand_residuals(*self._addr, qpos, self.seed, self._leg_qpos_i,
-                                np.asarray(x, dtype=float), quat, float(height), self._nominal,
-                                self._geoms_i, self._drop, int(self.base_body), com, xpos, out)
+        kernels.stand_residuals(*self._addr, qpos, self.seed, self._leg_qpos_i, x, quat,
+                                float(height), self._nominal, self._geoms_i, self._drop,
+                                self._base, com, xpos, out)
         res = out[0]
         return res, ((out[1:] - res) / 1e-6).T
 
@@ -121,8 +122,8 @@ class SimKinematics(Kinematics):
         coms = np.empty((len(xs), 3))
         points = np.empty((len(xs), len(self.contacts), 3))
         qpos, com, xpos = self._views
-        kernels.leg_poses(*self._addr, qpos, self.seed, self._leg_qpos_i, xs,
-                          int(self.base_body), com, xpos, self._geoms_i, self._drop, coms, points)
+        kernels.leg_poses(*self._addr, qpos, self.seed, self._leg_qpos_i, xs, self._base,
+                          com, xpos, self._geoms_i, self._drop, coms, points)
         return coms, points
 
 

@@ -285,6 +285,7 @@ class Kinematics:
         self._drop = np.array([[0.0, 0.0, leg.radius] for leg in self.legs])
         self.leg_qpos = np.concatenate([leg.qpos for leg in self.legs])
         self.leg_range = model.jnt_range[np.concatenate([leg.joints for leg in self.legs])]
+        self._limited = model.jnt_limited[np.concatenate([leg.joints for leg in self.legs])] > 0
         self._cache = {}
 
     def contact_points(self, data):
@@ -331,13 +332,15 @@ class Kinematics:
             return self._cache[key]
         height, pitch = key
         lo, hi = self.leg_range[:, 0], self.leg_range[:, 1]
-        limited = self.model.jnt_limited[np.concatenate([leg.joints for leg in self.legs])] > 0
+        limited = self._limited
         x = np.concatenate([[height], self.seed[self.leg_qpos]])
+        lstsq, minimum, maximum = np.linalg.lstsq, np.minimum, np.maximum
         for _ in range(60):
             res, jac = self._residual_jacobian(x, height, pitch)
-            step = np.linalg.lstsq(jac, -res, rcond=1e-8)[0]
-            x = x + np.clip(step, -0.3, 0.3)
-            x[1:] = np.where(limited, np.clip(x[1:], lo, hi), x[1:])
+            step = lstsq(jac, -res, rcond=1e-8)[0]
+            # np.clip's values, without its per-call overhead
+            x = x + minimum(maximum(step, -0.3), 0.3)
+            x[1:] = np.where(limited, minimum(maximum(x[1:], lo), hi), x[1:])
             if np.max(np.abs(step)) < 1e-10:
                 break
         res, com = self._residual(x, height, pitch)
