@@ -456,6 +456,8 @@ def kernel_cases(rng):
     for pairs in ([[0, 4], [5, 0]], [[0, 4], [3, 0]], [[2, 0]], np.zeros((0, 2))):
         yield kernels.base_contact, (np.array(pairs, dtype=np.int32).reshape(-1, 2), 0,
                                      is_base)
+    yield kernels.reference_qpos, (np.zeros(13), qpos, 0.7, 0.05, r3()[:2], 0.21,
+                                   rng.normal(size=4), np.array([7, 8, 10, 11]))
     yield kernels.interpolate, (np.zeros(12), rng.normal(size=12), rng.normal(size=12), 0.3)
     yield kernels.filter_acceleration, (rng.normal(size=nv), rng.normal(size=nv),
                                         rng.normal(size=nv), 0.001, 0.3, False)
@@ -653,3 +655,15 @@ def test_stand_solve_in_one_kernel_call_is_the_plain_one(robot, monkeypatch):
         res, jac = fast._residual_jacobian(x, 0.2, 0.01)
         np.testing.assert_array_equal(res, want[0])
         np.testing.assert_array_equal(jac, want[1])
+
+
+def test_wheel_reference_posture_is_the_balanced_stand_qpos():
+    sim = Simulation(robot="wheel_biped")
+    st, rm = sim.stance, sim.rm
+    for h in (0.16, 0.2):
+        for pitch in (0.0, 0.013, -0.04):
+            for yaw in (0.0, 0.9, -2.5):
+                got = st._reference_posture(h, pitch, yaw)[0]
+                np.testing.assert_allclose(got, rm.stand_qpos(h, yaw=yaw, pitch=pitch,
+                                                              balanced=True),
+                                           rtol=0, atol=1e-15)

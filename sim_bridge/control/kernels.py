@@ -939,3 +939,28 @@ def base_contact(geom, floor, is_base):
         if (a == floor and is_base[b]) or (b == floor and is_base[a]):
             return True
     return False
+
+
+@_jit
+def reference_qpos(q, seed, yaw, pitch, com_xy, base_z, q_legs, leg_qpos):
+    """WheelStance's reference posture, into q.
+
+    The seed, the base placing the stand's CoM at the origin, turned by yaw and pitched, and
+    the stand's legs.
+    """
+    for i in range(q.shape[0]):
+        q[i] = seed[i]
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    c0, c1 = com_xy[0], com_xy[1]
+    q[0] = 0.0 - (cy * c0 - sy * c1)
+    q[1] = 0.0 - (sy * c0 + cy * c1)
+    q[2] = base_z - 0.0005
+    # (cos yaw/2, 0, 0, sin yaw/2) * (cos pitch/2, 0, sin pitch/2, 0), as mju_mulQuat
+    a0, a3 = math.cos(yaw / 2), math.sin(yaw / 2)
+    b0, b2 = math.cos(pitch / 2), math.sin(pitch / 2)
+    q[3] = a0 * b0
+    q[4] = -(a3 * b2)
+    q[5] = a0 * b2
+    q[6] = a3 * b0
+    for i in range(leg_qpos.shape[0]):
+        q[leg_qpos[i]] = q_legs[i]

@@ -127,17 +127,9 @@ class WheelStance(StanceController):
         if self._yaw_cache[0] != yaw:
             self._yaw_cache = (yaw, rot_z(yaw).T, np.array([math.cos(yaw), math.sin(yaw)]))
         _, rzt, heading = self._yaw_cache
-        cy, sy = math.cos(yaw), math.sin(yaw)
-        c0, c1 = float(com_xy[0]), float(com_xy[1])
-        q = self._seed.copy()
-        q[0] = 0.0 - (cy * c0 - sy * c1)
-        q[1] = 0.0 - (sy * c0 + cy * c1)
-        q[2] = base_z - 0.0005
-        # (cos yaw/2, 0, 0, sin yaw/2) * (cos pitch/2, 0, sin pitch/2, 0), as mju_mulQuat
-        a0, a3 = math.cos(yaw / 2), math.sin(yaw / 2)
-        b0, b2 = math.cos(pitch / 2), math.sin(pitch / 2)
-        q[3:7] = (a0 * b0, -(a3 * b2), a0 * b2, a3 * b0)
-        q[self._leg_qpos] = q_legs
+        q = np.empty(len(self._seed))
+        kernels.reference_qpos(q, self._seed, float(yaw), float(pitch), com_xy, float(base_z),
+                               q_legs, self._ints["leg_qpos"])
         return q, rzt, heading, q_legs
 
     def _gains(self, h):
