@@ -535,12 +535,13 @@ def test_kernels_on_mujoco_are_their_plain_python(robot):
                 tau, jacp, jc = np.empty(m.nu), np.empty_like(st._jacp), np.empty_like(st._jc)
                 target, general = np.empty(3), np.ones(2, dtype=bool)
                 s = sim.meas
-                hip = fn(m._address, d._address, tau, jacp, jc, points, forces, d.xpos,
+                hip, flagged = fn(m._address, d._address, tau, jacp, jc, points, forces, d.xpos,
                          st._bodies, st._cols, st._acts, st._n_cols, d.qvel, s.com,
                          points.mean(axis=0), s.com + 0.01, True, float(s.euler[2]),
                          float(s.euler[1]), 0.01, s.omega, s.rot, ref_w,
                          300.0, 30.0, 0.05, 2e4, 200.0, st._hips_i, 20.0, 1.0, target, general)
                 res.append((tau, jacp, jc, target, general, hip))
+                assert flagged == general.any()
             for a, b in zip(*res):
                 np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
             assert not res[0][4].any()

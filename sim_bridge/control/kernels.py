@@ -698,7 +698,8 @@ def wheel_contact_torques(model, data, tau, jacp, jc, points, forces, xpos, bodi
     n_cols of its row of cols, acts) on the legs' Jacobians (filled into jacp, jc:
     C x 3 x nv), the wheel target (filled) and the hips' pitch term. A leg whose
     in-plane Jacobian is not 2 x 3 of rank 2 is flagged in `general` for the caller's general
-    null space; then the hips' term is left to the caller too: returns it.
+    null space; then the hips' term is left to the caller too. Returns (the hips' term,
+    whether any leg is flagged).
     """
     heading = np.empty(3)
     heading[0] = math.cos(yaw)
@@ -732,7 +733,7 @@ def wheel_contact_torques(model, data, tau, jacp, jc, points, forces, xpos, bodi
     if not any_general:
         for h in hips:
             tau[h] += hip
-    return hip
+    return hip, any_general
 
 
 @_jit

@@ -73,6 +73,11 @@ class WheelStance(StanceController):
             self._cols[i, :len(c)], self._acts[i, :len(a)] = c, a
         self._hips_i = np.array(self._hips, dtype=np.int64)
         self._bodies = np.array([leg.body for leg in self.rm.legs], dtype=np.int64)
+        pc = ctx.push
+        self._foot_relative = bool(pc.foot_relative)
+        self._push_gains = (float(pc.foot_pitch_kp), float(pc.foot_pitch_kd),
+                            float(pc.foot_pitch_max), float(pc.foot_kp), float(pc.foot_kd),
+                            self._hips_i, float(pc.hip_pitch_kp), float(pc.hip_pitch_kd))
         wheels = self.rm.wheel_legs
         self._wheel_dof = np.array([leg.wheel_dof for leg in wheels], dtype=np.int64)
         self._wheel_act = np.array([leg.wheel_actuator for leg in wheels], dtype=np.int64)
@@ -240,15 +245,14 @@ class WheelStance(StanceController):
         mid = ref.feet_mid if ref.feet_mid is not None else ref.feet.mean(axis=0)
         tau = np.empty(m.nu)
         jacp, jc, target, general = self._jacp, self._jc, self._target, self._general
-        hip = kernels.wheel_contact_torques(
+        e = s.euler.tolist()
+        hip, any_general = kernels.wheel_contact_torques(
             *self._addr, tau, jacp, jc, np.asarray(points, dtype=float),
             np.asarray(forces, dtype=float), self._xpos, self._bodies, self._cols,
-            self._acts, self._n_cols, self._qvel, s.com, mid, ref.p, bool(pc.foot_relative),
-            float(s.euler[2]), float(s.euler[1]), float(ref.euler[1]), s.omega, s.rot, ref.w,
-            float(pc.foot_pitch_kp), float(pc.foot_pitch_kd), float(pc.foot_pitch_max),
-            float(pc.foot_kp), float(pc.foot_kd), self._hips_i, float(pc.hip_pitch_kp),
-            float(pc.hip_pitch_kd), target, general)
-        if not general.any():
+            self._acts, self._n_cols, self._qvel, s.com, mid, ref.p, self._foot_relative,
+            e[2], e[1], float(ref.euler[1]), s.omega, s.rot, ref.w, *self._push_gains,
+            target, general)
+        if not any_general:
             return tau
         heading = s.heading
         rows_xz = abs(heading[0]) > 0.7
