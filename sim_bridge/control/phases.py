@@ -144,10 +144,11 @@ class Landing(JumpPhase):
         # The landing holds the stand height itself, not rate-limited. (The constructors, not
         # dataclasses.replace: it inspects the fields on every call.)
         sp = tick.setpoint
-        setpoint = sp if sp.height == tick.stand_height else Setpoint(
-            x_ref=sp.x_ref, yaw_ref=sp.yaw_ref, height=tick.stand_height)
-        tick = Tick(time=tick.time, meas=tick.meas, truth=tick.truth, setpoint=setpoint,
-                    stand_height=tick.stand_height, jump=tick.jump)
+        setpoint = sp
+        if sp.height != tick.stand_height:
+            setpoint = Setpoint(x_ref=sp.x_ref, yaw_ref=sp.yaw_ref, height=tick.stand_height)
+            tick = Tick(time=tick.time, meas=tick.meas, truth=tick.truth, setpoint=setpoint,
+                        stand_height=tick.stand_height, jump=tick.jump)
         # The plan's landing stance (feet placed or rolling, forces braking the speed) is
         # tracked like the push; the balance takes over before its end, where it is at rest.
         t_track = lc.track_fraction * (j.plan.duration - j.t_td_plan)

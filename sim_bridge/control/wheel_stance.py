@@ -92,6 +92,9 @@ class WheelStance(StanceController):
             ("leg_act", rm.leg_act), ("wheel_act", rm.wheel_act),
             ("hinge_qpos", [m.jnt_qposadr[j] for j in hinges]),
             ("hinge_dof", [m.jnt_dofadr[j] for j in hinges]))}
+        self._balance_ints = tuple(self._ints[name] for name in (
+            "wheel_qpos", "hinge_qpos", "hinge_dof", "leg_qpos", "leg_dof", "leg_act",
+            "wheel_act"))
         kinds = mujoco.mjtJoint
         if int(m.jnt_type[0]) != int(kinds.mjJNT_FREE) or any(
                 int(m.jnt_type[j]) not in (int(kinds.mjJNT_HINGE), int(kinds.mjJNT_SLIDE))
@@ -217,11 +220,9 @@ class WheelStance(StanceController):
         # a roll correction through their length (kernels.wheel_balance).
         kernels.wheel_balance(
             tau, self._x, q0, s.com, sp.x_ref, heading, rzt, s.qpos, s.qvel,
-            float(s.euler[0]), s.omega, s.rot, g["minus_K"], self._ints["wheel_qpos"],
-            self._ints["hinge_qpos"], self._ints["hinge_dof"], self._ints["leg_qpos"],
-            self._ints["leg_dof"], self._ints["leg_act"], self._ints["wheel_act"],
-            stand_legs, g["roll_gain"], g["tau0"], float(bc.roll_kp),
-            float(bc.roll_kd), float(kp), float(kd))
+            float(s.euler[0]), s.omega, s.rot, g["minus_K"], *self._balance_ints, stand_legs,
+            g["roll_gain"], g["tau0"], float(bc.roll_kp), float(bc.roll_kd), float(kp),
+            float(kd))
         return Command(tau=tau)
 
     # ---- tracking a stance of the plan -------------------------------------------------
