@@ -375,7 +375,8 @@ class Simulation:
             return
         fz = sum(self.ctx.contact_force_array()[:, 2].tolist())
         if self.perturb.noise > 0:
-            fz += self.rng.normal(0.0, 2.0 * self.perturb.noise)
+            # rng.normal(0.0, s): s times the generator's next standard normal
+            fz += 0.0 + 2.0 * self.perturb.noise * float(self.estimator.normals.take(1)[0])
         self._weight_samples += 1
         rate = max(0.05, 1.0 / self._weight_samples)
         self._weight += rate * (fz - self._weight)

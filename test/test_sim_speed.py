@@ -668,3 +668,18 @@ def test_wheel_reference_posture_is_the_balanced_stand_qpos():
                 np.testing.assert_allclose(got, rm.stand_qpos(h, yaw=yaw, pitch=pitch,
                                                               balanced=True),
                                            rtol=0, atol=1e-15)
+
+
+def test_normal_stream_gives_the_generators_normals_in_order():
+    """Drawn a block at a time, the normals are those of call-by-call draws (and of normal())."""
+    from sim_bridge.control.estimator import NormalStream
+
+    want_rng, stream = np.random.default_rng(5), NormalStream(np.random.default_rng(5), 50)
+    sizes = np.random.default_rng(1)
+    for _ in range(2000):
+        n = int(sizes.integers(1, 40))
+        if sizes.random() < 0.8:
+            want = want_rng.standard_normal(n)
+        else:
+            want = np.array([want_rng.normal(0.0, 1.0) for _ in range(n)])
+        np.testing.assert_array_equal(stream.take(n), want)

@@ -44,6 +44,30 @@ class Truth:
     omega: np.ndarray
 
 
+class NormalStream:
+    """The standard normals of a generator in their order, drawn a block at a time.
+
+    `take(n)` gives the next n: the same numbers as `rng.standard_normal(n)` would, call after
+    call (the generator's normals are a plain sequence), for one generator call per
+    `block` numbers. Every draw of this generator's normals must come through here.
+    """
+
+    def __init__(self, rng, block=4096):
+        self.rng, self.block = rng, block
+        self._buf = np.zeros(0)
+        self._pos = 0
+
+    def take(self, n):
+        """The next n standard normals (a view: use them before the next call)."""
+        pos = self._pos
+        if pos + n > len(self._buf):
+            self._buf = np.concatenate([self._buf[pos:],
+                                        self.rng.standard_normal(max(self.block, n))])
+            pos = 0
+        self._pos = pos + n
+        return self._buf[pos:pos + n]
+
+
 class Estimator:
     """Reads MuJoCo's state; adds noise scaled by `noise` (1.0 = a realistic IMU/encoder)."""
 
@@ -51,6 +75,8 @@ class Estimator:
         self.rm = robot_model
         self.noise = noise
         self.rng = rng
+        # the generator's normals, for whoever draws from it (Simulation's weighing too)
+        self.normals = NormalStream(rng)
         n = len(robot_model.joint_qpos)
         # One draw per tick of every noise term, in the order they were drawn one by one
         # (the same numbers: the generator's normals are a plain sequence), each scaled by its
@@ -66,7 +92,6 @@ class Estimator:
         fields, self._size = kernels.estimate_layout(model.nq, model.nv)
         self._fields = operator.itemgetter(*fields.values())   # the views of one output
         self._n_noise = len(self._sigma)
-        self._z = np.zeros(self._n_noise)
         self._data = self._model = None
         self._joint_qpos_i = np.asarray(robot_model.joint_qpos, dtype=np.int64)
         self._joint_dof_i = np.asarray(robot_model.joint_dof, dtype=np.int64)
@@ -99,7 +124,7 @@ class Estimator:
         z = self._no_noise
         sigma = self._no_noise
         if self.noise > 0:
-            z = self.rng.standard_normal(out=self._z)   # scaled by sigma in the kernel
+            z = self.normals.take(self._n_noise)   # scaled by sigma in place by the kernel
             sigma = self._sigma
         self._turn ^= 1
         out, pair = self._outputs[self._turn]
