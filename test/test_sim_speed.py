@@ -434,12 +434,13 @@ def kernel_cases(rng):
         yield kernels.standing_force_qp, (
             *wrench, r3()[:2], 0.2, 0.01, 0.3, r3(), r3(), r3() * 0.1, rot, r3(), inertia,
             *gains, geom_xpos, *feet, np.zeros((c, 3)), rng.normal(size=(c, 3)) + [0, 0, 30],
-            *copy.deepcopy(qp._kernel_args), 0.6, 0.8, lo, up, np.zeros(3 * c), shortcut)
+            *copy.deepcopy(qp._kernel_args), 0.6, 0.8, lo, up, np.zeros((3 * c, 3 * c)),
+            np.zeros(3 * c), np.zeros(3 * c), shortcut)
         yield kernels.tracking_force_qp, (
             *wrench, r3(), r3(), r3(), r3() * 0.1, r3(), r3(), r3(), r3(), r3() * 0.1, rot,
             r3(), inertia, *gains, geom_xpos, *feet, np.zeros((c, 3)),
             rng.normal(size=(c, 3)) + [0, 0, 30], *copy.deepcopy(qp._kernel_args), 0.6, 0.8,
-            lo, up, np.zeros(3 * c), shortcut)
+            lo, up, np.zeros((3 * c, 3 * c)), np.zeros(3 * c), np.zeros(3 * c), shortcut)
     spd = rng.normal(size=(12, 12))
     spd = spd @ spd.T + np.eye(12)
     rows = rng.normal(size=(24, 12))
@@ -492,6 +493,7 @@ def test_compiled_kernels_are_their_plain_python():
         assert {getattr(kernels, n) for n in names} - {kernels.quat_integrate,
                                                        kernels.differentiate_pos,
                                                        kernels.add_noise, kernels.estimate_into,
+                                                       kernels.qp_matrices_into,
                                                        kernels.rolling_term,
                                                        *MUJOCO_KERNELS} <= seen
 

@@ -157,6 +157,7 @@ class ForceQP:
         # A tick whose unconstrained minimiser is feasible takes it (its solution, which DAQP
         # gives to round-off; OSQP's tolerance would not).
         self.shortcut = solver == "daqp"
+        self._pq = (np.zeros((nv, nv)), np.zeros(nv))
         self._kernel_args = (self._amat, self.w, self.plan_hessian, float(self.w_plan),
                              *self._moment_at, self._moment_of, self._moment_sign, self.a_dense,
                              *self._rolling_x)
@@ -198,9 +199,10 @@ class ForceQP:
         lo, up = self.bounds(in_contact, f_min)
         psi = float(psi)
         x = np.empty(3 * self.c)
+        p, q = self._pq   # filled here, copied by the solvers' updates
         t0 = time.perf_counter()
-        p, q, ok = kernel(*args, points, f_plan, *self._kernel_args, math.cos(psi),
-                          math.sin(psi), lo, up, x, self.shortcut)
+        ok = kernel(*args, points, f_plan, *self._kernel_args, math.cos(psi), math.sin(psi),
+                    lo, up, p, q, x, self.shortcut)
         return self._finish(p, q, lo, up, x, ok, f_plan, t0)
 
     def _finish(self, p, q, lo, up, x, ok, f_plan, t0):

@@ -323,14 +323,24 @@ def qp_matrices(amat, r, w, plan_hessian, b, f_plan, w_plan, moment_rows, moment
 
     P = 2 (amat^T W amat + plan_hessian), q = -2 (amat^T W b + w_plan f_plan).
     """
+    nv = amat.shape[1]
+    p = np.empty((nv, nv))
+    q = np.empty(nv)
+    qp_matrices_into(p, q, amat, r, w, plan_hessian, b, f_plan, w_plan, moment_rows,
+                     moment_cols, moment_of, moment_sign)
+    return p, q
+
+
+@_jit
+def qp_matrices_into(p, q, amat, r, w, plan_hessian, b, f_plan, w_plan, moment_rows,
+                     moment_cols, moment_of, moment_sign):
+    """qp_matrices into p and q."""
     rf = r.ravel()
     for i in range(moment_rows.shape[0]):
         amat[moment_rows[i], moment_cols[i]] = moment_sign[i] * rf[moment_of[i]]
     # Loops, not matmul: BLAS calls cost more than these few products.
     rows, nv = amat.shape
     ff = f_plan.ravel()
-    p = np.empty((nv, nv))
-    q = np.empty(nv)
     for i in range(nv):
         for j in range(i, nv):
             acc = 0.0
@@ -342,7 +352,6 @@ def qp_matrices(amat, r, w, plan_hessian, b, f_plan, w_plan, moment_rows, moment
         for k in range(rows):
             acc += amat[k, i] * w[k] * b[k]
         q[i] = -2.0 * (acc + w_plan * ff[i])
-    return p, q
 
 
 @_jit
@@ -836,16 +845,17 @@ def _contact_points(points, geom_xpos, geoms, drop):
 @_jit
 def _force_qp(b, com, points, f_plan, amat, w, plan_hessian, w_plan, moment_rows, moment_cols,
               moment_of, moment_sign, a_dense, rolling_rows, rolling_cols, cos_psi, sin_psi,
-              lo, up, x, shortcut):
+              lo, up, p, q, x, shortcut):
     r = np.empty(points.shape)
     for k in range(points.shape[0]):
         for a in range(3):
             r[k, a] = points[k, a] - com[a]
-    p, q = qp_problem(amat, r, w, plan_hessian, b, f_plan, w_plan, moment_rows, moment_cols,
-                      moment_of, moment_sign, a_dense, rolling_rows, rolling_cols, cos_psi,
-                      sin_psi)
-    ok = shortcut and unconstrained_qp(p, q, a_dense, lo, up, x)
-    return p, q, ok
+    for i in range(rolling_rows.shape[0]):
+        a_dense[rolling_rows[i], rolling_cols[i]] = cos_psi
+        a_dense[rolling_rows[i], rolling_cols[i] + 1] = sin_psi
+    qp_matrices_into(p, q, amat, r, w, plan_hessian, b, f_plan, w_plan, moment_rows,
+                     moment_cols, moment_of, moment_sign)
+    return shortcut and unconstrained_qp(p, q, a_dense, lo, up, x)
 
 
 @_jit
@@ -853,8 +863,8 @@ def standing_force_qp(mass, gravity, x_ref, height, pitch_ref, yaw_ref, com, vco
                       omega, inertia, kp_pos, kd_pos, kp_att, kd_att, geom_xpos, geoms, drop,
                       points, f_plan, amat, w, plan_hessian, w_plan, moment_rows, moment_cols,
                       moment_of, moment_sign, a_dense, rolling_rows, rolling_cols, cos_psi,
-                      sin_psi, lo, up, x, shortcut):
-    """PointStance.balance's force QP; returns P, q and whether x is the solution.
+                      sin_psi, lo, up, p, q, x, shortcut):
+    """PointStance.balance's force QP: whether x is the solution (P, q filled).
 
     The contact points (filled), the CoM at x_ref and `height` above their mean,
     standing_wrench, the QP's P and q (qp_problem), and unconstrained_qp into x where
@@ -877,7 +887,7 @@ def standing_force_qp(mass, gravity, x_ref, height, pitch_ref, yaw_ref, com, vco
                         kp_pos, kd_pos, kp_att, kd_att)
     return _force_qp(b, com, points, f_plan, amat, w, plan_hessian, w_plan, moment_rows,
                      moment_cols, moment_of, moment_sign, a_dense, rolling_rows, rolling_cols,
-                     cos_psi, sin_psi, lo, up, x, shortcut)
+                     cos_psi, sin_psi, lo, up, p, q, x, shortcut)
 
 
 @_jit
@@ -885,14 +895,14 @@ def tracking_force_qp(mass, gravity, a_ref, p_ref, v_ref, euler_ref, w_ref, wd_r
                       euler, rot, angmom, inertia, kp_pos, kd_pos, kp_att, kd_att, geom_xpos,
                       geoms, drop, points, f_plan, amat, w, plan_hessian, w_plan, moment_rows,
                       moment_cols, moment_of, moment_sign, a_dense, rolling_rows, rolling_cols,
-                      cos_psi, sin_psi, lo, up, x, shortcut):
+                      cos_psi, sin_psi, lo, up, p, q, x, shortcut):
     """track_plan's force QP: the contact points (filled), tracking_wrench, as standing's."""
     _contact_points(points, geom_xpos, geoms, drop)
     b = tracking_wrench(mass, gravity, a_ref, p_ref, v_ref, euler_ref, w_ref, wd_ref, com, vcom,
                         euler, rot, angmom, inertia, kp_pos, kd_pos, kp_att, kd_att)
     return _force_qp(b, com, points, f_plan, amat, w, plan_hessian, w_plan, moment_rows,
                      moment_cols, moment_of, moment_sign, a_dense, rolling_rows, rolling_cols,
-                     cos_psi, sin_psi, lo, up, x, shortcut)
+                     cos_psi, sin_psi, lo, up, p, q, x, shortcut)
 
 
 @_jit
