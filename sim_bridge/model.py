@@ -102,6 +102,8 @@ class SimKinematics(Kinematics):
         self._geoms_i = np.asarray(self._geoms, dtype=np.int64)
         self._leg_qpos_i = np.asarray(self.leg_qpos, dtype=np.int64)
         self._base = int(self.base_body)
+        self._lo = np.ascontiguousarray(self.leg_range[:, 0], dtype=float)
+        self._hi = np.ascontiguousarray(self.leg_range[:, 1], dtype=float)
 
     def _residual_jacobian(self, x, height, pitch):
         from sim_bridge.control import kernels
@@ -114,6 +116,17 @@ class SimKinematics(Kinematics):
                                 self._base, com, xpos, out)
         res = out[0]
         return res, ((out[1:] - res) / 1e-6).T
+
+    def _solve_stand(self, x, height, pitch):
+        from sim_bridge.control import kernels
+
+        x = np.array(x, dtype=float)
+        quat = np.array([np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0])
+        qpos, com, xpos = self._views
+        kernels.stand_newton(*self._addr, qpos, self.seed, self._leg_qpos_i, x, quat,
+                             float(height), self._nominal, self._geoms_i, self._drop,
+                             self._base, com, xpos, self._lo, self._hi, self._limited)
+        return x
 
     def _poses(self, xs):
         from sim_bridge.control import kernels

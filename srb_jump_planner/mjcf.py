@@ -320,6 +320,21 @@ class Kinematics:
             jac[:, i] = (self._residual(x + dx, height, pitch)[0] - res) / 1e-6
         return res, jac
 
+    def _solve_stand(self, x, height, pitch):
+        """Gauss-Newton from x = [base height, leg joints] on the stand's residual."""
+        lo, hi = self.leg_range[:, 0], self.leg_range[:, 1]
+        limited = self._limited
+        lstsq, minimum, maximum = np.linalg.lstsq, np.minimum, np.maximum
+        for _ in range(60):
+            res, jac = self._residual_jacobian(x, height, pitch)
+            step = lstsq(jac, -res, rcond=1e-8)[0]
+            # np.clip's values, without its per-call overhead
+            x = x + minimum(maximum(step, -0.3), 0.3)
+            x[1:] = np.where(limited, minimum(maximum(x[1:], lo), hi), x[1:])
+            if np.max(np.abs(step)) < 1e-10:
+                break
+        return x
+
     def stand(self, height, pitch=0.0):
         """Leg joint positions, base height [m] and CoM offset (x, y) from the base origin.
 
@@ -331,18 +346,8 @@ class Kinematics:
         if key in self._cache:
             return self._cache[key]
         height, pitch = key
-        lo, hi = self.leg_range[:, 0], self.leg_range[:, 1]
-        limited = self._limited
-        x = np.concatenate([[height], self.seed[self.leg_qpos]])
-        lstsq, minimum, maximum = np.linalg.lstsq, np.minimum, np.maximum
-        for _ in range(60):
-            res, jac = self._residual_jacobian(x, height, pitch)
-            step = lstsq(jac, -res, rcond=1e-8)[0]
-            # np.clip's values, without its per-call overhead
-            x = x + minimum(maximum(step, -0.3), 0.3)
-            x[1:] = np.where(limited, minimum(maximum(x[1:], lo), hi), x[1:])
-            if np.max(np.abs(step)) < 1e-10:
-                break
+        x = self._solve_stand(np.concatenate([[height], self.seed[self.leg_qpos]]), height,
+                              pitch)
         res, com = self._residual(x, height, pitch)
         # Height and ground contact must hold exactly; the horizontal offsets as far as the
         # legs reach (least squares), within 1 cm.

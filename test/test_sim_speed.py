@@ -500,7 +500,8 @@ def test_compiled_kernels_are_their_plain_python():
 
 MUJOCO_KERNELS = (kernels.contact_forces, kernels.point_observe, kernels.point_leg_torques_at,
                   kernels.estimate_state, kernels.stand_residuals,
-                  kernels.wheel_contact_torques, kernels.leg_poses, kernels.point_sense)
+                  kernels.wheel_contact_torques, kernels.leg_poses, kernels.point_sense,
+                  kernels.stand_newton)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -640,7 +641,7 @@ def test_stand_solve_in_one_kernel_call_is_the_plain_one(robot, monkeypatch):
     fast, slow = SimKinematics(*args), Kinematics(*args)
     lo, hi = r.stand_height.min, r.stand_height.max
     for h in np.linspace(lo, hi, 4):
-        for pitch in (0.0, 0.031, -0.052):
+        for pitch in (0.0, 0.031, -0.052, *np.random.default_rng(4).uniform(-0.2, 0.2, 8)):
             for got, want in zip(fast.stand(h, pitch), slow.stand(h, pitch)):
                 np.testing.assert_array_equal(got, want)
     rng = np.random.default_rng(3)

@@ -975,3 +975,29 @@ def reference_qpos(q, seed, yaw, pitch, com_xy, base_z, q_legs, leg_qpos):
     q[6] = a3 * b0
     for i in range(leg_qpos.shape[0]):
         q[leg_qpos[i]] = q_legs[i]
+
+
+@_jit
+def stand_newton(model, data, qpos, seed, leg_qpos, x, quat, height, nominal, geoms, drop,
+                 base_body, subtree_com, geom_xpos, lo, hi, limited):
+    """Kinematics._solve_stand in one call: Gauss-Newton on stand_residuals (x updated)."""
+    n = x.shape[0]
+    out = np.empty((n + 1, 1 + 3 * geoms.shape[0]))
+    for _ in range(60):
+        stand_residuals(model, data, qpos, seed, leg_qpos, x, quat, height, nominal, geoms,
+                        drop, base_body, subtree_com, geom_xpos, out)
+        res = out[0].copy()
+        jac = np.empty((out.shape[1], n))
+        for i in range(n):
+            for r in range(out.shape[1]):
+                jac[r, i] = (out[1 + i, r] - res[r]) / 1e-6
+        step = np.linalg.lstsq(jac, -res, rcond=1e-8)[0]
+        big = 0.0
+        for i in range(n):
+            x[i] = x[i] + min(max(step[i], -0.3), 0.3)
+            big = max(big, abs(step[i]))
+        for j in range(n - 1):
+            if limited[j]:
+                x[1 + j] = min(max(x[1 + j], lo[j]), hi[j])
+        if big < 1e-10:
+            break
