@@ -102,6 +102,7 @@ class SimKinematics(Kinematics):
         self._geoms_i = np.asarray(self._geoms, dtype=np.int64)
         self._leg_qpos_i = np.asarray(self.leg_qpos, dtype=np.int64)
         self._base = int(self.base_body)
+        self._spans = np.cumsum([0] + [len(leg.joints) for leg in self.legs]).astype(np.int64)
         self._lo = np.ascontiguousarray(self.leg_range[:, 0], dtype=float)
         self._hi = np.ascontiguousarray(self.leg_range[:, 1], dtype=float)
 
@@ -126,6 +127,16 @@ class SimKinematics(Kinematics):
         kernels.stand_newton(*self._addr, qpos, self.seed, self._leg_qpos_i, x, quat,
                              float(height), self._nominal, self._geoms_i, self._drop,
                              self._base, com, xpos, self._lo, self._hi, self._limited)
+        return x
+
+    def _solve_feet(self, x, offsets, iterations):
+        from sim_bridge.control import kernels
+
+        qpos, com, xpos = self._views
+        kernels.feet_newton(*self._addr, qpos, self.seed, self._leg_qpos_i, x,
+                            np.ascontiguousarray(offsets, dtype=float), self._spans, self._base,
+                            com, xpos, self._geoms_i, self._drop, self._lo, self._hi,
+                            self._limited, int(iterations))
         return x
 
     def _poses(self, xs):

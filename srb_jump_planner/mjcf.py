@@ -374,10 +374,14 @@ class Kinematics:
         Least squares per leg within the joint ranges, from `seed` (legs in contact order);
         a leg that cannot reach its offset ends as close as it gets.
         """
-        lo, hi = self.leg_range[:, 0], self.leg_range[:, 1]
-        limited = self.model.jnt_limited[np.concatenate([leg.joints for leg in self.legs])] > 0
         x = np.array(seed, dtype=float)
         offsets = np.asarray(offsets, dtype=float)
+        return self._solve_feet(x, offsets, iterations)
+
+    def _solve_feet(self, x, offsets, iterations):
+        """feet_ik's Newton steps from x (a float array, legs' joints)."""
+        lo, hi = self.leg_range[:, 0], self.leg_range[:, 1]
+        limited = self._limited
         spans = np.cumsum([0] + [len(leg.joints) for leg in self.legs])
         for _ in range(iterations):
             # x, then x + 1e-6 along each joint: one pose each

@@ -501,7 +501,7 @@ def test_compiled_kernels_are_their_plain_python():
 MUJOCO_KERNELS = (kernels.contact_forces, kernels.point_observe, kernels.point_leg_torques_at,
                   kernels.estimate_state, kernels.stand_residuals,
                   kernels.wheel_contact_torques, kernels.leg_poses, kernels.point_sense,
-                  kernels.stand_newton)
+                  kernels.stand_newton, kernels.feet_newton)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -649,9 +649,14 @@ def test_stand_solve_in_one_kernel_call_is_the_plain_one(robot, monkeypatch):
     for _ in range(5):
         offsets = np.array([[c.nominal[0], c.nominal[1], -0.2] for c in r.contacts])
         offsets += rng.normal(size=offsets.shape) * 0.02
-        for fn in (kernels.leg_poses, kernels.plain(kernels.leg_poses)):
+        want = slow.feet_ik(offsets, seed)
+        for fn in (kernels.feet_newton, kernels.plain(kernels.feet_newton)):
+            monkeypatch.setattr(kernels, "feet_newton", fn)
+            np.testing.assert_array_equal(fast.feet_ik(offsets, seed), want)
+        for fn in (kernels.leg_poses, kernels.plain(kernels.leg_poses)):   # its poses
             monkeypatch.setattr(kernels, "leg_poses", fn)
-            np.testing.assert_array_equal(fast.feet_ik(offsets, seed), slow.feet_ik(offsets, seed))
+            np.testing.assert_array_equal(
+                Kinematics._solve_feet(fast, np.array(seed, dtype=float), offsets, 30), want)
     x = np.concatenate([[0.2], seed])
     want = slow._residual_jacobian(x, 0.2, 0.01)
     for fn in (kernels.stand_residuals, kernels.plain(kernels.stand_residuals)):

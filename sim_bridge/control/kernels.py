@@ -1001,3 +1001,49 @@ def stand_newton(model, data, qpos, seed, leg_qpos, x, quat, height, nominal, ge
                 x[1 + j] = min(max(x[1 + j], lo[j]), hi[j])
         if big < 1e-10:
             break
+
+
+@_jit
+def feet_newton(model, data, qpos, seed, leg_qpos, x, offsets, spans, base_body, subtree_com,
+                geom_xpos, geoms, drop, lo, hi, limited, iterations):
+    """Kinematics._solve_feet in one call: per-leg least squares on leg_poses (x updated)."""
+    n = x.shape[0]
+    c = geoms.shape[0]
+    xs = np.empty((n + 1, n))
+    coms = np.empty((n + 1, 3))
+    points = np.empty((n + 1, c, 3))
+    res = np.empty((c, 3))
+    step = np.empty(n)
+    for _ in range(iterations):
+        for r in range(n + 1):
+            for j in range(n):
+                xs[r, j] = x[j]
+        for j in range(n):
+            xs[1 + j, j] += 1e-6
+        leg_poses(model, data, qpos, seed, leg_qpos, xs, base_body, subtree_com, geom_xpos,
+                  geoms, drop, coms, points)
+        big = 0.0
+        for k in range(c):
+            for a in range(3):
+                res[k, a] = points[0, k, a] - coms[0, a] - offsets[k, a]
+                big = max(big, abs(res[k, a]))
+        if big < 1e-6:
+            break
+        for i in range(c):
+            m = spans[i + 1] - spans[i]
+            jac = np.empty((3, m))
+            for col in range(m):
+                j = spans[i] + col
+                for a in range(3):
+                    jac[a, col] = ((points[1 + j, i, a] - coms[1 + j, a])
+                                   - (points[0, i, a] - coms[0, a])) / 1e-6
+            rhs = np.empty(3)
+            for a in range(3):
+                rhs[a] = -res[i, a]
+            sol = np.linalg.lstsq(jac, rhs, rcond=1e-6)[0]
+            for col in range(m):
+                step[spans[i] + col] = sol[col]
+        for j in range(n):
+            x[j] = x[j] + min(max(step[j], -0.3), 0.3)
+            if limited[j]:
+                x[j] = min(max(x[j], lo[j]), hi[j])
