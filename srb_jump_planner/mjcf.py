@@ -287,6 +287,7 @@ class Kinematics:
         self.leg_range = model.jnt_range[np.concatenate([leg.joints for leg in self.legs])]
         self._limited = model.jnt_limited[np.concatenate([leg.joints for leg in self.legs])] > 0
         self._cache = {}
+        self._last_height = self._height_key = None
 
     def contact_points(self, data):
         """World contact points (C x 3): each sphere's lowest point (centre less radius)."""
@@ -342,7 +343,10 @@ class Kinematics:
         the ground at its nominal (x, y) from the CoM (heading frame) as far as its leg reaches
         it (a planar leg keeps its lateral offset). Cached per mm and 0.005 rad.
         """
-        key = (round(float(height), 3), round(float(pitch) / 0.005) * 0.005)
+        height = float(height)
+        if height != self._last_height:   # round(x, 3) converts to decimal: once per height
+            self._last_height, self._height_key = height, round(height, 3)
+        key = (self._height_key, round(float(pitch) / 0.005) * 0.005)
         if key in self._cache:
             return self._cache[key]
         height, pitch = key

@@ -7,7 +7,6 @@ the tick to the new mode's phase. Push and the landing's first part track the pl
 with the force QP (`track_plan`); the stance controller turns forces into torques.
 """
 
-import functools
 from dataclasses import replace
 
 import numpy as np
@@ -17,12 +16,23 @@ from sim_bridge.control.context import Command, Setpoint, Tick
 from sim_bridge.control.evaluation import is_settled
 from sim_bridge.control.jump_state import Mode
 
+_GAINS = {}
 
-@functools.lru_cache(maxsize=16)
+
 def _gains(section):
-    """(kp_pos, kd_pos, kp_att, kd_att) of a config section as arrays, made once each."""
-    return tuple(np.array(getattr(section, name), dtype=float)
-                 for name in ("kp_pos", "kd_pos", "kp_att", "kd_att"))
+    """(kp_pos, kd_pos, kp_att, kd_att) of a config section as arrays, made once each.
+
+    Kept by the section's identity (with the section): hashing a config section hashes all
+    of its fields, a few microseconds a tick.
+    """
+    kept = _GAINS.get(id(section))
+    if kept is None or kept[0] is not section:
+        if len(_GAINS) >= 16:
+            _GAINS.clear()
+        kept = _GAINS[id(section)] = (section, tuple(
+            np.array(getattr(section, name), dtype=float)
+            for name in ("kp_pos", "kd_pos", "kp_att", "kd_att")))
+    return kept[1]
 
 
 def track_plan(ctx, stance, tick, tp, ref=None):
