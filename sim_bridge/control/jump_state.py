@@ -157,7 +157,7 @@ class JumpState:
     def _reference(self, tp):
         # The plan's knot_state and knot_index on its arrays turned into the trigger's frame
         # once (`_world`): per tick one interpolation of one stacked row, and row look-ups.
-        plan, world = self.plan, self._world
+        world = self._world
         if world is None:
             world = self._world = _WorldPlan.of(self)
         t = world.t
@@ -169,10 +169,9 @@ class JumpState:
         s = np.empty(world.states.shape[1])
         kernels.interpolate(s, world.states[k], world.states[k + 1], a)
         k = min(max(bisect.bisect_left(t, float(tp)) - 1, 0), len(t) - 2)
-        return PlanReference(
-            p=s[0:3], euler=s[3:6], v=s[6:9], w=s[9:12], a=world.acceleration[k],
-            wd=world.omega_dot[k], f=world.forces[k], contact=plan.in_contact[k],
-            feet=world.feet[k], phase=world.phases[k], feet_mid=world.feet_mid[k])
+        acc, wd, f, contact, feet, phase, feet_mid = world.rows[k]
+        return PlanReference(p=s[0:3], euler=s[3:6], v=s[6:9], w=s[9:12], a=acc, wd=wd, f=f,
+                             contact=contact, feet=feet, phase=phase, feet_mid=feet_mid)
 
 
 @dataclass(frozen=True)
@@ -189,6 +188,9 @@ class _WorldPlan:
     feet: np.ndarray            # (N, C, 3)
     feet_mid: np.ndarray        # their mean per interval (N, 3)
     phases: list                # Phase per interval
+    # per interval (acceleration, omega_dot, forces, in_contact, feet rows, phase, feet_mid
+    # row): views made once
+    rows: list = field(default_factory=list)
 
     @classmethod
     def of(cls, jump):
@@ -198,8 +200,12 @@ class _WorldPlan:
         feet = plan.foot_positions @ rz.T + jump.origin * [1, 1, 0]
         states = np.hstack([jump.origin + plan.position @ rz.T, euler, plan.velocity @ rz.T,
                             plan.omega @ rz.T])
-        return cls(t=plan.t.tolist(), t0=float(plan.t[0]), t1=float(plan.t[-1]),
-                   states=states, acceleration=plan.acceleration @ rz.T,
-                   omega_dot=plan.omega_dot @ rz.T, forces=plan.forces @ rz.T,
-                   feet=feet, feet_mid=np.array([f.mean(axis=0) for f in feet]),
-                   phases=[Phase(int(i)) for i in plan.phase_index])
+        out = cls(t=plan.t.tolist(), t0=float(plan.t[0]), t1=float(plan.t[-1]),
+                  states=states, acceleration=plan.acceleration @ rz.T,
+                  omega_dot=plan.omega_dot @ rz.T, forces=plan.forces @ rz.T,
+                  feet=feet, feet_mid=np.array([f.mean(axis=0) for f in feet]),
+                  phases=[Phase(int(i)) for i in plan.phase_index])
+        out.rows.extend(
+            (out.acceleration[k], out.omega_dot[k], out.forces[k], plan.in_contact[k],
+             out.feet[k], out.phases[k], out.feet_mid[k]) for k in range(len(out.phases)))
+        return out
