@@ -501,7 +501,7 @@ def test_compiled_kernels_are_their_plain_python():
 MUJOCO_KERNELS = (kernels.contact_forces, kernels.point_observe, kernels.point_leg_torques_at,
                   kernels.estimate_state, kernels.stand_residuals,
                   kernels.wheel_contact_torques, kernels.leg_poses, kernels.point_sense,
-                  kernels.stand_newton, kernels.feet_newton)
+                  kernels.stand_newton, kernels.feet_newton, kernels.point_sense_observe)
 
 
 @pytest.mark.parametrize("robot", ROBOTS)

@@ -1047,3 +1047,15 @@ def feet_newton(model, data, qpos, seed, leg_qpos, x, offsets, spans, base_body,
             x[j] = x[j] + min(max(step[j], -0.3), 0.3)
             if limited[j]:
                 x[j] = min(max(x[j], lo[j]), hi[j])
+
+
+@_jit
+def point_sense_observe(model, data, geom, frame, floor, which, f6, forces, down, qacc, qvel,
+                        qvel_prev, dt, share, restart, c_model, c_data, c_qpos, c_qvel, s_qpos,
+                        bias, qfrc_passive, mass_matrix, subtree_com, subtree_linvel, com,
+                        vcom):
+    """point_sense, then point_observe on the controller's model (c_model, c_data)."""
+    point_observe(c_model, c_data, c_qpos, c_qvel, s_qpos, qvel, bias, qfrc_passive,
+                  mass_matrix, subtree_com, subtree_linvel, com, vcom)
+    point_sense(model, data, geom, frame, floor, which, f6, forces, down, qacc, qvel,
+                qvel_prev, dt, share, restart)

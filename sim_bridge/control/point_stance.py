@@ -121,29 +121,36 @@ class PointStance(StanceController):
         not use it; a later call of the same tick makes it.
         """
         s = tick.meas
-        if s is not self._seen:
+        fresh = s is not self._seen
+        if not fresh and (self._seen_model or not model):
+            return
+        v = self._views
+        if fresh:
             self._seen = s
-            self._seen_model = False
+            self._seen_model = model
             now = tick.time
             # The feet on the ground (the simulation's contact forces) and the accelerations:
             # a finite difference of the measured velocities, low-pass filtered, restarted
-            # after a gap (a reset) (kernels.point_sense).
+            # after a gap (a reset) (kernels.point_sense); with the model, in the same call.
             restart = self._t_prev is None or abs(now - self._t_prev - self._dt) > 1e-9
             ctx, rm = self.ctx, self.rm
-            contacts = ctx.contacts() or self._no_contacts
-            kernels.point_sense(*ctx.addresses, *contacts, rm.floor_geom, rm.contact_of_geom,
-                                self._f6, self._forces, self.down, self._qacc, s.qvel,
-                                self._qvel_prev, float(self._dt),
-                                float(ctx.stance.accel_filter), restart)
+            sense = (*ctx.addresses, *(ctx.contacts() or self._no_contacts), rm.floor_geom,
+                     rm.contact_of_geom, self._f6, self._forces, self.down, self._qacc, s.qvel,
+                     self._qvel_prev, float(self._dt), float(ctx.stance.accel_filter), restart)
             self._t_prev = now
-        if model and not self._seen_model:
-            self._seen_model = True
-            # mj_kinematics, mj_comPos, mj_crb, mj_comVel, mj_rne, mj_passive, mj_fullM and
-            # mj_subtreeVel on the controller's model (kernels.point_observe)
-            v = self._views
-            kernels.point_observe(self._addr[0], self._addr[1], v[0], v[1], s.qpos, s.qvel,
-                                  self._bias, v[2], self._mass_matrix, v[3], v[4], self.com,
-                                  self.vcom)
+            if not model:
+                kernels.point_sense(*sense)
+                return
+            kernels.point_sense_observe(*sense, self._addr[0], self._addr[1], v[0], v[1],
+                                        s.qpos, self._bias, v[2], self._mass_matrix, v[3],
+                                        v[4], self.com, self.vcom)
+            return
+        self._seen_model = True
+        # mj_kinematics, mj_comPos, mj_crb, mj_comVel, mj_rne, mj_passive, mj_fullM and
+        # mj_subtreeVel on the controller's model (kernels.point_observe)
+        kernels.point_observe(self._addr[0], self._addr[1], v[0], v[1], s.qpos, s.qvel,
+                              self._bias, v[2], self._mass_matrix, v[3], v[4], self.com,
+                              self.vcom)
 
     def _leg_torques(self, tick, forces, damping=0.0):
         """Joint torques that apply `forces` (C x 3) at the feet, the legs carrying themselves.
