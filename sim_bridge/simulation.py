@@ -37,6 +37,12 @@ from srb_jump_planner.rotation import quat_to_euler_zyx
 
 __all__ = ["Mode", "SimStatus", "Simulation"]
 
+# The modes the tick compares with, as module names: an Enum member's class attribute costs
+# several times a global's look-up, a dozen times a tick.
+_FALLEN, _FLIGHT = Mode.FALLEN, Mode.FLIGHT
+_BALANCING = (Mode.STANDING, Mode.ARMED)
+_IN_FLIGHT_RECORD = (Mode.PUSH, Mode.FLIGHT)   # the apex and tracking error are kept in these
+
 
 def _print_mujoco_warning(text):
     sys.stderr.write(f"MuJoCo warning: {text}\n")
@@ -310,15 +316,15 @@ class Simulation:
         self.true_euler = self.truth.euler
 
     def _control(self):
-        if self.mode != Mode.FALLEN:
-            reason = self.falls.check(self.true_euler, self.data, self.mode == Mode.FLIGHT,
+        if self.mode != _FALLEN:
+            reason = self.falls.check(self.true_euler, self.data, self.mode == _FLIGHT,
                                       self.ctx.contacts())
             if reason:
                 self.fall_reason = reason
-                self.mode = Mode.FALLEN
+                self.mode = _FALLEN
                 if self.jump is not None:
                     self.finish_jump()
-        if self.mode == Mode.FALLEN:
+        if self.mode == _FALLEN:
             self.tau = np.zeros(self.model.nu)
             return
         # rate-limited stand height
@@ -327,7 +333,7 @@ class Simulation:
         h += min(step, max(-step, self.stand_height - h))
         if h != self.setpoint.height:
             self.setpoint = replace(self.setpoint, height=h)
-        if self.mode in (Mode.STANDING, Mode.ARMED):
+        if self.mode in _BALANCING:
             self._arm_queued()
             self._apply(self.stance.balance(self._tick()))
             self._weigh()
@@ -359,7 +365,7 @@ class Simulation:
 
     def _arm_queued(self):
         """Standing again: arm the plan queued mid-jump (or the landed one, with `repeat`)."""
-        if self.mode != Mode.STANDING or self.queued_plan is None:
+        if self.queued_plan is None or self.mode != Mode.STANDING:
             return
         plan, self.queued_plan = self.queued_plan, None
         self.arm(plan)
@@ -389,7 +395,7 @@ class Simulation:
         e0, e1, _ = truth.euler.tolist()
         j.max_pitch = max(j.max_pitch, abs(e1))
         j.max_roll = max(j.max_roll, abs(e0))
-        if self.mode in (Mode.PUSH, Mode.FLIGHT):
+        if self.mode in _IN_FLIGHT_RECORD:
             c0, c1, c2 = truth.com.tolist()
             j.max_z = max(j.max_z, c2)
             if tp <= j.plan.duration:
