@@ -84,6 +84,73 @@ def fast_index(idx):
     return idx
 
 
+class SimKinematics(Kinematics):
+    """`Kinematics` whose stand and feet solves pose the model in one kernel call per step.
+
+    The flight and the landing solve a stand for each new pitch (per 0.005 rad), a point-foot
+    flight the feet for its touchdown: the residual and its forward differences
+    (`kernels.stand_residuals`, `kernels.leg_poses`), the same numbers as
+    `Kinematics._residual_jacobian` and `Kinematics._poses`.
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        d = self.data
+        self._addr = (self.model._address, d._address)
+        self._views = (d.qpos, d.subtree_com, d.geom_xpos)
+        self._nominal = np.array([[c.nominal[0], c.nominal[1]] for c in self.contacts])
+        self._geoms_i = np.asarray(self._geoms, dtype=np.int64)
+        self._leg_qpos_i = np.asarray(self.leg_qpos, dtype=np.int64)
+        self._base = int(self.base_body)
+        self._spans = np.cumsum([0] + [len(leg.joints) for leg in self.legs]).astype(np.int64)
+        self._lo = np.ascontiguousarray(self.leg_range[:, 0], dtype=float)
+        self._hi = np.ascontiguousarray(self.leg_range[:, 1], dtype=float)
+
+    def _residual_jacobian(self, x, height, pitch):
+        from sim_bridge.control import kernels
+
+        out = np.empty((len(x) + 1, 1 + 3 * len(self.contacts)))
+        quat = np.array([np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0])
+        qpos, com, xpos = self._views
+        kernels.stand_residuals(*self._addr, qpos, self.seed, self._leg_qpos_i, x, quat,
+                                float(height), self._nominal, self._geoms_i, self._drop,
+                                self._base, com, xpos, out)
+        res = out[0]
+        return res, ((out[1:] - res) / 1e-6).T
+
+    def _solve_stand(self, x, height, pitch):
+        from sim_bridge.control import kernels
+
+        x = np.array(x, dtype=float)
+        quat = np.array([np.cos(pitch / 2), 0.0, np.sin(pitch / 2), 0.0])
+        qpos, com, xpos = self._views
+        kernels.stand_newton(*self._addr, qpos, self.seed, self._leg_qpos_i, x, quat,
+                             float(height), self._nominal, self._geoms_i, self._drop,
+                             self._base, com, xpos, self._lo, self._hi, self._limited)
+        return x
+
+    def _solve_feet(self, x, offsets, iterations):
+        from sim_bridge.control import kernels
+
+        qpos, com, xpos = self._views
+        kernels.feet_newton(*self._addr, qpos, self.seed, self._leg_qpos_i, x,
+                            np.ascontiguousarray(offsets, dtype=float), self._spans, self._base,
+                            com, xpos, self._geoms_i, self._drop, self._lo, self._hi,
+                            self._limited, int(iterations))
+        return x
+
+    def _poses(self, xs):
+        from sim_bridge.control import kernels
+
+        xs = np.ascontiguousarray(xs, dtype=float)
+        coms = np.empty((len(xs), 3))
+        points = np.empty((len(xs), len(self.contacts), 3))
+        qpos, com, xpos = self._views
+        kernels.leg_poses(*self._addr, qpos, self.seed, self._leg_qpos_i, xs, self._base,
+                          com, xpos, self._geoms_i, self._drop, coms, points)
+        return coms, points
+
+
 class RobotModel:
     """MuJoCo model of a robot description, with named indices and stand postures."""
 
@@ -98,7 +165,8 @@ class RobotModel:
         m = self.model
         if timestep:
             m.opt.timestep = timestep   # sim.yaml `timestep` [s]: the model's is replaced
-        self.kin = Kinematics(m, self.robot.contacts, self.robot.base, self.robot.keyframe)
+        self.kin = SimKinematics(m, self.robot.contacts, self.robot.base,
+                                 self.robot.keyframe)
         self.legs = self.kin.legs
         self.base_body = self.kin.base_body
         self.floor_geom = find_floor(m, self.robot.floor)
@@ -106,6 +174,7 @@ class RobotModel:
         self.base_geoms = base_geoms(m, self.base_body)
         self._apply_perturbation()
         self.data = mujoco.MjData(m)
+        self.geom_xpos = self.data.geom_xpos   # a view: it stays the data's
         self.contact_geoms = [leg.geom for leg in self.legs]
         self.contact_bodies = [leg.body for leg in self.legs]
         # geom id -> its contact's index, -1 for the other geoms
@@ -113,8 +182,8 @@ class RobotModel:
         self.contact_of_geom[self.contact_geoms] = np.arange(len(self.contact_geoms))
         self.radii = np.array([leg.radius for leg in self.legs])
         # Each contact point is its sphere's lowest point: the body origin less its radius.
-        self._contact_drop = np.array([[0.0, 0.0, leg.radius] for leg in self.legs])
-        self._contact_geom_index = np.array(self.contact_geoms)
+        self.contact_drop = np.array([[0.0, 0.0, leg.radius] for leg in self.legs])
+        self.contact_geom_index = np.array(self.contact_geoms, dtype=np.int64)
         # Actuated joints in actuator order: the order of every torque vector.
         joints = [int(m.actuator_trnid[a, 0]) for a in range(m.nu)]
         self.joint_names = [m.joint(j).name for j in joints]
@@ -158,8 +227,8 @@ class RobotModel:
     def contact_points(self, data=None):
         """World contact points (C x 3) of the current state."""
         # Kinematics.contact_points: each sphere's centre less its radius.
-        d = self.data if data is None else data
-        return d.geom_xpos[self._contact_geom_index] - self._contact_drop
+        xpos = self.geom_xpos if data is None or data is self.data else data.geom_xpos
+        return xpos[self.contact_geom_index] - self.contact_drop
 
     def composite_inertia(self, data=None):
         """Total mass and composite inertia about the CoM (world frame) of the current state."""

@@ -37,6 +37,12 @@ from srb_jump_planner.rotation import quat_to_euler_zyx
 
 __all__ = ["Mode", "SimStatus", "Simulation"]
 
+# The modes the tick compares with, as module names: an Enum member's class attribute costs
+# several times a global's look-up, a dozen times a tick.
+_FALLEN, _FLIGHT = Mode.FALLEN, Mode.FLIGHT
+_BALANCING = (Mode.STANDING, Mode.ARMED)
+_IN_FLIGHT_RECORD = (Mode.PUSH, Mode.FLIGHT)   # the apex and tracking error are kept in these
+
 
 def _print_mujoco_warning(text):
     sys.stderr.write(f"MuJoCo warning: {text}\n")
@@ -89,6 +95,7 @@ class Simulation:
         # The robot's MJCF was compiled once by load_robot; the model here is a copy of it.
         self.rm = RobotModel(self.perturb, robot=self.robot, timestep=self.cfg.timestep)
         self.model, self.data = self.rm.model, self.rm.data
+        self._ctrl = self.data.ctrl   # a view
         # What the controllers read; the aliases below are its values, for the accessors.
         self.ctx = ControlContext.build(self.robot, self.cfg, self.rm)
         self.height_range = self.ctx.height_range
@@ -206,9 +213,14 @@ class Simulation:
 
     def step(self):
         """One control tick: estimate, control, then physics for control_dt."""
-        self._estimate()
-        self._control()
-        self.data.ctrl[:] = self.tau  # actuator order
+        ctx = self.ctx
+        ctx.begin_tick()
+        try:
+            self._estimate()
+            self._control()
+        finally:
+            ctx.end_tick()
+        self._ctrl[:] = self.tau  # actuator order
         mujoco.mj_step(self.model, self.data, self.n_sub)
 
     def step_for(self, seconds):
@@ -304,14 +316,15 @@ class Simulation:
         self.true_euler = self.truth.euler
 
     def _control(self):
-        if self.mode != Mode.FALLEN:
-            reason = self.falls.check(self.true_euler, self.data, self.mode == Mode.FLIGHT)
+        if self.mode != _FALLEN:
+            reason = self.falls.check(self.true_euler, self.data, self.mode == _FLIGHT,
+                                      self.ctx.contacts())
             if reason:
                 self.fall_reason = reason
-                self.mode = Mode.FALLEN
+                self.mode = _FALLEN
                 if self.jump is not None:
                     self.finish_jump()
-        if self.mode == Mode.FALLEN:
+        if self.mode == _FALLEN:
             self.tau = np.zeros(self.model.nu)
             return
         # rate-limited stand height
@@ -320,7 +333,7 @@ class Simulation:
         h += min(step, max(-step, self.stand_height - h))
         if h != self.setpoint.height:
             self.setpoint = replace(self.setpoint, height=h)
-        if self.mode in (Mode.STANDING, Mode.ARMED):
+        if self.mode in _BALANCING:
             self._arm_queued()
             self._apply(self.stance.balance(self._tick()))
             self._weigh()
@@ -352,7 +365,7 @@ class Simulation:
 
     def _arm_queued(self):
         """Standing again: arm the plan queued mid-jump (or the landed one, with `repeat`)."""
-        if self.mode != Mode.STANDING or self.queued_plan is None:
+        if self.queued_plan is None or self.mode != Mode.STANDING:
             return
         plan, self.queued_plan = self.queued_plan, None
         self.arm(plan)
@@ -368,7 +381,8 @@ class Simulation:
             return
         fz = sum(self.ctx.contact_force_array()[:, 2].tolist())
         if self.perturb.noise > 0:
-            fz += self.rng.normal(0.0, 2.0 * self.perturb.noise)
+            # rng.normal(0.0, s): s times the generator's next standard normal
+            fz += 0.0 + 2.0 * self.perturb.noise * float(self.estimator.normals.take(1)[0])
         self._weight_samples += 1
         rate = max(0.05, 1.0 / self._weight_samples)
         self._weight += rate * (fz - self._weight)
@@ -376,16 +390,21 @@ class Simulation:
     def _record(self):
         j = self.jump
         tp = self.time - j.t0
-        plan = j.plan
-        e = self.truth.euler
-        j.max_pitch = max(j.max_pitch, abs(e[1]))
-        j.max_roll = max(j.max_roll, abs(e[0]))
-        true_com = self.data.subtree_com[self.rm.base_body].copy()
-        if self.mode in (Mode.PUSH, Mode.FLIGHT):
-            j.max_z = max(j.max_z, float(true_com[2]))
-            if tp <= plan.duration:
-                j.err2.append(float(np.sum((true_com - j.reference(tp).p) ** 2)))
+        truth = self.truth
+        # On floats: 3-vectors cost less so. The truth's CoM is the simulation's subtree CoM.
+        e0, e1, _ = truth.euler.tolist()
+        j.max_pitch = max(j.max_pitch, abs(e1))
+        j.max_roll = max(j.max_roll, abs(e0))
+        if self.mode in _IN_FLIGHT_RECORD:
+            c0, c1, c2 = truth.com.tolist()
+            j.max_z = max(j.max_z, c2)
+            if tp <= j.plan.duration:
+                p0, p1, p2 = j.reference(tp).p.tolist()
+                d0, d1, d2 = c0 - p0, c1 - p1, c2 - p2
+                j.err2.append(d0 * d0 + d1 * d1 + d2 * d2)   # np.sum's order
         if self.log_enabled:
+            e = truth.euler
+            true_com = truth.com.copy()
             ref = j.reference(tp)
             f = self.ctx.contact_force_array()
             j.log.append((tp, self.mode.value, *true_com, *ref.p, e[1], ref.euler[1], e[2],

@@ -285,7 +285,9 @@ class Kinematics:
         self._drop = np.array([[0.0, 0.0, leg.radius] for leg in self.legs])
         self.leg_qpos = np.concatenate([leg.qpos for leg in self.legs])
         self.leg_range = model.jnt_range[np.concatenate([leg.joints for leg in self.legs])]
+        self._limited = model.jnt_limited[np.concatenate([leg.joints for leg in self.legs])] > 0
         self._cache = {}
+        self._last_height = self._height_key = None
 
     def contact_points(self, data):
         """World contact points (C x 3): each sphere's lowest point (centre less radius)."""
@@ -309,6 +311,31 @@ class Kinematics:
             res.extend([p[0] - com[0] - c.nominal[0], p[1] - com[1] - c.nominal[1], p[2]])
         return np.array(res), com
 
+    def _residual_jacobian(self, x, height, pitch):
+        """The residual at x and its forward-difference Jacobian (steps of 1e-6)."""
+        res, _ = self._residual(x, height, pitch)
+        jac = np.empty((len(res), len(x)))
+        for i in range(len(x)):
+            dx = np.zeros(len(x))
+            dx[i] = 1e-6
+            jac[:, i] = (self._residual(x + dx, height, pitch)[0] - res) / 1e-6
+        return res, jac
+
+    def _solve_stand(self, x, height, pitch):
+        """Gauss-Newton from x = [base height, leg joints] on the stand's residual."""
+        lo, hi = self.leg_range[:, 0], self.leg_range[:, 1]
+        limited = self._limited
+        lstsq, minimum, maximum = np.linalg.lstsq, np.minimum, np.maximum
+        for _ in range(60):
+            res, jac = self._residual_jacobian(x, height, pitch)
+            step = lstsq(jac, -res, rcond=1e-8)[0]
+            # np.clip's values, without its per-call overhead
+            x = x + minimum(maximum(step, -0.3), 0.3)
+            x[1:] = np.where(limited, minimum(maximum(x[1:], lo), hi), x[1:])
+            if np.max(np.abs(step)) < 1e-10:
+                break
+        return x
+
     def stand(self, height, pitch=0.0):
         """Leg joint positions, base height [m] and CoM offset (x, y) from the base origin.
 
@@ -316,25 +343,15 @@ class Kinematics:
         the ground at its nominal (x, y) from the CoM (heading frame) as far as its leg reaches
         it (a planar leg keeps its lateral offset). Cached per mm and 0.005 rad.
         """
-        key = (round(float(height), 3), round(float(pitch) / 0.005) * 0.005)
+        height = float(height)
+        if height != self._last_height:   # round(x, 3) converts to decimal: once per height
+            self._last_height, self._height_key = height, round(height, 3)
+        key = (self._height_key, round(float(pitch) / 0.005) * 0.005)
         if key in self._cache:
             return self._cache[key]
         height, pitch = key
-        lo, hi = self.leg_range[:, 0], self.leg_range[:, 1]
-        limited = self.model.jnt_limited[np.concatenate([leg.joints for leg in self.legs])] > 0
-        x = np.concatenate([[height], self.seed[self.leg_qpos]])
-        for _ in range(60):
-            res, _ = self._residual(x, height, pitch)
-            jac = np.empty((len(res), len(x)))
-            for i in range(len(x)):
-                dx = np.zeros(len(x))
-                dx[i] = 1e-6
-                jac[:, i] = (self._residual(x + dx, height, pitch)[0] - res) / 1e-6
-            step = np.linalg.lstsq(jac, -res, rcond=1e-8)[0]
-            x = x + np.clip(step, -0.3, 0.3)
-            x[1:] = np.where(limited, np.clip(x[1:], lo, hi), x[1:])
-            if np.max(np.abs(step)) < 1e-10:
-                break
+        x = self._solve_stand(np.concatenate([[height], self.seed[self.leg_qpos]]), height,
+                              pitch)
         res, com = self._residual(x, height, pitch)
         # Height and ground contact must hold exactly; the horizontal offsets as far as the
         # legs reach (least squares), within 1 cm.
@@ -350,19 +367,32 @@ class Kinematics:
         self._cache[key] = out
         return out
 
+    def _poses(self, xs):
+        """CoM (k x 3) and contact points (k x C x 3) at leg joints xs (k x n), base level."""
+        out = [self._pose(x, 0.0, 0.0) for x in xs]
+        return np.array([c for c, _ in out]), np.array([p for _, p in out])
+
     def feet_ik(self, offsets, seed, iterations=30):
         """Leg joints that put each contact at `offsets` (C x 3) from the CoM, body frame.
 
         Least squares per leg within the joint ranges, from `seed` (legs in contact order);
         a leg that cannot reach its offset ends as close as it gets.
         """
-        lo, hi = self.leg_range[:, 0], self.leg_range[:, 1]
-        limited = self.model.jnt_limited[np.concatenate([leg.joints for leg in self.legs])] > 0
         x = np.array(seed, dtype=float)
         offsets = np.asarray(offsets, dtype=float)
+        return self._solve_feet(x, offsets, iterations)
+
+    def _solve_feet(self, x, offsets, iterations):
+        """feet_ik's Newton steps from x (a float array, legs' joints)."""
+        lo, hi = self.leg_range[:, 0], self.leg_range[:, 1]
+        limited = self._limited
         spans = np.cumsum([0] + [len(leg.joints) for leg in self.legs])
         for _ in range(iterations):
-            com, pts = self._pose(x, 0.0, 0.0)
+            # x, then x + 1e-6 along each joint: one pose each
+            xs = np.repeat(x[None], len(x) + 1, axis=0)
+            xs[1:] += np.eye(len(x)) * 1e-6
+            coms, points = self._poses(xs)
+            com, pts = coms[0], points[0]
             res = pts - com - offsets
             if np.max(np.abs(res)) < 1e-6:
                 break
@@ -371,9 +401,7 @@ class Kinematics:
                 cols = range(spans[i], spans[i + 1])
                 jac = np.empty((3, len(cols)))
                 for n, c in enumerate(cols):
-                    dx = x.copy()
-                    dx[c] += 1e-6
-                    com_d, pts_d = self._pose(dx, 0.0, 0.0)
+                    com_d, pts_d = coms[1 + c], points[1 + c]
                     jac[:, n] = ((pts_d[i] - com_d) - (pts[i] - com)) / 1e-6
                 step[spans[i]:spans[i + 1]] = np.linalg.lstsq(jac, -res[i], rcond=1e-6)[0]
             x = x + np.clip(step, -0.3, 0.3)

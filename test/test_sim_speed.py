@@ -260,14 +260,13 @@ def test_daqp_forces_are_the_simulators_osqp_forces_in_a_run(robot, monkeypatch)
     start (its QP runs every tick).
     """
     recorded = []
-    problem = ForceQP.problem
+    finish = ForceQP._finish
 
-    def record(self, *args):
-        out = problem(self, *args)
-        recorded.append(tuple(x.copy() for x in out))
-        return out
+    def record(self, p, q, lo, up, *args):
+        recorded.append(tuple(x.copy() for x in (p, q, self.a_dense, lo, up)))
+        return finish(self, p, q, lo, up, *args)
 
-    monkeypatch.setattr(ForceQP, "problem", record)
+    monkeypatch.setattr(ForceQP, "_finish", record)
     if robot == "wheel_biped":
         plan = reference_plan(height=0.10, forward=0.10)
         sim = Simulation(robot=robot, stand_height=plan["stand_height"])
@@ -278,7 +277,7 @@ def test_daqp_forces_are_the_simulators_osqp_forces_in_a_run(robot, monkeypatch)
             sim.step()
     else:
         Simulation(robot=robot, perturb="tilt=0.05,noise=1.0,seed=2").step_for(0.4)
-    monkeypatch.setattr(ForceQP, "problem", problem)
+    monkeypatch.setattr(ForceQP, "_finish", finish)
     assert len(recorded) > 100
     a0, lo0, up0 = recorded[0][2], recorded[0][3], recorded[0][4]
     solvers = {name: make_solver(name, a0, lo0, up0) for name in SOLVERS}
@@ -289,6 +288,29 @@ def test_daqp_forces_are_the_simulators_osqp_forces_in_a_run(robot, monkeypatch)
         scale = max(scale, float(np.max(np.abs(x["daqp"]))))
     # OSQP stops at 1e-5 (scaled): within a fraction of a percent of the largest force.
     assert worst < 2e-3 * scale
+
+
+@pytest.mark.parametrize("contacts", [2, 4])
+def test_a_feasible_unconstrained_minimiser_is_daqps_solution(contacts):
+    """The QPs whose unconstrained minimiser is feasible skip DAQP: its forces to round-off."""
+    r = load_robot("wheel_biped" if contacts == 2 else "quadruped")
+    f_roll = r.max_rolling_force if contacts == 2 else np.inf
+    qp = ForceQP(contacts, r.friction, r.max_normal_force, f_roll, 1.0, 20.0, 0.002)
+    taken = 0
+    for points, b, share, on, psi in random_qps(contacts, 300, 10 + contacts):
+        p, q, a, lo, up = (x.copy() for x in qp.problem(points, b, share, on, psi, 2.0))
+        x = np.empty(len(q))
+        if not kernels.unconstrained_qp(p, q, a, lo, up, x):
+            continue
+        taken += 1
+        daqp_only = make_solver("daqp", a, lo, up)
+        daqp_only.model.update(H=p, f=q, A=a)
+        want, _, flag, _ = daqp_only.model.solve()
+        assert flag > 0
+        np.testing.assert_allclose(x, want, rtol=0, atol=1e-9 * np.abs(want).max())
+        np.testing.assert_allclose(qp.solve(points, b, share, on, psi, 2.0).ravel(), x,
+                                   rtol=0, atol=0)
+    assert taken > 20
 
 
 def test_qp_solver_is_a_checked_config_choice():
@@ -393,6 +415,51 @@ def kernel_cases(rng):
         ints(6, 18), np.repeat(ints(c), 3), ints(12), rng.normal(size=nv + 6),
         rng.normal(size=nv + 6), 0.3, rng.normal(size=(nv + 6, nv + 6)),
         rng.normal(size=nv + 6), np.array([True, False, True, True]))
+    a_dense = rng.normal(size=(6 * c, 3 * c))
+    yield kernels.qp_problem, (amat.copy(), rng.normal(size=(c, 3)), qp.w, qp.plan_hessian,
+                               rng.normal(size=6), rng.normal(size=(c, 3)), 0.002,
+                               *qp._moment_at, qp._moment_of, qp._moment_sign, a_dense,
+                               *qp._rolling_x, 0.6, 0.8)
+    yield kernels.wheel_flight, (np.zeros(6), rng.normal(size=4), qpos, qvel,
+                                 np.array([0, 1, 3, 4]), np.array([7, 8, 10, 11]),
+                                 np.array([6, 7, 9, 10]), 30.0, 1.0, 0.02, 0.01, r3(), rot,
+                                 r3(), 0.3, r3(), np.array([8, 11]), np.array([2, 5]),
+                                 np.array([0.05, 0.05]), 0.1, 2.0, 0.2, 1.5)
+    lo, up = qp.bounds(np.ones(c, dtype=bool), 2.0)
+    geom_xpos = rng.normal(size=(9, 3)) * 0.2
+    feet = (np.array([1, 3, 5, 7]), np.tile([0.0, 0.0, 0.02], (c, 1)))
+    wrench = (12.0, np.array([0, 0, -9.81]))
+    gains = (r3(), r3(), r3(), r3())
+    for shortcut in (True, False):
+        yield kernels.standing_force_qp, (
+            *wrench, r3()[:2], 0.2, 0.01, 0.3, r3(), r3(), r3() * 0.1, rot, r3(), inertia,
+            *gains, geom_xpos, *feet, np.zeros((c, 3)), rng.normal(size=(c, 3)) + [0, 0, 30],
+            *copy.deepcopy(qp._kernel_args), 0.6, 0.8, lo, up, np.zeros((3 * c, 3 * c)),
+            np.zeros(3 * c), np.zeros(3 * c), shortcut)
+        yield kernels.tracking_force_qp, (
+            *wrench, r3(), r3(), r3(), r3() * 0.1, r3(), r3(), r3(), r3(), r3() * 0.1, rot,
+            r3(), inertia, *gains, geom_xpos, *feet, np.zeros((c, 3)),
+            rng.normal(size=(c, 3)) + [0, 0, 30], *copy.deepcopy(qp._kernel_args), 0.6, 0.8,
+            lo, up, np.zeros((3 * c, 3 * c)), np.zeros(3 * c), np.zeros(3 * c), shortcut)
+    spd = rng.normal(size=(12, 12))
+    spd = spd @ spd.T + np.eye(12)
+    rows = rng.normal(size=(24, 12))
+    bound = np.full(24, 1e3) * rng.choice([1.0, 1e-3])   # feasible, or not
+    yield kernels.unconstrained_qp, (spd, rng.normal(size=12), rows, -bound, bound,
+                                     np.zeros(12))
+    for lift in (0.4, np.nan):
+        yield kernels.swing_torques, (np.zeros(12), rng.normal(size=12), rng.normal(size=12),
+                                      rng.normal(size=12), 0.3, lift, rng.normal(size=19),
+                                      rng.normal(size=18), np.arange(7, 19), ints(6, 18),
+                                      ints(12), 30.0, 1.0)
+    is_base = np.zeros(9, dtype=bool)
+    is_base[[2, 3]] = True
+    for pairs in ([[0, 4], [5, 0]], [[0, 4], [3, 0]], [[2, 0]], np.zeros((0, 2))):
+        yield kernels.base_contact, (np.array(pairs, dtype=np.int32).reshape(-1, 2), 0,
+                                     is_base)
+    yield kernels.reference_qpos, (np.zeros(13), qpos, 0.7, 0.05, r3()[:2], 0.21,
+                                   rng.normal(size=4), np.array([7, 8, 10, 11]))
+    yield kernels.interpolate, (np.zeros(12), rng.normal(size=12), rng.normal(size=12), 0.3)
     yield kernels.filter_acceleration, (rng.normal(size=nv), rng.normal(size=nv),
                                         rng.normal(size=nv), 0.001, 0.3, False)
     yield kernels.attitude_error, (r3(), r3())
@@ -422,10 +489,103 @@ def test_compiled_kernels_are_their_plain_python():
     names = {name for name in dir(kernels) if hasattr(getattr(kernels, name), "py_func")
              and not name.startswith("_")}
     if kernels.COMPILED:
+        # Those on a MuJoCo model and data: test_kernels_on_mujoco_are_their_plain_python.
         assert {getattr(kernels, n) for n in names} - {kernels.quat_integrate,
                                                        kernels.differentiate_pos,
-                                                       kernels.add_noise,
-                                                       kernels.rolling_term} <= seen
+                                                       kernels.add_noise, kernels.estimate_into,
+                                                       kernels.qp_matrices_into,
+                                                       kernels.rolling_term,
+                                                       *MUJOCO_KERNELS} <= seen
+
+
+MUJOCO_KERNELS = (kernels.contact_forces, kernels.point_observe, kernels.point_leg_torques_at,
+                  kernels.estimate_state, kernels.stand_residuals,
+                  kernels.wheel_contact_torques, kernels.leg_poses, kernels.point_sense,
+                  kernels.stand_newton, kernels.feet_newton, kernels.point_sense_observe)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_kernels_on_mujoco_are_their_plain_python(robot):
+    """The kernels that call MuJoCo by address, compiled and plain, on states of a run."""
+    rng = np.random.default_rng(13)
+    checked = 0
+    for n, sim in enumerate(runs(robot, 300)):
+        if n % 25:
+            continue
+        m, d = sim.model, sim.data
+        outs = []
+        for fn in (kernels.contact_forces, kernels.plain(kernels.contact_forces)):
+            out = np.full((len(sim.rm.contact_geoms), 3), np.nan)
+            con = d.contact
+            fn(m._address, d._address, out, con.geom, con.frame, sim.rm.floor_geom,
+               sim.rm.contact_of_geom, np.zeros(6))
+            outs.append(out)
+        np.testing.assert_array_equal(outs[0], outs[1])
+        e = sim.estimator
+        z = rng.standard_normal(e._n_noise)
+        got = [np.full(e._size, np.nan), np.full(e._size, np.nan)]
+        for out, fn in zip(got, (kernels.estimate_state, kernels.plain(kernels.estimate_state))):
+            fn(m._address, d._address, out, *e._views, z.copy(), e._sigma, e._joint_qpos_i,
+               e._joint_dof_i)
+        np.testing.assert_allclose(got[0], got[1], rtol=1e-12, atol=1e-12)
+        if robot == "wheel_biped":
+            st = sim.stance
+            points = sim.rm.contact_points(d)
+            forces = rng.normal(size=(2, 3)) * 20.0
+            ref_w = rng.normal(size=3)
+            res = []
+            for fn in (kernels.wheel_contact_torques, kernels.plain(kernels.wheel_contact_torques)):
+                tau, jacp, jc = np.empty(m.nu), np.empty_like(st._jacp), np.empty_like(st._jc)
+                target, general = np.empty(3), np.ones(2, dtype=bool)
+                s = sim.meas
+                hip, flagged = fn(m._address, d._address, tau, jacp, jc, points, forces, d.xpos,
+                         st._bodies, st._cols, st._acts, st._n_cols, d.qvel, s.com,
+                         points.mean(axis=0), s.com + 0.01, True, float(s.euler[2]),
+                         float(s.euler[1]), 0.01, s.omega, s.rot, ref_w,
+                         300.0, 30.0, 0.05, 2e4, 200.0, st._hips_i, 20.0, 1.0, target, general)
+                res.append((tau, jacp, jc, target, general, hip))
+                assert flagged == general.any()
+            for a, b in zip(*res):
+                np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+            assert not res[0][4].any()
+            want = np.zeros((3, m.nv))
+            mujoco.mj_jac(m, d, want, None, points[1], st._bodies[1])
+            np.testing.assert_array_equal(res[0][1][1], want)
+        if robot == "quadruped":
+            st = sim.stance
+            cm, cd = st.model, st.data
+            v = st._views
+            res = []
+            for observe, torques in ((kernels.point_observe, kernels.point_leg_torques_at),
+                                     (kernels.plain(kernels.point_observe),
+                                      kernels.plain(kernels.point_leg_torques_at))):
+                bias, mass = np.full(cm.nv, np.nan), np.full((cm.nv, cm.nv), np.nan)
+                com, vcom = np.full(3, np.nan), np.full(3, np.nan)
+                observe(cm._address, cd._address, v[0], v[1], sim.meas.qpos, sim.meas.qvel,
+                        bias, v[2], mass, v[3], v[4], com, vcom)
+                np.testing.assert_array_equal(com, v[3])
+                np.testing.assert_array_equal(vcom, v[4])
+                tau, jacs, points = np.empty(m.nu), np.empty_like(st._jacs), np.empty((4, 3))
+                forces = rng.normal(size=(4, 3)) * 0.0 + 30.0
+                torques(cm._address, cd._address, tau, jacs, points, v[5], st._foot_geoms,
+                        st._foot_drop, st._foot_bodies, forces, st._ints_dof, st._leg_of_dof,
+                        st._ints_act, bias, sim.meas.qvel, 0.3, mass, st._qacc, st.down)
+                res.append((bias, mass, v[3].copy(), tau, jacs, points))
+            for a, b in zip(*res):
+                np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+            # and what the bindings give
+            cd.qpos[:], cd.qvel[:] = sim.meas.qpos, sim.meas.qvel
+            for f in (mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_crb, mujoco.mj_comVel):
+                f(cm, cd)
+            bias = np.zeros(cm.nv)
+            mujoco.mj_rne(cm, cd, 0, bias)
+            mujoco.mj_passive(cm, cd)
+            mass = np.zeros((cm.nv, cm.nv))
+            mujoco.mj_fullM(cm, cd, mass)
+            np.testing.assert_array_equal(res[0][0], bias - cd.qfrc_passive)
+            np.testing.assert_array_equal(res[0][1], mass)
+        checked += 1
+    assert checked == 12
 
 
 INTERPRETED_RUN = """
@@ -468,3 +628,66 @@ def test_the_interpreted_path_gives_the_compiled_results():
     for key in ("apex", "landing", "pitch"):
         assert a[key] == pytest.approx(b[key], rel=1e-9, abs=1e-12), key
     np.testing.assert_allclose(a["quadruped"], b["quadruped"], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_stand_solve_in_one_kernel_call_is_the_plain_one(robot, monkeypatch):
+    """SimKinematics (one kernel call per iteration) solves the stand and feet as Kinematics."""
+    from sim_bridge.model import SimKinematics
+    from srb_jump_planner.mjcf import Kinematics
+
+    r = load_robot(robot)
+    args = (r.mj_model, r.contacts, r.base, r.keyframe)
+    fast, slow = SimKinematics(*args), Kinematics(*args)
+    lo, hi = r.stand_height.min, r.stand_height.max
+    for h in np.linspace(lo, hi, 4):
+        for pitch in (0.0, 0.031, -0.052, *np.random.default_rng(4).uniform(-0.2, 0.2, 8)):
+            for got, want in zip(fast.stand(h, pitch), slow.stand(h, pitch)):
+                np.testing.assert_array_equal(got, want)
+    rng = np.random.default_rng(3)
+    seed = slow.seed[slow.leg_qpos]
+    for _ in range(5):
+        offsets = np.array([[c.nominal[0], c.nominal[1], -0.2] for c in r.contacts])
+        offsets += rng.normal(size=offsets.shape) * 0.02
+        want = slow.feet_ik(offsets, seed)
+        for fn in (kernels.feet_newton, kernels.plain(kernels.feet_newton)):
+            monkeypatch.setattr(kernels, "feet_newton", fn)
+            np.testing.assert_array_equal(fast.feet_ik(offsets, seed), want)
+        for fn in (kernels.leg_poses, kernels.plain(kernels.leg_poses)):   # its poses
+            monkeypatch.setattr(kernels, "leg_poses", fn)
+            np.testing.assert_array_equal(
+                Kinematics._solve_feet(fast, np.array(seed, dtype=float), offsets, 30), want)
+    x = np.concatenate([[0.2], seed])
+    want = slow._residual_jacobian(x, 0.2, 0.01)
+    for fn in (kernels.stand_residuals, kernels.plain(kernels.stand_residuals)):
+        monkeypatch.setattr(kernels, "stand_residuals", fn)
+        res, jac = fast._residual_jacobian(x, 0.2, 0.01)
+        np.testing.assert_array_equal(res, want[0])
+        np.testing.assert_array_equal(jac, want[1])
+
+
+def test_wheel_reference_posture_is_the_balanced_stand_qpos():
+    sim = Simulation(robot="wheel_biped")
+    st, rm = sim.stance, sim.rm
+    for h in (0.16, 0.2):
+        for pitch in (0.0, 0.013, -0.04):
+            for yaw in (0.0, 0.9, -2.5):
+                got = st._reference_posture(h, pitch, yaw)[0]
+                np.testing.assert_allclose(got, rm.stand_qpos(h, yaw=yaw, pitch=pitch,
+                                                              balanced=True),
+                                           rtol=0, atol=1e-15)
+
+
+def test_normal_stream_gives_the_generators_normals_in_order():
+    """Drawn a block at a time, the normals are those of call-by-call draws (and of normal())."""
+    from sim_bridge.control.estimator import NormalStream
+
+    want_rng, stream = np.random.default_rng(5), NormalStream(np.random.default_rng(5), 50)
+    sizes = np.random.default_rng(1)
+    for _ in range(2000):
+        n = int(sizes.integers(1, 40))
+        if sizes.random() < 0.8:
+            want = want_rng.standard_normal(n)
+        else:
+            want = np.array([want_rng.normal(0.0, 1.0) for _ in range(n)])
+        np.testing.assert_array_equal(stream.take(n), want)

@@ -19,6 +19,7 @@ from sim_bridge.config import (
     SimConfig,
     StanceConfig,
 )
+from sim_bridge.control import kernels
 from sim_bridge.control.estimator import Measurement, Truth
 from sim_bridge.control.force_qp import ForceQP
 from sim_bridge.control.jump_state import JumpState, Mode
@@ -47,7 +48,11 @@ class ControlContext:
     landing: LandingConfig
     stance: StanceConfig
     settle: SettleConfig
+    addresses: tuple = ()       # (model, data) addresses, for the kernels that call MuJoCo
     _f6: np.ndarray = field(default_factory=lambda: np.zeros(6), repr=False, compare=False)
+    # The contacts' (geom, frame) arrays while a tick runs (`Simulation.step` sets and clears
+    # them): read once per tick, not per use.
+    _tick_contacts: list = field(default_factory=list, repr=False, compare=False)
 
     @classmethod
     def build(cls, robot, cfg: SimConfig, rm):
@@ -70,7 +75,7 @@ class ControlContext:
                    control_rate_hz=1.0 / (n_sub * model.opt.timestep),
                    height_range=(rng.min, rng.max), balance=cfg.balance, push=pc,
                    flight=cfg.flight, landing=cfg.landing, stance=cfg.stance,
-                   settle=cfg.settle)
+                   settle=cfg.settle, addresses=(model._address, rm.data._address))
 
     @property
     def dt(self):
@@ -85,36 +90,36 @@ class ControlContext:
         """Ground reaction forces on the contacts now (C x 3, contact order, world frame, N).
 
         mj_contactForce on every contact of a wheel or foot with the floor, turned to the
-        world frame (frame^T f) and onto the wheel or foot. Floats, not small arrays: a
-        handful of contacts per tick costs less that way.
+        world frame (frame^T f) and onto the wheel or foot (`kernels.contact_forces`).
         """
-        rm, data = self.rm, self.data
-        out = [[0.0, 0.0, 0.0] for _ in rm.contact_geoms]
-        ncon = data.ncon
-        if ncon:
-            con = data.contact
-            floor, which, f6 = rm.floor_geom, rm.contact_of_geom, self._f6
-            frames = None
-            for i, (g1, g2) in enumerate(con.geom.tolist()):
-                if g1 == floor:
-                    k, sign = which[g2], 1.0
-                elif g2 == floor:   # the force is on geom2 from geom1: on the wheel, opposite
-                    k, sign = which[g1], -1.0
-                else:
-                    continue
-                if k < 0:
-                    continue
-                if frames is None:
-                    frames = con.frame.tolist()
-                mujoco.mj_contactForce(self.model, data, i, f6)
-                f0, f1, f2 = f6[0:3].tolist()
-                r = frames[i]
-                acc = out[k]
-                # r.reshape(3, 3).T @ f, component by component in matmul's order
-                acc[0] += sign * (r[0] * f0 + r[3] * f1 + r[6] * f2)
-                acc[1] += sign * (r[1] * f0 + r[4] * f1 + r[7] * f2)
-                acc[2] += sign * (r[2] * f0 + r[5] * f1 + r[8] * f2)
-        return np.array(out)
+        rm = self.rm
+        out = np.empty((len(rm.contact_geoms), 3))
+        contacts = self.contacts()
+        if contacts is None:
+            out.fill(0.0)
+        else:
+            kernels.contact_forces(*self.addresses, out, *contacts, rm.floor_geom,
+                                   rm.contact_of_geom, self._f6)
+        return out
+
+    def contacts(self):
+        """(geom (ncon x 2), frame (ncon x 9)) of MuJoCo's contacts now, None without any."""
+        cached = self._tick_contacts
+        if cached:
+            return cached[0]
+        data = self.data
+        if not data.ncon:
+            return None
+        con = data.contact
+        return con.geom, con.frame
+
+    def begin_tick(self):
+        """Keep the contacts for the tick that starts (until `end_tick`)."""
+        self._tick_contacts.append(self.contacts())
+
+    def end_tick(self):
+        """The state is about to change: forget the tick's contacts."""
+        self._tick_contacts.clear()
 
 
 @dataclass(frozen=True)
@@ -126,7 +131,9 @@ class Setpoint:
     height: float               # commanded (rate-limited) stand height [m]
 
 
-@dataclass(frozen=True)
+# Tick and Command are made every tick: plain slotted dataclasses (a frozen one's
+# constructor costs four times as much). Read them, do not change them.
+@dataclass(slots=True)
 class Tick:
     """One control tick's inputs."""
 
@@ -138,7 +145,7 @@ class Tick:
     jump: JumpState | None = None   # the jump in progress (its phases update it)
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Command:
     """What a controller commands for a tick; None leaves the simulation's value as it is."""
 

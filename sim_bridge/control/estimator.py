@@ -4,7 +4,6 @@ import math
 import operator
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from sim_bridge.control import kernels
@@ -45,6 +44,30 @@ class Truth:
     omega: np.ndarray
 
 
+class NormalStream:
+    """The standard normals of a generator in their order, drawn a block at a time.
+
+    `take(n)` gives the next n: the same numbers as `rng.standard_normal(n)` would, call after
+    call (the generator's normals are a plain sequence), for one generator call per
+    `block` numbers. Every draw of this generator's normals must come through here.
+    """
+
+    def __init__(self, rng, block=4096):
+        self.rng, self.block = rng, block
+        self._buf = np.zeros(0)
+        self._pos = 0
+
+    def take(self, n):
+        """The next n standard normals (a view: use them before the next call)."""
+        pos = self._pos
+        if pos + n > len(self._buf):
+            self._buf = np.concatenate([self._buf[pos:],
+                                        self.rng.standard_normal(max(self.block, n))])
+            pos = 0
+        self._pos = pos + n
+        return self._buf[pos:pos + n]
+
+
 class Estimator:
     """Reads MuJoCo's state; adds noise scaled by `noise` (1.0 = a realistic IMU/encoder)."""
 
@@ -52,6 +75,8 @@ class Estimator:
         self.rm = robot_model
         self.noise = noise
         self.rng = rng
+        # the generator's normals, for whoever draws from it (Simulation's weighing too)
+        self.normals = NormalStream(rng)
         n = len(robot_model.joint_qpos)
         # One draw per tick of every noise term, in the order they were drawn one by one
         # (the same numbers: the generator's normals are a plain sequence), each scaled by its
@@ -67,29 +92,44 @@ class Estimator:
         fields, self._size = kernels.estimate_layout(model.nq, model.nv)
         self._fields = operator.itemgetter(*fields.values())   # the views of one output
         self._n_noise = len(self._sigma)
-        self._data = None
+        self._data = self._model = None
         self._joint_qpos_i = np.asarray(robot_model.joint_qpos, dtype=np.int64)
         self._joint_dof_i = np.asarray(robot_model.joint_dof, dtype=np.int64)
+        # Two outputs, used in turn, with their (Measurement, Truth) made once: a tick's
+        # objects stay as they are through the next tick.
+        self._outputs = []
+        for _ in range(2):
+            out = np.zeros(self._size)
+            (qpos, qvel, com, vcom, angmom, euler, omega, rot, t_com, t_vcom, t_euler,
+             t_omega) = self._fields(out)
+            self._outputs.append((out, (
+                Measurement(qpos=qpos, qvel=qvel, com=com, vcom=vcom, angmom=angmom,
+                            euler=euler, omega=omega, rot=rot.reshape(3, 3)),
+                Truth(com=t_com, vcom=t_vcom, euler=t_euler, omega=t_omega))))
+        self._turn = 0
 
     def update(self, model, data):
-        """(Measurement, Truth) of the current state."""
-        if data is not self._data:
+        """(Measurement, Truth) of the current state.
+
+        Their arrays are overwritten by the update after the next one (two sets, in turn):
+        copy what is kept for longer.
+        """
+        if data is not self._data or model is not self._model:
             # MuJoCo's arrays of this state: views that stay valid as long as `data` lives.
             b = self.rm.base_body
-            self._data = data
+            self._data, self._model = data, model
+            self._addr = (model._address, data._address)
             self._views = (data.qpos, data.qvel, data.subtree_com[b], data.subtree_linvel[b],
                            data.subtree_angmom[b], data.xmat[b])
-        mujoco.mj_subtreeVel(model, data)
         z = self._no_noise
+        sigma = self._no_noise
         if self.noise > 0:
-            z = self.rng.standard_normal(self._n_noise)
-            z *= self._sigma
-        # Copies of the state, the noise added, angles and rates: one array, fields as views.
-        out = kernels.estimate(*self._views, z, self._joint_qpos_i, self._joint_dof_i,
-                               self._size)
-        qpos, qvel, com, vcom, angmom, euler, omega, rot, t_com, t_vcom, t_euler, t_omega = (
-            self._fields(out))
-        truth = Truth(com=t_com, vcom=t_vcom, euler=t_euler, omega=t_omega)
-        meas = Measurement(qpos=qpos, qvel=qvel, com=com, vcom=vcom, angmom=angmom,
-                           euler=euler, omega=omega, rot=rot.reshape(3, 3))
-        return meas, truth
+            z = self.normals.take(self._n_noise)   # scaled by sigma in place by the kernel
+            sigma = self._sigma
+        self._turn ^= 1
+        out, pair = self._outputs[self._turn]
+        # mj_subtreeVel, then copies of the state, the noise added, angles and rates into
+        # one array, whose views are the fields.
+        kernels.estimate_state(*self._addr, out, *self._views, z, sigma,
+                               self._joint_qpos_i, self._joint_dof_i)
+        return pair

@@ -1,9 +1,10 @@
 """The contact-force QP: forces that best produce a desired wrench about the CoM.
 
 Two solvers: DAQP (the default, a dual active-set method: exact on these few variables, about
-10x faster than OSQP here) and OSQP (operator splitting, to its tolerance). Both keep one
-workspace for the run and get new numbers every tick. bench/qp_bench.py compares them and
-other dense solvers on the QPs of recorded jumps.
+10x faster than OSQP here; a tick whose unconstrained minimiser is feasible, as standing mostly
+is, takes that instead, `kernels.unconstrained_qp`) and OSQP (operator splitting, to its
+tolerance). Both keep one workspace for the run and get new numbers every tick.
+bench/qp_bench.py compares them and other dense solvers on the QPs of recorded jumps.
 """
 
 import math
@@ -147,13 +148,19 @@ class ForceQP:
         self.rolling_rows = self.a_dense[ROLLING_ROW::ROWS_PER_CONTACT]  # a view
         # Where the rolling rows hold the heading's x and y components.
         c = np.arange(n_contacts)
-        self._rolling_x = (ROLLING_ROW + ROWS_PER_CONTACT * c, 3 * c)
-        self._rolling_y = (ROLLING_ROW + ROWS_PER_CONTACT * c, 3 * c + 1)
+        self._rolling_x = (ROLLING_ROW + ROWS_PER_CONTACT * c, 3 * c)   # y: the next column
         n_rows = self.a_dense.shape[0]
         self.no_bounds = (np.full(n_rows, -np.inf), np.zeros(n_rows))
         self._bounds = {}
         self._amat = self.wrench_map.copy()
         self.solver = make_solver(solver, self.a_dense, *self.no_bounds)
+        # A tick whose unconstrained minimiser is feasible takes it (its solution, which DAQP
+        # gives to round-off; OSQP's tolerance would not).
+        self.shortcut = solver == "daqp"
+        self._pq = (np.zeros((nv, nv)), np.zeros(nv))
+        self._kernel_args = (self._amat, self.w, self.plan_hessian, float(self.w_plan),
+                             *self._moment_at, self._moment_of, self._moment_sign, self.a_dense,
+                             *self._rolling_x)
         self.last_us = 0.0
         self.last_status = ""
 
@@ -163,14 +170,14 @@ class ForceQP:
         A is this object's `a_dense` (its rolling rows set to the heading psi); l and u are
         shared per contact pattern (`bounds`): read them, do not change them.
         """
-        p, q = kernels.qp_matrices(self._amat, np.asarray(r_list, dtype=float), self.w,
-                                   self.plan_hessian, np.asarray(b, dtype=float),
-                                   np.asarray(f_plan, dtype=float), float(self.w_plan),
-                                   *self._moment_at, self._moment_of, self._moment_sign)
-        # The rolling direction is the measured heading: its row is set per tick.
+        # The rolling direction is the measured heading: its row is set per tick
+        # (ct.heading(psi)).
         psi = float(psi)
-        self.a_dense[self._rolling_x] = math.cos(psi)   # ct.heading(psi), per tick
-        self.a_dense[self._rolling_y] = math.sin(psi)
+        p, q = kernels.qp_problem(self._amat, np.asarray(r_list, dtype=float), self.w,
+                                  self.plan_hessian, np.asarray(b, dtype=float),
+                                  np.asarray(f_plan, dtype=float), float(self.w_plan),
+                                  *self._moment_at, self._moment_of, self._moment_sign,
+                                  self.a_dense, *self._rolling_x, math.cos(psi), math.sin(psi))
         lo, up = self.bounds(in_contact, f_min)
         return p, q, self.a_dense, lo, up
 
@@ -178,10 +185,34 @@ class ForceQP:
         """Forces (C x 3) that best produce the wrench b = [force; torque about the CoM]."""
         p, q, a, lo, up = self.problem(r_list, b, f_plan, in_contact, psi, f_min)
         t0 = time.perf_counter()
-        x, self.last_status = self.solver.solve(p, q, a, lo, up)
+        x = np.empty(3 * self.c)
+        ok = self.shortcut and kernels.unconstrained_qp(p, q, a, lo, up, x)
+        return self._finish(p, q, lo, up, x, ok, f_plan, t0)
+
+    def solve_fused(self, kernel, args, points, f_plan, in_contact, psi, f_min):
+        """`solve` with the wrench, contact points and P, q made by one kernel call.
+
+        kernel: kernels.standing_force_qp or kernels.tracking_force_qp; args: its arguments
+        up to its geom_xpos, geoms and drop; points: filled with the contact points.
+        `last_us` counts the kernel too.
+        """
+        lo, up = self.bounds(in_contact, f_min)
+        psi = float(psi)
+        x = np.empty(3 * self.c)
+        p, q = self._pq   # filled here, copied by the solvers' updates
+        t0 = time.perf_counter()
+        ok = kernel(*args, points, f_plan, *self._kernel_args, math.cos(psi), math.sin(psi),
+                    lo, up, p, q, x, self.shortcut)
+        return self._finish(p, q, lo, up, x, ok, f_plan, t0)
+
+    def _finish(self, p, q, lo, up, x, ok, f_plan, t0):
+        if ok:   # the unconstrained minimiser, feasible: the solution
+            self.last_status = "solved"
+        else:
+            x, self.last_status = self.solver.solve(p, q, self.a_dense, lo, up)
+            if x is None or not math.isfinite(float(x.sum())):  # a NaN or inf anywhere
+                x = f_plan.reshape(-1)
         self.last_us = (time.perf_counter() - t0) * 1e6
-        if x is None or not math.isfinite(float(x.sum())):  # a NaN or inf anywhere
-            x = f_plan.reshape(-1)
         return np.asarray(x).reshape(self.c, 3)
 
     def bounds(self, in_contact, f_min):

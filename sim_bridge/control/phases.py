@@ -7,7 +7,6 @@ the tick to the new mode's phase. Push and the landing's first part track the pl
 with the force QP (`track_plan`); the stance controller turns forces into torques.
 """
 
-import functools
 from dataclasses import replace
 
 import numpy as np
@@ -17,12 +16,23 @@ from sim_bridge.control.context import Command, Setpoint, Tick
 from sim_bridge.control.evaluation import is_settled
 from sim_bridge.control.jump_state import Mode
 
+_GAINS = {}
 
-@functools.lru_cache(maxsize=16)
+
 def _gains(section):
-    """(kp_pos, kd_pos, kp_att, kd_att) of a config section as arrays, made once each."""
-    return tuple(np.array(getattr(section, name), dtype=float)
-                 for name in ("kp_pos", "kd_pos", "kp_att", "kd_att"))
+    """(kp_pos, kd_pos, kp_att, kd_att) of a config section as arrays, made once each.
+
+    Kept by the section's identity (with the section): hashing a config section hashes all
+    of its fields, a few microseconds a tick.
+    """
+    kept = _GAINS.get(id(section))
+    if kept is None or kept[0] is not section:
+        if len(_GAINS) >= 16:
+            _GAINS.clear()
+        kept = _GAINS[id(section)] = (section, tuple(
+            np.array(getattr(section, name), dtype=float)
+            for name in ("kp_pos", "kd_pos", "kp_att", "kd_att")))
+    return kept[1]
 
 
 def track_plan(ctx, stance, tick, tp, ref=None):
@@ -38,13 +48,15 @@ def track_plan(ctx, stance, tick, tp, ref=None):
     # (kernels.tracking_wrench). The angular rate fed back is the centroidal momentum's
     # (legs included), so that the robot leaves the ground with the planned spin and not the
     # legs' extension momentum.
-    gains = _gains(pc)
-    b = kernels.tracking_wrench(float(j.mass), j.plan.gravity, ref.a, ref.p, ref.v, ref.euler,
-                                ref.w, ref.wd, s.com, s.vcom, s.euler, s.rot, s.angmom,
-                                ctx.ctrl_inertia, *gains)
-    points = ctx.rm.contact_points(ctx.data)
-    forces = ctx.qp.solve(points - s.com, b, ref.f, ref.contact, s.euler[2],
-                          pc.min_normal_force)
+    # Then the force QP on it (kernels.tracking_force_qp).
+    rm = ctx.rm
+    points = np.empty((len(rm.contact_geoms), 3))
+    forces = ctx.qp.solve_fused(
+        kernels.tracking_force_qp,
+        (float(j.mass), j.plan.gravity, ref.a, ref.p, ref.v, ref.euler, ref.w, ref.wd, s.com,
+         s.vcom, s.euler, s.rot, s.angmom, ctx.ctrl_inertia, *_gains(pc), rm.geom_xpos,
+         rm.contact_geom_index, rm.contact_drop),
+        points, ref.f, ref.contact, s.euler[2], pc.min_normal_force)
     j.qp_us.append(ctx.qp.last_us)
     return Command(tau=stance.contact_torques(tick, forces, points, ref), forces=forces)
 
@@ -142,9 +154,11 @@ class Landing(JumpPhase):
         # The landing holds the stand height itself, not rate-limited. (The constructors, not
         # dataclasses.replace: it inspects the fields on every call.)
         sp = tick.setpoint
-        setpoint = Setpoint(x_ref=sp.x_ref, yaw_ref=sp.yaw_ref, height=tick.stand_height)
-        tick = Tick(time=tick.time, meas=tick.meas, truth=tick.truth, setpoint=setpoint,
-                    stand_height=tick.stand_height, jump=tick.jump)
+        setpoint = sp
+        if sp.height != tick.stand_height:
+            setpoint = Setpoint(x_ref=sp.x_ref, yaw_ref=sp.yaw_ref, height=tick.stand_height)
+            tick = Tick(time=tick.time, meas=tick.meas, truth=tick.truth, setpoint=setpoint,
+                        stand_height=tick.stand_height, jump=tick.jump)
         # The plan's landing stance (feet placed or rolling, forces braking the speed) is
         # tracked like the push; the balance takes over before its end, where it is at rest.
         t_track = lc.track_fraction * (j.plan.duration - j.t_td_plan)
@@ -180,7 +194,8 @@ class Landing(JumpPhase):
         if blend < 1.0:
             tau = blend * tau + (1.0 - blend) * j.tau_track
         sc = ctx.settle
-        pitch_rate = tick.truth.omega @ ctx.data.xmat[ctx.rm.base_body].reshape(3, 3)[:, 1]
+        # the measurement's rotation is the simulation's base xmat, as read this tick
+        pitch_rate = tick.truth.omega @ tick.meas.rot[:, 1]
         j.settle_count = j.settle_count + 1 if is_settled(tick.truth, pitch_rate, sc) else 0
         if j.settle_count >= sc.hold * ctx.control_rate_hz and j.settle_time is None:
             j.settle_time = tick.time - sc.hold

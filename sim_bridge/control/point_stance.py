@@ -29,6 +29,7 @@ The CoM the standing balance regulates is the controller's model's at the measur
 the simulator's (a perturbed run's masses are not known to the controller).
 """
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -94,41 +95,62 @@ class PointStance(StanceController):
         n = len(rm.legs)
         self._share = None                  # the standing force share, per mass and gravity
         self._all_down = np.ones(n, bool)
-        self._points = None                 # the feet at the measured state, once per tick
+        self._points = np.zeros((n, 3))     # the feet at the measured state (scratch)
+        d = self.data
+        # The controller's MuJoCo arrays the kernels read and write (views of its data).
+        self._addr = (self.model._address, d._address)
+        b = rm.base_body
+        self._views = (d.qpos, d.qvel, d.qfrc_passive, d.subtree_com[b], d.subtree_linvel[b],
+                       d.geom_xpos)
+        self._foot_geoms = np.array(rm.contact_geoms, dtype=np.int64)
+        self._foot_drop = np.array([[0.0, 0.0, leg.radius] for leg in rm.legs])
+        self._foot_bodies = np.array([leg.body for leg in rm.legs], dtype=np.int64)
+        self._sim_points = np.zeros((n, 3))   # the feet in the simulation (scratch)
+        self._ints_qpos = np.asarray(rm.leg_qpos, dtype=np.int64)
+        self._forces = np.zeros((n, 3))       # the simulation's contact forces (scratch)
+        self._f6 = np.zeros(6)
+        self._no_contacts = (np.zeros((0, 2), dtype=np.int32), np.zeros((0, 9)))
+        self._seen_model = False
 
     # ---- the controller's model at the measured state ----------------------------------
-    def _observe(self, tick):
+    def _observe(self, tick, model=True):
         """Kinematics, M, bias, CoM, feet on the ground and the acceleration estimate.
 
-        Once per measurement (control tick), from whichever call comes first.
+        Once per measurement (control tick), from whichever call comes first. model=False
+        leaves out the controller's model (kinematics, M, bias, CoM): the flight's torques do
+        not use it; a later call of the same tick makes it.
         """
-        m, d = self.model, self.data
         s = tick.meas
-        if s is self._seen:
+        fresh = s is not self._seen
+        if not fresh and (self._seen_model or not model):
             return
-        self._seen = s
-        now = tick.time
-        d.qpos[:] = s.qpos
-        d.qvel[:] = s.qvel
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        mujoco.mj_crb(m, d)
-        mujoco.mj_comVel(m, d)
-        mujoco.mj_rne(m, d, 0, self._bias)
-        mujoco.mj_passive(m, d)
-        self._bias -= d.qfrc_passive
-        mujoco.mj_fullM(m, d, self._mass_matrix)
-        mujoco.mj_subtreeVel(m, d)
-        self.com = d.subtree_com[self.rm.base_body].copy()
-        self.vcom = d.subtree_linvel[self.rm.base_body].copy()
-        self.down = self.ctx.contact_force_array()[:, 2] > 0.0
-        self._points = None                 # the feet of this state (`_leg_torques`)
-        # Accelerations: finite difference of the measured velocities, low-pass filtered,
-        # restarted after a gap (a reset).
-        restart = self._t_prev is None or abs(now - self._t_prev - self._dt) > 1e-9
-        kernels.filter_acceleration(self._qacc, s.qvel, self._qvel_prev, float(self._dt),
-                                    float(self.ctx.stance.accel_filter), restart)
-        self._t_prev = now
+        v = self._views
+        if fresh:
+            self._seen = s
+            self._seen_model = model
+            now = tick.time
+            # The feet on the ground (the simulation's contact forces) and the accelerations:
+            # a finite difference of the measured velocities, low-pass filtered, restarted
+            # after a gap (a reset) (kernels.point_sense); with the model, in the same call.
+            restart = self._t_prev is None or abs(now - self._t_prev - self._dt) > 1e-9
+            ctx, rm = self.ctx, self.rm
+            sense = (*ctx.addresses, *(ctx.contacts() or self._no_contacts), rm.floor_geom,
+                     rm.contact_of_geom, self._f6, self._forces, self.down, self._qacc, s.qvel,
+                     self._qvel_prev, float(self._dt), float(ctx.stance.accel_filter), restart)
+            self._t_prev = now
+            if not model:
+                kernels.point_sense(*sense)
+                return
+            kernels.point_sense_observe(*sense, self._addr[0], self._addr[1], v[0], v[1],
+                                        s.qpos, self._bias, v[2], self._mass_matrix, v[3],
+                                        v[4], self.com, self.vcom)
+            return
+        self._seen_model = True
+        # mj_kinematics, mj_comPos, mj_crb, mj_comVel, mj_rne, mj_passive, mj_fullM and
+        # mj_subtreeVel on the controller's model (kernels.point_observe)
+        kernels.point_observe(self._addr[0], self._addr[1], v[0], v[1], s.qpos, s.qvel,
+                              self._bias, v[2], self._mass_matrix, v[3], v[4], self.com,
+                              self.vcom)
 
     def _leg_torques(self, tick, forces, damping=0.0):
         """Joint torques that apply `forces` (C x 3) at the feet, the legs carrying themselves.
@@ -136,21 +158,16 @@ class PointStance(StanceController):
         A leg whose foot is in the air gets no inertia torques (M qdd would feed its own
         acceleration back into it): its force then drives the foot to the ground.
         """
-        d, jacs = self.data, self._jacs
-        if self._points is None:
-            self._points = self.rm.contact_points(d)
-        for i, leg in enumerate(self.rm.legs):
-            mujoco.mj_jac(self.model, d, jacs[i], None, self._points[i], leg.body)
+        # The feet (sphere centres less radii) and their Jacobians on the controller's model
+        # (kernels.point_leg_torques_at).
         tau = np.empty(self.ctx.model.nu)
-        kernels.point_leg_torques(tau, jacs, np.asarray(forces, dtype=float), self._ints_dof,
-                                  self._leg_of_dof, self._ints_act, self._bias, tick.meas.qvel,
-                                  float(damping), self._mass_matrix, self._qacc, self.down)
+        kernels.point_leg_torques_at(
+            self._addr[0], self._addr[1], tau, self._jacs, self._points, self._views[5],
+            self._foot_geoms, self._foot_drop, self._foot_bodies,
+            np.asarray(forces, dtype=float), self._ints_dof, self._leg_of_dof, self._ints_act,
+            self._bias, tick.meas.qvel, float(damping), self._mass_matrix, self._qacc,
+            self.down)
         return tau
-
-    def _joint_pd(self, tick, q_des):
-        """The `flight` joint PD of every leg towards `q_des` [N m]."""
-        fc, s, rm = self.ctx.flight, tick.meas, self.rm
-        return fc.leg_kp * (q_des - s.qpos[rm.leg_qpos]) - fc.leg_kd * s.qvel[rm.leg_dof]
 
     # ---- the StanceController interface -------------------------------------------------
     def balance(self, tick, leg_kp=None, leg_kd=None, height=None, pitch_ref=0.0):
@@ -163,18 +180,19 @@ class PointStance(StanceController):
         ctx, sc, sp = self.ctx, self.ctx.stance, tick.setpoint
         s = tick.meas
         h = sp.height if height is None else height
-        points = self.rm.contact_points(ctx.data)
-        n = len(points)
-        # On floats: 3-vectors cost less so.
-        p_ref = (float(sp.x_ref[0]), float(sp.x_ref[1]), sum(points[:, 2].tolist()) / n + h)
-        b = kernels.standing_wrench(float(ctx.ctrl_mass), self.gravity, np.array(p_ref),
-                                    self.com, self.vcom,
-                                    np.array([0.0, float(pitch_ref), float(sp.yaw_ref)]),
-                                    s.euler, s.rot, s.omega, ctx.ctrl_inertia, *self._gains)
+        n = len(self.rm.legs)
         if self._share is None:
             self._share = np.tile(-self.gravity * ctx.ctrl_mass / n, (n, 1))
-        forces = ctx.qp.solve(points - self.com, b, self._share, self._all_down,
-                              s.euler[2], ctx.push.min_normal_force)
+        # The CoM at x_ref and h above the feet's mean, the base at (0, pitch_ref, yaw_ref):
+        # kernels.standing_wrench, then the force QP on it (kernels.standing_force_qp).
+        rm = self.rm
+        forces = ctx.qp.solve_fused(
+            kernels.standing_force_qp,
+            (float(ctx.ctrl_mass), self.gravity, sp.x_ref, float(h), float(pitch_ref),
+             float(sp.yaw_ref), self.com, self.vcom, s.euler, s.rot, s.omega,
+             ctx.ctrl_inertia, *self._gains, rm.geom_xpos, self._foot_geoms, self._foot_drop),
+            self._sim_points, self._share, self._all_down, s.euler[2],
+            ctx.push.min_normal_force)
         return Command(tau=self._leg_torques(tick, forces, sc.joint_kd), forces=forces)
 
     def contact_torques(self, tick, forces, points, ref):
@@ -184,14 +202,16 @@ class PointStance(StanceController):
 
     def flight(self, tick, ref):
         """Legs along the swing from the take-off posture to the plan's touchdown posture."""
-        self._observe(tick)
+        self._observe(tick, model=False)
         swing = self.swing_plan(tick)
         s = (tick.time - swing.t_liftoff) / swing.t_swing
-        q_des = swing.q_takeoff + smooth_step(s) * (swing.q_touchdown - swing.q_takeoff)
-        if s < 1.0:
-            q_des = q_des + np.sin(np.pi * s) * swing.q_lift
-        tau = np.zeros(self.ctx.model.nu)
-        tau[self.rm.leg_act] = self._joint_pd(tick, q_des)
+        lift = np.sin(np.pi * s) if s < 1.0 else math.nan
+        tau = np.empty(self.ctx.model.nu)
+        fc, m = self.ctx.flight, tick.meas
+        kernels.swing_torques(tau, swing.q_takeoff, swing.q_touchdown, swing.q_lift,
+                              smooth_step(s), float(lift), m.qpos, m.qvel, self._ints_qpos,
+                              self._ints_dof, self._ints_act, float(fc.leg_kp),
+                              float(fc.leg_kd))
         return tau
 
     # ---- flight -------------------------------------------------------------------------

@@ -6,6 +6,7 @@ import mujoco
 import numpy as np
 import scipy.linalg
 
+from sim_bridge import blas
 from sim_bridge.control import kernels
 from sim_bridge.control.context import Command
 from sim_bridge.control.stance import StanceController
@@ -38,8 +39,11 @@ class WheelStance(StanceController):
         super().__init__(ctx)
         self._gain_cache = {}
         self._ref_cache = (None,)
-        self._jacp = np.zeros((3, ctx.model.nv))
-        self._jc = np.zeros((3, ctx.model.nv))
+        n_legs = len(self.rm.legs)
+        self._jacp = np.zeros((n_legs, 3, ctx.model.nv))   # per leg: contact point, wheel
+        self._jc = np.zeros((n_legs, 3, ctx.model.nv))
+        self._target = np.zeros(3)
+        self._general = np.zeros(n_legs, dtype=bool)
         self.g = float(np.linalg.norm(ctx.model.opt.gravity))
         # Roll is held by a longer leg on the low side: +1 for right legs, -1 for left.
         self._roll_sign = np.concatenate([
@@ -59,6 +63,28 @@ class WheelStance(StanceController):
         self._leg_acts = [np.append(leg.actuators, leg.wheel_actuator).astype(np.int64)
                           for leg in self.rm.legs]
         self._hips = [leg.actuators[0] for leg in self.rm.legs]
+        # The same for wheel_contact_torques (rows padded to the longest leg), and the
+        # MuJoCo arrays it reads.
+        width = max(len(c) for c in self._leg_cols)
+        self._n_cols = np.array([len(c) for c in self._leg_cols], dtype=np.int64)
+        self._cols = np.zeros((len(self._leg_cols), width), dtype=np.int64)
+        self._acts = np.zeros((len(self._leg_cols), width), dtype=np.int64)
+        for i, (c, a) in enumerate(zip(self._leg_cols, self._leg_acts)):
+            self._cols[i, :len(c)], self._acts[i, :len(a)] = c, a
+        self._hips_i = np.array(self._hips, dtype=np.int64)
+        self._bodies = np.array([leg.body for leg in self.rm.legs], dtype=np.int64)
+        pc = ctx.push
+        self._foot_relative = bool(pc.foot_relative)
+        self._push_gains = (float(pc.foot_pitch_kp), float(pc.foot_pitch_kd),
+                            float(pc.foot_pitch_max), float(pc.foot_kp), float(pc.foot_kd),
+                            self._hips_i, float(pc.hip_pitch_kp), float(pc.hip_pitch_kd))
+        wheels = self.rm.wheel_legs
+        self._wheel_dof = np.array([leg.wheel_dof for leg in wheels], dtype=np.int64)
+        self._wheel_act = np.array([leg.wheel_actuator for leg in wheels], dtype=np.int64)
+        self._wheel_radius = np.array([leg.radius for leg in wheels], dtype=float)
+        d = ctx.data
+        self._addr = (ctx.model._address, d._address)
+        self._xpos, self._qvel = d.xpos, d.qvel
         m, rm = ctx.model, self.rm
         hinges = range(1, m.njnt)   # joint 0 is the base's free joint (RobotModel)
         self._ints = {name: np.asarray(v, dtype=np.int64) for name, v in (
@@ -66,6 +92,9 @@ class WheelStance(StanceController):
             ("leg_act", rm.leg_act), ("wheel_act", rm.wheel_act),
             ("hinge_qpos", [m.jnt_qposadr[j] for j in hinges]),
             ("hinge_dof", [m.jnt_dofadr[j] for j in hinges]))}
+        self._balance_ints = tuple(self._ints[name] for name in (
+            "wheel_qpos", "hinge_qpos", "hinge_dof", "leg_qpos", "leg_dof", "leg_act",
+            "wheel_act"))
         kinds = mujoco.mjtJoint
         if int(m.jnt_type[0]) != int(kinds.mjJNT_FREE) or any(
                 int(m.jnt_type[j]) not in (int(kinds.mjJNT_HINGE), int(kinds.mjJNT_SLIDE))
@@ -106,25 +135,24 @@ class WheelStance(StanceController):
         if self._yaw_cache[0] != yaw:
             self._yaw_cache = (yaw, rot_z(yaw).T, np.array([math.cos(yaw), math.sin(yaw)]))
         _, rzt, heading = self._yaw_cache
-        cy, sy = math.cos(yaw), math.sin(yaw)
-        c0, c1 = float(com_xy[0]), float(com_xy[1])
-        q = self._seed.copy()
-        q[0] = 0.0 - (cy * c0 - sy * c1)
-        q[1] = 0.0 - (sy * c0 + cy * c1)
-        q[2] = base_z - 0.0005
-        # (cos yaw/2, 0, 0, sin yaw/2) * (cos pitch/2, 0, sin pitch/2, 0), as mju_mulQuat
-        a0, a3 = math.cos(yaw / 2), math.sin(yaw / 2)
-        b0, b2 = math.cos(pitch / 2), math.sin(pitch / 2)
-        q[3:7] = (a0 * b0, -(a3 * b2), a0 * b2, a3 * b0)
-        q[self._leg_qpos] = q_legs
+        q = np.empty(len(self._seed))
+        kernels.reference_qpos(q, self._seed, float(yaw), float(pitch), com_xy, float(base_z),
+                               q_legs, self._ints["leg_qpos"])
         return q, rzt, heading, q_legs
 
     def _gains(self, h):
-        ctx, rm = self.ctx, self.rm
+        ctx = self.ctx
         key = round(h * 100) / 100
         key = min(max(key, ctx.height_range[0]), ctx.height_range[1])
         if key in self._gain_cache:
             return self._gain_cache[key]
+        with blas.single_threaded():   # a small problem: threads only wait on each other
+            out = self._solve_gains(key)
+        self._gain_cache[key] = out
+        return out
+
+    def _solve_gains(self, key):
+        ctx, rm = self.ctx, self.rm
         bc = ctx.balance
         m = ctx.model
         d = mujoco.MjData(m)
@@ -169,7 +197,6 @@ class WheelStance(StanceController):
         out = {"K": kfull, "minus_K": -kfull, "tau0": tau0, "q0": q0, "dqdh": dqdh,
                "roll_gain": self._roll_sign * dqdh,
                "eig": float(np.max(np.abs(np.linalg.eigvals(ar - br @ k))))}
-        self._gain_cache[key] = out
         return out
 
     def balance(self, tick, leg_kp=None, leg_kd=None, height=None, pitch_ref=0.0):
@@ -193,11 +220,9 @@ class WheelStance(StanceController):
         # a roll correction through their length (kernels.wheel_balance).
         kernels.wheel_balance(
             tau, self._x, q0, s.com, sp.x_ref, heading, rzt, s.qpos, s.qvel,
-            float(s.euler[0]), s.omega, s.rot, g["minus_K"], self._ints["wheel_qpos"],
-            self._ints["hinge_qpos"], self._ints["hinge_dof"], self._ints["leg_qpos"],
-            self._ints["leg_dof"], self._ints["leg_act"], self._ints["wheel_act"],
-            stand_legs, g["roll_gain"], g["tau0"], float(bc.roll_kp),
-            float(bc.roll_kd), float(kp), float(kd))
+            float(s.euler[0]), s.omega, s.rot, g["minus_K"], *self._balance_ints, stand_legs,
+            g["roll_gain"], g["tau0"], float(bc.roll_kp), float(bc.roll_kd), float(kp),
+            float(kd))
         return Command(tau=tau)
 
     # ---- tracking a stance of the plan -------------------------------------------------
@@ -207,52 +232,47 @@ class WheelStance(StanceController):
         A null-space term rolls each wheel to the plan's feet; the hips act on the base-pitch
         error.
         """
-        rm = self.rm
         m, d = self.ctx.model, self.ctx.data
         pc = self.ctx.push
         s = tick.meas
-        tau = np.zeros(m.nu)
-        jacp, jc = self._jacp, self._jc
-        heading = s.heading
         # Wheel targets along the heading: the plan's feet midpoint. The wheels sit side by
         # side on the body's axle line (they cannot slide sideways), so a turning base rolls
         # them around the midpoint instead of holding them where the plan's point feet are.
+        # With `foot_relative` the plan's foot offset from the CoM (its lever arm) is kept,
+        # not its world position. Pitch through the lever arm: a base pitched back beyond the
+        # plan (nose up) puts the wheels further behind the CoM, so that the normal force
+        # pitches it forward again. Then per leg -J^T f and the rolling term along the null
+        # space of its in-plane contact Jacobian (kernels.wheel_contact_torques).
         mid = ref.feet_mid if ref.feet_mid is not None else ref.feet.mean(axis=0)
-        if pc.foot_relative:
-            # keep the plan's foot offset from the CoM (its lever arm), not its world position
-            mid = s.com + (mid - ref.p)
-        # Pitch through the lever arm: a base pitched back beyond the plan (nose up) puts the
-        # wheels further behind the CoM, so that the normal force pitches it forward again.
-        ref_pitch_rate = ref.w @ s.rot[:, 1]
-        lean = pc.foot_pitch_kp * (s.euler[1] - ref.euler[1]) \
-            + pc.foot_pitch_kd * (s.pitch_rate - ref_pitch_rate)
-        lean = min(pc.foot_pitch_max, max(-pc.foot_pitch_max, float(lean)))
-        target = mid + lean * heading
+        tau = np.empty(m.nu)
+        jacp, jc, target, general = self._jacp, self._jc, self._target, self._general
+        e = s.euler.tolist()
+        hip, any_general = kernels.wheel_contact_torques(
+            *self._addr, tau, jacp, jc, np.asarray(points, dtype=float),
+            np.asarray(forces, dtype=float), self._xpos, self._bodies, self._cols,
+            self._acts, self._n_cols, self._qvel, s.com, mid, ref.p, self._foot_relative,
+            e[2], e[1], float(ref.euler[1]), s.omega, s.rot, ref.w, *self._push_gains,
+            target, general)
+        if not any_general:
+            return tau
+        heading = s.heading
         rows_xz = abs(heading[0]) > 0.7
-        for i, leg in enumerate(rm.legs):
-            mujoco.mj_jac(m, d, jacp, None, points[i], leg.body)
-            mujoco.mj_jac(m, d, jc, None, d.xpos[leg.body], leg.body)
+        for i in np.flatnonzero(general):
+            # the general null space where the leg's in-plane Jacobian is not 2 x 3
             cols, acts = self._leg_cols[i], self._leg_acts[i]
-            # -J^T f and the rolling term along the null space of the leg's in-plane contact
-            # Jacobian (kernels.rolling_leg); the general null space where that is not 2 x 3.
-            if kernels.rolling_leg(tau, jacp, jc, cols, acts, forces[i], heading, target,
-                                   points[i], d.qvel, pc.foot_kp, pc.foot_kd, rows_xz):
-                continue
-            jl = jacp[:, cols]
+            jl = jacp[i][:, cols]
             jp = jl[[0, 2]] if rows_xz else jl[[1, 2]]
             n = null_direction(jp)
             # wheel-centre displacement per unit motion along n (relative to the base)
-            dx_dn = heading @ (jc[:, cols] @ n)
+            dx_dn = heading @ (jc[i][:, cols] @ n)
             if abs(dx_dn) < 1e-6:
                 continue
             n = n / dx_dn  # unit forward wheel-centre displacement
             err = heading @ (target - points[i])
-            vel = heading @ (jc[:, cols] @ d.qvel[cols])
+            vel = heading @ (jc[i][:, cols] @ d.qvel[cols])
             tau[acts] += n * (pc.foot_kp * err - pc.foot_kd * vel) / (n @ n)
         # Base pitch held by the hips as well: the legs' own motion rotates the base away from
         # the rigid-body attitude the contact forces control.
-        hip = pc.hip_pitch_kp * (s.euler[1] - ref.euler[1]) \
-            + pc.hip_pitch_kd * (s.pitch_rate - ref_pitch_rate)
         tau[self._hips] += hip
         return tau
 
@@ -267,18 +287,16 @@ class WheelStance(StanceController):
         s = tick.meas
         pitch = min(fc.max_pitch_comp, max(-fc.max_pitch_comp, float(s.euler[1])))
         target = rm.stand(tick.jump.h_land, pitch)[0]
-        tau = np.zeros(self.ctx.model.nu)
-        tau[rm.leg_act] = -fc.leg_kp * (s.qpos[rm.leg_qpos] - target) \
-            - fc.leg_kd * s.qvel[rm.leg_dof]
-        pitch_rate = s.pitch_rate
-        # The wheels double as reaction wheels: their torque's reaction pitches the base
-        # towards the plan's attitude (the momentum they pick up is small at touchdown).
-        attitude = fc.wheel_pitch_kp * (s.euler[1] - ref.euler[1]) \
-            + fc.wheel_pitch_kd * (pitch_rate - ref.w @ s.rot[:, 1])
-        for leg in rm.wheel_legs:
-            # spin the wheels to the forward speed so that they roll on touchdown
-            w_target = s.heading @ s.vcom / leg.radius
-            spin = fc.wheel_speed_kd * (w_target - (s.qvel[leg.wheel_dof] + pitch_rate))
-            tau[leg.wheel_actuator] = min(fc.wheel_torque, max(-fc.wheel_torque,
-                                                               spin + attitude))
+        tau = np.empty(self.ctx.model.nu)
+        # Leg PD to the target; the wheels double as reaction wheels: their torque's reaction
+        # pitches the base towards the plan's attitude (the momentum they pick up is small at
+        # touchdown), and they spin to the forward speed so that they roll on touchdown
+        # (kernels.wheel_flight).
+        ints = self._ints
+        kernels.wheel_flight(
+            tau, target, s.qpos, s.qvel, ints["leg_act"], ints["leg_qpos"], ints["leg_dof"],
+            float(fc.leg_kp), float(fc.leg_kd), float(s.euler[1]), float(ref.euler[1]),
+            s.omega, s.rot, ref.w, float(s.euler[2]), s.vcom, self._wheel_dof,
+            self._wheel_act, self._wheel_radius, float(fc.wheel_speed_kd),
+            float(fc.wheel_pitch_kp), float(fc.wheel_pitch_kd), float(fc.wheel_torque))
         return tau
