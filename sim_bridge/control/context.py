@@ -111,7 +111,9 @@ class ControlContext:
         if not data.ncon:
             return None
         con = data.contact
-        return con.geom, con.frame
+        # Copies, always C-contiguous: a view of one contact is, of more is not, and each
+        # layout is a kernel specialisation of its own (compiled or loaded at its first use).
+        return np.ascontiguousarray(con.geom), np.ascontiguousarray(con.frame)
 
     def begin_tick(self):
         """Keep the contacts for the tick that starts (until `end_tick`)."""
