@@ -29,8 +29,10 @@ The way out is here too: `shorten` cuts any text for a message, log or status fi
 `write_atomic` writes a file whole or not at all.
 """
 
+import hashlib
 import json
 import os
+import pickle
 import re
 import stat
 import tempfile
@@ -269,8 +271,25 @@ def parse_yaml(data, what, path, max_nodes=MAX_YAML_NODES, max_depth=MAX_DEPTH):
 
 
 def load_yaml(path, what, max_bytes=MAX_YAML_BYTES):
-    """The parsed YAML file `path`, refused (InputFileError) beyond the limits above."""
-    return parse_yaml(read_bounded(path, max_bytes, what), what, path)
+    """The parsed YAML file `path`, refused (InputFileError) beyond the limits above.
+
+    A file whose bytes were parsed before in this process is not parsed again: a sweep
+    builds a simulator per case, and parsing its robot and config files was most of that.
+    Each call gets its own copy.
+    """
+    data = read_bounded(path, max_bytes, what)
+    digest = hashlib.sha1(data if isinstance(data, bytes) else data.encode()).digest()
+    frozen = _PARSED.pop(digest, None)
+    if frozen is None:
+        frozen = pickle.dumps(parse_yaml(data, what, path), protocol=pickle.HIGHEST_PROTOCOL)
+    _PARSED[digest] = frozen          # most recently used last
+    while len(_PARSED) > _PARSED_MAX:
+        del _PARSED[next(iter(_PARSED))]
+    return pickle.loads(frozen)
+
+
+_PARSED = {}        # sha1 of a file's bytes -> its parsed value, pickled
+_PARSED_MAX = 64
 
 
 def json_depth_ok(value, max_depth=MAX_DEPTH):
